@@ -53,7 +53,7 @@ services:
   recorder:
     <<: *node
     command:
-      - /opt/ilc/ros2_ws/install/ilc_bringup/lib/ilc_bringup/ilc-record
+      - /opt/ilc/ros2_ws/install/ilc_recording/lib/ilc_recording/ilc-record
       - /data/mcap              # OUTPUT_DIR: one MCAP file per run, in the volume
       - --ros-args
       - -r

@@ -221,7 +221,7 @@ def test_expected_executables_are_declared():
     """The node executables README names are console scripts of their packages."""
     declared = {(ep.package, ep.exe) for ep in ENTRY_POINTS}
     for pair in [("robot_sim", "robot_sim_node"), ("ilc_learner", "ilc_learner_node"),
-                 ("topt_planner", "topt_planner_node"), ("ilc_bringup", "ilc-experiment")]:
+                 ("topt_planner", "topt_planner_node"), ("ilc_experiment", "ilc-experiment")]:
         assert pair in declared, f"{pair} not declared in packages/{pair[0]}/setup.py"
 
 
@@ -239,7 +239,7 @@ def test_ament_index_lists_every_package(workspace, monkeypatch):
 
 def test_python_packages_import_from_the_workspace(workspace):
     """In the sourced environment each package is imported from the colcon build, not the venv."""
-    pkgs = workspace_packages()
+    pkgs = [p for p in workspace_packages() if (PACKAGES_DIR / p / p).is_dir()]
     code = ("import importlib.util, sys\n"
             "for p in sys.argv[1:]: print(importlib.util.find_spec(p).origin)")
     done = subprocess.run([sys.executable, "-c", code, *pkgs], env=node_env(workspace),
@@ -247,6 +247,15 @@ def test_python_packages_import_from_the_workspace(workspace):
     where = workspace.build_base if workspace.mode == "symlink-install" else workspace.install_base
     for pkg, origin in zip(pkgs, done.stdout.split()):
         assert Path(origin).is_relative_to(where / pkg), f"{pkg} imported from {origin}"
+
+
+def test_bringup_holds_no_python_module():
+    """ilc_bringup is a bringup package: launch and config files only, no Python outside launch/."""
+    src = PACKAGES_DIR / "ilc_bringup"
+    code = sorted(str(p.relative_to(src)) for p in src.rglob("*.py")
+                  if p.parts[len(src.parts)] != "launch" and p.name != "setup.py")
+    assert code == []
+    assert not (src / "ilc_bringup").exists()
 
 
 def test_bringup_share_holds_launch_and_config(workspace, monkeypatch):

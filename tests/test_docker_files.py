@@ -27,7 +27,7 @@ IMAGE_HOME = "/opt/ilc"  # WORKDIR of the image, where the repository is copied
 NODE_SERVICES = {"robot_sim": ("robot_sim", "robot_sim_node"),
                  "ilc_learner": ("ilc_learner", "ilc_learner_node"),
                  "topt_planner": ("topt_planner", "topt_planner_node"),
-                 "recorder": ("ilc_bringup", "ilc-record")}
+                 "recorder": ("ilc_recording", "ilc-record")}
 POSITIONALS = {"ilc-record": 1}  # ilc-record OUTPUT_DIR --ros-args ...
 INTERPOLATION = re.compile(r"\$\{(\w+):-([^}]*)\}")
 

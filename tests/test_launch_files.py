@@ -22,7 +22,7 @@ PACKAGES_DIR = ROOT / "packages"
 LAUNCH_DIR = PACKAGES_DIR / "ilc_bringup" / "launch"
 DEFAULT_SCENARIO = "ur5e_payload.yaml"
 EXPERIMENT_NODES = {("robot_sim", "robot_sim_node"), ("ilc_learner", "ilc_learner_node"),
-                    ("topt_planner", "topt_planner_node"), ("ilc_bringup", "ilc-record")}
+                    ("topt_planner", "topt_planner_node"), ("ilc_recording", "ilc-record")}
 SINGLE_NODE_FILES = {"robot_sim.launch.py": ("robot_sim", "robot_sim_node"),
                      "ilc_learner.launch.py": ("ilc_learner", "ilc_learner_node"),
                      "topt_planner.launch.py": ("topt_planner", "topt_planner_node")}

@@ -18,13 +18,13 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_learner.learner_node import LearnerNode
 from ilc_learner.learner_params import learner_from_params
-from rclpy.parameter import Parameter
-from robot_path.conversions import (
+from ilc_ros_common.conversions import (
     joint_state_msg,
     msg_to_correction,
     reference_to_msg,
     seconds_to_time,
 )
+from rclpy.parameter import Parameter
 from robot_path.measured_run import MeasuredRun
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.reference import JointReference

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ilc_bringup.scenario import EXPERIMENT_PARAMS
+from ilc_experiment.scenario import EXPERIMENT_PARAMS
 from ilc_learner.learner_node import NODE_PARAMS as LEARNER_NODE_PARAMS
 from ilc_learner.learner_params import LEARNER_PARAMS
 from robot_path.params import ROBOT_PATH_PARAMS

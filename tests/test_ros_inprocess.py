@@ -16,9 +16,9 @@ import time
 from itertools import pairwise
 
 import pytest
-from ilc_bringup.learning_loop import run_offline
-from ilc_bringup.ros_experiment import Monitor
-from ilc_bringup.scenario import load_scenario
+from ilc_experiment.learning_loop import run_offline
+from ilc_experiment.ros_experiment import Monitor
+from ilc_experiment.scenario import load_scenario
 from ilc_learner.learner_node import LearnerNode
 from ilc_ros_common.topics import JOINT_STATES_QOS, JOINT_STATES_TOPIC
 from rclpy.node import Node

@@ -6,7 +6,7 @@
 * A node killed mid-run: the runner names it, exits non-zero and stops the other nodes.
 * Ctrl-C (SIGINT) to the runner: everything stops cleanly and summary.json is still written.
 
-The runner is started as ``python -m ilc_bringup.experiment`` with a private domain id and
+The runner is started as ``python -m ilc_experiment.experiment`` with a private domain id and
 discovery on localhost; node pids come from its ``started <node> (pid N)`` lines.
 """
 
@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ilc_bringup.bag_io import BagReader
-from ilc_bringup.bag_report import read_run
-from ilc_bringup.learning_loop import run_offline
-from ilc_bringup.scenario import load_scenario
-from ilc_bringup.summary import ITERATION_KEYS
+from ilc_experiment.bag_report import read_run
+from ilc_experiment.learning_loop import run_offline
+from ilc_experiment.scenario import load_scenario
+from ilc_experiment.summary import ITERATION_KEYS
+from ilc_recording.bag_io import BagReader
 
 RUN_DOMAIN_ID = 90
 KILL_DOMAIN_ID = 91
@@ -89,7 +89,7 @@ class Runner:
         env = dict(os.environ)
         env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain_id),
                    ROS_LOG_DIR=str(out / "ros_log"), MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
-        self.argv = [sys.executable, "-m", "ilc_bringup.experiment", "--mode", "ros", "--out",
+        self.argv = [sys.executable, "-m", "ilc_experiment.experiment", "--mode", "ros", "--out",
                      str(out), "--domain-id", str(domain_id), *args]
         self.out = out
         self.proc = subprocess.Popen(self.argv, env=env, stdout=subprocess.PIPE,

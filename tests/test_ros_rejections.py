@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+from ilc_ros_common.conversions import correction_to_msg, reference_to_msg, seconds_to_time
 from rclpy.parameter import Parameter
-from robot_path.conversions import correction_to_msg, reference_to_msg, seconds_to_time
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference

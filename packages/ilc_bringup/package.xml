@@ -3,24 +3,17 @@
 <package format="3">
   <name>ilc_bringup</name>
   <version>0.1.0</version>
-  <description>Scenario parameter files, launch files, the experiment runner, MCAP recording and replay, reports and plots.</description>
+  <description>Launch files and scenario parameter files of the ILC system (no code).</description>
   <maintainer email="dev@ilc-topt.example">ILC time-optimal team</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>robot_path</exec_depend>
-  <exec_depend>ilc_ros_common</exec_depend>
-  <exec_depend>topt_planner</exec_depend>
+
   <exec_depend>robot_sim</exec_depend>
   <exec_depend>ilc_learner</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>trajectory_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>mcap-pip</exec_depend>
+  <exec_depend>topt_planner</exec_depend>
+  <exec_depend>ilc_recording</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

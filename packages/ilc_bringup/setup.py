@@ -1,15 +1,15 @@
-"""ament_python setup for ``ilc_bringup``."""
+"""ament_python setup for ``ilc_bringup``: launch and scenario files only, no Python module."""
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import setup
 
 package_name = "ilc_bringup"
 
 setup(
     name=package_name,
     version="0.1.0",
-    packages=find_packages(exclude=["test"]),
+    packages=[],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
@@ -20,17 +20,6 @@ setup(
     zip_safe=False,
     maintainer="ILC time-optimal team",
     maintainer_email="dev@ilc-topt.example",
-    description=(
-        "Scenario parameter files, launch files, the experiment runner, MCAP recording "
-        "and replay, reports and plots."
-    ),
+    description="Launch files and scenario parameter files of the ILC system.",
     license="Apache-2.0",
-    entry_points={
-        "console_scripts": [
-            "ilc-experiment = ilc_bringup.experiment:main",
-            "ilc-report = ilc_bringup.bag_report:main",
-            "ilc-replay = ilc_bringup.replay:main",
-            "ilc-record = ilc_bringup.recorder:main",
-        ],
-    },
 )

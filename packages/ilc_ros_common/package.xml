@@ -3,13 +3,18 @@
 <package format="3">
   <name>ilc_ros_common</name>
   <version>0.1.0</version>
-  <description>ROS plumbing shared by the ILC nodes: topic names and QoS profiles, parameter declaration from specs, the node main() with clean shutdown.</description>
+  <description>ROS plumbing shared by the ILC nodes: topic names and QoS profiles, parameter declaration from specs, the node main() with clean shutdown, array/message conversions, the pytest ROS harness.</description>
   <maintainer email="dev@ilc-topt.example">ILC time-optimal team</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>robot_path</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -49,7 +49,7 @@ def generate_launch_description() -> LaunchDescription:
             parameters=[params_file, {"use_sim_time": use_sim_time}], output="screen",
         ),
         Node(
-            package="ilc_bringup", executable="ilc-record", name="ilc_recorder",
+            package="ilc_recording", executable="ilc-record", name="ilc_recorder",
             arguments=[output_dir],
             parameters=[params_file, {"use_sim_time": use_sim_time}], output="screen",
         ),

@@ -11,7 +11,7 @@ are kept in a rolling buffer, so a reference that arrives after its first sample
 or one that does not reach the reference end within ``learner.run_timeout`` (wall s after its
 expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned
 correction is published on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, see
-``robot_path.conversions``) tied to its run by ``layout.data_offset`` = iteration.
+``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration.
 """
 
 from __future__ import annotations
@@ -21,6 +21,12 @@ from collections import deque
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common.conversions import (
+    correction_to_msg,
+    diagnostic_msg,
+    msg_to_reference,
+    time_to_seconds,
+)
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
@@ -36,12 +42,6 @@ from ilc_ros_common.topics import (
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from robot_path.conversions import (
-    correction_to_msg,
-    diagnostic_msg,
-    msg_to_reference,
-    time_to_seconds,
-)
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
     ParamsError,

@@ -24,6 +24,13 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common.conversions import (
+    diagnostic_msg,
+    joint_state_msg,
+    msg_to_reference,
+    seconds_to_time,
+    time_to_seconds,
+)
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
@@ -38,13 +45,6 @@ from ilc_ros_common.topics import (
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from robot_path.conversions import (
-    diagnostic_msg,
-    joint_state_msg,
-    msg_to_reference,
-    seconds_to_time,
-    time_to_seconds,
-)
 from robot_path.params import ROBOT_PATH_PARAMS, ParamSpec, path_from_params, robot_from_params
 from robot_path.reference import ReferenceError, validate_reference
 from robot_path.run_metrics import run_metrics

@@ -15,6 +15,12 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common.conversions import (
+    diagnostic_msg,
+    msg_to_correction,
+    reference_to_msg,
+    seconds_to_time,
+)
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
@@ -26,12 +32,6 @@ from ilc_ros_common.topics import (
     TRAJECTORY_TOPIC,
 )
 from rclpy.node import Node
-from robot_path.conversions import (
-    diagnostic_msg,
-    msg_to_correction,
-    reference_to_msg,
-    seconds_to_time,
-)
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
     ParamSpec,

@@ -1,0 +1,200 @@
+"""Rebuild an experiment's results from its MCAP files alone (``ilc-report BAG_DIR``).
+
+Per-iteration figures come from the ``/diagnostics`` recorded in each run file (the same
+:class:`DiagnosticsCollector` as the live runner); torque traces from the recorded reference
+(feed-forward) and ``joint_states`` (applied torque) of the run. The scenario parameters and the
+oracle come from the ``ilc_run`` metadata record (:func:`recording_metadata` gives the values the
+runner passes to the recorder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from ilc_learner.run_assembly import assemble_run, select_run_samples
+from ilc_recording.bag_io import BagReader
+from ilc_ros_common.conversions import msg_to_correction, msg_to_reference
+from ilc_ros_common.conversions import time_to_seconds as stamp_s
+from ilc_ros_common.topics import (
+    CORRECTION_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    TRAJECTORY_TOPIC,
+)
+from robot_path.measured_run import MeasuredRun
+from robot_path.path_correction import PathCorrection
+from robot_path.reference import JointReference
+
+from ilc_experiment.convergence import StopRule
+from ilc_experiment.diagnostics_collector import DiagnosticsCollector
+from ilc_experiment.plots import TorqueTrace
+from ilc_experiment.report import torque_trace
+from ilc_experiment.summary import ExperimentSummary, OracleRecord, json_default
+
+SCENARIO_PARAMS_KEY = "scenario_params"
+ORACLE_DURATION_KEY = "oracle_duration_s"
+ORACLE_TORQUE_KEY = "oracle_max_torque_ratio"
+STOP_RULE_KEY = "stop_rule"
+
+
+def recording_metadata(scenario_params: Mapping[str, Any],
+                       oracle: OracleRecord | None,
+                       rule: StopRule | None = None) -> dict[str, str]:
+    """Extra ``ilc_run`` metadata values the report is rebuilt from: the flat scenario
+    parameters as JSON, the experiment's stop rule as JSON and, if given, the oracle's duration
+    (s) and torque ratio (floats as ``repr``, so they read back exactly)."""
+    out = {SCENARIO_PARAMS_KEY: json.dumps(dict(scenario_params), sort_keys=True,
+                                           default=json_default)}
+    if rule is not None:
+        out[STOP_RULE_KEY] = json.dumps(asdict(rule), sort_keys=True)
+    if oracle is not None:
+        out[ORACLE_DURATION_KEY] = repr(float(oracle.duration_s))
+        out[ORACLE_TORQUE_KEY] = repr(float(oracle.max_torque_ratio))
+    return out
+
+
+@dataclass
+class RecordedRun:
+    """One run read back from its MCAP file."""
+
+    iteration: int
+    reference: JointReference
+    start_s: float
+    run: MeasuredRun
+    correction: PathCorrection | None
+    metadata: dict[str, str]
+
+
+def _topic(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
+
+
+def run_files(bag_dir: Path) -> list[Path]:
+    """Finished run files of an experiment, in iteration order."""
+    return sorted(Path(bag_dir).glob("run_*.mcap"))
+
+
+def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
+    """Reference, its joint states (selected and assembled by the learner's own functions,
+    with ``post_roll`` s after the end) and correction. Raises ValueError for a file without a
+    reference or usable joint states."""
+    ref = None
+    start = 0.0
+    rows = []
+    corr = None
+    with BagReader(path) as bag:
+        meta = bag.metadata_record() or {}
+        for m in bag.messages([_topic(TRAJECTORY_TOPIC), _topic(JOINT_STATES_TOPIC),
+                               _topic(CORRECTION_TOPIC)]):
+            if m.topic == _topic(TRAJECTORY_TOPIC):
+                ref = msg_to_reference(m.message)
+                start = stamp_s(m.message.header.stamp)
+            elif m.topic == _topic(JOINT_STATES_TOPIC):
+                js = m.message
+                rows.append((stamp_s(js.header.stamp), js.position, js.velocity, js.effort))
+            else:
+                corr = msg_to_correction(m.message)
+    if ref is None:
+        raise ValueError(f"{path}: no reference recorded")
+    stamps = np.array(sorted(r[0] for r in rows))
+    dt = float(np.median(np.diff(stamps))) if stamps.size > 1 else 1e-3
+    selected = select_run_samples(rows, start, ref.duration, post_roll, dt)
+    run = assemble_run(selected, ref.joint_names, start, ref.duration)
+    it = int(meta.get("iteration", corr.iteration if corr else -1))
+    return RecordedRun(it, ref, start, run, corr, meta)
+
+
+def traces_from_bags(bag_dir: Path, joint_names: tuple[str, ...], iterations: list[int]
+                     ) -> list[TorqueTrace]:
+    """Torque traces (feed-forward and applied) of the given iterations' run files."""
+    out = []
+    for it in sorted(set(iterations)):
+        path = Path(bag_dir) / f"run_{it:03d}.mcap"
+        if not path.is_file():
+            continue
+        try:
+            rr = read_run(path)
+        except ValueError as e:
+            print(f"no torque trace for iteration {it}: {e}", file=sys.stderr)
+            continue
+        out.append(torque_trace(f"iteration {it}", rr.reference, rr.run))
+    return out
+
+
+def summary_from_bags(bag_dir: Path) -> ExperimentSummary:
+    """Per-iteration records from the diagnostics recorded in the run files."""
+    col = DiagnosticsCollector()
+    scenario: dict = {}
+    oracle = None
+    rule: StopRule | None = None
+    for path in run_files(bag_dir) + sorted(Path(bag_dir).glob("pending_*.mcap")):
+        with BagReader(path) as bag:
+            meta = bag.metadata_record() or {}
+            if SCENARIO_PARAMS_KEY in meta:
+                try:
+                    scenario = json.loads(meta[SCENARIO_PARAMS_KEY])
+                except json.JSONDecodeError as exc:
+                    raise ValueError(f"{path}: metadata {SCENARIO_PARAMS_KEY} is not JSON: "
+                                     f"{exc}") from None
+            if STOP_RULE_KEY in meta:
+                rule = StopRule(**json.loads(meta[STOP_RULE_KEY]))
+            if ORACLE_DURATION_KEY in meta:
+                oracle = OracleRecord(float(meta[ORACLE_DURATION_KEY]),
+                                      float(meta.get(ORACLE_TORQUE_KEY, "nan")))
+            for m in bag.messages([DIAGNOSTICS_TOPIC]):
+                for st in m.message.status:
+                    col.add_status(st)
+    records = col.pop_completed()
+    reason = f"rebuilt from {len(run_files(bag_dir))} MCAP file(s)"
+    converged = False
+    if rule is not None:
+        # Apply the experiment's own stop rule: nodes still running while the experiment shut
+        # down may have recorded iterations after the one it stopped at.
+        for k in range(1, len(records) + 1):
+            stop, why = rule.should_stop(records[:k])
+            if stop:
+                records, converged = records[:k], why.startswith("converged")
+                reason += f"; {why}"
+                break
+    return ExperimentSummary(records, oracle, scenario, "ros", converged, reason)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ilc-report BAG_DIR [--out DIR]``: summary.json, table and plots from MCAP files."""
+    from robot_path.params import robot_from_params
+
+    from ilc_experiment.report import write_report
+
+    p = argparse.ArgumentParser(prog="ilc-report", description=main.__doc__)
+    p.add_argument("bag_dir", type=Path, help="directory with run_XXX.mcap files")
+    p.add_argument("--out", type=Path, default=None, help="output directory (default: parent)")
+    a = p.parse_args(argv)
+    files = run_files(a.bag_dir)
+    if not files:
+        print(f"no run_*.mcap files in {a.bag_dir}", file=sys.stderr)
+        return 1
+    summary = summary_from_bags(a.bag_dir)
+    first = read_run(files[0])
+    names = first.reference.joint_names
+    limits = None
+    if summary.scenario:
+        limits = robot_from_params(summary.scenario).limits.effort
+    if limits is None:
+        limits = np.max(np.abs(first.run.tau_m), axis=0)
+    its = [r.iteration for r in summary.iterations] or [first.iteration]
+    traces = traces_from_bags(a.bag_dir, names, [its[0], its[-1]])
+    out = a.out or Path(a.bag_dir).parent
+    written = write_report(out, summary, traces, names, limits)
+    print("wrote " + ", ".join(str(f) for f in written))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,99 @@
+"""``ilc-experiment``: the learning experiment, with ROS nodes (default) or offline.
+
+    ilc-experiment [--mode ros|offline] [--scenario FILE|NAME] [--iterations K] [--out DIR]
+
+Writes ``DIR/summary.json``, ``DIR/table.txt``, ``DIR/convergence.png`` (duration and tracking
+error per iteration with the oracle T*), ``DIR/torque.png`` (worst joint's torque vs its limit,
+iteration 0 and the last); in ROS mode also ``DIR/bags/run_XXX.mcap`` (one ROS 2 MCAP per run)
+and ``DIR/logs/<node>.log``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ilc_experiment.learning_loop import compute_oracle, run_offline
+from ilc_experiment.report import torque_trace, write_report
+from ilc_experiment.scenario import load_scenario
+from ilc_experiment.summary import ExperimentSummary, progress_line, table
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="ilc-experiment", description=__doc__.split("\n")[0])
+    p.add_argument("--mode", choices=("ros", "offline"), default="ros",
+                   help="three ROS node processes (default) or the pure-Python loop")
+    p.add_argument("--scenario", default=None,
+                   help="scenario params file or shipped name (default: ur5e_payload)")
+    p.add_argument("--iterations", type=int, default=None,
+                   help="number of runs (default: the scenario's experiment.iterations)")
+    p.add_argument("--out", type=Path, default=Path("runs/latest"), help="output directory")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (ROS mode)")
+    p.add_argument("--realtime-factor", type=float, default=0.0,
+                   help="pace the simulator at this multiple of real time (0: fast as possible)")
+    p.add_argument("--no-oracle", action="store_true", help="skip the oracle T*")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    rule = scenario.stop_rule(args.iterations)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    stale = [p for p in (out / "bags").glob("*.mcap*")] if (out / "bags").is_dir() else []
+    if stale:
+        # DIR holds one experiment: recordings of an earlier one would mix into its report.
+        print(f"removing {len(stale)} recording(s) of a previous experiment in {out / 'bags'}")
+        for p in stale:
+            p.unlink()
+    print(f"scenario '{scenario.name}' ({scenario.file}), robot '{scenario.robot.name}', "
+          f"{rule.max_iterations} iteration(s), mode {args.mode}, output {out}", flush=True)
+    t0 = time.monotonic()
+    oracle, _ = (None, None) if args.no_oracle else compute_oracle(scenario)
+    if oracle:
+        print(f"oracle (planner with the true plant's model): T* = {oracle.duration_s:.4f} s, "
+              f"max torque ratio on the plant {oracle.max_torque_ratio:.3f}", flush=True)
+
+    def echo(line: str) -> None:
+        print(line, flush=True)
+
+    traces = []
+    if args.mode == "offline":
+        res = run_offline(scenario, rule.max_iterations,
+                          on_record=lambda r, o: echo(progress_line(r, o)), with_oracle=False)
+        summary: ExperimentSummary = res.summary
+        summary.oracle = oracle
+        if res.runs:
+            first, last = min(res.runs), max(res.runs)
+            for i in sorted({first, last}):
+                rd = res.runs[i]
+                traces.append(torque_trace(f"iteration {i}", rd.reference, rd.run))
+    else:
+        from ilc_experiment.bag_report import traces_from_bags
+        from ilc_experiment.ros_experiment import RosOptions, default_domain_id, run_ros
+
+        opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
+                          args.realtime_factor)
+        print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
+        summary = run_ros(scenario, rule, out, opts, oracle, echo)
+        if summary.iterations:
+            traces = traces_from_bags(out / "bags", scenario.robot.joint_names,
+                                      [summary.iterations[0].iteration,
+                                       summary.iterations[-1].iteration])
+    files = write_report(out, summary, traces, scenario.robot.joint_names,
+                         scenario.robot.limits.effort)
+    print(table(summary))
+    print(f"stopped: {summary.stop_reason} after {time.monotonic() - t0:.1f} s")
+    print("wrote " + ", ".join(str(f) for f in files))
+    ok = bool(summary.iterations) and not summary.stop_reason.startswith(("error", "node",
+                                                                          "no iteration"))
+    if summary.stop_reason.startswith("interrupted"):
+        return 130
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""The learning loop as a library function (no ROS): plan, simulate, learn, re-plan.
+
+Iteration i plans with alpha_(i-1) (alpha_(-1) = 0), executes the reference on the MuJoCo true
+plant, and learns alpha_i from the measured run. The oracle is the planner with the true plant's
+model (payload, mass scale, armature, Coulomb = frictionloss, viscous = damping), executed on the
+same plant: its duration T* is what no learning can beat.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from ilc_learner.learner_params import learner_from_params
+from robot_path.measured_run import MeasuredRun
+from robot_path.path_correction import PathCorrection
+from robot_path.reference import JointReference
+from robot_path.run_metrics import run_metrics
+from robot_path.true_plant import true_plant_model
+from robot_sim.sim_params import mismatch_from_params, plant_from_params, run_seed, settle_time
+from topt_planner.planner import PlanResult, TimeOptimalPlanner
+from topt_planner.planner_params import planner_settings_from_params
+
+from ilc_experiment.scenario import Scenario
+from ilc_experiment.summary import ExperimentSummary, IterationRecord, OracleRecord
+
+
+@dataclass
+class RunData:
+    """What one iteration produced (kept for plots and tests)."""
+
+    reference: JointReference
+    run: MeasuredRun
+    correction: PathCorrection
+
+
+@dataclass
+class OfflineResult:
+    summary: ExperimentSummary
+    runs: dict[int, RunData] = field(default_factory=dict)
+    oracle_run: RunData | None = None
+
+
+def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: dict[str, float],
+                dtau_norm: float, alpha_norm: float) -> IterationRecord:
+    """The per-iteration record (same construction in both modes)."""
+    return IterationRecord(
+        iteration=iteration, duration_s=plan.duration,
+        rms_tracking_error_rad=metrics["rms_tracking_error_rad"],
+        max_tracking_error_rad=metrics["max_tracking_error_rad"],
+        max_torque_ratio=metrics["max_torque_ratio"],
+        saturated_fraction=metrics["saturated_fraction"],
+        dtau_norm=dtau_norm, alpha_norm=alpha_norm, plan_time_s=plan_time_s)
+
+
+def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
+    """Plan with the true plant's model and execute that on the plant."""
+    p = scenario.params
+    mismatch = mismatch_from_params(p, scenario.robot.dof)
+    true_robot = true_plant_model(str(scenario.robot.description), p.get("robot.limits") or None,
+                                  mismatch)
+    planner = TimeOptimalPlanner(true_robot, scenario.path, planner_settings_from_params(p))
+    res = planner.plan(None)
+    if not res.ok:
+        return OracleRecord(float("nan"), float("nan")), None
+    ref = JointReference.from_samples(scenario.robot.joint_names, res.trajectory)
+    plant = plant_from_params(p, scenario.robot)
+    plant.reseed(run_seed(p, 0))
+    run = plant.run(ref, settle_time(p))
+    m = run_metrics(run, ref, scenario.robot.limits.effort)
+    zero = PathCorrection.zero(scenario.robot.joint_names)
+    return OracleRecord(res.duration, m["max_torque_ratio"]), RunData(ref, run, zero)
+
+
+def run_offline(scenario: Scenario, iterations: int | None = None,
+                on_record: Callable[[IterationRecord, OracleRecord | None], None] | None = None,
+                with_oracle: bool = True) -> OfflineResult:
+    """Run the learning loop on ``scenario``; ``on_record`` is called after every iteration."""
+    p = scenario.params
+    rule = scenario.stop_rule(iterations)
+    robot, path = scenario.robot, scenario.path
+    summary = ExperimentSummary(scenario=dict(p), mode="offline")
+    result = OfflineResult(summary)
+    if with_oracle:
+        summary.oracle, result.oracle_run = compute_oracle(scenario)
+    planner = TimeOptimalPlanner(robot, path, planner_settings_from_params(p))
+    plant = plant_from_params(p, robot)
+    learner = learner_from_params(p, robot, path)
+    correction: PathCorrection | None = None
+    for i in range(rule.max_iterations):
+        t0 = time.perf_counter()
+        plan = planner.plan(correction)
+        plan_time = time.perf_counter() - t0
+        if not plan.ok:
+            summary.stop_reason = f"iteration {i}: planning {plan.status}: {plan.message}"
+            break
+        ref = JointReference.from_samples(robot.joint_names, plan.trajectory)
+        plant.reseed(run_seed(p, i))
+        run = plant.run(ref, settle_time(p))
+        metrics = run_metrics(run, ref, robot.limits.effort)
+        learned = learner.learn(run, ref, correction, i)
+        correction = learned.correction
+        rec = record_from(i, plan, plan_time, metrics, learned.dtau_norm, learned.alpha_norm)
+        summary.iterations.append(rec)
+        result.runs[i] = RunData(ref, run, correction)
+        if on_record:
+            on_record(rec, summary.oracle)
+        stop, why = rule.should_stop(summary.iterations)
+        if stop:
+            summary.stop_reason = why
+            summary.converged = why.startswith("converged")
+            break
+    return result

@@ -1,0 +1,37 @@
+"""Write an experiment's results: summary.json, table.txt and the PNG plots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from robot_path.jtc_interpolation import interpolate_effort
+from robot_path.measured_run import MeasuredRun
+from robot_path.reference import JointReference
+
+from ilc_experiment.plots import TorqueTrace, plot_convergence, plot_torque, worst_joint
+from ilc_experiment.summary import ExperimentSummary, table
+
+
+def torque_trace(label: str, ref: JointReference, run: MeasuredRun) -> TorqueTrace:
+    """Feed-forward (reference effort at the run's samples), commanded and applied torque."""
+    ff = interpolate_effort(ref.t, ref.effort, run.t) if ref.effort is not None else \
+        np.zeros_like(run.tau_m)
+    return TorqueTrace(label, run.t, ff, run.tau_m, run.tau_cmd)
+
+
+def write_report(out_dir: Path, summary: ExperimentSummary, traces: list[TorqueTrace],
+                 joint_names: tuple[str, ...], effort_limits: np.ndarray) -> list[Path]:
+    """Write summary.json, table.txt, convergence.png and (with traces) torque.png."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = [summary.write(out_dir)]
+    (out_dir / "table.txt").write_text(table(summary) + "\n")
+    files.append(out_dir / "table.txt")
+    if summary.iterations:
+        files.append(plot_convergence(summary, out_dir / "convergence.png"))
+    traces = [tr for tr in traces if tr.t.size]
+    if traces:
+        j = worst_joint(traces, effort_limits)
+        files.append(plot_torque(traces, j, joint_names[j], float(effort_limits[j]),
+                                 out_dir / "torque.png"))
+    return files

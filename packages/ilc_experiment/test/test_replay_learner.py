@@ -1,0 +1,112 @@
+"""Replay drives the learner (issue 5 item 4): recorded runs replayed into a fresh learner node
+reproduce the model corrections computed live.
+
+The runs come from one real ``ilc-experiment --mode ros`` (three node processes, recorded by the
+runner's RunRecorder; fixture ``recorded_experiment``). Here, on another domain (74), a fresh
+:class:`LearnerNode` with the scenario's params file gets each run file's reference and
+joint_states from a :class:`BagPlayer`, run 0 then run 1, as the live learner got them (so
+alpha_0 is its previous correction when it learns run 1, whatever gamma2 is). The learner keys
+samples by ``header.stamp`` and takes the reference's stamp as the run start, so the replay
+rate does not change what it learns.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from ilc_learner.learner_node import LearnerNode
+from ilc_recording.bag_io import BagReader
+from ilc_recording.replay import BagPlayer
+from ilc_ros_common.conversions import diagnostic_values, msg_to_correction
+from ilc_ros_common.topics import (
+    CORRECTION_QOS,
+    CORRECTION_TOPIC,
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    TRAJECTORY_TOPIC,
+)
+from rclpy.context import Context
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+DOMAIN_ID = 74
+TRAJ = "/" + TRAJECTORY_TOPIC
+JS = "/" + JOINT_STATES_TOPIC
+CORR = "/" + CORRECTION_TOPIC
+RATE = 10.0
+
+
+class Probe(Node):
+    """Keeps the corrections and the non-OK diagnostics published on the replay domain."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__("replay_probe", context=context)
+        self.lock = threading.Lock()
+        self.corrections: list[Float64MultiArray] = []
+        self.problems: list[str] = []
+        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_corr,
+                                 CORRECTION_QOS)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
+                                 DIAGNOSTICS_QOS)
+
+    def _on_corr(self, msg: Float64MultiArray) -> None:
+        with self.lock:
+            self.corrections.append(msg)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        with self.lock:
+            self.problems += [f"{st.name}: {st.message} {diagnostic_values(st)}"
+                              for st in msg.status if st.level != b"\x00"]
+
+    def count(self) -> int:
+        with self.lock:
+            return len(self.corrections)
+
+
+def recorded_correction(path: Path) -> Float64MultiArray:
+    """The one model correction of a completed run file."""
+    with BagReader(path) as bag:
+        meta = bag.metadata_record()
+        assert (meta["end_reason"], meta["complete"]) == ("correction", "true"), meta
+        (corr,) = [m.message for m in bag.messages([CORR])]
+    return corr
+
+
+def test_replayed_runs_reproduce_the_live_corrections(make_ros, recorded_experiment):
+    exp = recorded_experiment
+    files = [exp.bag_dir / f"run_{i:03d}.mcap" for i in range(2)]
+    live = [recorded_correction(f) for f in files]
+    ros = make_ros(params_file=exp.scenario_file)  # the nodes' params, as in the experiment
+    learner = ros.add(LearnerNode(context=ros.context))
+    probe = ros.add(Probe(ros.context))
+    t0 = time.monotonic()
+    for i, path in enumerate(files):
+        player = ros.add(BagPlayer(path, rate=RATE, topics=[TRAJ, JS], context=ros.context,
+                                   node_name=f"player_{i}"))
+        assert player.wait_for_subscribers(10.0)
+        time.sleep(0.3)  # the learner's readers match the player's writers too
+        player.play()
+        assert player.wait(30.0) and player.error is None
+        assert ros.wait_for(lambda i=i: probe.count() == i + 1, 15.0), probe.problems
+        ros.remove(player)
+    replay_s = time.monotonic() - t0
+    assert probe.problems == []
+    assert learner.previous is not None and learner.previous.iteration == 1
+
+    for i, (rec, new) in enumerate(zip(live, probe.corrections)):
+        a, b = msg_to_correction(rec), msg_to_correction(new)
+        assert (a.iteration, b.iteration) == (i, i)
+        assert a.joint_names == b.joint_names == learner.names
+        assert a.alpha.shape == b.alpha.shape and np.abs(a.alpha).max() > 0.1  # learned
+        np.testing.assert_allclose(b.s, a.s, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(b.alpha, a.alpha, rtol=0.0, atol=1e-9)
+        assert [(d.label, d.size, d.stride) for d in new.layout.dim] == [
+            (d.label, d.size, d.stride) for d in rec.layout.dim]
+    # the two corrections differ: run 1 learned something of its own
+    assert np.abs(msg_to_correction(live[1]).alpha - msg_to_correction(live[0]).alpha).max() > 1e-3
+    print(f"replayed {len(files)} runs at rate {RATE:g} in {replay_s:.1f} s")

@@ -1,0 +1,283 @@
+"""Bag player node and ``ilc-replay`` command: publish recorded topics as ``ros2 bag play`` does.
+
+``ilc-replay BAG [--rate F] [--topics T ...] [--remap OLD:=NEW ...] [--loop] [--clock [HZ]]
+[--start-offset S] [--delay S] [--wait-for-subscribers [S]]``
+
+* BAG: an MCAP file, a rosbag2 directory (``metadata.yaml`` + ``.mcap``/``.db3``, e.g. written
+  by ``rosbags``) or a ``.db3`` file (:class:`ilc_recording.bag_io.BagReader`).
+* Timing: message k is published at ``(log_time_k - log_time_first) / rate`` seconds after the
+  start (monotonic clock); ``--start-offset S`` skips the first S seconds of the bag.
+* QoS: each topic is offered with its recorded ``offered_qos_profiles``
+  (:func:`ilc_recording.bag_qos.playback_qos`; transient local stays transient local, so a late
+  subscriber still gets the reference), reliable/volatile keep-last 10 when none is recorded.
+* ``--topics`` plays only the named topics, ``--remap OLD:=NEW`` publishes OLD under NEW (names
+  without a leading ``/`` are taken as absolute, as recorded).
+* ``--clock [HZ]`` publishes the bag time on ``/clock`` at HZ (default 40) while playing; the
+  recorded ``/clock`` topic is then not played (one time source).
+* ``--loop`` plays the bag again and again until stopped.
+
+Publishing runs in a thread of the node (:meth:`BagPlayer.play`); the messages are the recorded
+CDR bytes, published without deserializing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import rclpy
+from ilc_ros_common.node_main import stop_on_signals
+from ilc_ros_common.topics import CLOCK_TOPIC
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from ilc_recording.bag_io import BagError, BagReader
+from ilc_recording.bag_qos import playback_qos
+from ilc_recording.msg_definitions import message_class
+from ilc_recording.ros_cli import split_ros_args
+
+DEFAULT_CLOCK_HZ = 40.0
+
+
+def absolute_topic(name: str) -> str:
+    """Recorded (absolute) form of a topic name given on the command line."""
+    return name if name.startswith("/") else f"/{name}"
+
+
+def parse_remap(rules: Iterable[str]) -> dict[str, str]:
+    """``{old: new}`` of ``OLD:=NEW`` rules (old made absolute); raises ValueError."""
+    out = {}
+    for rule in rules:
+        old, sep, new = rule.partition(":=")
+        if not sep or not old or not new:
+            raise ValueError(f"remap rule '{rule}' is not OLD:=NEW")
+        out[absolute_topic(old)] = new
+    return out
+
+
+class BagPlayer(Node):
+    """Publishes the messages of ``bag`` with their recorded timing (see module docstring).
+
+    ``topics``: recorded topic names to play (default all); ``remap``: recorded name -> output
+    name; ``clock_hz``: publish ``/clock`` at this rate (None: do not); ``rate``: speed factor
+    (> 0); ``start_offset``: seconds of the bag to skip. Raises ValueError / BagError on bad
+    input (unknown topics, non-positive rate, ...).
+    """
+
+    def __init__(self, bag: str | Path, *, rate: float = 1.0,
+                 topics: Sequence[str] | None = None, remap: Mapping[str, str] | None = None,
+                 loop: bool = False, clock_hz: float | None = None, start_offset: float = 0.0,
+                 node_name: str = "bag_player", **node_kwargs) -> None:
+        if not rate > 0.0:
+            raise ValueError(f"playback rate {rate} must be positive")
+        if clock_hz is not None and not clock_hz > 0.0:
+            raise ValueError(f"clock rate {clock_hz} Hz must be positive")
+        if not start_offset >= 0.0:
+            raise ValueError(f"start offset {start_offset} s must be >= 0")
+        self.reader = BagReader(bag)
+        try:
+            selected = (list(self.reader.topics) if topics is None
+                        else [absolute_topic(t) for t in topics])
+            missing = [t for t in selected if t not in self.reader.topics]
+            if missing:
+                raise BagError(f"topics {missing} are not in {bag} "
+                               f"(it has {sorted(self.reader.topics)})")
+            remap = {absolute_topic(k): v for k, v in (remap or {}).items()}
+            unknown = [k for k in remap if k not in self.reader.topics]
+            if unknown:
+                raise BagError(f"remapped topics {unknown} are not in {bag} "
+                               f"(it has {sorted(self.reader.topics)})")
+            if clock_hz is not None and CLOCK_TOPIC in selected:
+                selected.remove(CLOCK_TOPIC)
+            for t in selected:  # fail before creating the node if a type is not installed
+                message_class(self.reader.topics[t].type_name)
+            super().__init__(node_name, **node_kwargs)
+        except BaseException:
+            self.reader.close()
+            raise
+        self.rate = float(rate)
+        self.loop = bool(loop)
+        self.clock_hz = clock_hz
+        self.start_offset_ns = round(start_offset * 1e9)
+        self.topics = selected
+        self.output_names = {t: remap.get(t, t) for t in selected}
+        self.published: dict[str, int] = dict.fromkeys(selected, 0)
+        self.publishers_by_topic = {}
+        for t in selected:
+            info = self.reader.topics[t]
+            qos = playback_qos(info.qos).to_profile()
+            self.publishers_by_topic[t] = self.create_publisher(
+                message_class(info.type_name), self.output_names[t], qos)
+        self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
+                           if clock_hz is not None else None)
+        self._stop = threading.Event()
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+        if clock_hz is not None and CLOCK_TOPIC in self.reader.topics:
+            self.get_logger().info("publishing /clock; the recorded /clock is not played")
+
+    def wait_for_subscribers(self, timeout: float, topics: Iterable[str] | None = None) -> bool:
+        """Wait until each publisher of ``topics`` (recorded names, default all) has a
+        subscriber; False on timeout."""
+        pubs = [self.publishers_by_topic[absolute_topic(t)]
+                for t in (self.topics if topics is None else topics)]
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in pubs):
+                return True
+            if self._stop.wait(0.01):
+                return False
+        return all(p.get_subscription_count() > 0 for p in pubs)
+
+    def play(self) -> None:
+        """Start playback in a thread (returns at once; see :meth:`wait`)."""
+        if self._thread is not None:
+            raise RuntimeError("playback already started")
+        self._thread = threading.Thread(target=self._run, name="bag_player", daemon=True)
+        self._thread.start()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until playback ended (True) or ``timeout`` s passed (False)."""
+        return self._done.wait(timeout)
+
+    @property
+    def done(self) -> bool:
+        return self._done.is_set()
+
+    def stop(self) -> None:
+        """Stop playback and join the thread."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                self._play_once()
+                if not self.loop:
+                    break
+        except BaseException as exc:  # reported by main / the caller via .error
+            self.error = exc
+            self.get_logger().error(f"playback failed: {exc}")
+        finally:
+            self._done.set()
+
+    def _play_once(self) -> None:
+        if self.reader.start_time_ns is None:
+            return
+        bag0 = self.reader.start_time_ns + self.start_offset_ns
+        wall0 = time.monotonic_ns()
+        period_ns = int(1e9 / self.clock_hz) if self.clock_hz else 0
+        self._next_clock_ns = wall0
+        for raw in self.reader.raw_messages(self.topics, start_time_ns=bag0):
+            due = wall0 + int((raw.log_time_ns - bag0) / self.rate)
+            if not self._sleep_until(due, bag0, wall0, period_ns):
+                return
+            self.publishers_by_topic[raw.topic].publish(raw.data)
+            self.published[raw.topic] += 1
+
+    def _publish_clock(self, now_ns: int, bag0: int, wall0: int) -> None:
+        bag_now = bag0 + int((now_ns - wall0) * self.rate)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(bag_now, 1_000_000_000)
+        self._clock_pub.publish(msg)
+
+    def _sleep_until(self, due_ns: int, bag0: int, wall0: int, period_ns: int) -> bool:
+        """Sleep until ``due_ns`` (monotonic), publishing /clock ticks on the way; False if
+        stopped."""
+        while True:
+            now = time.monotonic_ns()
+            wake = due_ns
+            if self._clock_pub is not None:
+                if self._next_clock_ns <= now:
+                    self._publish_clock(now, bag0, wall0)
+                    self._next_clock_ns = max(self._next_clock_ns + period_ns, now)
+                    continue
+                wake = min(wake, self._next_clock_ns)
+            if wake <= now:
+                return not self._stop.is_set()
+            if self._stop.wait((wake - now) / 1e9):
+                return False
+
+    def destroy_node(self) -> None:
+        self.stop()
+        self.reader.close()
+        super().destroy_node()
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ilc-replay", description=__doc__.splitlines()[0])
+    p.add_argument("bag", help="MCAP file, rosbag2 directory or .db3 file")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (> 0)")
+    p.add_argument("--topics", nargs="+", default=None, metavar="T", help="topics to play")
+    p.add_argument("--remap", nargs="+", default=[], metavar="OLD:=NEW",
+                   help="publish recorded topic OLD as NEW")
+    p.add_argument("--loop", action="store_true", help="play again and again until stopped")
+    p.add_argument("--clock", type=float, nargs="?", const=DEFAULT_CLOCK_HZ, default=None,
+                   metavar="HZ", help=f"publish /clock at HZ (default {DEFAULT_CLOCK_HZ:g})")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                   help="skip the first S seconds of the bag")
+    p.add_argument("--delay", type=float, default=0.0, metavar="S",
+                   help="wait S seconds before playing (discovery)")
+    p.add_argument("--wait-for-subscribers", type=float, nargs="?", const=10.0, default=None,
+                   metavar="S", help="wait up to S s (default 10) for a subscriber per topic")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ilc-replay``; returns the exit status (1 on a bad bag or argument)."""
+    argv = list(sys.argv if argv is None else ["ilc-replay", *argv])
+    own, ros_args = split_ros_args(argv)
+    args = _parser().parse_args(own)
+    try:
+        remap = parse_remap(args.remap)
+    except ValueError as exc:
+        print(f"ilc-replay: {exc}", file=sys.stderr)
+        return 1
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = stop_on_signals()
+    node = executor = None
+    status = 0
+    try:
+        node = BagPlayer(args.bag, rate=args.rate, topics=args.topics, remap=remap,
+                         loop=args.loop, clock_hz=args.clock, start_offset=args.start_offset)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        started = time.monotonic()
+        while not stop.is_set() and time.monotonic() - started < args.delay:
+            executor.spin_once(timeout_sec=0.05)
+        if args.wait_for_subscribers is not None and not stop.is_set():
+            deadline = time.monotonic() + args.wait_for_subscribers
+            while (not stop.is_set() and time.monotonic() < deadline
+                   and not node.wait_for_subscribers(0.0)):
+                executor.spin_once(timeout_sec=0.05)
+        if not stop.is_set():
+            node.play()
+        while not stop.is_set() and not node.done and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+        if node.error is not None:
+            status = 1
+    except (BagError, ValueError) as exc:
+        print(f"ilc-replay: {exc}", file=sys.stderr)
+        status = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,262 @@
+"""Bag player: timing, rate, selection, remapping, loop, /clock, restored QoS, rosbags bags, CLI.
+
+Real rclpy over DDS on ROS_DOMAIN_ID 72 (localhost discovery only); bags are real files written
+by bag_io's writer or by the independent ``rosbags`` rosbag2 writer.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from ilc_recording.bag_io import BagError, BagWriter
+from ilc_recording.bag_qos import TopicQos
+from ilc_recording.recorder import LATCHED
+from ilc_recording.replay import BagPlayer, parse_remap
+from ilc_ros_common.conversions import diagnostic_msg, joint_state_msg, reference_to_msg
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from robot_path.reference import JointReference
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as RosbagsWriter
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+DOMAIN_ID = 72
+JOINTS = ("a", "b")
+TRAJ = "/joint_trajectory_controller/joint_trajectory"
+JS = "/joint_states"
+DIAG = "/diagnostics"
+CLOCK = "/clock"
+MS = 1_000_000
+T0 = 5_000 * 1_000 * MS  # bag start, ns (like a system-time recording)
+LATCHED_SUB = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ALL_SUB = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def reference() -> JointTrajectory:
+    t = np.linspace(0.0, 0.3, 4)
+    q = np.column_stack([t, -t])
+    return reference_to_msg(JointReference(JOINTS, t, q, effort=q * 2))
+
+
+def js(k: int) -> JointState:
+    q = np.array([float(k), -float(k)])
+    return joint_state_msg(JOINTS, 0.04 * k, q, q, q)
+
+
+def bag_messages() -> list[tuple[str, object, int]]:
+    """Bag content: reference at 0, joint states every 40 ms from 20 ms, recorded /clock every
+    80 ms from 40 ms (distinctive stamps, sec >= 1000), diagnostics at 310 ms; log times ns.
+    Messages are >= 20 ms apart."""
+    out: list[tuple[str, object, int]] = [(TRAJ, reference(), T0)]
+    out += [(JS, js(k), T0 + (20 + 40 * k) * MS) for k in range(16)]
+    out += [(CLOCK, Clock(clock=Time(sec=1000 + k)), T0 + (40 + 80 * k) * MS) for k in range(7)]
+    out.append((DIAG, diagnostic_msg(0.3, "learner", "", "ok", "done", {"k": 1}), T0 + 310 * MS))
+    return sorted(out, key=lambda m: m[2])
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp("replay") / "run_000.mcap"
+    qos = {TRAJ: LATCHED, JS: TopicQos(history="keep_all", depth=0), DIAG: TopicQos(depth=100),
+           CLOCK: TopicQos()}
+    with BagWriter(path) as w:
+        for topic, msg, t in bag_messages():
+            w.write_message(topic, msg, t, qos[topic])
+    return path
+
+
+class Sink:
+    """Subscriptions recording (topic, monotonic ns, message) in arrival order."""
+
+    def __init__(self, ros, topics: dict[str, tuple[type, QoSProfile]],
+                 name: str = "sink") -> None:
+        self.node = ros.add(rclpy.create_node(name, context=ros.context))
+        self.got: list[tuple[str, int, object]] = []
+        self._lock = threading.Lock()
+        for topic, (cls, qos) in topics.items():
+            self.node.create_subscription(cls, topic, self._cb(topic), qos)
+
+    def _cb(self, topic):
+        def cb(msg) -> None:
+            with self._lock:
+                self.got.append((topic, time.monotonic_ns(), msg))
+        return cb
+
+    def of(self, topic: str) -> list:
+        with self._lock:
+            return [m for t, _, m in self.got if t == topic]
+
+
+SINK_TOPICS = {TRAJ: (JointTrajectory, LATCHED_SUB), JS: (JointState, ALL_SUB),
+               DIAG: (DiagnosticArray, ALL_SUB), CLOCK: (Clock, ALL_SUB)}
+
+
+@pytest.mark.parametrize("rate", [1.0, 2.0])
+def test_replay_keeps_order_and_timing_scaled_by_rate(ros, bag, rate):
+    sink = Sink(ros, SINK_TOPICS)
+    player = ros.add(BagPlayer(bag, rate=rate, context=ros.context))
+    assert player.wait_for_subscribers(5.0)
+    time.sleep(0.2)  # the sink's readers match the player's writers too
+    player.play()
+    assert player.wait(5.0) and player.error is None
+    sent = bag_messages()
+    assert ros.wait_for(lambda: len(sink.got) == len(sent), 3.0), len(sink.got)
+    assert [(t, m) for t, _, m in sink.got] == [(t, m) for t, m, _ in sent]
+    arrival = np.array([a for _, a, _ in sink.got], float)
+    expected = np.array([t for _, _, t in sent], float)
+    err_ms = ((arrival - arrival[0]) - (expected - expected[0]) / rate) / 1e6
+    assert np.abs(err_ms).max() < 30.0, err_ms.round(1)
+    span = (arrival[-1] - arrival[0]) / ((expected[-1] - expected[0]) / rate)
+    assert span == pytest.approx(1.0, abs=0.08)
+    assert player.published == {TRAJ: 1, JS: 16, DIAG: 1, CLOCK: 7}
+
+
+def test_topic_selection_and_remap(ros, bag):
+    sink = Sink(ros, {"/replayed/joint_states": (JointState, ALL_SUB), **SINK_TOPICS})
+    player = ros.add(BagPlayer(bag, rate=4.0, topics=["joint_states", TRAJ],
+                               remap=parse_remap(["joint_states:=/replayed/joint_states"]),
+                               context=ros.context))
+    assert player.count_publishers(DIAG) == 0 and player.count_publishers(JS) == 0
+    assert player.wait_for_subscribers(5.0)
+    time.sleep(0.2)
+    player.play()
+    assert player.wait(5.0)
+    assert ros.wait_for(lambda: len(sink.of("/replayed/joint_states")) == 16, 3.0)
+    assert sink.of("/replayed/joint_states") == [js(k) for k in range(16)]
+    assert sink.of(TRAJ) == [reference()]
+    time.sleep(0.1)
+    assert sink.of(JS) == [] and sink.of(DIAG) == [] and sink.of(CLOCK) == []
+    assert set(player.published) == {JS, TRAJ}
+
+
+def test_bad_arguments_raise_clear_errors(ros, bag):
+    with pytest.raises(BagError, match=r"topics \['/nope'\] are not in"):
+        BagPlayer(bag, topics=["/nope"], context=ros.context)
+    with pytest.raises(BagError, match=r"remapped topics \['/typo'\]"):
+        BagPlayer(bag, remap={"typo": "/x"}, context=ros.context)
+    with pytest.raises(ValueError, match=r"rate 0\.0 must be positive"):
+        BagPlayer(bag, rate=0.0, context=ros.context)
+    with pytest.raises(ValueError, match="OLD:=NEW"):
+        parse_remap(["joint_states=/x"])
+    with pytest.raises(BagError, match="does not exist"):
+        BagPlayer(bag.with_name("missing.mcap"), context=ros.context)
+
+
+def test_transient_local_reference_reaches_a_late_subscriber(ros, bag):
+    player = ros.add(BagPlayer(bag, rate=8.0, topics=[TRAJ, JS], context=ros.context))
+    player.play()
+    assert player.wait(5.0) and player.published[TRAJ] == 1
+    late = Sink(ros, {TRAJ: (JointTrajectory, LATCHED_SUB), JS: (JointState, ALL_SUB)}, "late")
+    assert ros.wait_for(lambda: len(late.of(TRAJ)) == 1, 3.0)
+    assert late.of(TRAJ) == [reference()]
+    time.sleep(0.2)
+    assert late.of(JS) == []  # volatile topics are gone, as on the original system
+
+
+def test_clock_published_instead_of_recorded_clock(ros, bag):
+    sink = Sink(ros, {CLOCK: (Clock, ALL_SUB), JS: (JointState, ALL_SUB)})
+    player = ros.add(BagPlayer(bag, rate=1.0, clock_hz=50.0, context=ros.context))
+    assert CLOCK not in player.published
+    assert player.wait_for_subscribers(5.0, [JS])
+    assert ros.wait_for(lambda: player.count_subscribers(CLOCK) > 0)
+    time.sleep(0.2)
+    player.play()
+    assert player.wait(5.0)
+    assert ros.wait_for(lambda: len(sink.of(JS)) == 16, 3.0)
+    stamps = np.array([c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in sink.of(CLOCK)])
+    assert not any(1000 <= c.clock.sec < 1007 for c in sink.of(CLOCK))  # not the recorded one
+    assert np.all(np.diff(stamps) > 0)
+    assert T0 <= stamps[0] < T0 + 25 * MS
+    assert T0 + 600 * MS <= stamps[-1] <= T0 + 640 * MS  # ticks stop with the last message
+    assert 28 <= stamps.size <= 34  # 620 ms at 50 Hz: 32 ticks
+
+
+def test_loop_from_start_offset(ros, bag):
+    sink = Sink(ros, {JS: (JointState, ALL_SUB), TRAJ: (JointTrajectory, LATCHED_SUB)})
+    player = ros.add(BagPlayer(bag, rate=8.0, loop=True, start_offset=0.3, topics=[JS, TRAJ],
+                               context=ros.context))
+    assert player.wait_for_subscribers(5.0)
+    time.sleep(0.2)
+    player.play()
+    tail = [js(k) for k in range(16) if 20 + 40 * k >= 300]
+    assert ros.wait_for(lambda: len(sink.of(JS)) >= 2 * len(tail), 5.0)
+    player.stop()
+    assert player.done  # stop() joined the playback thread
+    got = sink.of(JS)
+    assert got[: 2 * len(tail)] == tail + tail
+    assert sink.of(TRAJ) == []  # recorded before the offset
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3],
+                         ids=["mcap", "sqlite3"])
+def test_rosbags_written_bag_plays(ros, tmp_path, storage):
+    store = get_typestore(Stores.ROS2_JAZZY)
+    JointStateR = store.types["sensor_msgs/msg/JointState"]
+    HeaderR = store.types["std_msgs/msg/Header"]
+    TimeR = store.types["builtin_interfaces/msg/Time"]
+    TrajR = store.types["trajectory_msgs/msg/JointTrajectory"]
+    inf = QosTime(9223372036, 854775807)
+    latched = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
+                  inf, inf, QosLiveliness.AUTOMATIC, inf, False)
+    bag_dir = tmp_path / "rosbags_bag"
+    with RosbagsWriter(bag_dir, version=9, storage_plugin=storage) as w:
+        c_js = w.add_connection(JS, "sensor_msgs/msg/JointState", typestore=store)
+        c_tr = w.add_connection(TRAJ, "trajectory_msgs/msg/JointTrajectory", typestore=store,
+                                offered_qos_profiles=[latched])
+        header = HeaderR(stamp=TimeR(sec=0, nanosec=0), frame_id="")
+        w.write(c_tr, T0, store.serialize_cdr(TrajR(header=header, joint_names=list(JOINTS),
+                                                    points=[]), TrajR.__msgtype__))
+        for k in range(5):
+            v = np.array([k, 2.0 * k])
+            msg = JointStateR(header=HeaderR(stamp=TimeR(sec=k, nanosec=0), frame_id=""),
+                              name=list(JOINTS), position=v, velocity=v, effort=-v)
+            w.write(c_js, T0 + (k + 1) * 30 * MS, store.serialize_cdr(msg, JointStateR.__msgtype__))
+    sink = Sink(ros, {JS: (JointState, ALL_SUB)})
+    player = ros.add(BagPlayer(bag_dir, rate=2.0, context=ros.context))
+    assert player.wait_for_subscribers(5.0, [JS])
+    time.sleep(0.2)
+    player.play()
+    assert player.wait(5.0) and player.error is None
+    assert ros.wait_for(lambda: len(sink.of(JS)) == 5, 3.0)
+    assert [list(m.effort) for m in sink.of(JS)] == [[-k, -2.0 * k] for k in range(5)]
+    assert [m.header.stamp.sec for m in sink.of(JS)] == list(range(5))
+    late = Sink(ros, {TRAJ: (JointTrajectory, LATCHED_SUB)}, "late")  # QoS restored
+    assert ros.wait_for(lambda: len(late.of(TRAJ)) == 1, 3.0)
+    assert list(late.of(TRAJ)[0].joint_names) == list(JOINTS)
+
+
+CLI = "import sys; from ilc_recording.replay import main; sys.exit(main(sys.argv[1:]))"
+
+
+def test_cli_plays_with_remap_and_reports_bad_topics(ros, bag):
+    env = ros.env()
+    sink = Sink(ros, {"/cli/joint_states": (JointState, ALL_SUB)})
+    proc = subprocess.run(
+        [sys.executable, "-c", CLI, str(bag), "--rate", "4", "--topics", "/joint_states",
+         "--remap", "/joint_states:=/cli/joint_states", "--wait-for-subscribers", "5",
+         "--delay", "0.2"], env=env, capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 0, proc.stderr
+    assert ros.wait_for(lambda: len(sink.of("/cli/joint_states")) == 16, 3.0)
+    assert sink.of("/cli/joint_states") == [js(k) for k in range(16)]
+    bad = subprocess.run([sys.executable, "-c", CLI, str(bag), "--topics", "/nope"], env=env,
+                         capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 1 and "topics ['/nope'] are not in" in bad.stderr

@@ -1,0 +1,173 @@
+"""Array <-> ROS message conversion (standard messages only; imports messages, never rclpy).
+
+Contract (DESIGN.md section 3):
+
+* reference: ``trajectory_msgs/JointTrajectory``; points at the controller period with positions,
+  velocities, accelerations and effort = feed-forward torque (N m); ``header.stamp`` zero = start
+  now; strictly increasing ``time_from_start``; last point at rest.
+* joint states: ``sensor_msgs/JointState``; effort = applied torque, N m.
+* model correction alpha(s): ``std_msgs/Float64MultiArray``, self-describing through its layout:
+  ``dim[0]`` = path samples (label ``"s"``, size M), ``dim[1]`` = columns (label
+  ``"s,<joint_1>,...,<joint_n>"``, size n+1; column 0 is the path coordinate s in [0, 1], the
+  others alpha in N m); ``data_offset`` = learning iteration the correction was computed from
+  (the run it is tied to). Row-major data, ``M * (n + 1)`` values.
+* ``diagnostic_msgs/DiagnosticArray``: one DiagnosticStatus per report, figures as key/values.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from robot_path.path_correction import CorrectionError, PathCorrection
+from robot_path.reference import JointReference, ReferenceError
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+ALPHA_S_LABEL = "s"
+
+
+def seconds_to_duration(t: float) -> Duration:
+    """``builtin_interfaces/Duration`` of ``t`` seconds (rounded to the nanosecond)."""
+    ns = round(t * 1e9)
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def duration_to_seconds(d: Duration) -> float:
+    return d.sec + d.nanosec * 1e-9
+
+
+def time_to_seconds(t: Time) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+def seconds_to_time(t: float) -> Time:
+    ns = round(t * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def reference_to_msg(ref: JointReference, frame_id: str = "") -> JointTrajectory:
+    """JointTrajectory of a reference (stamp zero: start on receipt)."""
+    msg = JointTrajectory()
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(ref.joint_names)
+    pts = []
+    vel, acc, eff = ref.velocities, ref.accelerations, ref.effort
+    for k in range(ref.t.size):
+        p = JointTrajectoryPoint()
+        p.positions = ref.positions[k].tolist()
+        if vel is not None:
+            p.velocities = vel[k].tolist()
+        if acc is not None:
+            p.accelerations = acc[k].tolist()
+        if eff is not None:
+            p.effort = eff[k].tolist()
+        p.time_from_start = seconds_to_duration(float(ref.t[k]))
+        pts.append(p)
+    msg.points = pts
+    return msg
+
+
+def _field_array(points, name: str, n: int) -> np.ndarray | None:
+    lengths = {len(getattr(p, name)) for p in points}
+    if lengths == {0}:
+        return None
+    if len(lengths) != 1 or lengths != {n}:
+        bad = next(i for i, p in enumerate(points) if len(getattr(p, name)) != n)
+        raise ReferenceError(f"point {bad} has {len(getattr(points[bad], name))} {name}, "
+                             f"expected {n} (one per joint)")
+    return np.array([getattr(p, name) for p in points], dtype=float)
+
+
+def msg_to_reference(msg: JointTrajectory) -> JointReference:
+    """Arrays of a JointTrajectory; raises ReferenceError on inconsistent point sizes."""
+    n = len(msg.joint_names)
+    pts = msg.points
+    if not pts:
+        raise ReferenceError("trajectory has no points")
+    if n == 0:
+        raise ReferenceError("trajectory has no joint names")
+    pos = _field_array(pts, "positions", n)
+    if pos is None:
+        raise ReferenceError("trajectory points have no positions")
+    t = np.array([duration_to_seconds(p.time_from_start) for p in pts])
+    return JointReference(tuple(msg.joint_names), t, pos, _field_array(pts, "velocities", n),
+                          _field_array(pts, "accelerations", n), _field_array(pts, "effort", n))
+
+
+def joint_state_msg(names: tuple[str, ...], stamp_s: float, q: np.ndarray, qd: np.ndarray,
+                    effort: np.ndarray) -> JointState:
+    """JointState with position rad, velocity rad/s, effort N m, stamped at ``stamp_s`` (s)."""
+    msg = JointState()
+    msg.header.stamp = seconds_to_time(stamp_s)
+    msg.name = list(names)
+    msg.position = q.tolist()
+    msg.velocity = qd.tolist()
+    msg.effort = effort.tolist()
+    return msg
+
+
+def correction_to_msg(corr: PathCorrection) -> Float64MultiArray:
+    """Float64MultiArray of a correction (layout in the module docstring)."""
+    m, n = corr.alpha.shape
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label=ALPHA_S_LABEL, size=m, stride=m * (n + 1)),
+        MultiArrayDimension(label=",".join(["s", *corr.joint_names]), size=n + 1, stride=n + 1),
+    ]
+    msg.layout.data_offset = max(int(corr.iteration), 0)
+    msg.data = np.column_stack([corr.s, corr.alpha]).ravel().tolist()
+    return msg
+
+
+def msg_to_correction(msg: Float64MultiArray) -> PathCorrection:
+    """PathCorrection of a Float64MultiArray; raises CorrectionError on a malformed layout."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].label != ALPHA_S_LABEL:
+        raise CorrectionError("model correction needs a 2-D layout with dim[0].label 's' "
+                              f"(got {[d.label for d in dims]})")
+    cols = dims[1].label.split(",")
+    if cols[0] != "s" or len(cols) != dims[1].size or dims[1].size < 2:
+        raise CorrectionError(f"model correction dim[1] label '{dims[1].label}' must list 's' and "
+                              f"the joint names ({dims[1].size} columns)")
+    m, w = dims[0].size, dims[1].size
+    data = np.asarray(msg.data, dtype=float)
+    if data.size != m * w:
+        raise CorrectionError(f"model correction holds {data.size} values, layout says {m}x{w}")
+    table = data.reshape(m, w)
+    return PathCorrection(table[:, 0], table[:, 1:], tuple(cols[1:]), int(msg.layout.data_offset))
+
+
+LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,
+          "error": DiagnosticStatus.ERROR, "stale": DiagnosticStatus.STALE}
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return repr(float(v)) if math.isfinite(v) else str(float(v))
+    return str(v)
+
+
+def diagnostic_msg(stamp_s: float, name: str, hardware_id: str, level: str, message: str,
+                   values: dict) -> DiagnosticArray:
+    """DiagnosticArray with one status; ``values`` become KeyValue pairs (floats via repr)."""
+    arr = DiagnosticArray()
+    arr.header.stamp = seconds_to_time(stamp_s)
+    st = DiagnosticStatus(level=LEVELS[level], name=name, message=message, hardware_id=hardware_id)
+    st.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
+    arr.status = [st]
+    return arr
+
+
+def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
+    """Key/value pairs of a DiagnosticStatus as a dict."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def diagnostic_level(level: bytes | int | DiagnosticStatus) -> int:
+    """A DiagnosticStatus level as an int, 0 OK .. 3 STALE (rclpy gives it as 1-byte ``bytes``)."""
+    lv = level.level if isinstance(level, DiagnosticStatus) else level
+    return int.from_bytes(lv, "little") if isinstance(lv, bytes) else int(lv)

@@ -1,0 +1,297 @@
+"""conversions: arrays <-> standard ROS messages (references, corrections, times, diagnostics)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticStatus
+from ilc_ros_common.conversions import (
+    correction_to_msg,
+    diagnostic_msg,
+    diagnostic_values,
+    duration_to_seconds,
+    msg_to_correction,
+    msg_to_reference,
+    reference_to_msg,
+    seconds_to_duration,
+    seconds_to_time,
+    time_to_seconds,
+)
+from robot_path.path_correction import CorrectionError, PathCorrection
+from robot_path.reference import JointReference, ReferenceError
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+NAMES = ("shoulder", "elbow")
+
+
+def _reference(**changes) -> JointReference:
+    t = np.array([0.0, 0.002, 0.004, 0.25])
+    rng = np.random.default_rng(3)
+    base = {"joint_names": NAMES, "t": t, "positions": rng.normal(size=(4, 2)),
+            "velocities": rng.normal(size=(4, 2)), "accelerations": rng.normal(size=(4, 2)),
+            "effort": rng.normal(size=(4, 2))}
+    base.update(changes)
+    return JointReference(**base)
+
+
+def _stamp_ns(d) -> int:
+    return d.sec * 1_000_000_000 + d.nanosec
+
+
+# --- references -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("absent", [(), ("velocities",), ("accelerations",), ("effort",),
+                                    ("velocities", "accelerations", "effort")])
+def test_reference_round_trip(absent):
+    ref = _reference(**{name: None for name in absent})
+    msg = reference_to_msg(ref, frame_id="world")
+    assert msg.header.frame_id == "world"
+    assert _stamp_ns(msg.header.stamp) == 0  # start on receipt
+    assert list(msg.joint_names) == list(NAMES)
+    assert len(msg.points) == ref.t.size
+    for name in ("velocities", "accelerations", "effort"):
+        sizes = {len(getattr(p, name)) for p in msg.points}
+        assert sizes == ({0} if name in absent else {2}), name
+    assert [_stamp_ns(p.time_from_start) for p in msg.points] == [0, 2_000_000, 4_000_000,
+                                                                   250_000_000]
+
+    back = msg_to_reference(msg)
+    assert back.joint_names == NAMES
+    np.testing.assert_allclose(back.t, ref.t, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(back.positions, ref.positions)
+    for name in ("velocities", "accelerations", "effort"):
+        if name in absent:
+            assert getattr(back, name) is None, name
+        else:
+            np.testing.assert_array_equal(getattr(back, name), getattr(ref, name))
+
+
+def _trajectory(names=NAMES, points=None) -> JointTrajectory:
+    if points is None:
+        points = [{"positions": [0.0, 0.1]}, {"positions": [0.2, 0.3]}]
+    msg = JointTrajectory(joint_names=list(names))
+    for k, fields in enumerate(points):
+        p = JointTrajectoryPoint(**fields)
+        p.time_from_start = Duration(sec=k, nanosec=0)
+        msg.points.append(p)
+    return msg
+
+
+@pytest.mark.parametrize("msg, message", [
+    (_trajectory(points=[]), "trajectory has no points"),
+    (_trajectory(names=()), "trajectory has no joint names"),
+    (_trajectory(points=[{"velocities": [0.0, 0.0]}, {"velocities": [0.0, 0.0]}]),
+     "trajectory points have no positions"),
+    (_trajectory(points=[{"positions": [0.0, 0.1]}, {"positions": [0.2]}]),
+     r"point 1 has 1 positions, expected 2 \(one per joint\)"),
+    (_trajectory(points=[{"positions": [0.0, 0.1, 0.2]}, {"positions": [0.2, 0.3, 0.4]}]),
+     r"point 0 has 3 positions, expected 2"),
+    (_trajectory(points=[{"positions": [0.0, 0.1], "velocities": [1.0, 1.0]},
+                         {"positions": [0.2, 0.3]}]),
+     r"point 1 has 0 velocities, expected 2"),
+    (_trajectory(points=[{"positions": [0.0, 0.1]},
+                         {"positions": [0.2, 0.3], "accelerations": [1.0, 1.0]}]),
+     r"point 0 has 0 accelerations, expected 2"),
+    (_trajectory(points=[{"positions": [0.0, 0.1], "effort": [1.0]},
+                         {"positions": [0.2, 0.3], "effort": [1.0]}]),
+     r"point 0 has 1 effort, expected 2"),
+])
+def test_msg_to_reference_rejects_inconsistent_messages(msg, message):
+    with pytest.raises(ReferenceError, match=message):
+        msg_to_reference(msg)
+
+
+def test_msg_to_reference_reads_time_from_start():
+    msg = _trajectory()
+    msg.points[1].time_from_start = Duration(sec=1, nanosec=500_000_000)
+    ref = msg_to_reference(msg)
+    np.testing.assert_allclose(ref.t, [0.0, 1.5], rtol=0, atol=1e-12)
+    assert ref.duration == pytest.approx(1.5, abs=1e-12)
+    assert ref.velocities is None and ref.accelerations is None and ref.effort is None
+
+
+# --- model corrections ------------------------------------------------------------------------
+
+def _correction(iteration: int = 7) -> PathCorrection:
+    s = np.array([0.0, 0.3, 0.75, 1.0])
+    alpha = np.array([[0.5, -1.0], [0.25, 2.0], [-3.5, 0.125], [1e-3, -7.0]])
+    return PathCorrection(s, alpha, NAMES, iteration)
+
+
+def test_correction_round_trip_keeps_grid_values_names_and_iteration():
+    corr = _correction(iteration=7)
+    msg = correction_to_msg(corr)
+    d0, d1 = msg.layout.dim
+    assert (d0.label, d0.size, d0.stride) == ("s", 4, 12)
+    assert (d1.label, d1.size, d1.stride) == ("s,shoulder,elbow", 3, 3)
+    assert msg.layout.data_offset == 7
+    assert len(msg.data) == 12
+    # Row-major: row k is (s_k, alpha_k...).
+    assert list(msg.data[3:6]) == [0.3, 0.25, 2.0]
+
+    back = msg_to_correction(msg)
+    assert back.joint_names == NAMES
+    assert back.iteration == 7
+    np.testing.assert_array_equal(back.s, corr.s)
+    np.testing.assert_array_equal(back.alpha, corr.alpha)
+
+
+def test_correction_without_iteration_is_sent_as_iteration_zero():
+    # data_offset is unsigned: "no iteration" (-1) cannot be carried and becomes 0.
+    msg = correction_to_msg(PathCorrection.zero(NAMES, samples=3))
+    assert msg.layout.data_offset == 0
+    back = msg_to_correction(msg)
+    assert back.iteration == 0
+    np.testing.assert_array_equal(back.alpha, np.zeros((3, 2)))
+
+
+def _correction_msg(dims, data, offset=1) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=lab, size=size, stride=0) for lab, size in dims]
+    msg.layout.data_offset = offset
+    msg.data = [float(v) for v in data]
+    return msg
+
+
+GOOD_DATA = [0.0, 1.0, 2.0, 1.0, 3.0, 4.0]  # two rows: s, shoulder, elbow
+
+
+def test_correction_msg_helper_builds_a_valid_message():
+    corr = msg_to_correction(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], GOOD_DATA))
+    np.testing.assert_array_equal(corr.alpha, [[1.0, 2.0], [3.0, 4.0]])
+
+
+@pytest.mark.parametrize("dims, data, message", [
+    ([("s", 6)], GOOD_DATA, r"needs a 2-D layout with dim\[0\]\.label 's' \(got \['s'\]\)"),
+    ([], [], r"needs a 2-D layout .*\(got \[\]\)"),
+    ([("s", 1), ("s,shoulder,elbow", 3), ("x", 2)], GOOD_DATA,
+     r"2-D layout .*\(got \['s', 's,shoulder,elbow', 'x'\]\)"),
+    ([("t", 2), ("s,shoulder,elbow", 3)], GOOD_DATA,
+     r"dim\[0\]\.label 's' \(got \['t', 's,shoulder,elbow'\]\)"),
+    ([("s", 2), ("q,shoulder,elbow", 3)], GOOD_DATA,
+     r"dim\[1\] label 'q,shoulder,elbow' must list 's' and the joint names \(3 columns\)"),
+    ([("s", 2), ("s,shoulder", 3)], GOOD_DATA,
+     r"dim\[1\] label 's,shoulder' must list 's' and the joint names \(3 columns\)"),
+    ([("s", 3), ("s,shoulder,elbow", 2)], GOOD_DATA,
+     r"dim\[1\] label 's,shoulder,elbow' must list 's' .*\(2 columns\)"),
+    ([("s", 6), ("s", 1)], GOOD_DATA, r"dim\[1\] label 's' must list 's' .*\(1 columns\)"),
+    ([("s", 3), ("s,shoulder,elbow", 3)], GOOD_DATA,
+     r"holds 6 values, layout says 3x3"),
+    ([("s", 2), ("s,shoulder,elbow", 3)], GOOD_DATA[:-1],
+     r"holds 5 values, layout says 2x3"),
+])
+def test_msg_to_correction_rejects_malformed_layouts(dims, data, message):
+    with pytest.raises(CorrectionError, match=message):
+        msg_to_correction(_correction_msg(dims, data))
+
+
+def test_msg_to_correction_rejects_bad_contents_by_joint():
+    data = list(GOOD_DATA)
+    data[5] = math.nan  # elbow at the second sample
+    with pytest.raises(CorrectionError, match=r"alpha of joint 'elbow' at path sample 1"):
+        msg_to_correction(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], data))
+    data = [0.5, 1.0, 2.0, 0.2, 3.0, 4.0]  # s decreasing
+    with pytest.raises(CorrectionError, match="increase strictly"):
+        msg_to_correction(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], data))
+
+
+# --- times ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("seconds, sec, nanosec", [
+    (0.0, 0, 0),
+    (1.5, 1, 500_000_000),
+    (0.002, 0, 2_000_000),
+    (1.9999999999, 2, 0),            # rounds up across the second: carry into sec
+    (2.9999999994, 2, 999_999_999),  # rounds down: no carry
+    (2.5e-10, 0, 0),                 # below half a nanosecond
+    (7.5e-10, 0, 1),                 # above half a nanosecond
+    (1_000_000.123456789, 1_000_000, 123_456_789),
+])
+def test_seconds_to_duration_and_time_round_to_the_nanosecond(seconds, sec, nanosec):
+    for conv in (seconds_to_duration, seconds_to_time):
+        msg = conv(seconds)
+        assert (msg.sec, msg.nanosec) == (sec, nanosec), conv.__name__
+        assert 0 <= msg.nanosec < 1_000_000_000
+
+
+def test_seconds_to_duration_negative_keeps_nanosec_in_range():
+    d = seconds_to_duration(-0.25)
+    assert (d.sec, d.nanosec) == (-1, 750_000_000)
+    assert duration_to_seconds(d) == pytest.approx(-0.25, abs=1e-12)
+
+
+@pytest.mark.parametrize("seconds", [1_700_000_000.25, 2_000_000_000.5, 4_000_000_000.75])
+def test_seconds_to_time_epoch_scale_stamps(seconds):
+    # Wall-clock scale stamps (Time.sec is unsigned 32 bit, so past 2^31 s still fits): the
+    # whole seconds are exact and the fraction is right to well under a microsecond (the double
+    # itself resolves ~0.5 us there).
+    t = seconds_to_time(seconds)
+    assert isinstance(t, Time)
+    assert t.sec == math.floor(seconds)
+    assert 0 <= t.nanosec < 1_000_000_000
+    assert abs(t.nanosec - (seconds - math.floor(seconds)) * 1e9) < 1_000
+    if seconds < 2**31:
+        d = seconds_to_duration(seconds)
+        assert (d.sec, d.nanosec) == (t.sec, t.nanosec)
+
+
+@pytest.mark.parametrize("seconds", [0.0, 0.001, 1.25, 12.3456789, 86_400.000000001])
+def test_seconds_round_trip(seconds):
+    assert duration_to_seconds(seconds_to_duration(seconds)) == pytest.approx(seconds, abs=1e-9)
+    assert time_to_seconds(seconds_to_time(seconds)) == pytest.approx(seconds, abs=1e-9)
+
+
+# --- diagnostics ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("level, expected", [
+    ("ok", DiagnosticStatus.OK), ("warn", DiagnosticStatus.WARN),
+    ("error", DiagnosticStatus.ERROR), ("stale", DiagnosticStatus.STALE)])
+def test_diagnostic_msg_levels(level, expected):
+    arr = diagnostic_msg(12.5, "robot_sim: run", "planar2", level, "done", {})
+    assert len(arr.status) == 1
+    st = arr.status[0]
+    assert st.level == expected
+    assert (st.name, st.hardware_id, st.message) == ("robot_sim: run", "planar2", "done")
+    assert (arr.header.stamp.sec, arr.header.stamp.nanosec) == (12, 500_000_000)
+    assert diagnostic_values(st) == {}
+
+
+def test_diagnostic_msg_levels_are_distinct_and_ordered():
+    levels = [diagnostic_msg(0.0, "n", "h", lv, "", {}).status[0].level
+              for lv in ("ok", "warn", "error", "stale")]
+    assert [int.from_bytes(b, "little") for b in levels] == [0, 1, 2, 3]
+
+
+def test_diagnostic_msg_unknown_level_is_rejected():
+    with pytest.raises(KeyError):
+        diagnostic_msg(0.0, "n", "h", "fatal", "", {})
+
+
+def test_diagnostic_values_format_floats_exactly_and_non_finite_plainly():
+    third = 1.0 / 3.0
+    values = {"iteration": 3, "third": third, "tiny": 1.25e-17, "big": 6.02e23,
+              "inf": math.inf, "ninf": -math.inf, "nan": math.nan, "status": "optimal",
+              "flag": True}
+    kv = diagnostic_values(diagnostic_msg(0.0, "n", "h", "ok", "", values).status[0])
+    assert list(kv) == list(values)  # order kept
+    assert kv["iteration"] == "3"
+    assert kv["third"] == "0.3333333333333333"
+    assert float(kv["third"]) == third  # repr: no digits lost
+    assert float(kv["tiny"]) == 1.25e-17 and float(kv["big"]) == 6.02e23
+    assert (kv["inf"], kv["ninf"], kv["nan"]) == ("inf", "-inf", "nan")
+    assert float(kv["inf"]) == math.inf and math.isnan(float(kv["nan"]))
+    assert kv["status"] == "optimal"
+    assert kv["flag"] == "True"
+
+
+def test_diagnostic_values_format_numpy_floats_as_plain_numbers():
+    # np.float64 is a float; its figure must stay parseable by float() on the receiving side.
+    values = {"x": np.float64(0.1), "y": np.float64(np.inf), "n": np.int64(4)}
+    kv = diagnostic_values(diagnostic_msg(0.0, "n", "h", "ok", "", values).status[0])
+    assert float(kv["x"]) == 0.1
+    assert kv["y"] == "inf"
+    assert kv["n"] == "4"
