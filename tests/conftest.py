@@ -3,7 +3,7 @@
 Each test gets its own rclpy :class:`~rclpy.context.Context` on its own ``ROS_DOMAIN_ID`` (80-99,
 one per test, so test files can run side by side), one ``SingleThreadedExecutor`` spinning all of
 the test's nodes on a background thread, and a :class:`Probe` node that records what the nodes
-publish. Clean-up order (DESIGN.md section 5): executor shutdown -> join thread -> destroy nodes ->
+publish. Clean-up order (docs/architecture.md): executor shutdown -> join thread -> destroy nodes ->
 shut the context down. A callback that raises ends the spin thread; :attr:`RosHarness.error`
 keeps the exception, so "the node survived" is checked by :meth:`RosHarness.assert_alive`.
 
@@ -189,7 +189,7 @@ class RosHarness:
 
 @pytest.fixture
 def ros_env(monkeypatch, tmp_path_factory) -> None:
-    """DDS discovery on this machine only (DESIGN.md section 5), ROS logs under the test tmp."""
+    """DDS discovery on this machine only (docs/architecture.md), ROS logs under the test tmp."""
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not os.environ.get("ROS_LOG_DIR"):
         monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path_factory.getbasetemp() / "ros_log"))

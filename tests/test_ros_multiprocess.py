@@ -53,7 +53,7 @@ def shm_segments() -> set[str]:
 
 def remove_stale_segments(before: set[str]) -> list[str]:
     """Remove segments created since ``before`` whose lock no live process holds: a SIGKILLed
-    node leaves its segment behind (DESIGN.md section 5). Port segments are shared and kept."""
+    node leaves its segment behind (docs/architecture.md). Port segments are shared and kept."""
     removed = []
     for name in sorted(shm_segments() - before):
         lock = SHM / f"{name}_el"

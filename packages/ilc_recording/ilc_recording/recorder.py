@@ -110,7 +110,7 @@ _CDR_ENDIAN = {b"\x00\x00": ">", b"\x00\x01": "<"}  # CDR_BE, CDR_LE encapsulati
 @dataclass(frozen=True)
 class TopicSpec:
     """A topic to record: name (relative names resolve in the recorder's namespace),
-    ``pkg/msg/Type`` and the QoS its publishers offer by contract (DESIGN.md section 3)."""
+    ``pkg/msg/Type`` and the QoS its publishers offer by contract (docs/architecture.md)."""
 
     name: str
     type_name: str

@@ -543,7 +543,7 @@ def shm_segments(pid: int | str) -> set[str]:
 
 def remove_orphan_segments(candidates: set[str]) -> None:
     """Delete those of ``candidates`` whose owner is dead, with their ``_el`` lock files: what a
-    SIGKILLed participant leaves (DESIGN.md section 5). Fast DDS holds an flock on ``<seg>_el``
+    SIGKILLed participant leaves (docs/architecture.md). Fast DDS holds an flock on ``<seg>_el``
     while the segment's owner lives (the check ``fastdds shm clean`` makes)."""
     for seg in candidates:
         lock = Path(seg + "_el")

@@ -1,6 +1,6 @@
 """Array <-> ROS message conversion (standard messages only; imports messages, never rclpy).
 
-Contract (DESIGN.md section 3):
+Contract (docs/architecture.md):
 
 * reference: ``trajectory_msgs/JointTrajectory``; points at the controller period with positions,
   velocities, accelerations and effort = feed-forward torque (N m); ``header.stamp`` zero = start

@@ -1,6 +1,6 @@
 """``main()`` helper for the ILC nodes: Jazzy init/spin/shutdown with clean SIGINT/SIGTERM.
 
-rclpy's default signal handling aborted at exit in 3 of 4 runs here (DESIGN.md section 5), so the
+rclpy's default signal handling aborted at exit in 3 of 4 runs here (docs/architecture.md), so the
 nodes install their own handler (``SignalHandlerOptions.NO``) that stops the executor.
 """
 

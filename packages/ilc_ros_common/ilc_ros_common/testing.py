@@ -1,6 +1,6 @@
 """pytest plugin (``-p ilc_ros_common.testing``): a ROS harness on a private domain.
 
-Real rclpy over DDS, discovery on localhost only (DESIGN.md section 5). Each test module that
+Real rclpy over DDS, discovery on localhost only (docs/architecture.md). Each test module that
 uses ROS sets ``DOMAIN_ID`` (its own id in 70-79); ``ros`` is a :class:`RosHarness` on that
 domain (own context, one SingleThreadedExecutor spinning in a thread), ``make_ros`` makes more
 (another domain, or a params file for the nodes). Clean-up order: executor shutdown -> join

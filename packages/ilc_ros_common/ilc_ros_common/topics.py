@@ -1,4 +1,4 @@
-"""Topic names (relative, remappable) and QoS profiles of the ILC system (DESIGN.md section 3)."""
+"""Topic names (relative, remappable) and QoS profiles of the ILC system (docs/architecture.md)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """A joint reference (what a JointTrajectory carries) as arrays, and its validation.
 
-The checks follow the JointTrajectoryController contract (DESIGN.md section 3): the expected joint
+The checks follow the JointTrajectoryController contract (docs/architecture.md): the expected joint
 names, consistent array sizes, finite values, strictly increasing ``time_from_start``, the last
 point at rest and positions inside the joint limits.
 """

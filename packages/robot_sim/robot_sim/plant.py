@@ -6,7 +6,7 @@ timestep) with contacts and MuJoCo actuators disabled: the joint torque is writt
 ``tau = sat(tau_ff + kp (q_r - q_m) + kd (qd_r - qd_m))`` and holds it for one step (zero-order
 hold). The reference is interpolated like ros2_controllers' JTC (``robot_path.jtc_interpolation``).
 
-Sample pairing (DESIGN.md section 5): sample ``k`` at ``t_k = k dt`` holds ``q(t_k)``,
+Sample pairing (docs/architecture.md): sample ``k`` at ``t_k = k dt`` holds ``q(t_k)``,
 ``qd(t_k)`` (measured) and the torque applied from ``t_k`` to ``t_k + dt``, so that
 ``tau_m[k]`` (noise-free) equals MuJoCo's inverse dynamics at ``(q_k, qd_k, (qd_(k+1) - qd_k)/dt)``.
 

@@ -1,0 +1,87 @@
+"""The package layering of docs/architecture.md, checked on the source: who may import whom.
+
+Each rule reads the ``import`` statements of every module of a package (its tests excluded) with
+``ast`` and fails naming the module and the import that breaks the rule.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ROOT / "packages"
+PROJECT = ("robot_path", "ilc_ros_common", "topt_planner", "ilc_learner", "robot_sim",
+           "ilc_recording", "ilc_experiment")
+#: Project packages each package may import (besides itself).
+ALLOWED = {
+    "robot_path": set(),
+    "ilc_ros_common": {"robot_path"},
+    "topt_planner": {"robot_path", "ilc_ros_common"},
+    "ilc_learner": {"robot_path", "ilc_ros_common"},
+    "robot_sim": {"robot_path", "ilc_ros_common"},
+    "ilc_recording": {"ilc_ros_common"},
+    "ilc_experiment": set(PROJECT) - {"ilc_experiment"},
+}
+#: Modules that are ROS adapters (nodes, ROS commands and plumbing); all others are pure.
+ROS_MODULE = re.compile(r"(_node|recorder|replay|ros_experiment|bag_report|diagnostics_collector"
+                        r"|bag_io|bag_qos|msg_definitions|node_main|parameters|topics"
+                        r"|conversions|testing|[a-z_]+_contract)\.py$")
+ROS_ROOTS = {"rclpy", "rcl_interfaces", "builtin_interfaces"}  # ament_index: file lookup only
+
+
+def imported_roots(path: Path) -> set[str]:
+    """Top-level names of every module ``path`` imports (absolute imports only)."""
+    roots = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            roots.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            roots.add(node.module.split(".")[0])
+    return roots
+
+
+def modules(package: str) -> list[Path]:
+    return sorted((PACKAGES / package / package).rglob("*.py"))
+
+
+@pytest.mark.parametrize("package", PROJECT)
+def test_package_imports_only_what_it_may(package):
+    """A package imports only the project packages below it in docs/architecture.md."""
+    bad = [f"{m.relative_to(ROOT)} imports {r}" for m in modules(package)
+           for r in imported_roots(m) & set(PROJECT) - ALLOWED[package] - {package}]
+    assert bad == []
+
+
+@pytest.mark.parametrize("package", PROJECT)
+def test_algorithms_import_no_ros(package):
+    """Pure modules (everything but nodes and ROS plumbing) import no ROS package."""
+    bad = []
+    for m in modules(package):
+        if ROS_MODULE.search(m.name):
+            continue
+        ros = {r for r in imported_roots(m)
+               if r in ROS_ROOTS or r.endswith("_msgs") or r == "ilc_ros_common"}
+        bad += [f"{m.relative_to(ROOT)} imports {r}" for r in sorted(ros)]
+    assert bad == []
+
+
+def test_shared_core_imports_no_ros_at_all():
+    """robot_path is usable without ROS: none of its modules imports a ROS package."""
+    bad = [f"{m.name}: {r}" for m in modules("robot_path") for r in imported_roots(m)
+           if r in ROS_ROOTS or r.endswith("_msgs")]
+    assert bad == []
+
+
+def test_nothing_cites_files_outside_the_repository():
+    """Code, tests and docs cite only files inside the repository."""
+    pattern = re.compile(r"\.\./shared|DESIGN\.md")
+    files = [p for base in ("packages", "tests", "docs", "benchmarks") for p in
+             (ROOT / base).rglob("*") if p.suffix in {".py", ".md", ".yaml", ".xml", ".json"}
+             and ".egg-info" not in str(p)] + [ROOT / "README.md"]
+    bad = [str(p.relative_to(ROOT)) for p in files if p.is_file() and p != Path(__file__)
+           and pattern.search(p.read_text(errors="replace"))]
+    assert bad == []
