@@ -4,46 +4,15 @@ Files: ``<output_dir>/run_<iteration:03d>.mcap`` (format in :mod:`ilc_recording.
 with the metadata record ``ilc_run`` = scenario, iteration, revision, ``end_reason``,
 ``complete``, ``message_count`` and any extra values given (e.g. ``scenario_params``).
 
-Run boundaries and message routing (several runs can be open at once):
-
-* A run starts when a reference arrives on the trajectory topic; the reference is part of the
-  run it starts, and its ``header.stamp`` is the run's start time S (zero: unknown). Its
-  iteration is the ``data_offset`` of the last model correction seen plus one
-  (``first_iteration`` before any correction; the correction topic is transient local, so a
-  recorder started between runs still learns it), or the previous run's iteration plus one if
-  that is larger. Start the recorder before the planner publishes to get exact numbering.
-* A run is complete when the model correction tied to it (``data_offset`` == its iteration)
-  has arrived (``end_reason: correction``, ``complete: true``). Its file is finished once its
-  last joint states are in too: when a joint state is routed to a newer run (joint states
-  arrive in stamp order, so none of its own is still on the way), else once ``grace`` s
-  (wall) pass after the correction without a message of its own, or at stop. The recorder
-  may lag behind the learner on the 1 kHz joint states, so samples the learner used can
-  arrive after its correction.
-* The next reference can arrive before the correction (learner and planner are different
-  publishers, so the planner's reference i+1, sent on receipt of correction i, can overtake
-  it). The older run then stays open while the new one records, until its correction arrives,
-  a correction of a later iteration arrives (they come in order from one learner), or
-  ``grace`` s (wall) pass without a message of its own (``superseded``, ``complete: false``).
-* Each message goes to one file, by content where that is unambiguous:
-
-  - model correction: the open run whose iteration is its ``data_offset``;
-  - ``diagnostic_msgs/DiagnosticArray``: the open run whose iteration is the statuses'
-    ``iteration`` value (all statuses that have one must agree); a value above every open run's
-    iteration belongs to a run not started yet (kept for the next run);
-  - ``sensor_msgs/JointState`` (``header.stamp``) and ``rosgraph_msgs/Clock`` (its time) at
-    time t: the newest open run with S <= t + ``stamp_tolerance`` (or with unknown S), else the
-    oldest open run; so run i keeps its samples after S_i + duration (post-roll, idle) until
-    the next run's start;
-  - everything else, and messages whose content names no open run: the newest open run still
-    waiting for its correction, else kept for the next run.
-
-  Messages kept for the next run (e.g. those between one run's file and the next reference)
-  are routed again when it starts (they open its file, unless they name a still later run),
-  so no recorded message is lost; those still kept at stop go to
-  ``pending_<next iteration:03d>.mcap``. Stopping finishes every open run
-  (``stopped``, or ``correction`` if its correction is in).
-* An existing file is never overwritten: a second run with the same iteration (a restarted
-  learner) is written as ``run_<iteration:03d>_<k>.mcap``.
+Run boundaries and message routing (which message goes to which run, when a run's file is
+finished, what happens to messages of no open run) are :class:`ilc_recording.run_router.RunRouter`;
+this node classifies each received message (reference, correction, diagnostics, joint state,
+clock, other) with the key the rules need (the reference's and joint states' ``header.stamp``,
+the correction's ``data_offset``, the diagnostics' iteration value), feeds it to the router and
+carries out the file actions it answers with. Start the recorder before the planner publishes
+to get exact numbering (the correction topic is transient local, so a recorder started between
+runs still learns the last iteration). An existing file is never overwritten: a second run with
+the same iteration (a restarted learner) is written as ``run_<iteration:03d>_<k>.mcap``.
 
 Files are written as ``.mcap.part`` and renamed when finished, so killing the recorder (even
 with SIGKILL) loses at most the runs still open (the one in progress, and the previous one until
@@ -73,6 +42,7 @@ from functools import partial
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
@@ -95,6 +65,16 @@ from ilc_recording.bag_io import BagError, BagWriter, run_metadata
 from ilc_recording.bag_qos import TopicQos, qos_from_profile
 from ilc_recording.msg_definitions import message_class, normalize_type_name
 from ilc_recording.ros_cli import split_ros_args
+from ilc_recording.run_router import (
+    DEFAULT_GRACE_S,
+    DEFAULT_STAMP_TOLERANCE_S,
+    Action,
+    Finish,
+    MessageKind,
+    Open,
+    RunRouter,
+    Write,
+)
 
 LATCHED = qos_from_profile(TRAJECTORY_QOS)
 #: What the simulator offers on /clock (rclpy's default publisher profile, depth 10).
@@ -102,15 +82,13 @@ CLOCK_QOS = TopicQos(history="keep_last", depth=10)
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
-DEFAULT_GRACE_S = 2.0
-DEFAULT_STAMP_TOLERANCE_S = 0.01
 _CDR_ENDIAN = {b"\x00\x00": ">", b"\x00\x01": "<"}  # CDR_BE, CDR_LE encapsulation ids
 
 
 @dataclass(frozen=True)
 class TopicSpec:
     """A topic to record: name (relative names resolve in the recorder's namespace),
-    ``pkg/msg/Type`` and the QoS its publishers offer by contract (DESIGN.md section 3)."""
+    ``pkg/msg/Type`` and the QoS its publishers offer by contract (:mod:`ilc_ros_common.topics`)."""
 
     name: str
     type_name: str
@@ -152,7 +130,8 @@ def diagnostics_iteration(data: bytes) -> int | None:
     deserialize."""
     try:
         msg = deserialize_message(data, DiagnosticArray)
-        found = {int(kv.value) for st in msg.status for kv in st.values if kv.key == "iteration"}
+        found = {int(kv.value) for st in msg.status for kv in st.values
+                 if kv.key == ITERATION_KEY}
     except Exception:  # not a DiagnosticArray, or a non-integer value: no content routing
         return None
     return found.pop() if len(found) == 1 else None
@@ -168,20 +147,6 @@ def unique_run_path(directory: Path, stem: str) -> Path:
         if not path.exists() and not path.with_name(path.name + ".part").exists():
             return path
         k += 1
-
-
-@dataclass
-class _OpenRun:
-    """A run file being written: iteration, reference start S (ns, None if stamp 0), whether
-    its correction is in, joint states routed to it, and the wall deadline (monotonic s) set
-    when it was overtaken by the next reference or got its correction."""
-
-    iteration: int
-    writer: BagWriter
-    start_ns: int | None
-    corrected: bool = False
-    joint_states: int = 0
-    deadline: float | None = None
 
 
 class RunRecorder(Node):
@@ -207,15 +172,13 @@ class RunRecorder(Node):
         self.output_dir = Path(self.declare_parameter("output_dir", str(output_dir)).value)
         self.scenario = str(self.declare_parameter("scenario", scenario).value)
         self.revision = str(self.declare_parameter("revision", revision).value)
-        self._next_iteration = int(
-            self.declare_parameter("first_iteration", int(first_iteration)).value)
         self.compression = str(self.declare_parameter("compression", compression).value)
-        self.grace = float(self.declare_parameter("grace", float(grace)).value)
+        grace = float(self.declare_parameter("grace", float(grace)).value)
         tolerance = float(self.declare_parameter("stamp_tolerance", float(stamp_tolerance)).value)
-        if not (self.grace >= 0.0 and tolerance >= 0.0):
-            raise ValueError(f"grace {self.grace} s and stamp_tolerance {tolerance} s must be "
-                             ">= 0")
-        self._tolerance_ns = round(tolerance * 1e9)
+        self.router: RunRouter[tuple[str, bytes, int]] = RunRouter(
+            first_iteration=int(self.declare_parameter("first_iteration",
+                                                       int(first_iteration)).value),
+            grace_s=grace, stamp_tolerance_s=tolerance)
         self.extra_metadata = {str(k): str(v) for k, v in (metadata or {}).items()}
         self.on_run_finished = on_run_finished
         self.output_dir.mkdir(parents=True, exist_ok=True)
@@ -235,9 +198,7 @@ class RunRecorder(Node):
                                  f"{sorted(self._specs)}")
 
         self._lock = threading.Lock()
-        self._runs: list[_OpenRun] = []  # oldest first
-        self._iteration: int | None = None
-        self._pending: list[tuple[str, bytes, int]] = []
+        self._writers: dict[int, tuple[str, BagWriter]] = {}  # iteration -> (stem, file)
         self.finished_runs: list[Path] = []
         self._subs = [
             self.create_subscription(message_class(spec.type_name), name,
@@ -250,20 +211,25 @@ class RunRecorder(Node):
         self.get_logger().info(f"recording {sorted(self._specs)} into {self.output_dir}")
 
     @property
+    def grace(self) -> float:
+        """Wall s an overtaken run waits for its correction, a corrected one for its tail."""
+        return self.router.grace_s
+
+    @property
     def recording(self) -> bool:
         """True while a run file is open."""
-        return bool(self._runs)
+        return bool(self.open_iterations)
 
     @property
     def open_iterations(self) -> list[int]:
         """Iterations of the open runs, oldest first."""
         with self._lock:
-            return [r.iteration for r in self._runs]
+            return self.router.open_iterations
 
     @property
     def current_iteration(self) -> int | None:
         """Iteration of the newest run (open or not; None before the first run)."""
-        return self._iteration
+        return self.router.current_iteration
 
     def _offered_qos(self, topic: str) -> list[TopicQos]:
         spec = self._specs[topic].qos
@@ -277,119 +243,58 @@ class RunRecorder(Node):
 
     def record(self, topic: str, data: bytes, log_time_ns: int | None = None) -> None:
         """Record the CDR bytes of one message on recorded ``topic`` (what each subscription
-        calls; log time default: the node clock now) and apply the run rules."""
+        calls; log time default: the node clock now) where the run rules say."""
         stamp = self.get_clock().now().nanoseconds if log_time_ns is None else int(log_time_ns)
+        kind, key = self._classify(topic, data)
         with self._lock:
             try:
-                self._expire(time.monotonic())
-                if topic == self.trajectory_topic:
-                    self._start_run(cdr_stamp_ns(data))
-                    self._runs[-1].writer.write(topic, data, stamp)
-                elif topic == self.correction_topic:
-                    self._on_correction(data, stamp)
-                else:
-                    self._write_routed(topic, data, stamp)
+                self._apply(self.router.route(kind, key, (topic, data, stamp), time.monotonic()))
             except (OSError, BagError) as exc:  # e.g. disk full: report, keep the node alive
                 self.get_logger().error(f"recording {topic} into {self.output_dir} failed: "
                                         f"{exc}")
 
-    def _by_iteration(self, k: int | None) -> _OpenRun | None:
-        return next((r for r in self._runs if r.iteration == k), None)
-
-    def _uncorrected(self) -> _OpenRun | None:
-        """Newest open run still waiting for its correction (None: kept for the next run)."""
-        return next((r for r in reversed(self._runs) if not r.corrected), None)
-
-    def _write_routed(self, topic: str, data: bytes, stamp: int) -> None:
-        """Write a message that is neither reference nor correction where it belongs."""
+    def _classify(self, topic: str, data: bytes) -> tuple[MessageKind, int | None]:
+        """The routing kind of a message on ``topic`` and its key (see :class:`MessageKind`)."""
+        if topic == self.trajectory_topic:
+            return MessageKind.REFERENCE, cdr_stamp_ns(data)
+        if topic == self.correction_topic:
+            try:
+                return (MessageKind.CORRECTION,
+                        int(deserialize_message(data, Float64MultiArray).layout.data_offset))
+            except Exception as exc:  # recorded anyway; it just cannot end a run
+                self.get_logger().error(f"model correction does not deserialize: {exc}")
+                return MessageKind.CORRECTION, None
         type_name = self._specs[topic].type_name
-        run = None
-        t = cdr_stamp_ns(data) if type_name in (JOINT_STATE_TYPE, CLOCK_TYPE) else None
-        if t is not None and self._runs:
-            run = next((r for r in reversed(self._runs)
-                        if r.start_ns is None or t + self._tolerance_ns >= r.start_ns),
-                       self._runs[0])
-        elif type_name == DIAGNOSTICS_TYPE and self._runs:
-            k = diagnostics_iteration(data)
-            run = self._by_iteration(k)
-            if run is None and k is not None and k > self._runs[-1].iteration:
-                self._pending.append((topic, data, stamp))  # a run not started yet
-                return
-        if run is None:
-            run = self._uncorrected()
-        if run is None:
-            self._pending.append((topic, data, stamp))
-            return
-        run.writer.write(topic, data, stamp)
-        if run.deadline is not None:
-            # Grace counts from the run's last own message: a recorder lagging the 1 kHz stream
-            # (the simulator runs faster than real time) must not close a run mid-tail.
-            run.deadline = time.monotonic() + self.grace
         if type_name == JOINT_STATE_TYPE:
-            run.joint_states += 1
-            for older in [r for r in self._runs if r.corrected and r.iteration < run.iteration]:
-                self._finish_run(older, "correction", complete=True)  # its samples are in
+            return MessageKind.JOINT_STATE, cdr_stamp_ns(data)
+        if type_name == CLOCK_TYPE:
+            return MessageKind.CLOCK, cdr_stamp_ns(data)
+        if type_name == DIAGNOSTICS_TYPE:
+            return MessageKind.DIAGNOSTICS, diagnostics_iteration(data)
+        return MessageKind.OTHER, None
 
-    def _on_correction(self, data: bytes, stamp: int) -> None:
-        try:
-            k = int(deserialize_message(data, Float64MultiArray).layout.data_offset)
-        except Exception as exc:  # recorded anyway; it just cannot end a run
-            self.get_logger().error(f"model correction does not deserialize: {exc}")
-            k = None
-        run = self._by_iteration(k)
-        if run is None:
-            target = self._uncorrected()
-            if target is None:
-                self._pending.append((self.correction_topic, data, stamp))
+    def _apply(self, actions: list[Action]) -> None:
+        """Carry out the router's actions in order (call with the lock held)."""
+        for action in actions:
+            if isinstance(action, Write):
+                self._writers[action.iteration][1].write(*action.payload)
+            elif isinstance(action, Open):
+                writer = self._open(action.stem, action.iteration)
+                self._writers[action.iteration] = (action.stem, writer)
+                if action.stem.startswith("run_"):
+                    self.get_logger().info(f"run {action.iteration} started: {writer.path}")
+            elif isinstance(action, Finish):
+                self._finish(action)
+            elif action.level == "warning":
+                self.get_logger().warning(action.text)
             else:
-                target.writer.write(self.correction_topic, data, stamp)
-                self.get_logger().warning(f"model correction for iteration {k} during run "
-                                          f"{target.iteration}, which stays open")
-        else:
-            for older in [r for r in self._runs
-                          if r.iteration < run.iteration and not r.corrected]:
-                self._finish_run(older, "superseded", complete=False)
-            run.writer.write(self.correction_topic, data, stamp)
-            run.corrected = True
-            if any(r.joint_states for r in self._runs if r.iteration > run.iteration):
-                self._finish_run(run, "correction", complete=True)
-            else:
-                run.deadline = time.monotonic() + self.grace
-        if k is not None:
-            self._next_iteration = max(self._next_iteration, k + 1)
-
-    def _start_run(self, start_ns: int | None) -> None:
-        prev = self._runs[-1] if self._runs else None
-        if prev is not None and not prev.corrected:
-            prev.deadline = time.monotonic() + self.grace
-            self.get_logger().info(f"run {prev.iteration}: next reference before its model "
-                                   f"correction; waiting up to {self.grace:g} s for it")
-        self._expire(time.monotonic())
-        iteration = self._next_iteration
-        self._next_iteration += 1
-        self._iteration = iteration
-        run = _OpenRun(iteration, self._open(f"run_{iteration:03d}", iteration),
-                       start_ns or None)
-        self._runs.append(run)
-        pending, self._pending = self._pending, []
-        for topic, data, stamp in pending:  # routed again: some may be a later run's
-            self._write_routed(topic, data, stamp)
-        self.get_logger().info(f"run {iteration} started: {run.writer.path}")
-
-    def _expire(self, now: float) -> None:
-        for run in [r for r in self._runs if r.deadline is not None and r.deadline <= now]:
-            if run.corrected:
-                self._finish_run(run, "correction", complete=True)
-            else:
-                self.get_logger().warning(f"run {run.iteration}: no model correction within "
-                                          f"{self.grace:g} s of the next reference")
-                self._finish_run(run, "superseded", complete=False)
+                self.get_logger().info(action.text)
 
     def expire_runs(self) -> None:
         """Finish the runs whose grace expired (called by a steady-clock timer)."""
         with self._lock:
             try:
-                self._expire(time.monotonic())
+                self._apply(self.router.expire(time.monotonic()))
             except (OSError, BagError) as exc:
                 self.get_logger().error(f"finishing a run in {self.output_dir} failed: {exc}")
 
@@ -401,34 +306,24 @@ class RunRecorder(Node):
             writer.add_topic(name, spec.type_name, self._offered_qos(name))
         return writer
 
-    def _finish_run(self, run: _OpenRun, reason: str, complete: bool) -> None:
-        self._runs.remove(run)
-        writer = run.writer
-        writer.metadata.update(end_reason=reason, complete=str(complete).lower(),
+    def _finish(self, action: Finish) -> None:
+        stem, writer = self._writers.pop(action.iteration)
+        writer.metadata.update(end_reason=str(action.reason),
+                               complete=str(action.complete).lower(),
                                message_count=str(writer.message_count))
         path = writer.finish()
         self.finished_runs.append(path)
-        self.get_logger().info(f"run {run.iteration} written to {path} "
-                               f"({writer.message_count} messages, {reason})")
+        if not stem.startswith("run_"):  # the pending file: not a run
+            return
+        self.get_logger().info(f"run {action.iteration} written to {path} "
+                               f"({writer.message_count} messages, {action.reason})")
         if self.on_run_finished is not None:
             self.on_run_finished(path, dict(writer.metadata))
 
     def stop(self) -> None:
-        """Finish the open runs and write the pending messages; idempotent."""
+        """Finish the open runs and write the kept messages; idempotent."""
         with self._lock:
-            for run in list(self._runs):
-                if run.corrected:
-                    self._finish_run(run, "correction", complete=True)
-                else:
-                    self._finish_run(run, "stopped", complete=False)
-            if self._pending:
-                writer = self._open(f"pending_{self._next_iteration:03d}", self._next_iteration)
-                for topic, data, stamp in self._pending:
-                    writer.write(topic, data, stamp)
-                self._pending.clear()
-                writer.metadata.update(end_reason="stopped", complete="false",
-                                       message_count=str(writer.message_count))
-                self.finished_runs.append(writer.finish())
+            self._apply(self.router.stop())
 
     def destroy_node(self) -> None:
         self.stop()

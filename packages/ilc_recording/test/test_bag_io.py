@@ -59,6 +59,7 @@ from ilc_ros_common.conversions import (
     reference_to_msg,
     seconds_to_time,
 )
+from ilc_ros_common.diagnostics_contract import LEARNER_STATUS, PLANNER_STATUS, SIM_STATUS
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, HistoryPolicy
@@ -430,12 +431,12 @@ def test_reference_overtaking_its_correction_keeps_the_run_open_for_it(ros, tmp_
     run0 = [js_at(100.0 + 0.001 * i, 0.0) for i in range(5)]
     clock0 = Clock(clock=seconds_to_time(100.004))
     post0, post_clock0 = js_at(100.6, 0.0), Clock(clock=seconds_to_time(100.6))
-    plan1 = report("topt_planner: plan", iteration=1, duration_s=0.4)
+    plan1 = report(PLANNER_STATUS, iteration=1, duration_s=0.4)
     early1, first1, later1 = js_at(100.995, 1.0), js_at(101.0, 1.0), js_at(101.002, 1.0)
     tail1 = js_at(101.6, 1.0)
-    sim = report("robot_sim: run", run=0)  # no 'iteration': routed by arrival
-    learned0, learned1 = (report("ilc_learner: correction", iteration=i) for i in (0, 1))
-    late = report("ilc_learner: correction", iteration=0)
+    sim = report(SIM_STATUS, run=0)  # no 'iteration': routed by arrival
+    learned0, learned1 = (report(LEARNER_STATUS, iteration=i) for i in (0, 1))
+    late = report(LEARNER_STATUS, iteration=0)
     feed(rec, [(JS, idle0), (TRAJ, ref0), *[(JS, m) for m in run0], (CLOCK, clock0),
                (DIAG, plan1), (TRAJ, ref1)])
     assert rec.open_iterations == [0, 1]

@@ -1,0 +1,280 @@
+"""The recorder's run rules as a pure class: which message belongs to which run, when a run's
+file is finished. No ROS, no files: :class:`RunRouter` takes classified messages and answers
+with :class:`Open` / :class:`Write` / :class:`Finish` / :class:`Note` actions that the recorder
+node (:class:`ilc_recording.recorder.RunRecorder`) carries out in order.
+
+Rules (several runs can be open at once):
+
+* A run starts with a :attr:`MessageKind.REFERENCE` (the reference is part of the run it
+  starts); its key is the reference's ``header.stamp`` in ns, the run's start time S (0 or None:
+  unknown). Its iteration is the iteration of the last correction seen plus one
+  (``first_iteration`` before any correction), or the previous run's iteration plus one if that
+  is larger.
+* A run is complete when its correction (a :attr:`MessageKind.CORRECTION` keyed by the run's
+  iteration) arrives (:attr:`EndReason.CORRECTION`, complete). Its file is finished once its
+  last joint states are in too: when a joint state is routed to a newer run (joint states
+  arrive in stamp order, so none of its own is still on the way), else once ``grace_s`` s pass
+  after the correction without a message of its own, or at :meth:`RunRouter.stop`. A recorder
+  may lag behind the learner on the 1 kHz joint states, so samples the learner used can arrive
+  after its correction.
+* The next reference can arrive before the correction (the planner sends reference i+1 on
+  receipt of correction i, and it can overtake it). The older run then stays open while the new
+  one records, until its correction arrives, a correction of a later iteration arrives (they
+  come in order from one learner), or ``grace_s`` s pass without a message of its own
+  (:attr:`EndReason.SUPERSEDED`, not complete).
+* Each other message goes to one run, by content where that is unambiguous:
+
+  - :attr:`MessageKind.DIAGNOSTICS` keyed by the statuses' iteration: the open run of that
+    iteration; an iteration above every open run's belongs to a run not started yet (kept);
+  - :attr:`MessageKind.JOINT_STATE` and :attr:`MessageKind.CLOCK` keyed by their stamp t (ns):
+    the newest open run with S <= t + ``stamp_tolerance_s`` (or with unknown S), else the
+    oldest open run; so run i keeps its samples after S_i + duration (post-roll, idle) until
+    the next run's start;
+  - everything else, and messages whose key names no open run: the newest open run still
+    waiting for its correction, else kept for the next run.
+
+  Kept messages are routed again when the next run starts (they open its file, unless they
+  name a still later run), so none is lost; those still kept at stop go to a file
+  ``pending_<next iteration:03d>``. Stopping finishes every open run
+  (:attr:`EndReason.STOPPED`, or :attr:`EndReason.CORRECTION` if its correction is in).
+
+Times: ``now`` is a monotonic wall time in s (the grace is wall time); stamps are ns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum, StrEnum
+from typing import Generic, TypeVar
+
+DEFAULT_GRACE_S = 2.0
+DEFAULT_STAMP_TOLERANCE_S = 0.01
+
+P = TypeVar("P")  #: what the caller wants written (e.g. topic, bytes, log time)
+
+
+class MessageKind(Enum):
+    """How a message is routed; the key that goes with it is in brackets."""
+
+    REFERENCE = "reference"  #: starts a run [start stamp, ns, or None]
+    CORRECTION = "correction"  #: completes the run of its iteration [iteration or None]
+    DIAGNOSTICS = "diagnostics"  #: goes to the run of its iteration [iteration or None]
+    JOINT_STATE = "joint_state"  #: goes to the run started at or before its stamp [ns or None]
+    CLOCK = "clock"  #: like a joint state, but does not finish older runs [ns or None]
+    OTHER = "other"  #: goes to the newest run waiting for its correction [ignored]
+
+
+class EndReason(StrEnum):
+    """Why a run's file was finished (the ``end_reason`` metadata value)."""
+
+    CORRECTION = "correction"
+    SUPERSEDED = "superseded"
+    STOPPED = "stopped"
+
+
+@dataclass(frozen=True)
+class Open:
+    """Open a file ``<stem>.mcap`` for ``iteration`` (later actions name it by iteration)."""
+
+    iteration: int
+    stem: str
+
+
+@dataclass(frozen=True)
+class Write(Generic[P]):
+    """Write ``payload`` into the open file of ``iteration``."""
+
+    iteration: int
+    payload: P
+
+
+@dataclass(frozen=True)
+class Finish:
+    """Finish the file of ``iteration``: ``complete`` when its correction is in."""
+
+    iteration: int
+    reason: EndReason
+    complete: bool
+
+
+@dataclass(frozen=True)
+class Note:
+    """A line for the log (``level``: "info" or "warning")."""
+
+    level: str
+    text: str
+
+
+Action = Open | Write | Finish | Note
+
+
+@dataclass
+class _Run:
+    iteration: int
+    start_ns: int | None
+    corrected: bool = False
+    joint_states: int = 0
+    deadline: float | None = None  #: monotonic s; set when overtaken or corrected
+
+
+class RunRouter(Generic[P]):
+    """The run rules of the module docstring. Feed every message to :meth:`route`, call
+    :meth:`expire` now and then (it finishes runs whose grace ran out) and :meth:`stop` at the
+    end; each returns the actions to carry out, in order. Raises ValueError for a negative
+    ``grace_s`` or ``stamp_tolerance_s``."""
+
+    def __init__(self, *, first_iteration: int = 0, grace_s: float = DEFAULT_GRACE_S,
+                 stamp_tolerance_s: float = DEFAULT_STAMP_TOLERANCE_S) -> None:
+        if not (grace_s >= 0.0 and stamp_tolerance_s >= 0.0):
+            raise ValueError(f"grace {grace_s} s and stamp_tolerance {stamp_tolerance_s} s must "
+                             "be >= 0")
+        self.grace_s = float(grace_s)
+        self._tolerance_ns = round(stamp_tolerance_s * 1e9)
+        self._next_iteration = int(first_iteration)
+        self._iteration: int | None = None
+        self._runs: list[_Run] = []  # oldest first
+        self._pending: list[tuple[MessageKind, int | None, P]] = []
+        self._actions: list[Action] = []
+
+    @property
+    def open_iterations(self) -> list[int]:
+        """Iterations of the open runs, oldest first."""
+        return [r.iteration for r in self._runs]
+
+    @property
+    def current_iteration(self) -> int | None:
+        """Iteration of the newest run (open or not; None before the first run)."""
+        return self._iteration
+
+    @property
+    def kept(self) -> int:
+        """Messages kept for the next run."""
+        return len(self._pending)
+
+    def route(self, kind: MessageKind, key: int | None, payload: P, now: float
+              ) -> list[Action]:
+        """Route one message of ``kind`` with its ``key`` (see :class:`MessageKind`)."""
+        self._expire(now)
+        if kind is MessageKind.REFERENCE:
+            self._start_run(key, now)
+            self._emit(Write(self._runs[-1].iteration, payload))
+        elif kind is MessageKind.CORRECTION:
+            self._on_correction(key, payload, now)
+        else:
+            self._route(kind, key, payload, now)
+        return self._take()
+
+    def expire(self, now: float) -> list[Action]:
+        """Finish the runs whose grace ran out by ``now``."""
+        self._expire(now)
+        return self._take()
+
+    def stop(self) -> list[Action]:
+        """Finish every open run, then write the kept messages to a ``pending_`` file;
+        idempotent."""
+        for run in list(self._runs):
+            self._finish(run, EndReason.CORRECTION if run.corrected else EndReason.STOPPED)
+        if self._pending:
+            k = self._next_iteration
+            self._emit(Open(k, f"pending_{k:03d}"))
+            for _kind, _key, payload in self._pending:
+                self._emit(Write(k, payload))
+            self._pending.clear()
+            self._emit(Finish(k, EndReason.STOPPED, complete=False))
+        return self._take()
+
+    # -- rules ---------------------------------------------------------------------------------
+
+    def _emit(self, action: Action) -> None:
+        self._actions.append(action)
+
+    def _take(self) -> list[Action]:
+        out, self._actions = self._actions, []
+        return out
+
+    def _by_iteration(self, k: int | None) -> _Run | None:
+        return next((r for r in self._runs if r.iteration == k), None)
+
+    def _uncorrected(self) -> _Run | None:
+        """Newest open run still waiting for its correction (None: kept for the next run)."""
+        return next((r for r in reversed(self._runs) if not r.corrected), None)
+
+    def _route(self, kind: MessageKind, key: int | None, payload: P, now: float) -> None:
+        """A message that is neither reference nor correction (or one kept for later)."""
+        run = None
+        if kind in (MessageKind.JOINT_STATE, MessageKind.CLOCK) and key is not None \
+                and self._runs:
+            run = next((r for r in reversed(self._runs)
+                        if r.start_ns is None or key + self._tolerance_ns >= r.start_ns),
+                       self._runs[0])
+        elif kind is MessageKind.DIAGNOSTICS and self._runs:
+            run = self._by_iteration(key)
+            if run is None and key is not None and key > self._runs[-1].iteration:
+                self._pending.append((kind, key, payload))  # a run not started yet
+                return
+        if run is None:
+            run = self._uncorrected()
+        if run is None:
+            self._pending.append((kind, key, payload))
+            return
+        self._emit(Write(run.iteration, payload))
+        if run.deadline is not None:
+            # Grace counts from the run's last own message: a recorder lagging the 1 kHz stream
+            # (the simulator runs faster than real time) must not close a run mid-tail.
+            run.deadline = now + self.grace_s
+        if kind is MessageKind.JOINT_STATE:
+            run.joint_states += 1
+            for older in [r for r in self._runs if r.corrected and r.iteration < run.iteration]:
+                self._finish(older, EndReason.CORRECTION)  # its samples are in
+
+    def _on_correction(self, k: int | None, payload: P, now: float) -> None:
+        run = self._by_iteration(k)
+        if run is None:
+            target = self._uncorrected()
+            if target is None:
+                self._pending.append((MessageKind.CORRECTION, k, payload))
+            else:
+                self._emit(Write(target.iteration, payload))
+                self._emit(Note("warning", f"model correction for iteration {k} during run "
+                                           f"{target.iteration}, which stays open"))
+        else:
+            for older in [r for r in self._runs
+                          if r.iteration < run.iteration and not r.corrected]:
+                self._finish(older, EndReason.SUPERSEDED)
+            self._emit(Write(run.iteration, payload))
+            run.corrected = True
+            if any(r.joint_states for r in self._runs if r.iteration > run.iteration):
+                self._finish(run, EndReason.CORRECTION)
+            else:
+                run.deadline = now + self.grace_s
+        if k is not None:
+            self._next_iteration = max(self._next_iteration, k + 1)
+
+    def _start_run(self, start_ns: int | None, now: float) -> None:
+        prev = self._runs[-1] if self._runs else None
+        if prev is not None and not prev.corrected:
+            prev.deadline = now + self.grace_s
+            self._emit(Note("info", f"run {prev.iteration}: next reference before its model "
+                                    f"correction; waiting up to {self.grace_s:g} s for it"))
+        self._expire(now)
+        iteration = self._next_iteration
+        self._next_iteration += 1
+        self._iteration = iteration
+        self._emit(Open(iteration, f"run_{iteration:03d}"))
+        self._runs.append(_Run(iteration, start_ns or None))
+        pending, self._pending = self._pending, []
+        for kind, key, payload in pending:  # routed again: some may be a later run's
+            self._route(kind, key, payload, now)
+
+    def _expire(self, now: float) -> None:
+        for run in [r for r in self._runs if r.deadline is not None and r.deadline <= now]:
+            if run.corrected:
+                self._finish(run, EndReason.CORRECTION)
+            else:
+                self._emit(Note("warning", f"run {run.iteration}: no model correction within "
+                                           f"{self.grace_s:g} s of the next reference"))
+                self._finish(run, EndReason.SUPERSEDED)
+
+    def _finish(self, run: _Run, reason: EndReason) -> None:
+        self._runs.remove(run)
+        self._emit(Finish(run.iteration, reason, complete=reason is EndReason.CORRECTION))

@@ -1,0 +1,207 @@
+"""RunRouter: the recorder's run rules without DDS or files (pure, deterministic times)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+from ilc_recording import run_router
+from ilc_recording.run_router import (
+    EndReason,
+    Finish,
+    MessageKind,
+    Note,
+    Open,
+    RunRouter,
+    Write,
+)
+
+REF, CORR, DIAG = MessageKind.REFERENCE, MessageKind.CORRECTION, MessageKind.DIAGNOSTICS
+JS, CLOCK, OTHER = MessageKind.JOINT_STATE, MessageKind.CLOCK, MessageKind.OTHER
+S = 1_000_000_000  # ns per s
+GRACE = 2.0
+
+
+class Files:
+    """Carries out the router's actions the way the recorder does, into lists."""
+
+    def __init__(self, **kwargs) -> None:
+        self.router: RunRouter[str] = RunRouter(grace_s=GRACE, **kwargs)
+        self.open: dict[int, tuple[str, list[str]]] = {}
+        self.finished: dict[str, tuple[EndReason, bool, list[str]]] = {}
+        self.notes: list[Note] = []
+        self.now = 0.0
+
+    def apply(self, actions) -> None:
+        for a in actions:
+            if isinstance(a, Open):
+                assert a.iteration not in self.open, f"iteration {a.iteration} opened twice"
+                self.open[a.iteration] = (a.stem, [])
+            elif isinstance(a, Write):
+                self.open[a.iteration][1].append(a.payload)
+            elif isinstance(a, Finish):
+                stem, payloads = self.open.pop(a.iteration)
+                self.finished[stem] = (a.reason, a.complete, payloads)
+            else:
+                self.notes.append(a)
+
+    def send(self, kind: MessageKind, key: int | None, payload: str, dt: float = 0.01) -> None:
+        self.now += dt
+        self.apply(self.router.route(kind, key, payload, self.now))
+
+    def wait(self, seconds: float) -> None:
+        self.now += seconds
+        self.apply(self.router.expire(self.now))
+
+    def stop(self) -> None:
+        self.apply(self.router.stop())
+
+
+def test_one_run_after_another_each_in_its_own_file():
+    f = Files()
+    f.send(REF, 10 * S, "ref0")
+    for t in (10, 11, 12):
+        f.send(JS, t * S, f"js0@{t}")
+    f.send(CLOCK, 12 * S, "clock0")
+    f.send(DIAG, 0, "diag0")
+    f.send(CORR, 0, "corr0")
+    f.send(JS, 13 * S, "js0@13")  # the post-roll after the correction still belongs to run 0
+    assert f.router.open_iterations == [0] and not f.finished
+    f.send(DIAG, 1, "plan1")  # the planner's report before its reference: kept for run 1
+    f.send(REF, 14 * S, "ref1")
+    assert f.router.open_iterations == [0, 1]
+    f.send(JS, 14 * S, "js1@14")  # a joint state of run 1: run 0's samples are all in
+    assert f.finished["run_000"] == (EndReason.CORRECTION, True,
+                                     ["ref0", "js0@10", "js0@11", "js0@12", "clock0", "diag0",
+                                      "corr0", "js0@13"])
+    assert f.open[1] == ("run_001", ["plan1", "ref1", "js1@14"])
+    assert f.router.current_iteration == 1
+
+
+def test_overtaken_run_stays_open_until_its_correction():
+    f = Files()
+    f.send(REF, 10 * S, "ref0")
+    f.send(JS, 10 * S, "js0")
+    f.send(REF, 13 * S, "ref1")  # reference 1 overtakes correction 0
+    assert any("next reference before its model correction" in n.text for n in f.notes)
+    f.send(JS, 12 * S, "js0-late")  # stamped before run 1's start: run 0's
+    f.send(JS, 13 * S - S // 200, "js1-early")  # within the stamp tolerance of run 1's start
+    f.send(JS, 13 * S, "js1")
+    f.send(OTHER, None, "other")  # newest run waiting for its correction
+    assert f.router.open_iterations == [0, 1]
+    f.send(CORR, 0, "corr0")  # run 1 already has joint states: run 0 is finished at once
+    assert f.finished["run_000"] == (EndReason.CORRECTION, True,
+                                     ["ref0", "js0", "js0-late", "corr0"])
+    assert f.open[1][1] == ["ref1", "js1-early", "js1", "other"]
+
+
+def test_overtaken_run_without_correction_ends_superseded_after_the_grace():
+    f = Files()
+    f.send(REF, 10 * S, "ref0")
+    f.send(REF, 13 * S, "ref1")
+    f.wait(GRACE - 0.1)
+    assert f.router.open_iterations == [0, 1]
+    f.wait(0.2)
+    assert f.router.open_iterations == [1]
+    assert f.finished["run_000"] == (EndReason.SUPERSEDED, False, ["ref0"])
+    assert any("no model correction within 2 s" in n.text for n in f.notes)
+
+
+def test_a_later_correction_supersedes_the_runs_before_it():
+    f = Files()
+    f.send(REF, 10 * S, "ref0")
+    f.send(REF, 13 * S, "ref1")
+    f.send(CORR, 1, "corr1")
+    assert f.finished["run_000"][:2] == (EndReason.SUPERSEDED, False)
+    assert f.open[1][1] == ["ref1", "corr1"]
+
+
+def test_grace_counts_from_the_runs_last_own_message():
+    f = Files()
+    f.send(REF, 10 * S, "ref0")
+    f.send(CORR, 0, "corr0")
+    for k in range(5):  # a lagging tail: one joint state every 0.8 grace
+        f.wait(0.8 * GRACE)
+        f.send(JS, (11 + k) * S, f"tail{k}")
+    assert f.router.open_iterations == [0]
+    f.wait(GRACE + 0.01)
+    reason, complete, payloads = f.finished["run_000"]
+    assert (reason, complete) == (EndReason.CORRECTION, True)
+    assert payloads[-5:] == [f"tail{k}" for k in range(5)]
+
+
+def test_iterations_follow_the_corrections_and_never_repeat():
+    f = Files(first_iteration=3)
+    f.send(CORR, 6, "corr6")  # a transient-local correction from before the recorder started
+    f.send(REF, 10 * S, "ref7")
+    assert f.open[7] == ("run_007", ["corr6", "ref7"])
+    f.send(REF, 12 * S, "ref8")  # no correction 7 yet: the next iteration all the same
+    assert f.router.open_iterations == [7, 8]
+
+
+def test_diagnostics_go_to_the_run_they_name():
+    f = Files()
+    f.send(REF, 10 * S, "ref0")
+    f.send(CORR, 0, "corr0")
+    f.send(REF, 13 * S, "ref1")
+    f.send(DIAG, 0, "diag0-late")  # the learner's report of run 0 after run 1 started
+    f.send(DIAG, 1, "diag1")
+    f.send(DIAG, 2, "plan2")  # names a run not started yet: kept for it
+    f.send(DIAG, None, "no-iteration")  # newest run still waiting for its correction
+    assert f.open[0][1] == ["ref0", "corr0", "diag0-late"]
+    assert f.open[1][1] == ["ref1", "diag1", "no-iteration"]
+    assert f.router.kept == 1
+    f.send(CORR, 1, "corr1")
+    f.send(REF, 16 * S, "ref2")
+    assert f.open[2][1] == ["plan2", "ref2"]
+
+
+def test_stop_finishes_every_run_and_keeps_the_rest_in_a_pending_file():
+    f = Files()
+    f.send(JS, 1 * S, "idle")  # before any run: kept
+    f.send(REF, 10 * S, "ref0")
+    f.send(CORR, 0, "corr0")
+    f.send(REF, 13 * S, "ref1")
+    f.send(CORR, 5, "corr5")  # names no open run: into the run waiting for its correction
+    assert any("correction for iteration 5 during run 1" in n.text for n in f.notes)
+    f.send(DIAG, 9, "diag9")  # a run not started yet: kept
+    f.stop()
+    assert f.finished["run_000"] == (EndReason.CORRECTION, True, ["idle", "ref0", "corr0"])
+    assert f.finished["run_001"] == (EndReason.STOPPED, False, ["ref1", "corr5"])
+    assert f.finished["pending_006"] == (EndReason.STOPPED, False, ["diag9"])
+    assert not f.open and f.router.kept == 0
+    f.stop()  # idempotent
+    assert len(f.finished) == 3
+
+
+def test_stop_during_a_run_ends_it_stopped():
+    f = Files()
+    f.send(REF, 0, "ref0")  # stamp 0: start unknown, every joint state is its own
+    f.send(JS, 5 * S, "js")
+    f.stop()
+    assert f.finished["run_000"] == (EndReason.STOPPED, False, ["ref0", "js"])
+
+
+@pytest.mark.parametrize("kwargs", [{"grace_s": -1.0}, {"stamp_tolerance_s": -0.1},
+                                    {"grace_s": float("nan")}])
+def test_negative_grace_or_tolerance_is_refused(kwargs):
+    with pytest.raises(ValueError, match="must be >= 0"):
+        RunRouter(**kwargs)
+
+
+def _imported_modules(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    out = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    return out | {n.module for n in ast.walk(tree)
+                  if isinstance(n, ast.ImportFrom) and n.module and n.level == 0}
+
+
+def test_router_needs_no_ros_and_the_package_no_algorithm_package():
+    package = Path(run_router.__file__).parent
+    assert {m.split(".")[0] for m in _imported_modules(package / "run_router.py")} <= {
+        "__future__", "dataclasses", "enum", "typing"}
+    algorithms = {"robot_path", "topt_planner", "ilc_learner", "robot_sim", "ilc_experiment"}
+    for module in package.glob("*.py"):
+        used = {m.split(".")[0] for m in _imported_modules(module)} & algorithms
+        assert not used, f"{module.name} imports {sorted(used)}"
