@@ -24,6 +24,7 @@ from ilc_ros_common.conversions import (
     reference_to_msg,
     seconds_to_time,
 )
+from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
 from rclpy.parameter import Parameter
 from robot_path.measured_run import MeasuredRun
 from robot_path.params import load_params_file, path_from_params, robot_from_params
@@ -37,7 +38,7 @@ INCOMPLETE_DOMAIN_ID = 85
 BAD_STATES_DOMAIN_ID = 86
 ERROR = DiagnosticStatus.ERROR
 OK = DiagnosticStatus.OK
-REPORT = "ilc_learner: correction"
+REPORT = LEARNER_STATUS
 TIMEOUT_S = 0.5
 
 

@@ -17,6 +17,7 @@ import math
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_ros_common.conversions import correction_to_msg, reference_to_msg, seconds_to_time
+from ilc_ros_common.diagnostics_contract import PLANNER_STATUS, SIM_STATUS
 from rclpy.parameter import Parameter
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.path_correction import PathCorrection
@@ -29,8 +30,8 @@ SIM_DOMAIN_ID = 81
 PLANNER_DOMAIN_ID = 82
 ERROR = DiagnosticStatus.ERROR
 OK = DiagnosticStatus.OK
-SIM_REPORT = "robot_sim: run"
-PLAN_REPORT = "topt_planner: plan"
+SIM_REPORT = SIM_STATUS
+PLAN_REPORT = PLANNER_STATUS
 
 
 def _scenario(planar2_file):

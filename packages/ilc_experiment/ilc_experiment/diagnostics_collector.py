@@ -1,8 +1,8 @@
 """Assemble per-iteration records from the nodes' ``/diagnostics`` reports.
 
-Each iteration's figures come from three nodes: the planner (``topt_planner: plan``: duration_s,
-plan_time_s), the simulator (``robot_sim: run``: tracking errors, torque ratio, saturation) and
-the learner (``ilc_learner: correction``: dtau_norm, alpha_norm), each keyed by ``iteration``.
+Each iteration's figures come from three nodes: the planner, the simulator and the learner, each
+status keyed by its iteration (names and value keys:
+:mod:`ilc_ros_common.diagnostics_contract`).
 The same collector serves the live runner and the report rebuilt from recorded MCAP files.
 """
 
@@ -12,18 +12,10 @@ from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
+from ilc_ros_common.diagnostics_contract import ITERATION_KEY, STATUS_FIGURES
 
 from ilc_experiment.summary import IterationRecord
 
-PLANNER = "topt_planner: plan"
-SIM = "robot_sim: run"
-LEARNER = "ilc_learner: correction"
-_FIELDS = {
-    PLANNER: ("duration_s", "plan_time_s"),
-    SIM: ("rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
-          "saturated_fraction"),
-    LEARNER: ("dtau_norm", "alpha_norm"),
-}
 ERROR = 2
 
 
@@ -44,7 +36,7 @@ class DiagnosticsCollector:
 
     def add(self, name: str, level: int, message: str, values: dict[str, str]) -> None:
         """One DiagnosticStatus (``level`` as int: 0 OK, 1 WARN, 2 ERROR)."""
-        if name not in _FIELDS:
+        if name not in STATUS_FIGURES:
             return
         if level >= ERROR:
             self.errors.append(f"{name}: {message}")
@@ -53,14 +45,14 @@ class DiagnosticsCollector:
             self.warnings.append(f"{name}: {message}")
             return
         try:
-            it = int(values["iteration"])
-            figures = {k: float(values[k]) for k in _FIELDS[name]}
+            it = int(values[ITERATION_KEY])
+            figures = {k: float(values[k]) for k in STATUS_FIGURES[name]}
         except (KeyError, ValueError):
             self.warnings.append(f"{name}: report without the expected figures: {message}")
             return
         self.partial.setdefault(it, {}).update(figures)
         self.sources.setdefault(it, set()).add(name)
-        if self.sources[it] == set(_FIELDS) and it not in self._emitted:
+        if self.sources[it] == set(STATUS_FIGURES) and it not in self._emitted:
             self._emitted.add(it)
             self.completed.append(IterationRecord(iteration=it, **self.partial[it]))
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from ilc_experiment.diagnostics_collector import LEARNER, PLANNER, SIM, DiagnosticsCollector
+from ilc_experiment.diagnostics_collector import DiagnosticsCollector
+from ilc_ros_common.diagnostics_contract import LEARNER_STATUS as LEARNER
+from ilc_ros_common.diagnostics_contract import PLANNER_STATUS as PLANNER
+from ilc_ros_common.diagnostics_contract import SIM_STATUS as SIM
 
 
 def _planner(it: int, duration: float = 1.5) -> dict[str, str]:

@@ -27,6 +27,12 @@ from ilc_ros_common.conversions import (
     msg_to_reference,
     time_to_seconds,
 )
+from ilc_ros_common.diagnostics_contract import (
+    ALPHA_NORM_KEY,
+    DTAU_NORM_KEY,
+    ITERATION_KEY,
+    LEARNER_STATUS,
+)
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
@@ -180,11 +186,11 @@ class LearnerNode(Node):
             return
         self.previous = result.correction
         d = result.diagnostics
-        values = {"iteration": p.iteration, "dtau_norm": result.dtau_norm,
-                  "alpha_norm": result.alpha_norm, "samples_used": d.samples_used,
+        values = {ITERATION_KEY: p.iteration, DTAU_NORM_KEY: result.dtau_norm,
+                  ALPHA_NORM_KEY: result.alpha_norm, "samples_used": d.samples_used,
                   "alpha_change_norm": d.alpha_change_norm,
                   "reference_duration_s": d.reference_duration_s}
-        self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, "ilc_learner: correction",
+        self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, LEARNER_STATUS,
                                              self.robot.name, "ok", "learned", values))
         self.pub_corr.publish(correction_to_msg(result.correction))
         self.get_logger().info(f"iteration {p.iteration}: learned alpha from {d.samples_used} "
@@ -208,8 +214,8 @@ class LearnerNode(Node):
     def _error(self, message: str, iteration: int) -> None:
         self.get_logger().error(message)
         stamp = self.buffer[-1][0] if self.buffer else 0.0
-        self.pub_diag.publish(diagnostic_msg(stamp, "ilc_learner: correction", self.robot.name,
-                                             "error", message, {"iteration": iteration}))
+        self.pub_diag.publish(diagnostic_msg(stamp, LEARNER_STATUS, self.robot.name,
+                                             "error", message, {ITERATION_KEY: iteration}))
 
 
 def main(args: list[str] | None = None) -> None:

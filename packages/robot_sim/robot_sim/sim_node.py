@@ -31,6 +31,7 @@ from ilc_ros_common.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
+from ilc_ros_common.diagnostics_contract import ITERATION_KEY, SAMPLES_KEY, SIM_STATUS
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
@@ -204,8 +205,8 @@ class SimNode(Node):
         self.q_hold = run.q_m[-1].copy()
         self.effort_hold = run.tau_m[-1].copy()
         metrics = run_metrics(run, ex.reference, self.robot.limits.effort)
-        values = {"run": self.runs, "iteration": self.runs, "start_time_s": self.run_start,
-                  "samples": run.t.size, **metrics}
+        values = {"run": self.runs, ITERATION_KEY: self.runs, "start_time_s": self.run_start,
+                  SAMPLES_KEY: run.t.size, **metrics}
         self._report("ok", f"run {self.runs} done", values)
         self.get_logger().info(
             f"run {self.runs} done: {run.t.size} samples, rms error "
@@ -223,7 +224,7 @@ class SimNode(Node):
             self.get_logger().error(message)
         elif level == "warn":
             self.get_logger().warn(message)
-        self.pub_diag.publish(diagnostic_msg(self.sim_time, "robot_sim: run", self.robot.name,
+        self.pub_diag.publish(diagnostic_msg(self.sim_time, SIM_STATUS, self.robot.name,
                                              level, message, values))
 
 

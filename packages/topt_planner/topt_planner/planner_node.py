@@ -21,6 +21,12 @@ from ilc_ros_common.conversions import (
     reference_to_msg,
     seconds_to_time,
 )
+from ilc_ros_common.diagnostics_contract import (
+    DURATION_KEY,
+    ITERATION_KEY,
+    PLAN_TIME_KEY,
+    PLANNER_STATUS,
+)
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
@@ -147,18 +153,18 @@ class PlannerNode(Node):
             self._error(f"iteration {iteration}: planning {result.status}: {result.message}",
                         iteration)
             return
-        values = {"iteration": iteration, "status": result.status,
-                  "duration_s": result.duration, "plan_time_s": plan_time_s,
+        values = {ITERATION_KEY: iteration, "status": result.status,
+                  DURATION_KEY: result.duration, PLAN_TIME_KEY: plan_time_s,
                   "solve_time_s": result.solve_time_s, "scp_iterations": result.scp_iterations,
                   "grid_intervals": self.planner.settings.grid_intervals,
                   "scenario": self.scenario}
-        self.pub_diag.publish(diagnostic_msg(self._now_s(), "topt_planner: plan",
+        self.pub_diag.publish(diagnostic_msg(self._now_s(), PLANNER_STATUS,
                                              self.robot.name, "ok", "solved", values))
 
     def _error(self, message: str, iteration: int) -> None:
         self.get_logger().error(message)
-        self.pub_diag.publish(diagnostic_msg(self._now_s(), "topt_planner: plan", self.robot.name,
-                                             "error", message, {"iteration": iteration}))
+        self.pub_diag.publish(diagnostic_msg(self._now_s(), PLANNER_STATUS, self.robot.name,
+                                             "error", message, {ITERATION_KEY: iteration}))
 
 
 def main(args: list[str] | None = None) -> None:
