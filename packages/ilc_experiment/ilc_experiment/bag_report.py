@@ -36,6 +36,7 @@ from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.plots import TorqueTrace
 from ilc_experiment.report import torque_trace
+from ilc_experiment.stop_decision import StopDecision, StopKind
 from ilc_experiment.summary import ExperimentSummary, OracleRecord, json_default
 
 SCENARIO_PARAMS_KEY = "scenario_params"
@@ -60,7 +61,7 @@ def recording_metadata(scenario_params: Mapping[str, Any],
     return out
 
 
-@dataclass
+@dataclass(kw_only=True)
 class RecordedRun:
     """One run read back from its MCAP file."""
 
@@ -108,7 +109,8 @@ def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
     selected = select_run_samples(rows, start, ref.duration, post_roll, dt)
     run = assemble_run(selected, ref.joint_names, start, ref.duration)
     it = int(meta.get("iteration", corr.iteration if corr else -1))
-    return RecordedRun(it, ref, start, run, corr, meta)
+    return RecordedRun(iteration=it, reference=ref, start_s=start, run=run, correction=corr,
+                       metadata=meta)
 
 
 def traces_from_bags(bag_dir: Path, joint_names: tuple[str, ...], iterations: list[int]
@@ -152,18 +154,18 @@ def summary_from_bags(bag_dir: Path) -> ExperimentSummary:
                 for st in m.message.status:
                     col.add_status(st)
     records = col.pop_completed()
-    reason = f"rebuilt from {len(run_files(bag_dir))} MCAP file(s)"
-    converged = False
+    origin = f"rebuilt from {len(run_files(bag_dir))} MCAP file(s)"
+    stop = StopDecision(StopKind.RECORDINGS_END, origin)
     if rule is not None:
         # Apply the experiment's own stop rule: nodes still running while the experiment shut
         # down may have recorded iterations after the one it stopped at.
         for k in range(1, len(records) + 1):
-            stop, why = rule.should_stop(records[:k])
-            if stop:
-                records, converged = records[:k], why.startswith("converged")
-                reason += f"; {why}"
+            decision = rule.should_stop(records[:k])
+            if decision is not None:
+                records, stop = records[:k], decision.with_prefix(f"{origin}; ")
                 break
-    return ExperimentSummary(records, oracle, scenario, "ros", converged, reason)
+    return ExperimentSummary(iterations=records, oracle=oracle, scenario=scenario, mode="ros",
+                             stop=stop)
 
 
 def main(argv: list[str] | None = None) -> int:

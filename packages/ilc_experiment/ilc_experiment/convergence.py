@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ilc_experiment.stop_decision import StopDecision, StopKind
 from ilc_experiment.summary import IterationRecord
 
 
@@ -18,15 +19,18 @@ class StopRule:
     alpha_tol: float = 0.0
     patience: int = 1
 
-    def should_stop(self, records: list[IterationRecord]) -> tuple[bool, str]:
+    def should_stop(self, records: list[IterationRecord]) -> StopDecision | None:
+        """The decision to stop after ``records`` (None: go on)."""
         if len(records) >= self.max_iterations:
-            return True, f"iteration limit ({self.max_iterations}) reached"
+            return StopDecision(StopKind.ITERATION_LIMIT,
+                                f"iteration limit ({self.max_iterations}) reached")
         if self.duration_tol <= 0 or len(records) < self.patience + 1:
-            return False, ""
+            return None
         for prev, cur in zip(records[-self.patience - 1:-1], records[-self.patience:]):
             dt = abs(cur.duration_s - prev.duration_s) / max(prev.duration_s, 1e-12)
             da = abs(cur.alpha_norm - prev.alpha_norm) / max(prev.alpha_norm, 1e-12)
             if dt > self.duration_tol or da > self.alpha_tol:
-                return False, ""
-        return True, (f"converged: duration change < {self.duration_tol:g} and alpha change < "
-                      f"{self.alpha_tol:g} for {self.patience} iteration(s)")
+                return None
+        return StopDecision(StopKind.CONVERGED,
+                            f"converged: duration change < {self.duration_tol:g} and alpha "
+                            f"change < {self.alpha_tol:g} for {self.patience} iteration(s)")

@@ -19,7 +19,7 @@ from ilc_experiment.summary import IterationRecord
 ERROR = 2
 
 
-@dataclass
+@dataclass(kw_only=True)
 class DiagnosticsCollector:
     """Feed it statuses with :meth:`add`; completed iterations come out of :meth:`pop_completed`."""
 

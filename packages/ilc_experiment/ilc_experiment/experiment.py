@@ -18,6 +18,7 @@ from pathlib import Path
 from ilc_experiment.learning_loop import compute_oracle, run_offline
 from ilc_experiment.report import torque_trace, write_report
 from ilc_experiment.scenario import load_scenario
+from ilc_experiment.stop_decision import exit_code
 from ilc_experiment.summary import ExperimentSummary, progress_line, table
 
 
@@ -88,11 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     print(table(summary))
     print(f"stopped: {summary.stop_reason} after {time.monotonic() - t0:.1f} s")
     print("wrote " + ", ".join(str(f) for f in files))
-    ok = bool(summary.iterations) and not summary.stop_reason.startswith(("error", "node",
-                                                                          "no iteration"))
-    if summary.stop_reason.startswith("interrupted"):
-        return 130
-    return 0 if ok else 1
+    return exit_code(summary.stop)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from topt_planner.planner import PlanResult, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
 
 from ilc_experiment.scenario import Scenario
+from ilc_experiment.stop_decision import StopDecision, StopKind
 from ilc_experiment.summary import ExperimentSummary, IterationRecord, OracleRecord
 
 
@@ -93,7 +94,8 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
         plan = planner.plan(correction)
         plan_time = time.perf_counter() - t0
         if not plan.ok:
-            summary.stop_reason = f"iteration {i}: planning {plan.status}: {plan.message}"
+            summary.stop = StopDecision(StopKind.PLANNING_FAILED,
+                                        f"iteration {i}: planning {plan.status}: {plan.message}")
             break
         ref = JointReference.from_samples(robot.joint_names, plan.trajectory)
         plant.reseed(run_seed(p, i))
@@ -106,9 +108,7 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
         result.runs[i] = RunData(ref, run, correction)
         if on_record:
             on_record(rec, summary.oracle)
-        stop, why = rule.should_stop(summary.iterations)
-        if stop:
-            summary.stop_reason = why
-            summary.converged = why.startswith("converged")
+        summary.stop = rule.should_stop(summary.iterations)
+        if summary.stop is not None:
             break
     return result

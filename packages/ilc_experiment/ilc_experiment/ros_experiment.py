@@ -36,6 +36,7 @@ from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.process_group import ProcessGroup
 from ilc_experiment.scenario import Scenario
+from ilc_experiment.stop_decision import StopDecision, StopKind
 from ilc_experiment.summary import ExperimentSummary, OracleRecord, progress_line
 
 NODES = (("robot_sim", "robot_sim.sim_node", False),
@@ -176,29 +177,30 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 last_progress = time.monotonic()
             errors = col.pop_errors()
             if errors:
-                summary.stop_reason = "error reported: " + "; ".join(errors)
+                summary.stop = StopDecision(StopKind.ERROR_REPORTED,
+                                            "error reported: " + "; ".join(errors))
                 echo(summary.stop_reason)
                 break
-            done, why = rule.should_stop(summary.iterations)
-            if done:
-                summary.stop_reason = why
-                summary.converged = why.startswith("converged")
+            summary.stop = rule.should_stop(summary.iterations)
+            if summary.stop is not None:
                 if recorder is not None and summary.iterations:
                     finish_recording(executor, recorder, summary.iterations[-1].iteration)
                 break
             dead = group.dead()
             if dead:
                 name, code, log = dead[0]
-                summary.stop_reason = f"node {name} died (exit code {code})"
+                summary.stop = StopDecision(StopKind.NODE_DIED,
+                                            f"node {name} died (exit code {code})")
                 echo(f"{summary.stop_reason}; last lines of its log:\n{log}")
                 break
             if stop["signal"] is not None:
-                summary.stop_reason = f"interrupted by signal {stop['signal']}"
+                summary.stop = StopDecision(StopKind.INTERRUPTED,
+                                            f"interrupted by signal {stop['signal']}")
                 echo(summary.stop_reason)
                 break
             if time.monotonic() - last_progress > options.stall_timeout_s:
-                summary.stop_reason = (f"no iteration completed for {options.stall_timeout_s:.0f}"
-                                       " s")
+                summary.stop = StopDecision(StopKind.STALLED, "no iteration completed for "
+                                            f"{options.stall_timeout_s:.0f} s")
                 echo(summary.stop_reason)
                 break
     finally:

@@ -7,7 +7,8 @@ summary.json::
                      "dtau_norm", "alpha_norm", "plan_time_s"}, ...],
      "oracle": {"duration_s", "max_torque_ratio"},
      "scenario": {...flat scenario parameters...},
-     "mode": "offline" | "ros", "converged": bool, "stop_reason": str}
+     "mode": "offline" | "ros", "converged": bool, "stop_reason": str,
+     "stop_kind": one of :class:`ilc_experiment.stop_decision.StopKind` or null}
 
 Units: durations and times s, tracking errors rad, torques as ratios of the effort limit,
 dtau_norm / alpha_norm RMS N m.
@@ -23,12 +24,14 @@ from typing import Any
 
 import numpy as np
 
+from ilc_experiment.stop_decision import StopDecision, StopKind
+
 ITERATION_KEYS = ("iteration", "duration_s", "rms_tracking_error_rad", "max_tracking_error_rad",
                   "max_torque_ratio", "saturated_fraction", "dtau_norm", "alpha_norm",
                   "plan_time_s")
 
 
-@dataclass
+@dataclass(kw_only=True)
 class IterationRecord:
     """Figures of one learning iteration (plan i with alpha_(i-1), run i, alpha_i learned)."""
 
@@ -55,14 +58,24 @@ class OracleRecord:
     max_torque_ratio: float
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ExperimentSummary:
+    """An experiment's records, oracle, flat scenario, mode and why it stopped (None: it has
+    not, or ended without a decision)."""
+
     iterations: list[IterationRecord] = field(default_factory=list)
     oracle: OracleRecord | None = None
     scenario: dict[str, Any] = field(default_factory=dict)
     mode: str = "offline"
-    converged: bool = False
-    stop_reason: str = ""
+    stop: StopDecision | None = None
+
+    @property
+    def converged(self) -> bool:
+        return self.stop is not None and self.stop.converged
+
+    @property
+    def stop_reason(self) -> str:
+        return self.stop.reason if self.stop is not None else ""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -72,6 +85,7 @@ class ExperimentSummary:
             "mode": self.mode,
             "converged": self.converged,
             "stop_reason": self.stop_reason,
+            "stop_kind": str(self.stop.kind) if self.stop is not None else None,
         }
 
     def write(self, out_dir: Path) -> Path:
@@ -84,9 +98,11 @@ class ExperimentSummary:
     def read(cls, path: Path) -> ExperimentSummary:
         d = json.loads(Path(path).read_text())
         o = d.get("oracle")
-        return cls([IterationRecord.from_dict(r) for r in d["iterations"]],
-                   OracleRecord(**o) if o else None, d.get("scenario", {}), d.get("mode", ""),
-                   bool(d.get("converged", False)), d.get("stop_reason", ""))
+        kind = d.get("stop_kind")
+        stop = StopDecision(StopKind(kind), d.get("stop_reason", "")) if kind else None
+        return cls(iterations=[IterationRecord.from_dict(r) for r in d["iterations"]],
+                   oracle=OracleRecord(**o) if o else None, scenario=d.get("scenario", {}),
+                   mode=d.get("mode", ""), stop=stop)
 
 
 def json_default(o: Any) -> Any:

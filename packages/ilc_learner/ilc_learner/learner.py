@@ -63,7 +63,7 @@ class RunRejected(ValueError):  # noqa: N818 (the name says what happened to the
     """A measured run (or its reference) cannot be learned from; the message says why and where."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LearnDiagnostics:
     """Figures of one learning step.
 

@@ -48,7 +48,7 @@ class QosFormatError(ValueError):
     """An ``offered_qos_profiles`` string that is not a rosbag2 QoS list."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TopicQos:
     """One QoS profile; policies are rmw short names, durations in ns (0 = rmw default)."""
 

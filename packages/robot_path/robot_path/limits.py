@@ -15,7 +15,7 @@ viscous N m s/rad. ``acceleration``, ``lower``/``upper``, ``coulomb`` and ``visc
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ class LimitsError(ValueError):
     """A limits file is missing joints or holds invalid values."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class JointLimits:
     """Per-joint limits, arrays of shape ``(n,)`` in the order of ``names``."""
 
@@ -63,8 +63,7 @@ class JointLimits:
 
     def scaled(self, effort: float = 1.0) -> JointLimits:
         """Copy with effort limits multiplied by ``effort``."""
-        return JointLimits(self.names, self.effort * effort, self.velocity, self.acceleration,
-                           self.lower, self.upper, self.coulomb, self.viscous)
+        return replace(self, effort=self.effort * effort)
 
 
 def limits_from_dict(data: dict, joint_names: tuple[str, ...]) -> JointLimits:

@@ -9,7 +9,7 @@ to the simulator (a real robot may not report them) and are None when unknown.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 
@@ -23,6 +23,7 @@ class MeasuredRun:
     q_m: np.ndarray
     qd_m: np.ndarray
     tau_m: np.ndarray
+    _: KW_ONLY
     tau_cmd: np.ndarray | None = None
     saturated: np.ndarray | None = None
     q_ref: np.ndarray | None = None

@@ -20,7 +20,7 @@ from robot_path.path import JointPath
 from robot_path.robot_model import RobotModel
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PathCoefficients:
     """Path-dynamics coefficients at points ``s`` (shape ``(K,)``); every array ``(K, n)``.
 

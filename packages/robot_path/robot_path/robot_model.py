@@ -11,7 +11,7 @@ positions rad, velocities rad/s, accelerations rad/s^2, torques N m.
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -89,6 +89,7 @@ class RobotModel:
     name: str
     model: pin.Model
     limits: JointLimits
+    _: KW_ONLY
     coulomb: np.ndarray = field(default_factory=lambda: np.zeros(0))
     viscous: np.ndarray = field(default_factory=lambda: np.zeros(0))
     description: Path | None = None
@@ -153,8 +154,8 @@ class RobotModel:
 
     def with_friction(self, coulomb: np.ndarray, viscous: np.ndarray) -> RobotModel:
         """Copy of this model with other friction coefficients."""
-        return RobotModel(self.name, self.model, self.limits, np.asarray(coulomb, float),
-                          np.asarray(viscous, float), self.description)
+        return RobotModel(self.name, self.model, self.limits, coulomb=np.asarray(coulomb, float),
+                          viscous=np.asarray(viscous, float), description=self.description)
 
 
 def load_robot(
@@ -186,4 +187,4 @@ def load_robot(
     lim = load_limits(limits_path, tuple(model.names[1:]))
     c = lim.coulomb if coulomb is None else np.asarray(coulomb, float)
     v = lim.viscous if viscous is None else np.asarray(viscous, float)
-    return RobotModel(path.stem, model, lim, c, v, path)
+    return RobotModel(path.stem, model, lim, coulomb=c, viscous=v, description=path)

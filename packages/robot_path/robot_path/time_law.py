@@ -64,7 +64,7 @@ class TimeLaw:
         return s, sd, a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SampledTrajectory:
     """Joint trajectory sampled at times ``t`` (``(K,)`` s); joint arrays ``(K, n)``.
 

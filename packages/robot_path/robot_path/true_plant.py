@@ -52,7 +52,7 @@ def _vector(name: str, value: object, size: int | None = None) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlantMismatch:
     """What the true plant has beyond the nominal description.
 

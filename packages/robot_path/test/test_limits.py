@@ -62,5 +62,6 @@ def test_missing_and_extra_joints(tmp_path):
 
 def test_array_shapes_are_checked():
     with pytest.raises(LimitsError, match=r"limit 'velocity' has shape \(3,\), expected \(2,\)"):
-        JointLimits(NAMES, np.ones(2), np.ones(3), np.ones(2), -np.ones(2), np.ones(2),
-                    np.zeros(2), np.zeros(2))
+        JointLimits(names=NAMES, effort=np.ones(2), velocity=np.ones(3),
+                    acceleration=np.ones(2), lower=-np.ones(2), upper=np.ones(2),
+                    coulomb=np.zeros(2), viscous=np.zeros(2))

@@ -34,7 +34,7 @@ class PlantError(RuntimeError):
     """The plant cannot be built from the description, or the simulation diverged."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlantSample:
     """One controller sample: time s, measured ``q_m`` rad / ``qd_m`` rad/s, torques N m (``(n,)``).
 

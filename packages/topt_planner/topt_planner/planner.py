@@ -15,7 +15,7 @@ and a message naming the joint and the path position; no trajectory is produced 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import KW_ONLY, dataclass, field, fields, replace
 
 import numpy as np
 from robot_path.path import JointPath
@@ -41,7 +41,7 @@ def _take(coef: PathCoefficients, index: slice) -> PathCoefficients:
 PLANNER_SOLVERS = ("reachability", "ipopt", "fatrop", "highs")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlannerSettings:
     """Planner options.
 
@@ -112,6 +112,7 @@ class PlanResult:
     ok: bool
     status: str
     message: str
+    _: KW_ONLY
     duration: float = float("nan")
     law: TimeLaw | None = None
     trajectory: SampledTrajectory | None = None
@@ -267,12 +268,14 @@ class TimeOptimalPlanner:
             return PlanResult(False, "infeasible",
                               f"planned duration {law.duration:.6g} s exceeds max_duration "
                               f"{self.settings.max_duration:g} s (almost no torque margin left?)",
-                              law.duration, law, None, self.coefficient_time_s, solve_time,
-                              len(history), extras={"scp_durations": history})
+                              duration=law.duration, law=law,
+                              coefficient_time_s=self.coefficient_time_s,
+                              solve_time_s=solve_time, scp_iterations=len(history),
+                              extras={"scp_durations": history})
         traj = self.sample(law, correction) if sample else None
-        return PlanResult(True, "ok", "solved", law.duration, law, traj,
-                          self.coefficient_time_s, solve_time, len(history),
-                          extras={"scp_durations": history})
+        return PlanResult(True, "ok", "solved", duration=law.duration, law=law, trajectory=traj,
+                          coefficient_time_s=self.coefficient_time_s, solve_time_s=solve_time,
+                          scp_iterations=len(history), extras={"scp_durations": history})
 
     def _solve(self, rows: StageRows) -> ReachabilityResult:
         if self.settings.solver == "reachability":
@@ -287,4 +290,4 @@ class TimeOptimalPlanner:
         effort = self.robot.inverse_dynamics(q, qd, qdd)
         if correction is not None:
             effort = effort + correction.at(s)
-        return SampledTrajectory(t, s, q, qd, qdd, effort)
+        return SampledTrajectory(t=t, s=s, q=q, qd=qd, qdd=qdd, effort=effort)

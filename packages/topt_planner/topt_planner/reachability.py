@@ -33,7 +33,7 @@ sweep is one too), run in a plain loop that mostly evaluates one precomputed pie
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 
 import numpy as np
 
@@ -56,6 +56,7 @@ class ReachabilityResult:
     b: np.ndarray | None
     a: np.ndarray | None
     message: str = ""
+    _: KW_ONLY
     stage: int = -1
     constraints: tuple[str, ...] = ()
     info: dict = field(default_factory=dict)
