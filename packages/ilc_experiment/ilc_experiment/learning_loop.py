@@ -3,7 +3,8 @@
 Iteration i plans with alpha_(i-1) (alpha_(-1) = 0), executes the reference on the MuJoCo true
 plant, and learns alpha_i from the measured run. The oracle is the planner with the true plant's
 model (payload, mass scale, armature, Coulomb = frictionloss, viscous = damping), executed on the
-same plant: its duration T* is what no learning can beat.
+same plant: T* is the shortest plan the true plant can follow within the planned torque (a
+learned plan can be shorter only by needing more torque than planned somewhere: docs/method.md).
 """
 
 from __future__ import annotations

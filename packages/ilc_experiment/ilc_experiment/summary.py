@@ -52,7 +52,8 @@ class IterationRecord:
 
 @dataclass
 class OracleRecord:
-    """The planner with the true plant's model: the duration no learning can beat."""
+    """The planner with the true plant's model, executed on the plant: ``duration_s`` T* is the
+    shortest plan the plant can follow within the planned torque (docs/method.md)."""
 
     duration_s: float
     max_torque_ratio: float

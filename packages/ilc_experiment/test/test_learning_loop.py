@@ -105,3 +105,31 @@ def test_default_path_is_torque_limited_on_30_percent_of_the_grid():
     tol = 1e-6 * (rows.hi[:, torque] - rows.lo[:, torque])
     active = (val >= rows.hi[:, torque] - tol) | (val <= rows.lo[:, torque] + tol)
     assert active.any(axis=1).mean() >= 0.30
+
+
+def test_a_learned_plan_shorter_than_t_star_needs_more_torque_than_planned():
+    """What T* is (docs/method.md, "The oracle"): the shortest plan the true plant can follow
+    within the planned torque. A learned plan shorter than T* is not such a plan: evaluated
+    with the true model (the oracle's) its reference needs more than the planned torque. On
+    this scenario iterations 4 and 7 end below T*."""
+    from robot_path.true_plant import true_plant_model
+    from robot_sim.sim_params import mismatch_from_params
+
+    sc = load_scenario("planar2_payload")
+    res = run_offline(sc, 8)
+    true_robot = true_plant_model(str(sc.robot.description), None,
+                                  mismatch_from_params(sc.params, sc.robot.dof))
+    planned = sc.robot.limits.effort * sc.params["planner.effort_scale"]
+
+    def true_torque_ratio(rd) -> float:
+        ref = rd.reference
+        tau = true_robot.inverse_dynamics(ref.positions, ref.velocities, ref.accelerations)
+        return float(np.max(np.abs(tau) / planned))
+
+    t_star = res.summary.oracle.duration_s
+    # the oracle's own reference: within 2 % (Coulomb's sign flips between grid points)
+    assert true_torque_ratio(res.oracle_run) < 1.02
+    shorter = [r.iteration for r in res.summary.iterations if r.duration_s < t_star]
+    assert shorter, [r.duration_s for r in res.summary.iterations]
+    for i in shorter:
+        assert true_torque_ratio(res.runs[i]) > 1.05, i

@@ -12,7 +12,8 @@ from robot_path.time_law import TimeLaw
 from topt_planner.planner import PlannerSettings, TimeOptimalPlanner
 from topt_planner.verification import dense_limit_ratios
 
-# Limits hold exactly at interval midpoints and within interval_tolerance between them.
+# Limits hold at the interval midpoints (for the averaged end coefficients) and within
+# interval_tolerance at the ends; 1e-4 more for what is left between grid points.
 BOUND = 1.0 + PlannerSettings().interval_tolerance + 1e-4
 
 

@@ -19,8 +19,10 @@ rows at any ``lam``:
   the N = 20000 duration);
 * at the midpoints only (lam = 1/2): O(ds^2) in duration but the limits are exceeded by O(ds)
   between the points (same case: 0.57 %);
-* the default combines both: midpoint rows at the exact limit plus end rows relaxed by
-  ``interval_tolerance`` (5e-4): 0.0017 % above T* with a dense torque ratio of 1.0005.
+* the default combines both: midpoint rows at the limit (the planner gives them the averages
+  of the interval-end coefficients, an O(ds^2) approximation of the midpoint values) plus end
+  rows relaxed by ``interval_tolerance`` (5e-4): 0.0017 % above T* with a dense torque ratio of
+  1.0005.
 
 The velocity limit holds at the nodes and at the interval midpoints through node bounds
 ``b_max`` alone (:func:`node_velocity_bounds`).

@@ -58,9 +58,11 @@ class PlannerSettings:
         interval_tolerance: how far (fraction of the limit) torque and acceleration may exceed
             their limits *between* grid points. 0: the limits hold at both ends of every
             constant-acceleration interval, hence everywhere, but the plan is O(1/N)
-            conservative where the binding limit varies along s. > 0: the exact limits hold at
-            the interval midpoints (second-order accurate durations) and the ends may exceed
-            them by this fraction. Default 5e-4 (dense torque ratio <= 1.0005).
+            conservative where the binding limit varies along s. > 0: the limits are imposed at
+            the interval midpoints with the averages of the interval-end path coefficients
+            (second-order accurate durations; the exact midpoint torque can exceed the limit by
+            O(ds^2), and by the Coulomb term where q' changes sign within the interval) and
+            at the ends relaxed by this fraction. Default 5e-4 (dense torque ratio <= 1.0005).
         max_duration: a plan longer than this (s) is refused instead of sampled (its samples
             at the controller period would not fit in memory).
     """
