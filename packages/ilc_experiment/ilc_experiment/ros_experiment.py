@@ -11,7 +11,6 @@ why), on a timeout or on Ctrl-C. Every child is then stopped (SIGINT, SIGTERM, S
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -21,6 +20,7 @@ from pathlib import Path
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
+from ilc_ros_common.node_main import RosSession
 from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
@@ -28,9 +28,7 @@ from ilc_ros_common.topics import (
     JOINT_STATES_TOPIC,
     TRAJECTORY_TOPIC,
 )
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
@@ -96,28 +94,22 @@ NODE_PUBLISHERS = ((TRAJECTORY_TOPIC, 1), (JOINT_STATES_TOPIC, 1), (CORRECTION_T
                    (DIAGNOSTICS_TOPIC, len(NODES)))
 
 
-def wait_for_nodes(executor: SingleThreadedExecutor, node: Node, group: ProcessGroup,
-                   stop: dict, timeout_s: float) -> bool:
+def wait_for_nodes(session: RosSession, node: Node, group: ProcessGroup,
+                   timeout_s: float) -> bool:
     """Spin until ``node`` has discovered the publishers of all nodes (:data:`NODE_PUBLISHERS`);
     False after ``timeout_s`` s, when a child died or on a signal (the caller reports those)."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if all(node.count_publishers(t) >= k for t, k in NODE_PUBLISHERS):
-            return True
-        if group.dead() or stop["signal"] is not None:
-            return False
-        executor.spin_once(timeout_sec=0.05)
-    return False
+    def ready() -> bool:
+        return all(node.count_publishers(t) >= k for t, k in NODE_PUBLISHERS)
+
+    return session.spin_until(lambda: ready() or group.dead(), timeout_s) and ready()
 
 
-def finish_recording(executor: SingleThreadedExecutor, recorder: RunRecorder, iteration: int,
+def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
                      timeout_s: float = 5.0) -> None:
     """Spin until the recorder has closed run ``iteration`` (its model correction arrived), at
     most ``timeout_s`` s, while the nodes still run: the runner sees the learner's report before
     the correction, and stopping the learner first lost it (the run ended ``stopped``)."""
-    end = time.monotonic() + timeout_s
-    while iteration in recorder.open_iterations and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
+    session.spin_until(lambda: iteration not in recorder.open_iterations, timeout_s)
 
 
 def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptions,
@@ -131,93 +123,77 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     env["PYTHONUNBUFFERED"] = "1"
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
     group = ProcessGroup(env, out_dir / "logs")
-    stop = {"signal": None}
+    # One init/signal/shutdown path with the node processes (ilc_ros_common.node_main): a
+    # signal sets session.signal, the loop below sees it; closing the session destroys the
+    # monitor and the recorder (which finishes its files) and shuts the context down.
+    with RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
+        monitor = session.add(Monitor(context=session.context))
+        recorder = None
+        try:
+            # Nothing is published before its consumers are matched (DDS discovery between two
+            # processes can take seconds): the simulator's clock starts once the learner (and
+            # the recorder) listen to joint_states, the planner publishes iteration 0 once
+            # simulator, learner (and recorder) listen to the reference, and the recorder is
+            # created once this process has discovered every node (else it can miss the first
+            # correction).
+            n_rec = 1 if options.record else 0
+            extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
+                                   "-p", f"sim.wait_for_subscribers:={1 + n_rec}"],
+                     "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}"]}
+            for name, module, sim_time in NODES:
+                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
+                echo(f"started {name} (pid {group.children[-1].proc.pid})")
+            if options.record:
+                from ilc_experiment.bag_report import recording_metadata
 
-    def on_signal(signum, _frame):
-        stop["signal"] = signum
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=options.domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
-    executor = SingleThreadedExecutor(context=ctx)
-    monitor = Monitor(context=ctx)
-    recorder = None
-    nodes = [monitor]
-    try:
-        executor.add_node(monitor)
-        # Nothing is published before its consumers are matched (DDS discovery between two
-        # processes can take seconds): the simulator's clock starts once the learner (and the
-        # recorder) listen to joint_states, the planner publishes iteration 0 once simulator,
-        # learner (and recorder) listen to the reference, and the recorder is created once this
-        # process has discovered every node (else it can miss the first correction).
-        n_rec = 1 if options.record else 0
-        extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
-                               "-p", f"sim.wait_for_subscribers:={1 + n_rec}"],
-                 "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}"]}
-        for name, module, sim_time in NODES:
-            group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
-            echo(f"started {name} (pid {group.children[-1].proc.pid})")
-        if options.record:
-            from ilc_experiment.bag_report import recording_metadata
-
-            wait_for_nodes(executor, monitor, group, stop, options.stall_timeout_s)
-            recorder = RunRecorder(out_dir / "bags", scenario=scenario.name, revision=revision(),
-                                   metadata=recording_metadata(summary.scenario, oracle, rule),
-                                   context=ctx)
-            nodes.append(recorder)
-            executor.add_node(recorder)
-        last_progress = time.monotonic()
-        while True:
-            executor.spin_once(timeout_sec=0.05)
-            col = monitor.collector
-            for rec in col.pop_completed():
-                summary.iterations.append(rec)
-                echo(progress_line(rec, oracle))
-                last_progress = time.monotonic()
-            errors = col.pop_errors()
-            if errors:
-                summary.stop = StopDecision(StopKind.ERROR_REPORTED,
-                                            "error reported: " + "; ".join(errors))
-                echo(summary.stop_reason)
-                break
-            summary.stop = rule.should_stop(summary.iterations)
-            if summary.stop is not None:
-                if recorder is not None and summary.iterations:
-                    finish_recording(executor, recorder, summary.iterations[-1].iteration)
-                break
-            dead = group.dead()
-            if dead:
-                name, code, log = dead[0]
-                summary.stop = StopDecision(StopKind.NODE_DIED,
-                                            f"node {name} died (exit code {code})")
-                echo(f"{summary.stop_reason}; last lines of its log:\n{log}")
-                break
-            if stop["signal"] is not None:
-                summary.stop = StopDecision(StopKind.INTERRUPTED,
-                                            f"interrupted by signal {stop['signal']}")
-                echo(summary.stop_reason)
-                break
-            if time.monotonic() - last_progress > options.stall_timeout_s:
-                summary.stop = StopDecision(StopKind.STALLED, "no iteration completed for "
-                                            f"{options.stall_timeout_s:.0f} s")
-                echo(summary.stop_reason)
-                break
-    finally:
-        codes = group.stop()
-        bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
-        if bad:
-            echo(f"node exit codes: {codes}")
-        # Let the recorder take the last messages, then close its files.
-        t_end = time.monotonic() + 0.3
-        while time.monotonic() < t_end:
-            executor.spin_once(timeout_sec=0.05)
-        executor.shutdown()
-        for n in nodes:
-            if isinstance(n, RunRecorder):
-                n.stop()
-            n.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        for s, h in old.items():
-            signal.signal(s, h)
+                wait_for_nodes(session, monitor, group, options.stall_timeout_s)
+                recorder = session.add(RunRecorder(
+                    out_dir / "bags", scenario=scenario.name, revision=revision(),
+                    metadata=recording_metadata(summary.scenario, oracle, rule),
+                    context=session.context))
+            last_progress = time.monotonic()
+            while True:
+                session.spin_once()
+                col = monitor.collector
+                for rec in col.pop_completed():
+                    summary.iterations.append(rec)
+                    echo(progress_line(rec, oracle))
+                    last_progress = time.monotonic()
+                errors = col.pop_errors()
+                if errors:
+                    summary.stop = StopDecision(StopKind.ERROR_REPORTED,
+                                                "error reported: " + "; ".join(errors))
+                    echo(summary.stop_reason)
+                    break
+                summary.stop = rule.should_stop(summary.iterations)
+                if summary.stop is not None:
+                    if recorder is not None and summary.iterations:
+                        finish_recording(session, recorder, summary.iterations[-1].iteration)
+                    break
+                dead = group.dead()
+                if dead:
+                    name, code, log = dead[0]
+                    summary.stop = StopDecision(StopKind.NODE_DIED,
+                                                f"node {name} died (exit code {code})")
+                    echo(f"{summary.stop_reason}; last lines of its log:\n{log}")
+                    break
+                if session.signal is not None:
+                    summary.stop = StopDecision(StopKind.INTERRUPTED,
+                                                f"interrupted by signal {session.signal}")
+                    echo(summary.stop_reason)
+                    break
+                if time.monotonic() - last_progress > options.stall_timeout_s:
+                    summary.stop = StopDecision(StopKind.STALLED, "no iteration completed for "
+                                                f"{options.stall_timeout_s:.0f} s")
+                    echo(summary.stop_reason)
+                    break
+        finally:
+            codes = group.stop()
+            bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
+            if bad:
+                echo(f"node exit codes: {codes}")
+            # Let the recorder take the last messages before the session closes its files.
+            t_end = time.monotonic() + 0.3
+            while time.monotonic() < t_end:
+                session.spin_once()
     return summary

@@ -199,7 +199,6 @@ class RunRecorder(Node):
 
         self._lock = threading.Lock()
         self._writers: dict[int, tuple[str, BagWriter]] = {}  # iteration -> (stem, file)
-        self.finished_runs: list[Path] = []
         self._subs = [
             self.create_subscription(message_class(spec.type_name), name,
                                      partial(self.record, name),
@@ -211,25 +210,10 @@ class RunRecorder(Node):
         self.get_logger().info(f"recording {sorted(self._specs)} into {self.output_dir}")
 
     @property
-    def grace(self) -> float:
-        """Wall s an overtaken run waits for its correction, a corrected one for its tail."""
-        return self.router.grace_s
-
-    @property
-    def recording(self) -> bool:
-        """True while a run file is open."""
-        return bool(self.open_iterations)
-
-    @property
     def open_iterations(self) -> list[int]:
         """Iterations of the open runs, oldest first."""
         with self._lock:
             return self.router.open_iterations
-
-    @property
-    def current_iteration(self) -> int | None:
-        """Iteration of the newest run (open or not; None before the first run)."""
-        return self.router.current_iteration
 
     def _offered_qos(self, topic: str) -> list[TopicQos]:
         spec = self._specs[topic].qos
@@ -312,7 +296,6 @@ class RunRecorder(Node):
                                complete=str(action.complete).lower(),
                                message_count=str(writer.message_count))
         path = writer.finish()
-        self.finished_runs.append(path)
         if not stem.startswith("run_"):  # the pending file: not a run
             return
         self.get_logger().info(f"run {action.iteration} written to {path} "

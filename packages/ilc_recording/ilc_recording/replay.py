@@ -29,13 +29,10 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-import rclpy
-from ilc_ros_common.node_main import stop_on_signals
+from ilc_ros_common.node_main import RosSession, run_node
 from ilc_ros_common.topics import CLOCK_TOPIC
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ilc_recording.bag_io import BagError, BagReader
@@ -233,7 +230,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``ilc-replay``; returns the exit status (1 on a bad bag or argument)."""
+    """Entry point of ``ilc-replay``; returns the exit status (1 on a bad bag or argument, or
+    when playback failed)."""
     argv = list(sys.argv if argv is None else ["ilc-replay", *argv])
     own, ros_args = split_ros_args(argv)
     args = _parser().parse_args(own)
@@ -242,41 +240,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"ilc-replay: {exc}", file=sys.stderr)
         return 1
-    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = stop_on_signals()
-    node = executor = None
-    status = 0
-    try:
-        node = BagPlayer(args.bag, rate=args.rate, topics=args.topics, remap=remap,
-                         loop=args.loop, clock_hz=args.clock, start_offset=args.start_offset)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        started = time.monotonic()
-        while not stop.is_set() and time.monotonic() - started < args.delay:
-            executor.spin_once(timeout_sec=0.05)
-        if args.wait_for_subscribers is not None and not stop.is_set():
-            deadline = time.monotonic() + args.wait_for_subscribers
-            while (not stop.is_set() and time.monotonic() < deadline
-                   and not node.wait_for_subscribers(0.0)):
-                executor.spin_once(timeout_sec=0.05)
-        if not stop.is_set():
-            node.play()
-        while not stop.is_set() and not node.done and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-        if node.error is not None:
-            status = 1
-    except (BagError, ValueError) as exc:
-        print(f"ilc-replay: {exc}", file=sys.stderr)
-        status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+
+    def play(node: BagPlayer, session: RosSession) -> int:
+        session.spin_for(args.delay)  # discovery
+        if args.wait_for_subscribers is not None and not session.stopped:
+            session.spin_until(lambda: node.wait_for_subscribers(0.0), args.wait_for_subscribers)
+        if session.stopped:
+            return 0
+        node.play()
+        session.spin_until(lambda: node.done)
+        return 1 if node.error is not None else 0
+
+    return run_node(lambda: BagPlayer(args.bag, rate=args.rate, topics=args.topics, remap=remap,
+                                      loop=args.loop, clock_hz=args.clock,
+                                      start_offset=args.start_offset),
+                    ros_args, prog="ilc-replay", body=play)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
-"""Command-line helpers of the node commands (``ilc-record``, ``ilc-replay``); signal handling is
-:func:`ilc_ros_common.node_main.stop_on_signals`."""
+"""Command-line helpers of the node commands (``ilc-record``, ``ilc-replay``); they run through
+:func:`ilc_ros_common.node_main.run_node` (init, signals, shutdown)."""
 
 from __future__ import annotations
 

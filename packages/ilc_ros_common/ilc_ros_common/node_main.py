@@ -1,65 +1,122 @@
-"""``main()`` helper for the ILC nodes: Jazzy init/spin/shutdown with clean SIGINT/SIGTERM.
+"""How every ILC process runs ROS: init, spin, clean SIGINT/SIGTERM, shutdown, in one place.
 
-rclpy's default signal handling aborted at exit in 3 of 4 runs here (DESIGN.md section 5), so the
-nodes install their own handler (``SignalHandlerOptions.NO``) that stops the executor.
+rclpy's default signal handling aborted at exit in 3 of 4 runs on the development machine, so
+the processes install their own handler (``SignalHandlerOptions.NO``): a signal only sets a
+flag, the spin loop sees it and the process shuts down in its own ``finally`` (executor, nodes,
+context, in that order), restoring the previous handlers.
+
+* :func:`run_node`: a node process (simulator, learner, planner, ``ilc-record``,
+  ``ilc-replay``): create the node, spin until a signal (or until its ``body`` returns).
+* :class:`RosSession`: the same init/signal/shutdown path for a process that spins several
+  nodes in its own loop (the ROS runner of ``ilc-experiment``).
 """
 
 from __future__ import annotations
 
 import signal
 import sys
-import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
+from types import FrameType
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-
-def stop_on_signals() -> threading.Event:
-    """Event set on SIGINT/SIGTERM (use with ``rclpy.init(signal_handler_options=NO)``, so the
-    node shuts down cleanly in its own ``finally``)."""
-    stop = threading.Event()
-
-    def on_signal(signum, frame) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    return stop
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SPIN_PERIOD_S = 0.05
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None,
-             prog: str | None = None) -> int:
-    """Create the node with ``factory`` after ``rclpy.init`` and spin it until a signal.
+class RosSession:
+    """rclpy initialized on ``context`` (default: rclpy's default context; ``domain_id``: the
+    DDS domain, default ROS_DOMAIN_ID), one SingleThreadedExecutor, SIGINT/SIGTERM caught into
+    :attr:`signal`. Use as a context manager; on exit the executor is shut down, the added
+    nodes are destroyed (newest first) and the context is shut down."""
 
-    Returns the process exit code (0 on a clean stop, 1 if the node failed to start; the reason
-    goes to stderr, prefixed ``<prog>:`` when given, else ``[fatal]``).
-    """
-    rclpy.init(args=args if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    executor = SingleThreadedExecutor()
-    stop = stop_on_signals()
-    code = 0
-    try:
-        node = factory()
-        executor.add_node(node)
-        while rclpy.ok() and not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as e:  # startup failure: say why, exit non-zero
-        prefix = f"{prog}:" if prog else f"[fatal] {type(e).__name__}:"
-        print(f"{prefix} {e}", file=sys.stderr, flush=True)
-        code = 1
-    finally:
-        executor.shutdown()
-        if node is not None:
-            close = getattr(node, "close", None)
-            if callable(close):
-                close()
+    def __init__(self, args: Sequence[str] | None = None, *, domain_id: int | None = None,
+                 context: Context | None = None) -> None:
+        self.signal: int | None = None
+        self.nodes: list[Node] = []
+        self._old_handlers: dict[int, object] = {}
+        rclpy.init(args=list(args) if args is not None else sys.argv, context=context,
+                   domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.context = context if context is not None else rclpy.get_default_context()
+        self.executor = SingleThreadedExecutor(context=self.context)
+        for s in STOP_SIGNALS:
+            self._old_handlers[s] = signal.signal(s, self._on_signal)
+
+    def _on_signal(self, signum: int, _frame: FrameType | None) -> None:
+        self.signal = signum
+
+    @property
+    def stopped(self) -> bool:
+        """True once a stop signal arrived or the context was shut down."""
+        return self.signal is not None or not self.context.ok()
+
+    def add(self, node: Node) -> Node:
+        """Spin ``node`` from now on (destroyed when the session closes)."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_once(self, timeout_s: float = SPIN_PERIOD_S) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def spin_until(self, done: Callable[[], object], timeout_s: float | None = None) -> bool:
+        """Spin until ``done()`` is truthy (True), or False on a signal, a shut-down context or
+        after ``timeout_s`` s (None: no limit)."""
+        end = None if timeout_s is None else time.monotonic() + timeout_s
+        while not done():
+            if self.stopped or (end is not None and time.monotonic() >= end):
+                return False
+            self.spin_once()
+        return True
+
+    def spin_for(self, seconds: float) -> bool:
+        """Spin ``seconds`` s; False if stopped earlier."""
+        self.spin_until(lambda: False, seconds)
+        return not self.stopped
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        for node in reversed(self.nodes):
             node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        self.nodes.clear()
+        rclpy.try_shutdown(context=self.context)
+        for s, h in self._old_handlers.items():
+            signal.signal(s, h)
+        self._old_handlers.clear()
+
+    def __enter__(self) -> RosSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
+             prog: str | None = None, *,
+             body: Callable[[Node, RosSession], int] | None = None,
+             expected_errors: tuple[type[BaseException], ...] = (Exception,)) -> int:
+    """Create the node with ``factory`` after ``rclpy.init`` and spin it until a signal, or run
+    ``body(node, session)`` (it spins through the session) and return its exit code.
+
+    Returns the process exit code: 0 on a clean stop, the body's code, or 1 if creating the
+    node (or the body) raised one of ``expected_errors``; the reason goes to stderr as one line,
+    prefixed ``<prog>:`` when given, else ``[fatal] <exception type>:``.
+    """
+    with RosSession(args) as session:
+        try:
+            node = session.add(factory())
+            if body is not None:
+                return body(node, session)
+            session.spin_until(lambda: False)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except expected_errors as e:  # bad input or startup failure: say why, exit non-zero
+            prefix = f"{prog}:" if prog else f"[fatal] {type(e).__name__}:"
+            print(f"{prefix} {e}", file=sys.stderr, flush=True)
+            return 1
+    return 0
