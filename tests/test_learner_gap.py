@@ -73,15 +73,14 @@ def run_data() -> RunData:
     return RunData(params, ref, plant.run(ref, settle_time(params)))
 
 
-def start_learner(ros, domain_id: int, planar2_file):
+def start_learner(make_ros, domain_id: int, planar2_file):
     """The learner as in the experiment (``use_sim_time``; no /clock here: it must not need one),
     with a short ``learner.run_timeout``."""
-    h = ros(domain_id, planar2_file)
+    h = make_ros(domain_id, planar2_file)
     probe = h.probe()
     timeout = [Parameter("learner.run_timeout", Parameter.Type.DOUBLE, TIMEOUT_S)]
     learner = h.add(LearnerNode(context=h.context,
                                 parameter_overrides=h.sim_time_on() + timeout))
-    h.start()
     h.wait_for(lambda: probe.pub_js.get_subscription_count() >= 1
                and probe.pub_traj.get_subscription_count() >= 1, 5.0, "the learner's subscriptions")
     return h, probe, learner
@@ -128,8 +127,8 @@ def expect_learned(h, probe, data: RunData, start: float, iteration: int, alpha:
     assert not probe.reports(REPORT, ERROR, since)
 
 
-def test_learner_refuses_a_run_with_a_gap(ros, planar2_file, run_data):
-    h, probe, learner = start_learner(ros, GAP_DOMAIN_ID, planar2_file)
+def test_learner_refuses_a_run_with_a_gap(make_ros, planar2_file, run_data):
+    h, probe, learner = start_learner(make_ros, GAP_DOMAIN_ID, planar2_file)
     publish_run(probe, run_data, 10.0, keep=lambda k, t: not 400 <= k < 405)
     expect_refusal(h, probe, 0, "iteration 0: refusing to learn: gap in the run after "
                    "t = 0.3990 s", "about 5 sample(s) missing")
@@ -141,8 +140,8 @@ def test_learner_refuses_a_run_with_a_gap(ros, planar2_file, run_data):
     expect_learned(h, probe, run_data, 20.0, 1, run_data.offline_alpha(iteration=1))
 
 
-def test_learner_refuses_an_incomplete_run_after_the_timeout(ros, planar2_file, run_data):
-    h, probe, learner = start_learner(ros, INCOMPLETE_DOMAIN_ID, planar2_file)
+def test_learner_refuses_an_incomplete_run_after_the_timeout(make_ros, planar2_file, run_data):
+    h, probe, learner = start_learner(make_ros, INCOMPLETE_DOMAIN_ID, planar2_file)
     duration = run_data.reference.duration
     t0 = time.monotonic()
     publish_run(probe, run_data, 10.0, keep=lambda k, t: t < 0.6 * duration)
@@ -164,8 +163,8 @@ def test_learner_refuses_an_incomplete_run_after_the_timeout(ros, planar2_file, 
                    keep=lambda k, t: end_only[k])
 
 
-def test_learner_survives_nan_and_wrong_size_joint_states(ros, planar2_file, run_data):
-    h, probe, learner = start_learner(ros, BAD_STATES_DOMAIN_ID, planar2_file)
+def test_learner_survives_nan_and_wrong_size_joint_states(make_ros, planar2_file, run_data):
+    h, probe, learner = start_learner(make_ros, BAD_STATES_DOMAIN_ID, planar2_file)
     names = list(run_data.reference.joint_names)
 
     def nan_effort(k, js):

@@ -44,13 +44,13 @@ def offline():
     return run_offline(load_scenario("planar2_payload"), ITERATIONS)
 
 
-def test_three_nodes_in_one_executor_learn_like_the_offline_mode(ros, planar2_file, offline):
-    h = ros(DOMAIN_ID, planar2_file)
+def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, planar2_file,
+                                                                 offline):
+    h = make_ros(DOMAIN_ID, planar2_file)
     monitor = h.add(Monitor(context=h.context))
     sim = h.add(SimNode(context=h.context))
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
-    h.start()
 
     records = []
 
@@ -92,12 +92,11 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(ros, planar2_fi
     assert abs(last.duration_s - ros_recs[-2].duration_s) / last.duration_s < 0.01
 
 
-def test_simulator_clock_waits_for_its_joint_state_subscribers(ros, planar2_file):
-    h = ros(GATE_DOMAIN_ID, planar2_file)
+def test_simulator_clock_waits_for_its_joint_state_subscribers(make_ros, planar2_file):
+    h = make_ros(GATE_DOMAIN_ID, planar2_file)
     probe = h.probe()  # subscriber 1 of joint_states
     gate = [Parameter("sim.wait_for_subscribers", Parameter.Type.INTEGER, 2)]
     sim = h.add(SimNode(context=h.context, parameter_overrides=gate))
-    h.start()
     time.sleep(0.5)  # 25 idle ticks
     assert not sim.clock_started and sim.sim_time == 0.0
     assert not probe.snapshot(probe.joint_states)

@@ -37,7 +37,8 @@ KILL_DOMAIN_ID = 91
 SIGINT_DOMAIN_ID = 92
 NODES = ("robot_sim", "ilc_learner", "topt_planner")
 STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
-SUMMARY_KEYS = {"iterations", "oracle", "scenario", "mode", "converged", "stop_reason"}
+SUMMARY_KEYS = {"iterations", "oracle", "scenario", "mode", "converged", "stop_reason",
+                "stop_kind"}
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
 
@@ -157,7 +158,7 @@ class Runner:
 
 
 @pytest.fixture
-def runner(ros_env):
+def runner():
     """Factory ``runner(out, domain_id, *args)``; kills anything left over (and then fails)."""
     made: list[Runner] = []
 
@@ -210,6 +211,7 @@ def test_ros_experiment_on_the_default_scenario(default_run):
     assert set(summary) == SUMMARY_KEYS
     assert summary["mode"] == "ros"
     assert summary["stop_reason"] == "iteration limit (2) reached"
+    assert summary["stop_kind"] == "iteration_limit"
     assert summary["scenario"]["scenario.name"] == "ur5e_payload"
     its = summary["iterations"]
     assert [it["iteration"] for it in its] == [0, 1]
@@ -293,11 +295,12 @@ def test_runner_reports_a_killed_node_and_stops_the_others(shm_cleanup, runner, 
     pids = r.pids()
     os.kill(pids["ilc_learner"], signal.SIGKILL)
     code = r.wait(60.0)
-    assert code != 0
+    assert code == 1, f"exit code {code} (1 = a node died)"
     assert "node ilc_learner died (exit code -9)" in r.text()
     assert_all_stopped(r)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stop_reason"] == "node ilc_learner died (exit code -9)"
+    assert summary["stop_kind"] == "node_died"
     assert summary["iterations"] and summary["iterations"][0]["iteration"] == 0
 
 
@@ -314,6 +317,7 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
     assert "node exit codes" not in r.text(), r.text()  # every node exited on SIGINT, cleanly
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stop_reason"] == f"interrupted by signal {int(signal.SIGINT)}"
+    assert summary["stop_kind"] == "interrupted"
     assert len(summary["iterations"]) >= 1
     for name in NODES:
         log = (out / "logs" / f"{name}.log").read_text()

@@ -108,12 +108,11 @@ def _bad_trajectories(robot):
 
 
 def test_simulator_rejects_every_invalid_trajectory_and_then_runs_a_valid_one(
-        ros, planar2_file, capfd):
+        make_ros, planar2_file, capfd):
     robot, path = _scenario(planar2_file)
-    h = ros(SIM_DOMAIN_ID, planar2_file)
+    h = make_ros(SIM_DOMAIN_ID, planar2_file)
     probe = h.probe()
     sim = h.add(SimNode(context=h.context))
-    h.start()
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
                10.0, "the simulator's trajectory subscription and a running clock")
     good = reference_to_msg(valid_reference(robot, path))
@@ -190,14 +189,13 @@ def _bad_corrections(robot):
     ]
 
 
-def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(ros, planar2_file,
-                                                                          capfd):
+def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(make_ros,
+                                                                           planar2_file, capfd):
     robot, _ = _scenario(planar2_file)
-    h = ros(PLANNER_DOMAIN_ID, planar2_file)
+    h = make_ros(PLANNER_DOMAIN_ID, planar2_file)
     probe = h.probe()
     grid = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100)]
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=grid))
-    h.start()
     h.wait_for(lambda: probe.snapshot(probe.trajectories), 10.0, "the iteration-0 reference")
     h.wait_for(lambda: probe.pub_corr.get_subscription_count() >= 1, 5.0,
                "the planner's correction subscription")
