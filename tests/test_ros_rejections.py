@@ -51,7 +51,8 @@ def valid_reference(robot, path, duration: float = 0.4, dt: float = 1e-3) -> Joi
     ddp = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
     d = q1 - q0
     q, qd, qdd = q0 + p[:, None] * d, dp[:, None] * d, ddp[:, None] * d
-    return JointReference(robot.joint_names, t, q, qd, qdd, robot.inverse_dynamics(q, qd, qdd))
+    return JointReference(robot.joint_names, t, q, qd, qdd,
+                          effort=robot.inverse_dynamics(q, qd, qdd))
 
 
 def _bad_trajectories(robot):

@@ -51,7 +51,7 @@ def synthesize(robot: RobotModel, path: JointPath, scale: float = 4.0, pre: floa
     law = TimeLaw.from_profile(grid, b)
     t, s, q, qd, qdd = sample_path_motion(path, law, DT)
     reference = JointReference(robot.joint_names, t, q, qd, qdd,
-                               robot.inverse_dynamics(q, qd, qdd))
+                               effort=robot.inverse_dynamics(q, qd, qdd))
     n_move = t.size - 1  # drop the last (shorter) step: the run is sampled uniformly
     n_pre, n_post = round(pre / DT), round(post / DT) + 1
     n = robot.dof

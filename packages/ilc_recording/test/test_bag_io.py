@@ -117,7 +117,7 @@ def reference(k: int = 5, offset: float = 0.0) -> JointTrajectory:
     t = np.linspace(0.0, 0.4, k)
     q = np.column_stack([np.sin(t) + offset, np.cos(t)])
     return reference_to_msg(JointReference(JOINTS, t, q, np.gradient(q, axis=0),
-                                           np.zeros_like(q), 2.0 * q))
+                                           np.zeros_like(q), effort=2.0 * q))
 
 
 def correction(iteration: int) -> Float64MultiArray:

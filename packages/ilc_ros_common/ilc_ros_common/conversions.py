@@ -95,7 +95,8 @@ def msg_to_reference(msg: JointTrajectory) -> JointReference:
         raise ReferenceError("trajectory points have no positions")
     t = np.array([duration_to_seconds(p.time_from_start) for p in pts])
     return JointReference(tuple(msg.joint_names), t, pos, _field_array(pts, "velocities", n),
-                          _field_array(pts, "accelerations", n), _field_array(pts, "effort", n))
+                          _field_array(pts, "accelerations", n),
+                          effort=_field_array(pts, "effort", n))
 
 
 def joint_state_msg(names: tuple[str, ...], stamp_s: float, q: np.ndarray, qd: np.ndarray,

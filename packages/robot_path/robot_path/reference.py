@@ -7,7 +7,7 @@ point at rest and positions inside the joint limits.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 
@@ -30,6 +30,7 @@ class JointReference:
     positions: np.ndarray
     velocities: np.ndarray | None = None
     accelerations: np.ndarray | None = None
+    _: KW_ONLY
     effort: np.ndarray | None = None
 
     @property
@@ -41,7 +42,7 @@ class JointReference:
         """Reference from a :class:`robot_path.time_law.SampledTrajectory` (effort =
         feed-forward)."""
         return cls(tuple(joint_names), samples.t, samples.q, samples.qd, samples.qdd,
-                   samples.effort)
+                   effort=samples.effort)
 
 
 def joint_names_problem(names, expected, whose: str, what: str = "") -> str:

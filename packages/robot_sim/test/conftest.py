@@ -38,7 +38,7 @@ def reference_for(model, t, q, qd, qdd, effort=None) -> JointReference:
     """JointReference of ``model``'s joints with feed-forward ``effort`` (default: its T)."""
     if effort is None:
         effort = model.inverse_dynamics(q, qd, qdd)
-    return JointReference(model.joint_names, t, q, qd, qdd, effort)
+    return JointReference(model.joint_names, t, q, qd, qdd, effort=effort)
 
 
 @pytest.fixture(scope="session")

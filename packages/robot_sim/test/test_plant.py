@@ -203,7 +203,8 @@ def test_reference_points_are_interpolated_and_held(
     """Sparse points (50 ms) are quintic-interpolated; after the last one the plant holds it."""
     _, model = rigid_plant_model
     t, q, qd, qdd = quintic(Q0, Q1, 1.0, dt=0.05)
-    ref = JointReference(model.joint_names, t, q, qd, qdd, model.inverse_dynamics(q, qd, qdd))
+    ref = JointReference(model.joint_names, t, q, qd, qdd,
+                         effort=model.inverse_dynamics(q, qd, qdd))
     run = make_plant().run(ref, settle_time=0.3)
     _, q_dense, _, _ = quintic(Q0, Q1, 1.0, dt=0.001)
     # quintic interpolation of a quintic polynomial is exact

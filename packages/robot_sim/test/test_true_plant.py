@@ -162,7 +162,7 @@ def test_model_friction_matches_mujoco_friction_in_motion():
     amp = np.array([0.6, 0.8])
     q, qd, qdd = 0.9 + p[:, None] * amp, dp[:, None] * amp, ddp[:, None] * amp
     qd[-1] = 0.0
-    ref = JointReference(true.joint_names, t, q, qd, qdd, true.inverse_dynamics(q, qd, qdd))
+    ref = JointReference(true.joint_names, t, q, qd, qdd, effort=true.inverse_dynamics(q, qd, qdd))
     plant = MujocoPlant(xml, true.limits, ControllerGains.uniform(2, 400.0, 40.0))
     ex = plant.start(ref, settle_time=0.2)
     d = plant.mj_data
