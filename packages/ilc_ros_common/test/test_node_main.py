@@ -1,0 +1,86 @@
+"""node_main: the one init/spin/signal/shutdown path of every ILC process (domain 76)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import rclpy
+from ilc_ros_common.node_main import RosSession, run_node
+from rclpy.context import Context
+
+DOMAIN_ID = 76
+
+
+def test_a_signal_stops_the_session_and_the_old_handlers_come_back():
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with RosSession(["test"], domain_id=DOMAIN_ID, context=Context()) as session:
+        node = session.add(rclpy.create_node("session_probe", context=session.context))
+        ticks = []
+        node.create_timer(0.01, lambda: ticks.append(1))
+        assert session.spin_until(lambda: len(ticks) >= 3, 5.0)  # it spins the node
+        assert not session.spin_until(lambda: False, 0.1)  # timeout: False
+        os.kill(os.getpid(), signal.SIGTERM)
+        t0 = time.monotonic()
+        assert not session.spin_until(lambda: False)  # no timeout: only the signal ends it
+        assert time.monotonic() - t0 < 2.0
+        assert session.signal == signal.SIGTERM and session.stopped
+    assert not session.context.ok() and not session.nodes
+    assert {s: signal.getsignal(s) for s in before} == before
+
+
+def _run(code: str, *args: str) -> subprocess.Popen:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID))
+    return subprocess.Popen([sys.executable, "-c", textwrap.dedent(code), *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+NODE = """
+    import sys
+    import rclpy
+    from ilc_ros_common.node_main import run_node
+    def make():
+        node = rclpy.create_node("node_main_test")
+        node.create_timer(0.05, lambda: print("spinning", flush=True))
+        return node
+    sys.exit(run_node(make, sys.argv))
+"""
+
+
+def test_run_node_spins_until_sigint_and_exits_cleanly():
+    proc = _run(NODE)
+    assert proc.stdout.readline().strip() == "spinning"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err
+
+
+def test_a_node_that_cannot_start_exits_1_with_one_line():
+    proc = _run("""
+        import sys
+        from ilc_ros_common.node_main import run_node
+        def make():
+            raise ValueError("robot.description 'nope' is not a shipped robot")
+        sys.exit(run_node(make, sys.argv, prog="some-node"))
+    """)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 1
+    assert err.strip() == "some-node: robot.description 'nope' is not a shipped robot"
+
+
+def test_run_node_returns_what_the_body_returns(monkeypatch):
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))  # run_node's default context reads it
+    with_body = []
+
+    def body(node, session) -> int:
+        with_body.append((node.get_name(), session.context.ok()))
+        return 7
+
+    code = run_node(lambda: rclpy.create_node("body_test"), ["test"], body=body)
+    assert code == 7 and with_body == [("body_test", True)]
+    assert not rclpy.ok()  # the default context is shut down again
