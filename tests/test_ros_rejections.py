@@ -17,6 +17,7 @@ import math
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_ros_common.conversions import correction_to_msg, reference_to_msg, seconds_to_time
+from ilc_ros_common.diagnostics_contract import PLANNER_STATUS, SIM_STATUS
 from rclpy.parameter import Parameter
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.path_correction import PathCorrection
@@ -29,8 +30,8 @@ SIM_DOMAIN_ID = 81
 PLANNER_DOMAIN_ID = 82
 ERROR = DiagnosticStatus.ERROR
 OK = DiagnosticStatus.OK
-SIM_REPORT = "robot_sim: run"
-PLAN_REPORT = "topt_planner: plan"
+SIM_REPORT = SIM_STATUS
+PLAN_REPORT = PLANNER_STATUS
 
 
 def _scenario(planar2_file):
@@ -50,7 +51,8 @@ def valid_reference(robot, path, duration: float = 0.4, dt: float = 1e-3) -> Joi
     ddp = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
     d = q1 - q0
     q, qd, qdd = q0 + p[:, None] * d, dp[:, None] * d, ddp[:, None] * d
-    return JointReference(robot.joint_names, t, q, qd, qdd, robot.inverse_dynamics(q, qd, qdd))
+    return JointReference(robot.joint_names, t, q, qd, qdd,
+                          effort=robot.inverse_dynamics(q, qd, qdd))
 
 
 def _bad_trajectories(robot):
@@ -107,12 +109,11 @@ def _bad_trajectories(robot):
 
 
 def test_simulator_rejects_every_invalid_trajectory_and_then_runs_a_valid_one(
-        ros, planar2_file, capfd):
+        make_ros, planar2_file, capfd):
     robot, path = _scenario(planar2_file)
-    h = ros(SIM_DOMAIN_ID, planar2_file)
+    h = make_ros(SIM_DOMAIN_ID, planar2_file)
     probe = h.probe()
     sim = h.add(SimNode(context=h.context))
-    h.start()
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
                10.0, "the simulator's trajectory subscription and a running clock")
     good = reference_to_msg(valid_reference(robot, path))
@@ -189,14 +190,13 @@ def _bad_corrections(robot):
     ]
 
 
-def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(ros, planar2_file,
-                                                                          capfd):
+def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(make_ros,
+                                                                           planar2_file, capfd):
     robot, _ = _scenario(planar2_file)
-    h = ros(PLANNER_DOMAIN_ID, planar2_file)
+    h = make_ros(PLANNER_DOMAIN_ID, planar2_file)
     probe = h.probe()
     grid = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100)]
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=grid))
-    h.start()
     h.wait_for(lambda: probe.snapshot(probe.trajectories), 10.0, "the iteration-0 reference")
     h.wait_for(lambda: probe.pub_corr.get_subscription_count() >= 1, 5.0,
                "the planner's correction subscription")

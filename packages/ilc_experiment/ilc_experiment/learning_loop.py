@@ -3,7 +3,8 @@
 Iteration i plans with alpha_(i-1) (alpha_(-1) = 0), executes the reference on the MuJoCo true
 plant, and learns alpha_i from the measured run. The oracle is the planner with the true plant's
 model (payload, mass scale, armature, Coulomb = frictionloss, viscous = damping), executed on the
-same plant: its duration T* is what no learning can beat.
+same plant: T* is the shortest plan the true plant can follow within the planned torque (a
+learned plan can be shorter only by needing more torque than planned somewhere: docs/method.md).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from topt_planner.planner import PlanResult, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
 
 from ilc_experiment.scenario import Scenario
+from ilc_experiment.stop_decision import StopDecision, StopKind
 from ilc_experiment.summary import ExperimentSummary, IterationRecord, OracleRecord
 
 
@@ -93,7 +95,8 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
         plan = planner.plan(correction)
         plan_time = time.perf_counter() - t0
         if not plan.ok:
-            summary.stop_reason = f"iteration {i}: planning {plan.status}: {plan.message}"
+            summary.stop = StopDecision(StopKind.PLANNING_FAILED,
+                                        f"iteration {i}: planning {plan.status}: {plan.message}")
             break
         ref = JointReference.from_samples(robot.joint_names, plan.trajectory)
         plant.reseed(run_seed(p, i))
@@ -106,9 +109,7 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
         result.runs[i] = RunData(ref, run, correction)
         if on_record:
             on_record(rec, summary.oracle)
-        stop, why = rule.should_stop(summary.iterations)
-        if stop:
-            summary.stop_reason = why
-            summary.converged = why.startswith("converged")
+        summary.stop = rule.should_stop(summary.iterations)
+        if summary.stop is not None:
             break
     return result

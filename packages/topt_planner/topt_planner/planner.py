@@ -15,7 +15,7 @@ and a message naming the joint and the path position; no trajectory is produced 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import KW_ONLY, dataclass, field, fields, replace
 
 import numpy as np
 from robot_path.path import JointPath
@@ -41,7 +41,7 @@ def _take(coef: PathCoefficients, index: slice) -> PathCoefficients:
 PLANNER_SOLVERS = ("reachability", "ipopt", "fatrop", "highs")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlannerSettings:
     """Planner options.
 
@@ -58,9 +58,11 @@ class PlannerSettings:
         interval_tolerance: how far (fraction of the limit) torque and acceleration may exceed
             their limits *between* grid points. 0: the limits hold at both ends of every
             constant-acceleration interval, hence everywhere, but the plan is O(1/N)
-            conservative where the binding limit varies along s. > 0: the exact limits hold at
-            the interval midpoints (second-order accurate durations) and the ends may exceed
-            them by this fraction. Default 5e-4 (dense torque ratio <= 1.0005).
+            conservative where the binding limit varies along s. > 0: the limits are imposed at
+            the interval midpoints with the averages of the interval-end path coefficients
+            (second-order accurate durations; the exact midpoint torque can exceed the limit by
+            O(ds^2), and by the Coulomb term where q' changes sign within the interval) and
+            at the ends relaxed by this fraction. Default 5e-4 (dense torque ratio <= 1.0005).
         max_duration: a plan longer than this (s) is refused instead of sampled (its samples
             at the controller period would not fit in memory).
     """
@@ -112,6 +114,7 @@ class PlanResult:
     ok: bool
     status: str
     message: str
+    _: KW_ONLY
     duration: float = float("nan")
     law: TimeLaw | None = None
     trajectory: SampledTrajectory | None = None
@@ -267,12 +270,14 @@ class TimeOptimalPlanner:
             return PlanResult(False, "infeasible",
                               f"planned duration {law.duration:.6g} s exceeds max_duration "
                               f"{self.settings.max_duration:g} s (almost no torque margin left?)",
-                              law.duration, law, None, self.coefficient_time_s, solve_time,
-                              len(history), extras={"scp_durations": history})
+                              duration=law.duration, law=law,
+                              coefficient_time_s=self.coefficient_time_s,
+                              solve_time_s=solve_time, scp_iterations=len(history),
+                              extras={"scp_durations": history})
         traj = self.sample(law, correction) if sample else None
-        return PlanResult(True, "ok", "solved", law.duration, law, traj,
-                          self.coefficient_time_s, solve_time, len(history),
-                          extras={"scp_durations": history})
+        return PlanResult(True, "ok", "solved", duration=law.duration, law=law, trajectory=traj,
+                          coefficient_time_s=self.coefficient_time_s, solve_time_s=solve_time,
+                          scp_iterations=len(history), extras={"scp_durations": history})
 
     def _solve(self, rows: StageRows) -> ReachabilityResult:
         if self.settings.solver == "reachability":
@@ -287,4 +292,4 @@ class TimeOptimalPlanner:
         effort = self.robot.inverse_dynamics(q, qd, qdd)
         if correction is not None:
             effort = effort + correction.at(s)
-        return SampledTrajectory(t, s, q, qd, qdd, effort)
+        return SampledTrajectory(t=t, s=s, q=q, qd=qd, qdd=qdd, effort=effort)
