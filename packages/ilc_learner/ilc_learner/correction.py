@@ -87,6 +87,19 @@ def _check_array(x: np.ndarray, name: str, shape: tuple[int, ...] | None = None)
     return x
 
 
+def check_correction_inputs(dtau: np.ndarray, alpha_prev: np.ndarray | None
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """``(dtau, alpha_prev)`` as float ``(M, n)`` arrays (``alpha_prev`` None -> zeros).
+
+    Raises:
+        ValueError: bad shapes or non-finite values (naming grid point and joint).
+    """
+    d = _check_array(dtau, "dtau")
+    if alpha_prev is None:
+        return d, np.zeros_like(d)
+    return d, _check_array(alpha_prev, "alpha_prev", d.shape)
+
+
 def correction_matrix_bands(m: int, weights: CorrectionWeights) -> np.ndarray:
     """``(3, m)`` banded storage (``solve_banded`` layout) of ``(1 + g1 + g2) I + g3 D'D``."""
     diag = np.full(m, 1.0 + weights.g1 + weights.g2)
@@ -115,9 +128,7 @@ def solve_correction(dtau: np.ndarray, alpha_prev: np.ndarray | None,
     """
     if not isinstance(weights, CorrectionWeights):
         raise TypeError(f"weights must be CorrectionWeights, got {type(weights).__name__}")
-    d = _check_array(dtau, "dtau")
-    rhs = d.copy()
-    if alpha_prev is not None:
-        rhs += weights.g2 * _check_array(alpha_prev, "alpha_prev", d.shape)
+    d, prev = check_correction_inputs(dtau, alpha_prev)
+    rhs = d + weights.g2 * prev
     ab = correction_matrix_bands(d.shape[0], weights)
     return solve_banded((1, 1), ab, rhs, check_finite=False)
