@@ -139,7 +139,7 @@ class PaperCorrectionSolver:
         max_iterations: interior-point iteration limit per solve.
     """
 
-    def __init__(self, weights: CorrectionWeights, *, tolerance: float = 1e-9,
+    def __init__(self, weights: CorrectionWeights, *, tolerance: float = 1e-10,
                  max_iterations: int = 100) -> None:
         if not isinstance(weights, CorrectionWeights):
             raise TypeError(f"weights must be CorrectionWeights, got {type(weights).__name__}")

@@ -29,8 +29,10 @@ Steps of :meth:`ModelCorrectionLearner.learn`:
    times. Tracking errors therefore do not move samples along the path, and runs of different
    durations share one coordinate.
 5. Bin-average ``dtau`` onto the learner's uniform grid of ``grid_samples`` path points and solve
-   the regularized problem (:func:`ilc_learner.correction.solve_correction`) with the previous
-   correction re-gridded onto the same grid.
+   the regularized problem with the previous correction re-gridded onto the same grid
+   (:meth:`ModelCorrectionLearner.solve`): ``objective="squared"`` the closed form of
+   :func:`ilc_learner.correction.solve_correction`, ``"paper"`` eq. 7 with plain norms
+   (:class:`ilc_learner.correction_socp.PaperCorrectionSolver`).
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from robot_path.reference import (
 from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights, solve_correction
+from ilc_learner.correction_socp import PaperCorrectionSolver
 from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass, sample_period
 from ilc_learner.path_resampling import (
     path_coordinate_at,
@@ -57,6 +60,9 @@ from ilc_learner.path_resampling import (
     resample_on_grid,
     uniform_grid,
 )
+
+#: Correction objectives: squared norms (closed form) or the paper's plain norms (SOCP).
+OBJECTIVES = ("squared", "paper")
 
 
 class RunRejected(ValueError):  # noqa: N818 (the name says what happened to the run)
@@ -127,12 +133,15 @@ class ModelCorrectionLearner:
             last sample are not learned from (filter edge transient).
         period_tolerance: allowed deviation of a sample step from the period, fraction of it.
         path_tolerance: largest allowed distance (rad) of a reference point from ``path``.
+        objective: ``"squared"`` (squared norms, closed form) or ``"paper"`` (eq. 7 as written,
+            plain norms, an SOCP); see :data:`OBJECTIVES`.
     """
 
     def __init__(self, robot: RobotModel, path: JointPath, weights: CorrectionWeights,
                  cutoff_hz: float = 20.0, grid_samples: int = 201, *,
                  filter_torque: bool = True, edge_periods: float = 2.0,
-                 period_tolerance: float = 0.01, path_tolerance: float = 1e-3) -> None:
+                 period_tolerance: float = 0.01, path_tolerance: float = 1e-3,
+                 objective: str = "squared") -> None:
         if path.dof != robot.dof:
             raise ValueError(f"path has {path.dof} joints, robot '{robot.name}' has {robot.dof}")
         if not isinstance(weights, CorrectionWeights):
@@ -143,6 +152,9 @@ class ModelCorrectionLearner:
             raise ValueError(f"edge_periods must be finite and >= 0, got {edge_periods}")
         if not (0 < period_tolerance < 0.5):
             raise ValueError(f"period_tolerance must be in (0, 0.5), got {period_tolerance}")
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got "
+                             f"{objective!r}")
         self.robot = robot
         self.path = path
         self.weights = weights
@@ -152,10 +164,25 @@ class ModelCorrectionLearner:
         self.edge_periods = float(edge_periods)
         self.period_tolerance = period_tolerance
         self.path_tolerance = path_tolerance
+        self.objective = objective
+        #: The eq. 7 solver (``objective="paper"``; None for ``"squared"``).
+        self.paper_solver = PaperCorrectionSolver(weights) if objective == "paper" else None
 
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.robot.joint_names
+
+    def solve(self, dtau: np.ndarray, alpha_prev: np.ndarray | None) -> np.ndarray:
+        """Correction ``(M, n)`` N m from the mismatch ``dtau`` and the previous correction on
+        the same grid (None: 0) by the learner's objective and weights.
+
+        Raises:
+            ValueError: bad shapes or non-finite values.
+            CorrectionSolveError: (``paper``) the conic solver failed; names the joint.
+        """
+        if self.paper_solver is not None:
+            return self.paper_solver.solve(dtau, alpha_prev, self.joint_names)
+        return solve_correction(dtau, alpha_prev, self.weights)
 
     # ------------------------------------------------------------------ validation
     def _check_names(self, names: tuple[str, ...], what: str) -> None:
@@ -242,6 +269,7 @@ class ModelCorrectionLearner:
         Raises:
             RunRejected: the run or reference is unfit (see :meth:`validate_run`).
             CorrectionError: ``previous`` is for other joints.
+            CorrectionSolveError: (``paper``) the conic solver failed; names the joint.
         """
         dt = self.validate_run(run, reference)
         if previous is not None and tuple(previous.joint_names) != self.joint_names:
@@ -275,7 +303,7 @@ class ModelCorrectionLearner:
             raise RunRejected(f"reference rejected: {e}") from e
         binned = resample_on_grid(s, dtau, self.grid)
         prev = None if previous is None else regrid_correction(previous, self.grid).alpha
-        alpha = solve_correction(binned.values, prev, self.weights)
+        alpha = self.solve(binned.values, prev)
         correction = PathCorrection(self.grid.copy(), alpha, self.joint_names, int(iteration))
         change = alpha if prev is None else alpha - prev
         diagnostics = LearnDiagnostics(

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_path.params import ParamSpec, get
+from robot_path.params import ParamsError, ParamSpec, get
 from robot_path.path import JointPath
 from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights
-from ilc_learner.learner import ModelCorrectionLearner
+from ilc_learner.learner import OBJECTIVES, ModelCorrectionLearner
 
 LEARNER_PARAMS = (
     ParamSpec("learner.gamma1", 0.0, "g1: shrinkage of alpha toward 0 (dimensionless)"),
@@ -17,6 +17,9 @@ LEARNER_PARAMS = (
     ParamSpec("learner.gamma3", 10.0, "g3: smoothness of alpha along the path (dimensionless)"),
     ParamSpec("learner.cutoff_hz", 20.0, "zero-phase low-pass cutoff for differentiating q, Hz"),
     ParamSpec("learner.grid_samples", 201, "path samples M of alpha"),
+    ParamSpec("learner.objective", "squared",
+              "correction objective: squared (squared norms, closed form) or paper (eq. 7's "
+              "plain norms, SOCP)"),
 )
 
 
@@ -27,6 +30,11 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
     weights = CorrectionWeights(float(get(params, spec["learner.gamma1"])),
                                 float(get(params, spec["learner.gamma2"])),
                                 float(get(params, spec["learner.gamma3"])))
+    objective = get(params, spec["learner.objective"])
+    if objective not in OBJECTIVES:
+        raise ParamsError(f"parameter 'learner.objective' must be one of {', '.join(OBJECTIVES)}"
+                          f", got {objective!r}")
     return ModelCorrectionLearner(robot, path, weights,
                                   cutoff_hz=float(get(params, spec["learner.cutoff_hz"])),
-                                  grid_samples=int(get(params, spec["learner.grid_samples"])))
+                                  grid_samples=int(get(params, spec["learner.grid_samples"])),
+                                  objective=objective)
