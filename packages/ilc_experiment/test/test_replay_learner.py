@@ -18,7 +18,10 @@ from pathlib import Path
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_learner.correction import CorrectionWeights, correction_matrix_bands
+from ilc_learner.correction_socp import PaperCorrectionSolver
 from ilc_learner.learner_node import LearnerNode
+from ilc_learner.learner_params import LEARNER_PARAMS
 from ilc_recording.bag_io import BagReader
 from ilc_recording.replay import BagPlayer
 from ilc_ros_common.conversions import diagnostic_values, msg_to_correction
@@ -32,9 +35,12 @@ from ilc_ros_common.topics import (
 )
 from rclpy.context import Context
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from robot_path.params import get, load_params_file
 from std_msgs.msg import Float64MultiArray
 
 DOMAIN_ID = 74
+PAPER_DOMAIN_ID = 75
 TRAJ = "/" + TRAJECTORY_TOPIC
 JS = "/" + JOINT_STATES_TOPIC
 CORR = "/" + CORRECTION_TOPIC
@@ -110,3 +116,44 @@ def test_replayed_runs_reproduce_the_live_corrections(make_ros, recorded_experim
     # the two corrections differ: run 1 learned something of its own
     assert np.abs(msg_to_correction(live[1]).alpha - msg_to_correction(live[0]).alpha).max() > 1e-3
     print(f"replayed {len(files)} runs at rate {RATE:g} in {replay_s:.1f} s")
+
+
+def test_replay_into_a_paper_objective_learner(make_ros, recorded_experiment):
+    """The same recorded runs replayed into a learner with ``learner.objective: paper``: each
+    correction is eq. 7 solved on the run's dtau. The live (squared) correction gives that dtau
+    exactly: [(1 + g1 + g2) I + g3 D'D] alpha_sq = dtau + g2 alpha_sq_prev."""
+    exp = recorded_experiment
+    params = load_params_file(exp.scenario_file)
+    spec = {s.name: s for s in LEARNER_PARAMS}
+    w = CorrectionWeights(*(float(get(params, spec[f"learner.gamma{k}"])) for k in (1, 2, 3)))
+    files = [exp.bag_dir / f"run_{i:03d}.mcap" for i in range(2)]
+    live = [msg_to_correction(recorded_correction(f)).alpha for f in files]
+    ros = make_ros(domain_id=PAPER_DOMAIN_ID, params_file=exp.scenario_file)
+    paper = [Parameter("learner.objective", Parameter.Type.STRING, "paper")]
+    learner = ros.add(LearnerNode(context=ros.context, parameter_overrides=paper))
+    assert learner.learner.objective == "paper"
+    probe = ros.add(Probe(ros.context))
+    for i, path in enumerate(files):
+        player = ros.add(BagPlayer(path, rate=RATE, topics=[TRAJ, JS], context=ros.context,
+                                   node_name=f"paper_player_{i}"))
+        assert player.wait_for_subscribers(10.0)
+        time.sleep(0.3)
+        player.play()
+        assert player.wait(30.0) and player.error is None
+        assert ros.wait_for(lambda i=i: probe.count() == i + 1, 15.0), (probe.count(),
+                                                                         probe.problems)
+        ros.remove(player)
+    assert probe.problems == []
+    bands = correction_matrix_bands(live[0].shape[0], w)
+    matrix = np.diag(bands[1]) + np.diag(bands[0, 1:], 1) + np.diag(bands[2, :-1], -1)
+    solver = PaperCorrectionSolver(w)
+    prev_sq, prev_paper = None, None
+    for i, (sq, new) in enumerate(zip(live, probe.corrections)):
+        dtau = matrix @ sq - (0.0 if prev_sq is None else w.g2 * prev_sq)
+        expected = solver.solve(dtau, prev_paper)
+        got = msg_to_correction(new)
+        assert got.iteration == i
+        scale = np.abs(dtau).max()
+        np.testing.assert_allclose(got.alpha, expected, rtol=0.0, atol=1e-6 * scale)
+        assert np.abs(got.alpha - sq).max() > 1e-3 * scale  # a different problem was solved
+        prev_sq, prev_paper = sq, got.alpha
