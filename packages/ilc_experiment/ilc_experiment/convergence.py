@@ -30,3 +30,24 @@ class StopRule:
                 return False, ""
         return True, (f"converged: duration change < {self.duration_tol:g} and alpha change < "
                       f"{self.alpha_tol:g} for {self.patience} iteration(s)")
+
+
+def meets_learning_bar(record: IterationRecord, first: IterationRecord, oracle_duration_s: float,
+                       *, error_ratio: float = 0.1, duration_tol: float = 0.02) -> bool:
+    """Issue 3's learning bar for one iteration: commanded torque within the limits
+    (``max_torque_ratio <= 1``), RMS tracking error <= ``error_ratio`` x iteration 0's
+    (``first``), duration within ``duration_tol`` (relative) of the oracle's T* (s)."""
+    return (record.max_torque_ratio <= 1.0
+            and record.rms_tracking_error_rad <= error_ratio * first.rms_tracking_error_rad
+            and abs(record.duration_s / oracle_duration_s - 1.0) <= duration_tol)
+
+
+def first_iteration_at_bar(records: list[IterationRecord], oracle_duration_s: float,
+                           within_iterations: int = 5) -> int | None:
+    """First iteration in 1..``within_iterations`` meeting :func:`meets_learning_bar`, or None."""
+    if not records:
+        return None
+    for rec in records[1:within_iterations + 1]:
+        if meets_learning_bar(rec, records[0], oracle_duration_s):
+            return rec.iteration
+    return None

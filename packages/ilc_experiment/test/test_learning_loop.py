@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ilc_experiment.convergence import meets_learning_bar
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.scenario import load_scenario
 
@@ -45,9 +46,7 @@ def _bar(summary, within_iterations: int = 5):
     first = recs[0]
     assert first.max_torque_ratio > 1.0 and first.saturated_fraction > 0.0
     ok = [r for r in recs[1:within_iterations + 1]
-          if r.max_torque_ratio <= 1.0
-          and r.rms_tracking_error_rad <= first.rms_tracking_error_rad / 10
-          and abs(r.duration_s / summary.oracle.duration_s - 1.0) <= 0.02]
+          if meets_learning_bar(r, first, summary.oracle.duration_s)]
     assert ok, [(r.iteration, r.max_torque_ratio, r.rms_tracking_error_rad, r.duration_s)
                 for r in recs]
     return ok[0]
