@@ -11,12 +11,12 @@ correction objective (``learner.objective``).
    calls of a learner that keeps it (as in the loop), wall and CPU (process) time.
 2. **Learning bar on the default scenario**: ``ur5e_payload`` (squared), ``ur5e_payload_paper``
    (paper, its own weights) and, for contrast, paper with the squared form's weights. Per
-   iteration the duration vs the oracle T*, max commanded torque / limit and RMS tracking error
-   ratio to iteration 0; the first iteration meeting issue 3's bar
-   (:func:`ilc_experiment.convergence.first_iteration_at_bar`); the smoothness of the last alpha
-   (total variation along s, summed over joints, N m) and its change from the previous one (RMS,
-   N m, and the joints whose alpha did not move, < 1e-6 N m); the median solve time of the
-   learning steps, re-run on the recorded runs.
+   iteration the duration vs the oracle T*, max commanded torque / limit, RMS tracking error
+   ratio to iteration 0 and the smoothness of alpha (total variation along s summed over joints,
+   N m; ``rough``: RMS of its second difference, N m); the first iteration meeting issue 3's bar
+   (:func:`ilc_experiment.convergence.first_iteration_at_bar`); the last alpha's change from the
+   previous one (RMS, N m, and the joints whose alpha did not move, < 1e-6 N m); the median solve
+   time of the learning steps, re-run on the recorded runs.
 
 Usage: ``python benchmarks/objective.py [--json PATH] [--runs 21] [--iterations 6]``
 """
@@ -128,6 +128,11 @@ def total_variation(alpha: np.ndarray) -> float:
     return float(np.abs(np.diff(alpha, axis=0)).sum())
 
 
+def roughness(alpha: np.ndarray) -> float:
+    """RMS of the second difference of alpha along s over grid and joints, N m (noise, kinks)."""
+    return float(np.sqrt(np.mean(np.diff(alpha, 2, axis=0) ** 2)))
+
+
 def learning_benchmark(iterations: int) -> list[dict]:
     records = []
     for label, name, overrides in LEARNING_CASES:
@@ -136,11 +141,12 @@ def learning_benchmark(iterations: int) -> list[dict]:
         recs = res.summary.iterations
         t_star = res.summary.oracle.duration_s
         learner = learner_from_params(sc.params, sc.robot, sc.path)
-        solve_s = []
+        solve_s, solve_cpu_s = [], []
         for dtau, prev in learning_problems(sc, res):
-            w0 = time.perf_counter()
+            w0, c0 = time.perf_counter(), time.process_time()
             learner.solve(dtau, prev)
             solve_s.append(time.perf_counter() - w0)
+            solve_cpu_s.append(time.process_time() - c0)
         last, before = res.runs[max(res.runs)], res.runs[max(res.runs) - 1]
         change = np.sqrt(np.mean((last.correction.alpha - before.correction.alpha) ** 2, axis=0))
         records.append({
@@ -153,12 +159,14 @@ def learning_benchmark(iterations: int) -> list[dict]:
                             "max_torque_ratio": r.max_torque_ratio,
                             "rms_error_ratio": r.rms_tracking_error_rad
                             / recs[0].rms_tracking_error_rad,
-                            "alpha_tv_nm": total_variation(res.runs[r.iteration].correction.alpha)}
+                            "alpha_tv_nm": total_variation(res.runs[r.iteration].correction.alpha),
+                            "alpha_roughness_nm": roughness(res.runs[r.iteration].correction.alpha)}
                            for r in recs],
             "last_alpha_tv_nm": total_variation(last.correction.alpha),
             "last_alpha_change_rms_nm": float(np.sqrt(np.mean(change ** 2))),
             "last_frozen_joints": int((change < 1e-6).sum()),
             "median_solve_s": statistics.median(solve_s),
+            "median_solve_cpu_s": statistics.median(solve_cpu_s),
         })
     return records
 
@@ -183,12 +191,13 @@ def print_tables(solve: list[dict], learning: list[dict]) -> None:
               f"{bar if bar is not None else 'none (within 5)'}; last alpha TV "
               f"{r['last_alpha_tv_nm']:.1f} N m, change {r['last_alpha_change_rms_nm']:.4f} N m "
               f"RMS ({r['last_frozen_joints']} joint(s) unchanged); median solve "
-              f"{1e3 * r['median_solve_s']:.2f} ms")
-        print(f"{'iter':>6}{'T/T*-1 %':>10}{'tau/lim':>9}{'e/e0':>9}{'alpha TV':>10}")
+              f"{1e3 * r['median_solve_s']:.2f} ms ({1e3 * r['median_solve_cpu_s']:.2f} ms CPU)")
+        print(f"{'iter':>6}{'T/T*-1 %':>10}{'tau/lim':>9}{'e/e0':>9}{'alpha TV':>10}"
+              f"{'rough':>8}")
         for it in r["iterations"]:
             print(f"{it['iteration']:>6}{100 * it['duration_rel_err']:>10.3f}"
                   f"{it['max_torque_ratio']:>9.3f}{it['rms_error_ratio']:>9.4f}"
-                  f"{it['alpha_tv_nm']:>10.1f}")
+                  f"{it['alpha_tv_nm']:>10.1f}{it['alpha_roughness_nm']:>8.3f}")
 
 
 def main() -> None:
