@@ -21,7 +21,8 @@ iterate, or flat between kinks) and requires a conic (SOCP) solver in every iter
 every term keeps the same trade-offs, gives a unique closed-form solution that is linear in
 ``dtau`` and ``alpha_prev`` (so its behaviour can be analysed and tested exactly), and costs one
 banded solve. The price: small deviations are shrunk proportionally instead of being set exactly
-to zero.
+to zero. The plain-norm problem as written is :mod:`ilc_learner.correction_socp`
+(``learner.objective: paper``).
 
 **What each weight does** (all dimensionless, >= 0; ``g1 = g2 = g3 = 0`` gives ``alpha = dtau``):
 

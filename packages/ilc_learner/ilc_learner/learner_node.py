@@ -114,7 +114,8 @@ class LearnerNode(Node):
         self.create_timer(0.1, self._check_timeout,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"learner ready: robot '{self.robot.name}', "
-                               f"{self.learner.grid.size} path samples")
+                               f"{self.learner.grid.size} path samples, objective "
+                               f"{self.learner.objective}")
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         iteration = self.references
