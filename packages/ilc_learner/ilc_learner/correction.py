@@ -21,7 +21,8 @@ iterate, or flat between kinks) and requires a conic (SOCP) solver in every iter
 every term keeps the same trade-offs, gives a unique closed-form solution that is linear in
 ``dtau`` and ``alpha_prev`` (so its behaviour can be analysed and tested exactly), and costs one
 banded solve. The price: small deviations are shrunk proportionally instead of being set exactly
-to zero.
+to zero. The plain-norm problem as written is :mod:`ilc_learner.correction_socp`
+(``learner.objective: paper``).
 
 **What each weight does** (all dimensionless, >= 0; ``g1 = g2 = g3 = 0`` gives ``alpha = dtau``):
 
@@ -87,6 +88,19 @@ def _check_array(x: np.ndarray, name: str, shape: tuple[int, ...] | None = None)
     return x
 
 
+def check_correction_inputs(dtau: np.ndarray, alpha_prev: np.ndarray | None
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """``(dtau, alpha_prev)`` as float ``(M, n)`` arrays (``alpha_prev`` None -> zeros).
+
+    Raises:
+        ValueError: bad shapes or non-finite values (naming grid point and joint).
+    """
+    d = _check_array(dtau, "dtau")
+    if alpha_prev is None:
+        return d, np.zeros_like(d)
+    return d, _check_array(alpha_prev, "alpha_prev", d.shape)
+
+
 def correction_matrix_bands(m: int, weights: CorrectionWeights) -> np.ndarray:
     """``(3, m)`` banded storage (``solve_banded`` layout) of ``(1 + g1 + g2) I + g3 D'D``."""
     diag = np.full(m, 1.0 + weights.g1 + weights.g2)
@@ -115,9 +129,7 @@ def solve_correction(dtau: np.ndarray, alpha_prev: np.ndarray | None,
     """
     if not isinstance(weights, CorrectionWeights):
         raise TypeError(f"weights must be CorrectionWeights, got {type(weights).__name__}")
-    d = _check_array(dtau, "dtau")
-    rhs = d.copy()
-    if alpha_prev is not None:
-        rhs += weights.g2 * _check_array(alpha_prev, "alpha_prev", d.shape)
+    d, prev = check_correction_inputs(dtau, alpha_prev)
+    rhs = d + weights.g2 * prev
     ab = correction_matrix_bands(d.shape[0], weights)
     return solve_banded((1, 1), ab, rhs, check_finite=False)
