@@ -34,6 +34,7 @@ from robot_path.reference import JointReference
 
 from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
+from ilc_experiment.motion import MotionClip, clip_from_run
 from ilc_experiment.plots import TorqueTrace
 from ilc_experiment.report import torque_trace
 from ilc_experiment.summary import ExperimentSummary, OracleRecord, json_default
@@ -111,21 +112,29 @@ def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
     return RecordedRun(it, ref, start, run, corr, meta)
 
 
-def traces_from_bags(bag_dir: Path, joint_names: tuple[str, ...], iterations: list[int]
-                     ) -> list[TorqueTrace]:
-    """Torque traces (feed-forward and applied) of the given iterations' run files."""
+def recorded_runs(bag_dir: Path, iterations: list[int]) -> list[RecordedRun]:
+    """The given iterations' run files read back (a missing or unusable file is skipped, with
+    a line on stderr for the latter)."""
     out = []
     for it in sorted(set(iterations)):
         path = Path(bag_dir) / f"run_{it:03d}.mcap"
         if not path.is_file():
             continue
         try:
-            rr = read_run(path)
+            out.append(read_run(path))
         except ValueError as e:
             print(f"no torque trace for iteration {it}: {e}", file=sys.stderr)
-            continue
-        out.append(torque_trace(f"iteration {it}", rr.reference, rr.run))
     return out
+
+
+def traces_of(runs: list[RecordedRun]) -> list[TorqueTrace]:
+    """Torque traces (feed-forward and applied) of recorded runs."""
+    return [torque_trace(f"iteration {rr.iteration}", rr.reference, rr.run) for rr in runs]
+
+
+def clips_of(runs: list[RecordedRun], effort_limits: np.ndarray) -> list[MotionClip]:
+    """Motion clips (measured positions, applied torque) of recorded runs."""
+    return [clip_from_run(f"iteration {rr.iteration}", rr.run, effort_limits) for rr in runs]
 
 
 def summary_from_bags(bag_dir: Path) -> ExperimentSummary:
@@ -167,15 +176,19 @@ def summary_from_bags(bag_dir: Path) -> ExperimentSummary:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``ilc-report BAG_DIR [--out DIR]``: summary.json, table and plots from MCAP files."""
+    """``ilc-report BAG_DIR [--out DIR] [--no-video]``: summary.json, table, plots and
+    report.html (with the motion of the first and last run) from MCAP files."""
     from robot_path.params import robot_from_params
 
+    from ilc_experiment.render import add_video_arguments, video_options
     from ilc_experiment.report import write_report
 
     p = argparse.ArgumentParser(prog="ilc-report", description=main.__doc__)
     p.add_argument("bag_dir", type=Path, help="directory with run_XXX.mcap files")
     p.add_argument("--out", type=Path, default=None, help="output directory (default: parent)")
+    add_video_arguments(p)
     a = p.parse_args(argv)
+    video = video_options(p, a)
     files = run_files(a.bag_dir)
     if not files:
         print(f"no run_*.mcap files in {a.bag_dir}", file=sys.stderr)
@@ -189,9 +202,10 @@ def main(argv: list[str] | None = None) -> int:
     if limits is None:
         limits = np.max(np.abs(first.run.tau_m), axis=0)
     its = [r.iteration for r in summary.iterations] or [first.iteration]
-    traces = traces_from_bags(a.bag_dir, names, [its[0], its[-1]])
+    runs = recorded_runs(a.bag_dir, [its[0], its[-1]])
     out = a.out or Path(a.bag_dir).parent
-    written = write_report(out, summary, traces, names, limits)
+    written = write_report(out, summary, traces_of(runs), names, limits,
+                           clips=clips_of(runs, limits), video=video)
     print("wrote " + ", ".join(str(f) for f in written))
     return 0
 

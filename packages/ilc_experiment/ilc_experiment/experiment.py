@@ -1,10 +1,13 @@
 """``ilc-experiment``: the learning experiment, with ROS nodes (default) or offline.
 
     ilc-experiment [--mode ros|offline] [--scenario FILE|NAME] [--iterations K] [--out DIR]
+                   [--no-video] [--video-size WxH] [--video-fps F] [--video-budget S]
 
 Writes ``DIR/summary.json``, ``DIR/table.txt``, ``DIR/convergence.png`` (duration and tracking
 error per iteration with the oracle T*), ``DIR/torque.png`` (worst joint's torque vs its limit,
-iteration 0 and the last); in ROS mode also ``DIR/bags/run_XXX.mcap`` (one ROS 2 MCAP per run)
+iteration 0 and the last), ``DIR/report.html`` (everything in one self-contained page, with
+the motion of iteration 0 beside the last one: ``DIR/motion.webp``, ``DIR/filmstrip.png``); in
+ROS mode also ``DIR/bags/run_XXX.mcap`` (one ROS 2 MCAP per run)
 and ``DIR/logs/<node>.log``.
 """
 
@@ -16,6 +19,8 @@ import time
 from pathlib import Path
 
 from ilc_experiment.learning_loop import compute_oracle, run_offline
+from ilc_experiment.motion import clip_from_run
+from ilc_experiment.render import add_video_arguments, video_options
 from ilc_experiment.report import torque_trace, write_report
 from ilc_experiment.scenario import load_scenario
 from ilc_experiment.summary import ExperimentSummary, progress_line, table
@@ -34,7 +39,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--realtime-factor", type=float, default=0.0,
                    help="pace the simulator at this multiple of real time (0: fast as possible)")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle T*")
-    return p.parse_args(argv)
+    add_video_arguments(p)
+    args = p.parse_args(argv)
+    args.video = video_options(p, args)
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     def echo(line: str) -> None:
         print(line, flush=True)
 
-    traces = []
+    traces, clips = [], []
+    limits = scenario.robot.limits.effort
     if args.mode == "offline":
         res = run_offline(scenario, rule.max_iterations,
                           on_record=lambda r, o: echo(progress_line(r, o)), with_oracle=False)
@@ -71,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
             for i in sorted({first, last}):
                 rd = res.runs[i]
                 traces.append(torque_trace(f"iteration {i}", rd.reference, rd.run))
+                clips.append(clip_from_run(f"iteration {i}", rd.run, limits))
     else:
-        from ilc_experiment.bag_report import traces_from_bags
+        from ilc_experiment.bag_report import clips_of, recorded_runs, traces_of
         from ilc_experiment.ros_experiment import RosOptions, default_domain_id, run_ros
 
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
@@ -80,11 +90,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
         summary = run_ros(scenario, rule, out, opts, oracle, echo)
         if summary.iterations:
-            traces = traces_from_bags(out / "bags", scenario.robot.joint_names,
-                                      [summary.iterations[0].iteration,
-                                       summary.iterations[-1].iteration])
-    files = write_report(out, summary, traces, scenario.robot.joint_names,
-                         scenario.robot.limits.effort)
+            runs = recorded_runs(out / "bags", [summary.iterations[0].iteration,
+                                                summary.iterations[-1].iteration])
+            traces, clips = traces_of(runs), clips_of(runs, limits)
+    files = write_report(out, summary, traces, scenario.robot.joint_names, limits,
+                         clips=clips, video=args.video)
     print(table(summary))
     print(f"stopped: {summary.stop_reason} after {time.monotonic() - t0:.1f} s")
     print("wrote " + ", ".join(str(f) for f in files))
