@@ -59,7 +59,7 @@ def torque_panel(width: int, joint_names: tuple[str, ...], tau: np.ndarray, limi
     img = Image.new("RGB", (width, n * ROW_PX + 4), BACKGROUND)
     d = ImageDraw.Draw(img)
     font = _font(11)
-    name_w, value_w = min(110, width // 3), 44
+    name_w, value_w = min(124, width // 3), 44
     x0, x1 = name_w, width - value_w
     mid, half = (x0 + x1) / 2, (x1 - x0) / 2
     for j, name in enumerate(joint_names):
@@ -67,7 +67,7 @@ def torque_panel(width: int, joint_names: tuple[str, ...], tau: np.ndarray, limi
         ratio = float(tau[j] / limits[j])
         shown = float(np.clip(ratio, -BAR_RANGE, BAR_RANGE))
         color = bar_color(ratio, bool(saturated[j]))
-        d.text((2, y + 1), name[:18], fill=TEXT, font=font)
+        d.text((2, y + 1), name[:20], fill=TEXT, font=font)
         d.rectangle([x0, y + 3, x1, y + ROW_PX - 3], fill=(238, 238, 238))
         end = mid + shown / BAR_RANGE * half
         d.rectangle([min(mid, end), y + 3, max(mid, end), y + ROW_PX - 3], fill=color)

@@ -130,7 +130,7 @@ def motion_section(video: MotionVideo | None) -> str:
                             "motion"))
         parts.append(f"<p class='meta'>{video.frames} frames at {video.fps:.3g} frames/s, "
                      f"{video.width}x{video.height} px, rendered offscreen by MuJoCo "
-                     f"({html.escape(video.backend)}) in {video.seconds:.1f} s.</p>")
+                     f"({html.escape(video.backend)}) in {video.seconds:.1f} s of wall time.</p>")
         parts.append("<h3>Filmstrip</h3>")
         parts.append(_image(video.filmstrip, "filmstrip", "filmstrip"))
     if video.note:

@@ -47,7 +47,7 @@ class RenderOptions:
     width: int = 400
     height: int = 300
     fps: float = 12.0
-    time_budget_s: float = 8.0
+    time_budget_s: float = 5.0
     tiles: int = 6
 
     def problem(self) -> str | None:
@@ -75,7 +75,7 @@ class MotionVideo:
     frames: int = 0
     width: int = 0
     height: int = 0
-    seconds: float = 0.0
+    seconds: float = 0.0  # wall time of the render process, s (start-up included)
     frame_times: list[float] = field(default_factory=list)
 
     @property
@@ -141,6 +141,8 @@ def scene_spec(plant_xml: str, width: int, height: int):
     spec.worldbody.add_light(name="ilc_key", pos=[0.5, -1.0, 3.0], dir=[-0.15, 0.3, -1.0],
                              type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                              diffuse=[0.6, 0.6, 0.6], castshadow=False)
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.55, 0.55, 0.55]
     spec.visual.global_.offwidth = max(int(spec.visual.global_.offwidth), width)
     spec.visual.global_.offheight = max(int(spec.visual.global_.offheight), height)
     return spec
@@ -252,20 +254,25 @@ def _render_job(job_dir: Path) -> dict:
             views.append(ViewState(c.label, renderer.render().copy(), tau[k], c.limits, sat[k]))
         return compose_frame(views, names, float(times[k]))
 
-    # Time budget: the first frame's cost (render + compose, with the encoding estimated at the
-    # same again) sets the frame rate when the requested one would overrun.
-    t0 = time.monotonic()
-    first = frame(0)
-    per_frame = 2.0 * (time.monotonic() - t0)
-    remaining = opt.time_budget_s - (time.monotonic() - t_start)
-    fps = opt.fps
-    if per_frame * len(times) > remaining:
-        end = float(times[-1])
-        fit = max(int(remaining / per_frame) - 1, 1)
-        fps = max(min(opt.fps, fit / end if end > 0 else opt.fps), 0.5)
-        times = frame_times(clips, fps)
-        sampled = [sample_clip(c, times) for c in clips]
-    frames = [first] + [frame(k) for k in range(1, len(times))]
+    # Time budget: the second frame's cost (the first one also warms the renderer up), with
+    # the encoding estimated at half as much again, sets the frame rate when the requested one
+    # would overrun.
+    frames = [frame(0)]
+    if len(times) > 1:
+        t0 = time.monotonic()
+        frames.append(frame(1))
+        per_frame = 1.5 * (time.monotonic() - t0)
+        remaining = opt.time_budget_s - (time.monotonic() - t_start)
+        fps = opt.fps
+        if per_frame * (len(times) - 2) > remaining:
+            fit = max(int(remaining / per_frame), 1)
+            fps = max(min(opt.fps, fit / float(times[-1])), 0.5)
+            times = frame_times(clips, fps)
+            sampled = [sample_clip(c, times) for c in clips]
+            frames = frames[:1]
+    else:
+        fps = opt.fps
+    frames += [frame(k) for k in range(len(frames), len(times))]
     renderer.close()
     anim = write_animation(frames, Path(job["out_dir"]) / f"motion.{animation_format()}", fps)
     strip = write_filmstrip(frames, Path(job["out_dir"]) / "filmstrip.png", opt.tiles)
@@ -321,6 +328,7 @@ def render_motion(plant_xml: str, clips: list[MotionClip], out_dir: Path,
     for stale in ("motion.webp", "motion.gif", "filmstrip.png"):
         (out_dir / stale).unlink(missing_ok=True)
     tried = []
+    t_call = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="ilc-render-") as tmp:
         job_dir = Path(tmp)
         (job_dir / "scene.xml").write_text(plant_xml)
@@ -342,7 +350,8 @@ def render_motion(plant_xml: str, clips: list[MotionClip], out_dir: Path,
                 return MotionVideo(animation=Path(r["animation"]), filmstrip=Path(r["filmstrip"]),
                                    note=r["note"], backend=backend, fps=r["fps"],
                                    frames=r["frames"], width=r["width"], height=r["height"],
-                                   seconds=r["seconds"], frame_times=r["frame_times"])
+                                   seconds=time.monotonic() - t_call,
+                                   frame_times=r["frame_times"])
             if proc.returncode == 1:  # not a backend problem: another one fails the same way
                 return MotionVideo(note=f"motion not rendered: {_last_line(proc.stderr)}")
             tried.append(f"{backend}: {_last_line(proc.stderr)} (exit {proc.returncode})")
