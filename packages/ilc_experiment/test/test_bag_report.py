@@ -40,6 +40,12 @@ def test_report_from_bags_reproduces_the_live_summary_and_plots(recorded_experim
         img = mpimg.imread(out / name)
         assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 300, name
         assert np.ptp(img[..., :3]) > 0.5, f"{name} is blank"
+    # report.html with the rendered motion, from the live runner (ROS mode) and from the bags
+    for d in (exp.out_dir, out):
+        page = (d / "report.html").read_text()
+        assert "id='iterations'" in page and "oracle" in page, d
+        assert "data:image/webp;base64," in page and "id='filmstrip'" in page, d
+        assert (d / "motion.webp").is_file() and (d / "filmstrip.png").is_file(), d
 
     # every run file carries what the report needs, and its own run
     for i, path in enumerate(run_files(exp.bag_dir)[:2]):
