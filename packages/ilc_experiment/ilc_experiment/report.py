@@ -10,6 +10,7 @@ from robot_path.jtc_interpolation import interpolate_effort
 from robot_path.measured_run import MeasuredRun
 from robot_path.reference import JointReference
 
+from ilc_experiment.foxglove_layout import write_foxglove_layout
 from ilc_experiment.html_report import write_html_report
 from ilc_experiment.motion import MotionClip
 from ilc_experiment.plots import TorqueTrace, plot_convergence, plot_torque, worst_joint
@@ -28,9 +29,10 @@ def write_report(out_dir: Path, summary: ExperimentSummary, traces: list[TorqueT
                  joint_names: tuple[str, ...], effort_limits: np.ndarray, *,
                  clips: list[MotionClip] | None = None,
                  video: RenderOptions | None = None) -> list[Path]:
-    """Write summary.json, table.txt, convergence.png, (with traces) torque.png and
-    report.html; with ``video`` (None: no video) and ``clips`` also the motion animation and
-    filmstrip (rendered from the scenario's plant, see :mod:`ilc_experiment.render`)."""
+    """Write summary.json, table.txt, convergence.png, (with traces) torque.png,
+    foxglove_layout.json (for this robot) and report.html; with ``video`` (None: no video) and
+    ``clips`` also the motion animation and filmstrip (rendered from the scenario's plant, see
+    :mod:`ilc_experiment.render`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [summary.write(out_dir)]
     (out_dir / "table.txt").write_text(table(summary) + "\n")
@@ -42,6 +44,8 @@ def write_report(out_dir: Path, summary: ExperimentSummary, traces: list[TorqueT
         j = worst_joint(traces, effort_limits)
         files.append(plot_torque(traces, j, joint_names[j], float(effort_limits[j]),
                                  out_dir / "torque.png"))
+    files.append(write_foxglove_layout(out_dir / "foxglove_layout.json", joint_names,
+                                       effort_limits))
     motion = None
     if video is not None:
         motion = render_scenario_motion(summary.scenario, clips or [], out_dir, video)

@@ -1,0 +1,97 @@
+"""The Foxglove layout (issue 15 item 3): the shipped ``docs/foxglove/ilc_layout.json`` is the
+generated one for the default robot, it reads only topics a real recording holds (fixture
+``recorded_experiment``: a ROS experiment recorded by the runner), every plotted path names a
+field its user script declares, and the runner writes the layout of its own robot."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from ilc_experiment.foxglove_layout import foxglove_layout
+from ilc_recording.bag_io import BagReader
+from robot_path.robot_model import load_robot
+
+ROOT = Path(__file__).resolve().parents[3]
+SHIPPED = ROOT / "docs" / "foxglove" / "ilc_layout.json"
+
+
+def _scripts(layout: dict) -> dict[str, dict]:
+    """Per user script: its inputs, output topic and the fields of its Output type."""
+    out = {}
+    for node in layout["userNodes"].values():
+        src = node["sourceCode"]
+        inputs = json.loads(re.search(r"export const inputs = (\[.*?\]);", src).group(1))
+        output = re.search(r'export const output = "(.*?)";', src).group(1)
+        body = re.search(r"type Output = \{(.*?)\n\};", src, re.S).group(1)
+        fields = dict(re.findall(r"^\s*(\w+): (number\[\]|number);", body, re.M))
+        out[output] = {"inputs": inputs, "fields": fields}
+    return out
+
+
+def _panel_ids(tree) -> list[str]:
+    if isinstance(tree, str):
+        return [tree]
+    return _panel_ids(tree["first"]) + _panel_ids(tree["second"])
+
+
+def test_shipped_layout_is_the_generated_one_for_the_default_robot():
+    robot = load_robot("ur5e")
+    assert json.loads(SHIPPED.read_text()) == foxglove_layout(robot.joint_names,
+                                                              robot.limits.effort), (
+        "regenerate: python -m ilc_experiment.foxglove_layout docs/foxglove/ilc_layout.json")
+
+
+def test_layout_reads_recorded_topics_and_plots_declared_fields(recorded_experiment):
+    exp = recorded_experiment
+    robot = load_robot("planar2")
+    written = json.loads((exp.out_dir / "foxglove_layout.json").read_text())
+    layout = foxglove_layout(robot.joint_names, robot.limits.effort)
+    assert written == layout  # the runner wrote its robot's layout
+    with BagReader(sorted(exp.bag_dir.glob("run_*.mcap"))[0]) as bag:
+        recorded = {m.topic for m in bag.raw_messages()}  # topics with messages
+    scripts = _scripts(layout)
+    assert set(scripts) == {"/studio_script/ilc_torque", "/studio_script/ilc_alpha",
+                            "/studio_script/ilc_metrics"}
+    for out, s in scripts.items():
+        assert s["inputs"] and set(s["inputs"]) <= recorded, (out, s["inputs"], recorded)
+    n = len(robot.joint_names)
+    assert scripts["/studio_script/ilc_alpha"]["fields"] == {
+        "iteration": "number", "s": "number[]", **{f"j{j}": "number[]" for j in range(n)}}
+    src = layout["userNodes"]["ilc_torque"]["sourceCode"]
+    assert json.dumps([float(v) for v in robot.limits.effort]) in src
+
+    cfg = layout["configById"]
+    tabs = cfg["Tab!ilc"]["tabs"]
+    assert [t["title"] for t in tabs] == ["Torque", "Tracking", "Correction alpha",
+                                          "Diagnostics"]
+    used = [p for t in tabs for p in _panel_ids(t["layout"])]
+    assert layout["layout"] == "Tab!ilc" and sorted([*used, "Tab!ilc"]) == sorted(cfg)
+    assert len([p for p in used if p.startswith("Plot!torque")]) == n
+    plotted = 0
+    for pid in used:
+        panel = cfg[pid]
+        paths = [p["value"] for p in panel.get("paths", [])]
+        if "xAxisPath" in panel:
+            paths.append(panel["xAxisPath"]["value"])
+        for path in paths:
+            m = re.fullmatch(r"(/studio_script/\w+)\.(\w+)(\[(\d+|:)\])?", path)
+            assert m, path
+            fields = scripts[m.group(1)]["fields"]
+            assert m.group(2) in fields, path
+            if m.group(4) is not None:  # an array field, indexed by a joint
+                assert fields[m.group(2)] == "number[]", path
+                assert m.group(4) == ":" or int(m.group(4)) < n, path
+            plotted += 1
+        if "topicPath" in panel or "topicToRender" in panel:
+            assert panel.get("topicPath", panel.get("topicToRender")) in recorded, pid
+    assert plotted > 4 * n
+
+
+def test_layout_needs_one_positive_limit_per_joint():
+    with pytest.raises(ValueError, match="2 positive effort limits"):
+        foxglove_layout(("a", "b"), [1.0])
+    with pytest.raises(ValueError, match="positive"):
+        foxglove_layout(("a", "b"), [1.0, 0.0])
