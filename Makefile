@@ -13,7 +13,23 @@ export ROS_DOMAIN_ID ?= 42
 export ROS_LOG_DIR ?= $(CURDIR)/.ros_log
 export MPLBACKEND ?= Agg
 
-.PHONY: install demo test lint bench lock ws clean
+.PHONY: install gl sysdeps demo test lint bench lock ws clean
+
+# System libraries (Debian/Ubuntu apt, installed only when missing and run as root): GL_DEBS for
+# MuJoCo's offscreen rendering of the report's motion video (EGL, else OSMesa), BROWSER_DEBS for
+# the test that opens report.html in headless Chromium. Without them the report says it has no
+# video and the browser test is skipped.
+GL_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+BROWSER_DEBS := chromium
+define apt_install
+	@missing=$$(for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -z "$$missing" ]; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "installing $$missing (apt-get)"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    --no-install-recommends $$missing >/dev/null) || echo "apt-get could not install $$missing"; \
+	else echo "missing system packages $$missing: install them as root (apt-get install $$missing)"; fi
+endef
 
 install: $(STAMP)
 
@@ -24,10 +40,16 @@ $(STAMP): requirements.lock $(foreach p,$(PACKAGES),$(wildcard packages/$(p)/set
 	$(PIP) install --quiet --no-deps $(foreach p,$(PACKAGES),$(if $(wildcard packages/$(p)/setup.py),-e packages/$(p)))
 	touch $(STAMP)
 
-demo: install
+gl:
+	$(call apt_install,$(GL_DEBS))
+
+sysdeps: gl
+	$(call apt_install,$(BROWSER_DEBS))
+
+demo: install gl
 	$(VENV)/bin/ilc-experiment --out runs/latest
 
-test: install
+test: install gl
 	$(PY) -m pytest
 
 lint: install

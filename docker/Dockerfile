@@ -11,9 +11,11 @@ ENV DEBIAN_FRONTEND=noninteractive \
     MPLBACKEND=Agg \
     ILC_HOME=/opt/ilc
 
-# make and venv for `make install`; EGL/GL for MuJoCo's offscreen rendering.
+# make and venv for `make install`; EGL/GL (Mesa, or OSMesa) for MuJoCo's offscreen rendering
+# of the report video (the GL_DEBS of the Makefile).
 RUN apt-get update \
- && apt-get install -y --no-install-recommends make python3-venv libegl1 libgl1 \
+ && apt-get install -y --no-install-recommends make python3-venv libegl1 libgl1 libegl-mesa0 \
+    libgl1-mesa-dri libosmesa6 \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/ilc

@@ -5,6 +5,7 @@ content, the time budget, simple shapes for bodies without geoms, and no GL back
 from __future__ import annotations
 
 import itertools
+import os
 
 import numpy as np
 import pytest
@@ -24,12 +25,18 @@ SMALL = RenderOptions(width=160, height=120, fps=10.0, time_budget_s=30.0, tiles
 
 
 @pytest.fixture(scope="module")
-def planar2_clips():
-    """Iteration 0 (saturating) and iteration 1 of the planar2 scenario, offline."""
+def planar2_clips(tmp_path_factory):
+    """Iteration 0 (saturating) and iteration 1 of the planar2 scenario, offline. Skips when no
+    GL backend renders and none can be installed here (not root: ``make gl`` installs them)."""
     sc = load_scenario("planar2_payload")
     res = run_offline(sc, 2, with_oracle=False)
     limits = sc.robot.limits.effort
-    return sc, [clip_from_run(f"iteration {i}", res.runs[i].run, limits) for i in (0, 1)]
+    clips = [clip_from_run(f"iteration {i}", res.runs[i].run, limits) for i in (0, 1)]
+    probe = render_scenario_motion(sc.params, clips, tmp_path_factory.mktemp("gl_probe"),
+                                   RenderOptions(width=32, height=24, fps=2.0))
+    if not probe.ok and os.geteuid() != 0:
+        pytest.skip(probe.note)
+    return sc, clips
 
 
 def _frames(path) -> list[np.ndarray]:
