@@ -215,7 +215,7 @@ def _render_job(job_dir: Path) -> dict:
     job = json.loads((job_dir / "job.json").read_text())
     opt = RenderOptions(**job["options"])
     clips = load_clips(job_dir / "clips.npz")
-    t_start = time.monotonic()
+    deadline = float(job["deadline"])  # time.time() by which rendering and encoding should end
     spec = scene_spec((job_dir / "scene.xml").read_text(), opt.width, opt.height)
     model = spec.compile()
     data = mujoco.MjData(model)
@@ -262,7 +262,7 @@ def _render_job(job_dir: Path) -> dict:
         t0 = time.monotonic()
         frames.append(frame(1))
         per_frame = 1.5 * (time.monotonic() - t0)
-        remaining = opt.time_budget_s - (time.monotonic() - t_start)
+        remaining = deadline - time.time()
         fps = opt.fps
         if per_frame * (len(times) - 2) > remaining:
             fit = max(int(remaining / per_frame), 1)
@@ -278,7 +278,7 @@ def _render_job(job_dir: Path) -> dict:
     strip = write_filmstrip(frames, Path(job["out_dir"]) / "filmstrip.png", opt.tiles)
     return {"animation": str(anim), "filmstrip": str(strip), "fps": fps, "frames": len(frames),
             "width": frames[0].width, "height": frames[0].height,
-            "seconds": time.monotonic() - t_start, "frame_times": times.tolist(),
+            "frame_times": times.tolist(),
             "note": "" if fps == opt.fps else
             f"frame rate lowered from {opt.fps:g} to {fps:.3g} frames/s to stay within the "
             f"{opt.time_budget_s:g} s rendering budget"}
@@ -333,7 +333,10 @@ def render_motion(plant_xml: str, clips: list[MotionClip], out_dir: Path,
         job_dir = Path(tmp)
         (job_dir / "scene.xml").write_text(plant_xml)
         save_clips(job_dir / "clips.npz", clips)
+        # the budget counts from here: process start-up, scene, frames and encoding
         (job_dir / "job.json").write_text(json.dumps({"options": asdict(options),
+                                                      "deadline": time.time()
+                                                      + options.time_budget_s,
                                                       "out_dir": str(out_dir.resolve())}))
         for backend in _backends():
             env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
