@@ -33,6 +33,7 @@ RUN cd ros2_ws && ../.venv/bin/colcon build --event-handlers console_direct- des
 # CI entry point and tests, so that `docker run --rm ilc-topt:jazzy bash .ci/run` runs CI here.
 COPY .ci/ .ci/
 COPY tests/ tests/
+COPY docs/ docs/
 
 COPY docker/entrypoint.sh /usr/local/bin/ilc-entrypoint
 ENTRYPOINT ["/usr/local/bin/ilc-entrypoint"]
