@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import itertools
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -133,3 +135,19 @@ def test_bad_options_and_unknown_scenario_give_notes(planar2_clips, tmp_path):
     assert "no scenario" in render_scenario_motion({}, clips, tmp_path).note
     broken = dict(sc.params, **{"robot.description": "no_such_robot"})
     assert "cannot build the plant" in render_scenario_motion(broken, clips, tmp_path).note
+
+
+@pytest.mark.parametrize(("module", "args", "message"), [
+    ("ilc_experiment.experiment", ["--video-size", "400"], "--video-size must be WxH"),
+    ("ilc_experiment.experiment", ["--video-fps", "0"], "video frame rate 0.0 outside"),
+    ("ilc_experiment.experiment", ["--video-budget", "-1"], "video time budget must be > 0 s"),
+    ("ilc_experiment.bag_report", ["--video-size", "8x8"], "video size 8x8 outside"),
+])
+def test_bad_video_options_are_usage_errors(module, args, message, tmp_path):
+    """Both commands refuse bad video options before doing anything: exit 2, no traceback."""
+    first = ["--mode", "offline"] if module.endswith("experiment") else [str(tmp_path)]
+    proc = subprocess.run([sys.executable, "-m", module, *first, "--out", str(tmp_path / "out"),
+                           *args], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in proc.stderr and not (tmp_path / "out").exists()
