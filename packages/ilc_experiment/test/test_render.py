@@ -4,6 +4,7 @@ content, the time budget, simple shapes for bodies without geoms, and no GL back
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import os
 import subprocess
@@ -16,9 +17,11 @@ from ilc_experiment.motion import clip_from_run, frame_times, sample_clip
 from ilc_experiment.render import (
     RenderOptions,
     add_link_shapes,
+    add_video_arguments,
     render_motion,
     render_scenario_motion,
     scene_spec,
+    video_options,
 )
 from ilc_experiment.scenario import load_scenario
 from PIL import Image
@@ -139,8 +142,6 @@ def test_bad_options_and_unknown_scenario_give_notes(planar2_clips, tmp_path):
 
 @pytest.mark.parametrize(("module", "args", "message"), [
     ("ilc_experiment.experiment", ["--video-size", "400"], "--video-size must be WxH"),
-    ("ilc_experiment.experiment", ["--video-fps", "0"], "video frame rate 0.0 outside"),
-    ("ilc_experiment.experiment", ["--video-budget", "-1"], "video time budget must be > 0 s"),
     ("ilc_experiment.bag_report", ["--video-size", "8x8"], "video size 8x8 outside"),
 ])
 def test_bad_video_options_are_usage_errors(module, args, message, tmp_path):
@@ -151,3 +152,19 @@ def test_bad_video_options_are_usage_errors(module, args, message, tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr.strip().splitlines()[-1]
     assert "Traceback" not in proc.stderr and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--video-fps", "0"], "video frame rate 0.0 outside"),
+    (["--video-budget", "-1"], "video time budget must be > 0 s"),
+    (["--video-size", "axb"], "--video-size must be WxH"),
+])
+def test_video_option_checks(args, message, capsys):
+    p = argparse.ArgumentParser(prog="x")
+    add_video_arguments(p)
+    with pytest.raises(SystemExit) as exc:
+        video_options(p, p.parse_args(args))
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+    ok = video_options(p, p.parse_args(["--video-size", "64X48", "--video-fps", "5"]))
+    assert (ok.width, ok.height, ok.fps) == (64, 48, 5.0)
+    assert video_options(p, p.parse_args(["--no-video"])) is None
