@@ -47,7 +47,7 @@ class RenderOptions:
     width: int = 400
     height: int = 300
     fps: float = 12.0
-    time_budget_s: float = 5.0
+    time_budget_s: float = 8.0
     tiles: int = 6
 
     def problem(self) -> str | None:
