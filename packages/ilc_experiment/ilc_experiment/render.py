@@ -35,6 +35,8 @@ from ilc_experiment.motion import MotionClip, frame_times, load_clips, sample_cl
 #: Exit code of the render process when no GL context can be created with its backend.
 NO_GL_EXIT = 3
 BACKENDS = ("egl", "osmesa")
+#: Part of the budget kept for writing the filmstrip and the files, s.
+ENCODE_RESERVE_S = 0.5
 #: Wall time the render process may take beyond its budget to start (imports, GL context), s.
 STARTUP_ALLOWANCE_S = 30.0
 
@@ -254,24 +256,24 @@ def _render_job(job_dir: Path) -> dict:
             views.append(ViewState(c.label, renderer.render().copy(), tau[k], c.limits, sat[k]))
         return compose_frame(views, names, float(times[k]))
 
-    # Time budget: the second frame's cost (the first one also warms the renderer up), with
-    # the encoding estimated at half as much again, sets the frame rate when the requested one
-    # would overrun.
+    # Time budget: frames 1 and 2 are timed (frame 0 also warms the renderer up); every frame
+    # then counts twice that (render and compose, plus its share of the encoding, which took
+    # about as long under load), and ENCODE_RESERVE_S is kept for the filmstrip and the files.
+    # When the requested frame rate would overrun the deadline, the highest one that fits is used.
     frames = [frame(0)]
-    if len(times) > 1:
+    fps = opt.fps
+    probe = min(len(times) - 1, 2)
+    if probe > 0:
         t0 = time.monotonic()
-        frames.append(frame(1))
-        per_frame = 1.5 * (time.monotonic() - t0)
-        remaining = deadline - time.time()
-        fps = opt.fps
-        if per_frame * (len(times) - 2) > remaining:
+        frames += [frame(k) for k in range(1, probe + 1)]
+        per_frame = 2.0 * (time.monotonic() - t0) / probe
+        remaining = deadline - time.time() - ENCODE_RESERVE_S
+        if per_frame * (len(times) - 1) > remaining:
             fit = max(int(remaining / per_frame), 1)
             fps = max(min(opt.fps, fit / float(times[-1])), 0.5)
             times = frame_times(clips, fps)
             sampled = [sample_clip(c, times) for c in clips]
             frames = frames[:1]
-    else:
-        fps = opt.fps
     frames += [frame(k) for k in range(len(frames), len(times))]
     renderer.close()
     anim = write_animation(frames, Path(job["out_dir"]) / f"motion.{animation_format()}", fps)
