@@ -325,7 +325,15 @@ def render_motion(plant_xml: str, clips: list[MotionClip], out_dir: Path,
         return MotionVideo(note=f"motion not rendered: {problem}")
     if not clips:
         return MotionVideo(note="motion not rendered: no run to show")
-    out_dir = Path(out_dir)
+    try:
+        return _launch(plant_xml, clips, Path(out_dir), options)
+    except OSError as e:  # temporary files, the output directory
+        return MotionVideo(note=f"motion not rendered: {e}")
+
+
+def _launch(plant_xml: str, clips: list[MotionClip], out_dir: Path, options: RenderOptions
+            ) -> MotionVideo:
+    """The render process, with each backend in turn (see :func:`render_motion`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     for stale in ("motion.webp", "motion.gif", "filmstrip.png"):
         (out_dir / stale).unlink(missing_ok=True)
