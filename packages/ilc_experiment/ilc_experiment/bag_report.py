@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 from ilc_learner.run_assembly import assemble_run, select_run_samples
-from ilc_recording.bag_io import BagReader
+from ilc_recording.bag_io import BagError, BagReader
 from ilc_ros_common.conversions import msg_to_correction, msg_to_reference
 from ilc_ros_common.conversions import time_to_seconds as stamp_s
 from ilc_ros_common.topics import (
@@ -112,19 +112,40 @@ def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
     return RecordedRun(it, ref, start, run, corr, meta)
 
 
-def recorded_runs(bag_dir: Path, iterations: list[int]) -> list[RecordedRun]:
-    """The given iterations' run files read back (a missing or unusable file is skipped, with
-    a line on stderr for the latter)."""
-    out = []
-    for it in sorted(set(iterations)):
-        path = Path(bag_dir) / f"run_{it:03d}.mcap"
-        if not path.is_file():
-            continue
-        try:
-            out.append(read_run(path))
-        except ValueError as e:
-            print(f"no torque trace for iteration {it}: {e}", file=sys.stderr)
-    return out
+def _read_usable(bag_dir: Path, iteration: int) -> RecordedRun | None:
+    path = Path(bag_dir) / f"run_{iteration:03d}.mcap"
+    if not path.is_file():
+        return None
+    try:
+        return read_run(path)
+    except (ValueError, BagError) as e:
+        print(f"no torque trace for iteration {iteration}: {e}", file=sys.stderr)
+        return None
+
+
+def first_and_last_runs(bag_dir: Path, iterations: list[int]) -> list[RecordedRun]:
+    """The run files of the first and the last of ``iterations`` read back. A missing or
+    unusable file (a line on stderr says why) is replaced by the nearest usable one toward the
+    other end, so that the report can still compare the first and the last run it has."""
+    its = sorted(set(iterations))
+    first = None
+    for it in its:
+        first = _read_usable(bag_dir, it)
+        if first is not None:
+            break
+    if first is None:
+        return []
+    last = None
+    for it in reversed(its):
+        if it <= first.iteration:
+            break
+        last = _read_usable(bag_dir, it)
+        if last is not None:
+            if it != its[-1]:
+                print(f"showing iteration {it}, the last one with a usable recording",
+                      file=sys.stderr)
+            break
+    return [first] if last is None else [first, last]
 
 
 def traces_of(runs: list[RecordedRun]) -> list[TorqueTrace]:
@@ -202,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     if limits is None:
         limits = np.max(np.abs(first.run.tau_m), axis=0)
     its = [r.iteration for r in summary.iterations] or [first.iteration]
-    runs = recorded_runs(a.bag_dir, [its[0], its[-1]])
+    runs = first_and_last_runs(a.bag_dir, its)
     out = a.out or Path(a.bag_dir).parent
     written = write_report(out, summary, traces_of(runs), names, limits,
                            clips=clips_of(runs, limits), video=video)

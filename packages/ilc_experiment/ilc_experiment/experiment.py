@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                 traces.append(torque_trace(f"iteration {i}", rd.reference, rd.run))
                 clips.append(clip_from_run(f"iteration {i}", rd.run, limits))
     else:
-        from ilc_experiment.bag_report import clips_of, recorded_runs, traces_of
+        from ilc_experiment.bag_report import clips_of, first_and_last_runs, traces_of
         from ilc_experiment.ros_experiment import RosOptions, default_domain_id, run_ros
 
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
@@ -90,8 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
         summary = run_ros(scenario, rule, out, opts, oracle, echo)
         if summary.iterations:
-            runs = recorded_runs(out / "bags", [summary.iterations[0].iteration,
-                                                summary.iterations[-1].iteration])
+            runs = first_and_last_runs(out / "bags", [r.iteration for r in summary.iterations])
             traces, clips = traces_of(runs), clips_of(runs, limits)
     files = write_report(out, summary, traces, scenario.robot.joint_names, limits,
                          clips=clips, video=args.video)

@@ -12,13 +12,14 @@ import pytest
 from ilc_experiment.bag_report import (
     ORACLE_DURATION_KEY,
     SCENARIO_PARAMS_KEY,
+    first_and_last_runs,
     main,
     read_run,
     recording_metadata,
     run_files,
 )
 from ilc_experiment.summary import ITERATION_KEYS, OracleRecord
-from ilc_recording.bag_io import BagReader
+from ilc_recording.bag_io import BagReader, BagWriter
 
 
 def test_report_from_bags_reproduces_the_live_summary_and_plots(recorded_experiment, tmp_path):
@@ -73,3 +74,26 @@ def test_recording_metadata_round_trips_and_report_needs_run_files(tmp_path, cap
     assert ORACLE_DURATION_KEY not in recording_metadata({}, None)
     assert main([str(tmp_path)]) == 1
     assert "no run_*.mcap files in" in capsys.readouterr().err
+
+
+def test_first_and_last_runs_fall_back_to_usable_recordings(recorded_experiment, tmp_path,
+                                                            capsys):
+    """The report compares the first and the last run it can read: an unusable last file
+    (here: no joint states in the run's window) gives way to the one before it."""
+    src = recorded_experiment.bag_dir
+    assert [r.iteration for r in first_and_last_runs(src, [0, 1])] == [0, 1]
+    bags = tmp_path / "bags"
+    bags.mkdir()
+    (bags / "run_000.mcap").write_bytes((src / "run_000.mcap").read_bytes())
+    with BagReader(src / "run_001.mcap") as bag, \
+            BagWriter(bags / "run_001.mcap", metadata=bag.metadata_record()) as out:
+        for m in bag.raw_messages():
+            out.add_topic(m.topic, m.type_name)  # once per topic
+            if m.topic != "/joint_states":
+                out.write(m.topic, m.data, m.log_time_ns)
+    runs = first_and_last_runs(bags, [0, 1, 2])
+    assert [r.iteration for r in runs] == [0]
+    assert "no torque trace for iteration 1: no joint_states" in capsys.readouterr().err
+    (bags / "run_000.mcap").write_bytes(b"not an MCAP file")
+    assert first_and_last_runs(bags, [0, 1]) == []
+    assert "no torque trace for iteration 0: " in capsys.readouterr().err
