@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 from ilc_learner.run_assembly import assemble_run, select_run_samples
-from ilc_recording.bag_io import BagReader
+from ilc_recording.bag_io import BagError, BagReader
 from ilc_ros_common.conversions import msg_to_correction, msg_to_reference
 from ilc_ros_common.conversions import time_to_seconds as stamp_s
 from ilc_ros_common.topics import (
@@ -34,6 +34,7 @@ from robot_path.reference import JointReference
 
 from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
+from ilc_experiment.motion import MotionClip, clip_from_run
 from ilc_experiment.plots import TorqueTrace
 from ilc_experiment.report import torque_trace
 from ilc_experiment.stop_decision import StopDecision, StopKind
@@ -113,21 +114,50 @@ def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
                        metadata=meta)
 
 
-def traces_from_bags(bag_dir: Path, joint_names: tuple[str, ...], iterations: list[int]
-                     ) -> list[TorqueTrace]:
-    """Torque traces (feed-forward and applied) of the given iterations' run files."""
-    out = []
-    for it in sorted(set(iterations)):
-        path = Path(bag_dir) / f"run_{it:03d}.mcap"
-        if not path.is_file():
-            continue
-        try:
-            rr = read_run(path)
-        except ValueError as e:
-            print(f"no torque trace for iteration {it}: {e}", file=sys.stderr)
-            continue
-        out.append(torque_trace(f"iteration {it}", rr.reference, rr.run))
-    return out
+def _read_usable(bag_dir: Path, iteration: int) -> RecordedRun | None:
+    path = Path(bag_dir) / f"run_{iteration:03d}.mcap"
+    if not path.is_file():
+        return None
+    try:
+        return read_run(path)
+    except (ValueError, BagError) as e:
+        print(f"no torque trace for iteration {iteration}: {e}", file=sys.stderr)
+        return None
+
+
+def first_and_last_runs(bag_dir: Path, iterations: list[int]) -> list[RecordedRun]:
+    """The run files of the first and the last of ``iterations`` read back. A missing or
+    unusable file (a line on stderr says why) is replaced by the nearest usable one toward the
+    other end, so that the report can still compare the first and the last run it has."""
+    its = sorted(set(iterations))
+    first = None
+    for it in its:
+        first = _read_usable(bag_dir, it)
+        if first is not None:
+            break
+    if first is None:
+        return []
+    last = None
+    for it in reversed(its):
+        if it <= first.iteration:
+            break
+        last = _read_usable(bag_dir, it)
+        if last is not None:
+            if it != its[-1]:
+                print(f"showing iteration {it}, the last one with a usable recording",
+                      file=sys.stderr)
+            break
+    return [first] if last is None else [first, last]
+
+
+def traces_of(runs: list[RecordedRun]) -> list[TorqueTrace]:
+    """Torque traces (feed-forward and applied) of recorded runs."""
+    return [torque_trace(f"iteration {rr.iteration}", rr.reference, rr.run) for rr in runs]
+
+
+def clips_of(runs: list[RecordedRun], effort_limits: np.ndarray) -> list[MotionClip]:
+    """Motion clips (measured positions, applied torque) of recorded runs."""
+    return [clip_from_run(f"iteration {rr.iteration}", rr.run, effort_limits) for rr in runs]
 
 
 def summary_from_bags(bag_dir: Path) -> ExperimentSummary:
@@ -169,15 +199,19 @@ def summary_from_bags(bag_dir: Path) -> ExperimentSummary:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``ilc-report BAG_DIR [--out DIR]``: summary.json, table and plots from MCAP files."""
+    """``ilc-report BAG_DIR [--out DIR] [--no-video]``: summary.json, table, plots and
+    report.html (with the motion of the first and last run) from MCAP files."""
     from robot_path.params import robot_from_params
 
+    from ilc_experiment.render import add_video_arguments, video_options
     from ilc_experiment.report import write_report
 
     p = argparse.ArgumentParser(prog="ilc-report", description=main.__doc__)
     p.add_argument("bag_dir", type=Path, help="directory with run_XXX.mcap files")
     p.add_argument("--out", type=Path, default=None, help="output directory (default: parent)")
+    add_video_arguments(p)
     a = p.parse_args(argv)
+    video = video_options(p, a)
     files = run_files(a.bag_dir)
     if not files:
         print(f"no run_*.mcap files in {a.bag_dir}", file=sys.stderr)
@@ -191,9 +225,10 @@ def main(argv: list[str] | None = None) -> int:
     if limits is None:
         limits = np.max(np.abs(first.run.tau_m), axis=0)
     its = [r.iteration for r in summary.iterations] or [first.iteration]
-    traces = traces_from_bags(a.bag_dir, names, [its[0], its[-1]])
+    runs = first_and_last_runs(a.bag_dir, its)
     out = a.out or Path(a.bag_dir).parent
-    written = write_report(out, summary, traces, names, limits)
+    written = write_report(out, summary, traces_of(runs), names, limits,
+                           clips=clips_of(runs, limits), video=video)
     print("wrote " + ", ".join(str(f) for f in written))
     return 0
 
