@@ -63,6 +63,13 @@ class TimeLaw:
         s = np.minimum(self.s[k] + sd0 * tau + 0.5 * a * tau * tau, self.s[k + 1])
         return s, sd, a
 
+    def state_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(b, sdd)`` at path points ``s``: b = sd^2 (1/s^2), linear on each interval."""
+        s = np.asarray(s, float)
+        k = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.a.size - 1)
+        a = self.a[k]
+        return np.maximum(self.b[k] + 2.0 * a * (s - self.s[k]), 0.0), a
+
 
 @dataclass(frozen=True)
 class SampledTrajectory:

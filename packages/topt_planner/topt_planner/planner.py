@@ -8,6 +8,11 @@ programming: linearize sqrt(b) around the previous solution and re-solve until t
 settles. Each convex subproblem is solved by the O(N) sweeps of :mod:`topt_planner.reachability`
 (or, for cross-checks, a casadi solver).
 
+With a torque-rate limit (``PlannerSettings.torque_rate_limit``), the solution above is the
+starting point of a second SCP on the continuous-acceleration law
+(:mod:`topt_planner.torque_rate`) and the plan is a
+:class:`~robot_path.smooth_time_law.SmoothTimeLaw`.
+
 Failures (invalid input, infeasible problem) come back as a :class:`PlanResult` with ``ok=False``
 and a message naming the joint and the path position; no trajectory is produced then.
 """
@@ -22,6 +27,7 @@ from robot_path.path import JointPath
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.path_dynamics import PathCoefficients, path_coefficients
 from robot_path.robot_model import RobotModel
+from robot_path.smooth_time_law import SmoothTimeLaw
 from robot_path.time_law import SampledTrajectory, TimeLaw, sample_path_motion
 
 from topt_planner.constraints import (
@@ -29,8 +35,10 @@ from topt_planner.constraints import (
     acceleration_rows,
     node_velocity_bounds,
     torque_rows,
+    velocity_bounds,
 )
 from topt_planner.reachability import ReachabilityResult, solve_reachability
+from topt_planner.torque_rate import RATE_SOLVERS, RateProblem, solve_torque_rate
 
 
 def _take(coef: PathCoefficients, index: slice) -> PathCoefficients:
@@ -63,6 +71,12 @@ class PlannerSettings:
             them by this fraction. Default 5e-4 (dense torque ratio <= 1.0005).
         max_duration: a plan longer than this (s) is refused instead of sampled (its samples
             at the controller period would not fit in memory).
+        torque_rate_limit: bound on |d tau_ff / dt| per joint, N m/s: one value for all joints
+            or one per joint; 0 (or an empty tuple, the default) = no limit for that joint.
+            Any positive entry switches the planner to the torque-rate SCP.
+        torque_rate_solver: casadi conic solver of its QPs (``highs``, ``osqp``, ``proxqp``).
+        torque_rate_max_iterations / torque_rate_tolerance: its iteration limit and the
+            relative duration change it stops at.
     """
 
     grid_intervals: int = 1000
@@ -75,6 +89,22 @@ class PlannerSettings:
     solver: str = "reachability"
     interval_tolerance: float = 5e-4
     max_duration: float = 600.0
+    torque_rate_limit: tuple[float, ...] = ()
+    torque_rate_solver: str = "highs"
+    torque_rate_max_iterations: int = 50
+    torque_rate_tolerance: float = 1e-6
+
+    def rate_limits(self, dof: int) -> np.ndarray | None:
+        """Per-joint torque-rate limits (N m/s, inf = none) or None when no joint has one."""
+        v = np.asarray(self.torque_rate_limit, float).ravel()
+        if v.size == 0 or not np.any(v > 0):
+            return None
+        if v.size == 1:
+            v = np.full(dof, v[0])
+        if v.size != dof:
+            raise ValueError(f"torque_rate_limit needs 1 or {dof} values (one per joint), got "
+                             f"{v.size}")
+        return np.where(v > 0, v, np.inf)
 
     def validate(self) -> None:
         if self.solver not in PLANNER_SOLVERS:
@@ -93,6 +123,23 @@ class PlannerSettings:
         if not (0.0 <= self.interval_tolerance <= 0.01):
             raise ValueError(f"interval_tolerance must be in [0, 0.01], got "
                              f"{self.interval_tolerance}")
+        rate = np.asarray(self.torque_rate_limit, float).ravel()
+        if not (np.all(np.isfinite(rate)) and np.all(rate >= 0)):
+            raise ValueError(f"torque_rate_limit must be finite and >= 0 N m/s (0 = off), got "
+                             f"{list(rate)}")
+        if rate.size and np.any(rate > 0):
+            if self.torque_rate_solver not in RATE_SOLVERS:
+                raise ValueError(f"torque_rate_solver must be one of {RATE_SOLVERS}, got "
+                                 f"'{self.torque_rate_solver}'")
+            if self.grid_intervals < 4:
+                raise ValueError(f"the torque-rate limit needs grid_intervals >= 4, got "
+                                 f"{self.grid_intervals}")
+        if int(self.torque_rate_max_iterations) != self.torque_rate_max_iterations or \
+                self.torque_rate_max_iterations < 1:
+            raise ValueError(f"torque_rate_max_iterations must be an integer >= 1, got "
+                             f"{self.torque_rate_max_iterations}")
+        if not self.torque_rate_tolerance > 0:
+            raise ValueError(f"torque_rate_tolerance must be > 0, got {self.torque_rate_tolerance}")
         for name in ("effort_scale", "velocity_scale", "acceleration_scale"):
             v = getattr(self, name)
             if not (0 < v <= 10):
@@ -167,6 +214,11 @@ class TimeOptimalPlanner:
             if tol > 0:
                 self._static_rows.append(acceleration_rows(self._mid, 0.5, self.ds, acc,
                                                            robot.joint_names))
+        self.rate_limit = self.settings.rate_limits(robot.dof)
+        if self.rate_limit is not None:
+            # exact midpoint coefficients: the rate rows difference torques within an interval
+            self._mid_exact = path_coefficients(robot, path, mid)
+            self._b_mid_max = velocity_bounds(self._mid_exact.dq, velocity)
         self.coefficient_time_s = time.perf_counter() - t0
         self._check_path_in_limits()
 
@@ -255,6 +307,8 @@ class TimeOptimalPlanner:
                     self.settings.scp_tolerance * history[-1]:
                 converged = True
                 break
+        if converged and self.rate_limit is not None:
+            return self._plan_rate_limited(alpha, correction, b_bar, history, t0, sample)
         solve_time = time.perf_counter() - t0
         if not converged:
             return PlanResult(False, "not_converged",
@@ -274,13 +328,55 @@ class TimeOptimalPlanner:
                           self.coefficient_time_s, solve_time, len(history),
                           extras={"scp_durations": history})
 
+    def rate_problem(self, alpha: np.ndarray, correction: PathCorrection | None = None
+                     ) -> RateProblem:
+        """The torque-rate problem for alpha (``(N+1, n)`` N m at the grid; ``correction``
+        gives alpha at the interval midpoints, None = zero)."""
+        lim = self.robot.limits
+        mid_s = 0.5 * (self.grid[1:] + self.grid[:-1])
+        alpha_mid = np.zeros_like(self._mid_exact.g) if correction is None else \
+            correction.at(mid_s)
+        return RateProblem(
+            s=self.grid, nodes=self.coef, mids=self._mid_exact, alpha_nodes=alpha,
+            alpha_mids=alpha_mid, effort=lim.effort * self.settings.effort_scale,
+            acceleration=lim.acceleration * self.settings.acceleration_scale,
+            rate=self.rate_limit, b_max=self.b_max, b_mid_max=self._b_mid_max,
+            joint_names=self.robot.joint_names, tolerance=self.settings.interval_tolerance)
+
+    def _plan_rate_limited(self, alpha, correction, b_start, history, t0, sample) -> PlanResult:
+        """Second stage of :meth:`plan`: the torque-rate SCP from the reachability profile."""
+        problem = self.rate_problem(alpha, correction)
+        st = self.settings
+        res = solve_torque_rate(problem, b_start, st.torque_rate_max_iterations,
+                                st.torque_rate_tolerance, st.torque_rate_solver)
+        extras = {"scp_durations": history, "unlimited_duration": history[-1],
+                  "rate_durations": res.durations, "rate_converged": res.converged,
+                  "rate_info": res.info}
+        if not res.ok:
+            return PlanResult(False, "infeasible", f"infeasible: {res.message}",
+                              coefficient_time_s=self.coefficient_time_s,
+                              solve_time_s=time.perf_counter() - t0,
+                              scp_iterations=res.iterations, failed_s=res.failed_s,
+                              extras=extras)
+        law = SmoothTimeLaw.from_nodes(self.grid, res.b, res.a)
+        solve_time = time.perf_counter() - t0
+        if law.duration > st.max_duration:
+            return PlanResult(False, "infeasible",
+                              f"planned duration {law.duration:.6g} s exceeds max_duration "
+                              f"{st.max_duration:g} s (torque-rate limit too tight?)",
+                              law.duration, law, None, self.coefficient_time_s, solve_time,
+                              res.iterations, extras=extras)
+        traj = self.sample(law, correction) if sample else None
+        return PlanResult(True, "ok", "solved", law.duration, law, traj,
+                          self.coefficient_time_s, solve_time, res.iterations, extras=extras)
+
     def _solve(self, rows: StageRows) -> ReachabilityResult:
         if self.settings.solver == "reachability":
             return solve_reachability(rows, self.b_max, self.ds)
         from topt_planner.casadi_solver import solve_casadi  # casadi only when asked for
         return solve_casadi(rows, self.b_max, self.ds, self.settings.solver)
 
-    def sample(self, law: TimeLaw, correction: PathCorrection | None,
+    def sample(self, law: TimeLaw | SmoothTimeLaw, correction: PathCorrection | None,
                period: float | None = None) -> SampledTrajectory:
         """Sample a time law every ``period`` s (default: settings) with feed-forward torque."""
         t, s, q, qd, qdd = sample_path_motion(self.path, law, period or self.settings.sample_period)

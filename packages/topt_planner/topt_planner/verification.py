@@ -13,7 +13,8 @@ import numpy as np
 from robot_path.path import JointPath
 from robot_path.path_correction import PathCorrection
 from robot_path.robot_model import RobotModel
-from robot_path.time_law import TimeLaw
+from robot_path.smooth_time_law import SmoothTimeLaw
+from robot_path.time_law import SampledTrajectory, TimeLaw
 
 
 @dataclass(frozen=True)
@@ -27,14 +28,12 @@ class LimitRatios:
     worst_torque_s: float
 
 
-def dense_limit_ratios(robot: RobotModel, path: JointPath, law: TimeLaw,
+def dense_limit_ratios(robot: RobotModel, path: JointPath, law: TimeLaw | SmoothTimeLaw,
                        correction: PathCorrection | None = None, density: int = 10) -> LimitRatios:
     """Ratios of the motion ``law`` along ``path`` sampled at ``density`` x the grid in s."""
-    N = law.a.size
+    N = law.s.size - 1
     s = np.linspace(0.0, 1.0, density * N + 1)
-    k = np.clip(np.searchsorted(law.s, s, side="right") - 1, 0, N - 1)
-    a = law.a[k]
-    b = np.maximum(law.b[k] + 2.0 * a * (s - law.s[k]), 0.0)
+    b, a = law.state_at(s)
     sd = np.sqrt(b)
     q, dq, ddq = path.q(s), path.dq(s), path.ddq(s)
     qd = dq * sd[:, None]
@@ -53,3 +52,27 @@ def dense_limit_ratios(robot: RobotModel, path: JointPath, law: TimeLaw,
         worst_torque_joint=robot.joint_names[j],
         worst_torque_s=float(s[i]),
     )
+
+
+@dataclass(frozen=True)
+class RateRatio:
+    """Largest |d tau / dt| / limit between consecutive samples, where and of which joint."""
+
+    ratio: float
+    joint: str
+    t: float
+    max_step: float  # largest |tau_(i+1) - tau_i| over samples and joints, N m
+
+
+def torque_rate_ratio(trajectory: SampledTrajectory, limit: np.ndarray,
+                      joint_names: tuple[str, ...]) -> RateRatio:
+    """Finite-difference torque rate of the feed-forward ``effort`` against ``limit`` (N m/s per
+    joint, inf = none), including the step from rest before the first and after the last sample
+    (the hold torque at rest is the first/last sample's, since sd = sdd = 0 there)."""
+    tau = trajectory.effort
+    step = np.abs(np.diff(tau, axis=0))
+    rate = step / np.diff(trajectory.t)[:, None]
+    r = rate / np.asarray(limit, float)[None, :]
+    i, j = np.unravel_index(np.argmax(r), r.shape)
+    return RateRatio(float(r[i, j]), joint_names[j], float(trajectory.t[i]),
+                     float(step.max()))
