@@ -41,6 +41,18 @@ from topt_planner.reachability import ReachabilityResult, solve_reachability
 from topt_planner.torque_rate import RATE_SOLVERS, RateProblem, solve_torque_rate
 
 
+RATE_GRADING = 12  # the end intervals of the rate grid are halved this many times
+
+
+def graded_grid(grid: np.ndarray, levels: int) -> np.ndarray:
+    """``grid`` with its first and last interval split geometrically: the points
+    ``s_0 + ds 2^-i`` and ``s_N - ds 2^-i``, i = 1..levels."""
+    fr = 2.0 ** -np.arange(levels, 0, -1)
+    head = grid[0] + (grid[1] - grid[0]) * fr
+    tail = grid[-1] - (grid[-1] - grid[-2]) * fr[::-1]
+    return np.concatenate([grid[:1], head, grid[1:-1], tail, grid[-1:]])
+
+
 def _take(coef: PathCoefficients, index: slice) -> PathCoefficients:
     """The coefficients at a subset of their points."""
     return replace(coef, **{f.name: getattr(coef, f.name)[index] for f in fields(coef)})
@@ -216,9 +228,15 @@ class TimeOptimalPlanner:
                                                            robot.joint_names))
         self.rate_limit = self.settings.rate_limits(robot.dof)
         if self.rate_limit is not None:
-            # exact midpoint coefficients: the rate rows difference torques within an interval
-            self._mid_exact = path_coefficients(robot, path, mid)
-            self._b_mid_max = velocity_bounds(self._mid_exact.dq, velocity)
+            # The rate problem's grid: this grid with the first and last interval graded
+            # geometrically (a jerk-limited start moves s by only ~ t^3), exact coefficients at
+            # its nodes and interval midpoints.
+            self.rate_grid = graded_grid(self.grid, RATE_GRADING)
+            r_mid = 0.5 * (self.rate_grid[1:] + self.rate_grid[:-1])
+            self._rate_nodes = path_coefficients(robot, path, self.rate_grid)
+            self._rate_mids = path_coefficients(robot, path, r_mid)
+            self._rate_b_max = node_velocity_bounds(self._rate_nodes.dq, path.dq(r_mid), velocity)
+            self._rate_b_mid_max = velocity_bounds(self._rate_mids.dq, velocity)
         self.coefficient_time_s = time.perf_counter() - t0
         self._check_path_in_limits()
 
@@ -328,24 +346,25 @@ class TimeOptimalPlanner:
                           self.coefficient_time_s, solve_time, len(history),
                           extras={"scp_durations": history})
 
-    def rate_problem(self, alpha: np.ndarray, correction: PathCorrection | None = None
-                     ) -> RateProblem:
-        """The torque-rate problem for alpha (``(N+1, n)`` N m at the grid; ``correction``
-        gives alpha at the interval midpoints, None = zero)."""
+    def rate_problem(self, correction: PathCorrection | None = None) -> RateProblem:
+        """The torque-rate problem on :attr:`rate_grid` for ``correction`` (None = alpha 0)."""
         lim = self.robot.limits
-        mid_s = 0.5 * (self.grid[1:] + self.grid[:-1])
-        alpha_mid = np.zeros_like(self._mid_exact.g) if correction is None else \
-            correction.at(mid_s)
+        g = self.rate_grid
+        mid = 0.5 * (g[1:] + g[:-1])
+        shape = self._rate_nodes.g.shape
+        a_nodes = np.zeros(shape) if correction is None else correction.at(g)
+        a_mids = np.zeros((shape[0] - 1, shape[1])) if correction is None else correction.at(mid)
         return RateProblem(
-            s=self.grid, nodes=self.coef, mids=self._mid_exact, alpha_nodes=alpha,
-            alpha_mids=alpha_mid, effort=lim.effort * self.settings.effort_scale,
+            s=g, nodes=self._rate_nodes, mids=self._rate_mids, alpha_nodes=a_nodes,
+            alpha_mids=a_mids, effort=lim.effort * self.settings.effort_scale,
             acceleration=lim.acceleration * self.settings.acceleration_scale,
-            rate=self.rate_limit, b_max=self.b_max, b_mid_max=self._b_mid_max,
+            rate=self.rate_limit, b_max=self._rate_b_max, b_mid_max=self._rate_b_mid_max,
             joint_names=self.robot.joint_names, tolerance=self.settings.interval_tolerance)
 
     def _plan_rate_limited(self, alpha, correction, b_start, history, t0, sample) -> PlanResult:
         """Second stage of :meth:`plan`: the torque-rate SCP from the reachability profile."""
-        problem = self.rate_problem(alpha, correction)
+        problem = self.rate_problem(correction)
+        b_start = np.interp(self.rate_grid, self.grid, b_start)
         st = self.settings
         res = solve_torque_rate(problem, b_start, st.torque_rate_max_iterations,
                                 st.torque_rate_tolerance, st.torque_rate_solver)
@@ -358,7 +377,7 @@ class TimeOptimalPlanner:
                               solve_time_s=time.perf_counter() - t0,
                               scp_iterations=res.iterations, failed_s=res.failed_s,
                               extras=extras)
-        law = SmoothTimeLaw.from_nodes(self.grid, res.b, res.a)
+        law = SmoothTimeLaw.from_nodes(self.rate_grid, res.b, res.a)
         solve_time = time.perf_counter() - t0
         if law.duration > st.max_duration:
             return PlanResult(False, "infeasible",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_path.params import ParamSpec, controller_period, get
+from robot_path.params import ParamSpec, ParamsError, controller_period, get
 
 from topt_planner.planner import PlannerSettings
 
@@ -17,6 +17,8 @@ PLANNER_PARAMS = (
     ParamSpec("planner.interval_tolerance", 5e-4,
               "torque/acceleration overshoot allowed between grid points (0: none, slower)"),
     ParamSpec("planner.max_duration", 600.0, "longest plan accepted, s"),
+    ParamSpec("planner.torque_rate_limit", [0.0],
+              "bound on the feed-forward torque rate, N m/s (per joint or one value; 0: off)"),
 )
 
 
@@ -32,6 +34,10 @@ def planner_settings_from_params(params: dict[str, Any]) -> PlannerSettings:
         scp_max_iterations=int(get(params, spec["planner.scp_max_iterations"])),
         interval_tolerance=float(get(params, spec["planner.interval_tolerance"])),
         max_duration=float(get(params, spec["planner.max_duration"])),
+        torque_rate_limit=tuple(get(params, spec["planner.torque_rate_limit"])),
     )
-    settings.validate()
+    try:
+        settings.validate()
+    except ValueError as e:
+        raise ParamsError(str(e)) from None
     return settings

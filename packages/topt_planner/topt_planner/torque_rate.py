@@ -17,8 +17,9 @@ Constraints (per joint j, N m, rad/s, rad/s^2):
   the interval midpoints; velocity limits at the nodes and midpoints: linear;
 * torque rate ``|dtau/dt| = |dtau/ds| sqrt(b) <= L_j`` at both ends of every interior interval,
   with ``dtau/ds`` from the quadratic in s through tau at lam = 0, 1/2, 1 (linear in the node
-  variables); on the end intervals the two half-interval secants (their times are
-  ``3 ds / sqrt(b_1)`` times 2^(-1/3) and 1 - 2^(-1/3)). Coulomb friction is left out of the
+  variables); on the end intervals (constant jerk, duration ``3 ds / sqrt(b_1)``) the exact
+  rate at rest, ``m a_1 sqrt(b_1) / (3 ds)``, and at the node, with the coefficient derivatives
+  by central differences. Coulomb friction is left out of the
   rate: its sign switch at a velocity reversal is a step of the friction model that no time law
   can smooth.
 
@@ -54,7 +55,7 @@ from robot_path.path_dynamics import PathCoefficients
 from topt_planner.constraints import acceleration_rows, torque_rows
 
 RATE_SOLVERS = ("highs",)
-_C = 2.0 ** (-1.0 / 3.0)  # time fraction of the first half of a constant-jerk end interval
+HIGHS_OPTIONS: dict = {}
 _B_FLOOR = 1e-9
 
 
@@ -190,6 +191,10 @@ class RateSCP:
             wa, wb = self.W[lam]
             coef = P[:, :, None] * wa[:, None, :] + Q[:, :, None] * wb[:, None, :]
             out[lam] = (coef, off, off - pts.coulomb)
+        p = self.p
+        P, Q, off = _torque_affine(p.nodes, p.alpha_nodes, np.append(self.ds, self.ds[-1]),
+                                   np.maximum(b_bar, _B_FLOOR), names)
+        out["nodes"] = (P, Q, off - p.nodes.coulomb)
         return out
 
     def rows(self, b_bar: np.ndarray):
@@ -234,11 +239,7 @@ class RateSCP:
         w = np.zeros((2, N, 3))  # weights on tau(0), tau(1/2), tau(1) of D (1/s... per unit s)
         w[0] = np.array([-3.0, 4.0, -1.0])[None, :] / ds[:, None]
         w[1] = np.array([1.0, -4.0, 3.0])[None, :] / ds[:, None]
-        h0, h1 = 3.0 * ds[0], 3.0 * ds[-1]
-        w[0, 0], w[1, 0] = (-1.0 / (h0 * _C), 1.0 / (h0 * _C), 0.0), \
-            (0.0, -1.0 / (h0 * (1 - _C)), 1.0 / (h0 * (1 - _C)))
-        w[0, -1], w[1, -1] = (-1.0 / (h1 * (1 - _C)), 1.0 / (h1 * (1 - _C)), 0.0), \
-            (0.0, -1.0 / (h1 * _C), 1.0 / (h1 * _C))
+        # the end intervals (constant jerk) are set by _end_rates
         bvar = np.zeros((2, N), int)
         bvar[1] = 2
         bvar[:, 0] = 2
@@ -249,7 +250,36 @@ class RateSCP:
             coef = sum(w[i, :, m, None, None] * tau[lam][0] for m, lam in enumerate(lams))
             const = sum(w[i, :, m, None] * tau[lam][2] for m, lam in enumerate(lams))
             out.append((coef, const, bvar[i]))
+        self._end_rates(out, tau["nodes"])
         return out
+
+    def _end_rates(self, out, nodes) -> None:
+        """Exact end-interval rates (constant jerk): with u = t / h, tau = m a_1 u + O(u^3)
+        gives ``D = m_0 a_1 / (3 ds)`` at rest; at the node side
+        ``dtau/ds = m' a + m a' + c' b + 2 c a + r'`` with ``a' = +-a / (3 ds)`` and the
+        coefficient derivatives by central differences on the grid."""
+        P, Q, off = nodes
+        N, ds = self.N, self.ds
+        h = ds[0] + ds[1], ds[-1] + ds[-2]
+        dP1, dQ1, dr1 = ((x[2] - x[0]) / h[0] for x in (P, Q, off))
+        dPn, dQn, drn = ((x[N] - x[N - 2]) / h[1] for x in (P, Q, off))
+        (c0, k0, _), (c1, k1, _) = out
+        # first interval: row 0 at rest (u = 0), row 1 at node 1 (local b_1: 2, a_1: 3)
+        c0[0] = 0.0
+        k0[0] = 0.0
+        c0[0][:, 3] = P[0] / (3.0 * ds[0])
+        c1[0] = 0.0
+        c1[0][:, 3] = dP1 + P[1] / (3.0 * ds[0]) + 2.0 * Q[1]
+        c1[0][:, 2] = dQ1
+        k1[0] = dr1
+        # last interval: row 0 at node N-1 (local b: 0, a: 1), row 1 at rest
+        c0[-1] = 0.0
+        c0[-1][:, 1] = dPn - P[N - 1] / (3.0 * ds[-1]) + 2.0 * Q[N - 1]
+        c0[-1][:, 0] = dQn
+        k0[-1] = drn
+        c1[-1] = 0.0
+        k1[-1] = 0.0
+        c1[-1][:, 1] = P[N] / (3.0 * ds[-1])
 
     def _rate_rows(self, R: _Rows, tau, b_bar) -> None:
         p, N = self.p, self.N
@@ -317,7 +347,7 @@ class RateSCP:
             n = A_sp.size2()
             self._solver = ca.conic("torque_rate_lp", self.solver_name,
                                     {"h": ca.Sparsity(n, n), "a": A_sp},
-                                    {"highs": {"output_flag": False}})
+                                    {"highs": {"output_flag": False, **HIGHS_OPTIONS}})
         return self._solver
 
     def _assemble(self, k, coef):
@@ -347,14 +377,20 @@ class RateSCP:
         ubx = np.full(nv, np.inf)
         lbx[bi] = 0.0
         ubx[bi] = self.p.b_max[1:N]
+        # columns scaled so that every variable is O(1): b by b_bar, a by max |a| scale
+        sc = np.ones(nv)
+        sc[bi] = np.maximum(b_bar[1:N], _B_FLOOR)
+        sc[bi + 1] = np.maximum(b_bar[1:N], _B_FLOOR) / np.maximum(self.ds[1:], self.ds[:-1])
+        A = ca.mtimes(A, ca.DM(ca.Sparsity.diag(nv), sc))
         solver = self._lp_solver(A.sparsity())
         try:
-            sol = solver(h=ca.DM(nv, nv), g=g, a=A, lba=lo, uba=hi, lbx=lbx, ubx=ubx)
+            sol = solver(h=ca.DM(nv, nv), g=g * sc, a=A, lba=lo, uba=hi, lbx=lbx / sc,
+                         ubx=ubx / sc)
         except RuntimeError:
             return None
         if not solver.stats().get("success", False):
             return None
-        w = np.array(sol["x"]).ravel()
+        w = np.array(sol["x"]).ravel() * sc
         b = np.zeros(N + 1)
         a = np.zeros(N + 1)
         b[1:N] = np.maximum(w[0::2], 0.0)
