@@ -40,7 +40,6 @@ from topt_planner.constraints import (
 from topt_planner.reachability import ReachabilityResult, solve_reachability
 from topt_planner.torque_rate import RATE_SOLVERS, RateProblem, solve_torque_rate
 
-
 RATE_GRADING = 12  # the end intervals of the rate grid are halved this many times
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_path.params import ParamSpec, ParamsError, controller_period, get
+from robot_path.params import ParamsError, ParamSpec, controller_period, get
 
 from topt_planner.planner import PlannerSettings
 
