@@ -1,0 +1,120 @@
+"""Torque-rate-limited plans on real robots (pinocchio): the limit holds on the sampled
+feed-forward, the other limits still hold densely, alpha and viscous friction are included."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from robot_path.params import ParamsError
+from robot_path.path_correction import PathCorrection
+from robot_path.smooth_time_law import SmoothTimeLaw
+from topt_planner.planner import PlannerSettings, TimeOptimalPlanner
+from topt_planner.planner_params import planner_settings_from_params
+from topt_planner.verification import dense_limit_ratios, torque_rate_ratio
+
+N = 200
+
+
+def _plan(robot, path, limit, correction=None, **kw):
+    settings = PlannerSettings(grid_intervals=N, torque_rate_limit=limit, **kw)
+    planner = TimeOptimalPlanner(robot, path, settings)
+    return planner, planner.plan(correction)
+
+
+def _rate_checks(planner, result, correction=None):
+    """Rate ratio of the 1 kHz feed-forward and of a 10 kHz resampling, dense other limits."""
+    robot = planner.robot
+    limit = planner.rate_limit
+    khz = torque_rate_ratio(result.trajectory, limit, robot.joint_names)
+    fine = torque_rate_ratio(planner.sample(result.law, correction, 1e-4), limit,
+                             robot.joint_names)
+    dense = dense_limit_ratios(robot, planner.path, result.law, correction, density=10)
+    return khz, fine, dense
+
+
+def test_rate_limit_holds_on_the_sampled_feed_forward(planar2, planar2_path):
+    _, free = _plan(planar2, planar2_path, ())
+    assert free.ok
+    free_step = torque_rate_ratio(free.trajectory, np.ones(2), planar2.joint_names).max_step
+    durations = [free.duration]
+    for limit in (2000.0, 500.0, 100.0):
+        planner, res = _plan(planar2, planar2_path, (limit,))
+        assert res.ok, res.message
+        assert isinstance(res.law, SmoothTimeLaw)
+        khz, fine, dense = _rate_checks(planner, res)
+        print(f"L={limit}: T={res.duration:.5f} s, ratio 1 kHz {khz.ratio:.6f}, 10 kHz "
+              f"{fine.ratio:.6f}, SCP {res.scp_iterations}, dense {dense}")
+        assert khz.ratio <= 1.001 and fine.ratio <= 1.001
+        assert khz.ratio > 0.99  # the limit is active: the plan is as fast as it allows
+        assert khz.max_step < free_step
+        assert dense.torque <= 1.0006 and dense.acceleration <= 1.0006
+        assert dense.velocity <= 1.002
+        traj = res.trajectory
+        tau = planar2.inverse_dynamics(traj.q, traj.qd, traj.qdd)
+        assert np.allclose(tau, traj.effort, atol=1e-9)  # feed-forward = model torque
+        assert np.all(traj.qd[0] == 0) and np.all(traj.qd[-1] == 0)
+        assert np.allclose(traj.qdd[0], 0) and np.allclose(traj.qdd[-1], 0, atol=1e-6)
+        # the SCP's duration model (constant-acceleration interval times) vs the law's exact one
+        assert res.extras["rate_durations"][-1] == pytest.approx(res.duration, rel=3e-3)
+        durations.append(res.duration)
+    assert np.all(np.diff(durations) > 0), durations
+
+
+def test_a_loose_limit_costs_almost_nothing(planar2, planar2_path):
+    _, free = _plan(planar2, planar2_path, ())
+    planner, res = _plan(planar2, planar2_path, (1e7,))
+    assert res.ok, res.message
+    assert res.duration == pytest.approx(free.duration, rel=1e-3)
+    assert res.duration >= free.duration
+
+
+def test_alpha_and_viscous_friction_are_in_the_rate(planar2, planar2_path):
+    robot = planar2.with_friction(np.array([0.0, 0.0]), np.array([3.0, 1.5]))
+    s = np.linspace(0, 1, 201)
+    corr = PathCorrection(s, np.stack([4.0 * np.sin(6 * s), -2.0 * np.cos(4 * s)], axis=1),
+                          planar2.joint_names)
+    planner, res = _plan(robot, planar2_path, (300.0,), corr)
+    assert res.ok, res.message
+    khz, fine, dense = _rate_checks(planner, res, corr)
+    # the controller-rate samples hold the limit; between them alpha's kinks (it is linear
+    # between its 201 samples, off the planner grid) leave a few 1e-3 at 10 kHz
+    assert khz.ratio <= 1.001 and khz.ratio > 0.99 and fine.ratio <= 1.005
+    assert dense.torque <= 1.0006
+    tau = robot.inverse_dynamics(res.trajectory.q, res.trajectory.qd, res.trajectory.qdd)
+    assert np.allclose(tau + corr.at(res.trajectory.s), res.trajectory.effort, atol=1e-9)
+    # without alpha in the rate constraint this plan would break it: alpha's slope matters
+    _, plain = _plan(robot, planar2_path, (300.0,))
+    assert abs(plain.duration - res.duration) > 1e-3 * res.duration
+
+
+def test_per_joint_limits_and_zero_means_off(planar2, planar2_path):
+    planner, res = _plan(planar2, planar2_path, (0.0, 100.0))
+    assert res.ok, res.message
+    assert np.isinf(planner.rate_limit[0]) and planner.rate_limit[1] == 100.0
+    khz = torque_rate_ratio(res.trajectory, planner.rate_limit, planar2.joint_names)
+    assert khz.ratio <= 1.001 and khz.joint == "joint2"
+    off = TimeOptimalPlanner(planar2, planar2_path, PlannerSettings(
+        grid_intervals=N, torque_rate_limit=(0.0, 0.0)))
+    assert off.rate_limit is None
+
+
+def test_bad_limits_are_refused_with_a_clear_error(planar2, planar2_path):
+    with pytest.raises(ValueError, match="torque_rate_limit must be finite and >= 0"):
+        PlannerSettings(torque_rate_limit=(-5.0,)).validate()
+    with pytest.raises(ValueError, match="needs 1 or 2 values"):
+        TimeOptimalPlanner(planar2, planar2_path,
+                           PlannerSettings(grid_intervals=N, torque_rate_limit=(1.0, 2.0, 3.0)))
+    with pytest.raises(ParamsError, match="torque_rate_limit"):
+        planner_settings_from_params({"planner.torque_rate_limit": [-1.0]})
+    with pytest.raises(ParamsError, match="must be a list"):
+        planner_settings_from_params({"planner.torque_rate_limit": "fast"})
+    s = planner_settings_from_params({"planner.torque_rate_limit": [250.0]})
+    assert s.torque_rate_limit == (250.0,) and s.rate_limits(2).tolist() == [250.0, 250.0]
+
+
+def test_too_tight_a_limit_comes_back_as_a_status(planar2, planar2_path):
+    """0.5 N m/s: gravity alone changes faster than that unless the arm all but stops."""
+    _, res = _plan(planar2, planar2_path, (0.5,), max_duration=5.0)
+    assert not res.ok and res.status == "infeasible" and res.trajectory is None
+    assert "torque rate limit of joint 'joint" in res.message and " at s=" in res.message
+    assert 0.0 <= res.failed_s <= 1.0
