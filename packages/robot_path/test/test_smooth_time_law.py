@@ -44,6 +44,7 @@ def test_constant_jerk_from_and_to_rest():
     j = 6 * law.s[1] / h ** 3
     t = np.linspace(0, h, 7)
     s, sd, sdd = law.evaluate(t)
+    np.testing.assert_allclose(sd, j * t ** 2 / 2, atol=1e-12)
     np.testing.assert_allclose(s, j * t ** 3 / 6, atol=1e-14)
     np.testing.assert_allclose(sdd, j * t, atol=1e-12)
     assert law.a[0] == law.a[-1] == 0 and law.b[0] == law.b[-1] == 0

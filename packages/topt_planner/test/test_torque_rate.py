@@ -3,6 +3,8 @@ feed-forward, the other limits still hold densely, alpha and viscous friction ar
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from robot_path.params import ParamsError
@@ -62,7 +64,7 @@ def test_rate_limit_holds_on_the_sampled_feed_forward(planar2, planar2_path):
 
 def test_a_loose_limit_costs_almost_nothing(planar2, planar2_path):
     _, free = _plan(planar2, planar2_path, ())
-    planner, res = _plan(planar2, planar2_path, (1e7,))
+    _, res = _plan(planar2, planar2_path, (1e7,))
     assert res.ok, res.message
     assert res.duration == pytest.approx(free.duration, rel=1e-3)
     assert res.duration >= free.duration
@@ -71,7 +73,7 @@ def test_a_loose_limit_costs_almost_nothing(planar2, planar2_path):
 def test_alpha_and_viscous_friction_are_in_the_rate(planar2, planar2_path):
     robot = planar2.with_friction(np.array([0.0, 0.0]), np.array([3.0, 1.5]))
     s = np.linspace(0, 1, 201)
-    corr = PathCorrection(s, np.stack([4.0 * np.sin(6 * s), -2.0 * np.cos(4 * s)], axis=1),
+    corr = PathCorrection(s, np.stack([4.0 * np.sin(12 * s), -2.0 * np.cos(8 * s)], axis=1),
                           planar2.joint_names)
     planner, res = _plan(robot, planar2_path, (300.0,), corr)
     assert res.ok, res.message
@@ -82,9 +84,11 @@ def test_alpha_and_viscous_friction_are_in_the_rate(planar2, planar2_path):
     assert dense.torque <= 1.0006
     tau = robot.inverse_dynamics(res.trajectory.q, res.trajectory.qd, res.trajectory.qdd)
     assert np.allclose(tau + corr.at(res.trajectory.s), res.trajectory.effort, atol=1e-9)
-    # without alpha in the rate constraint this plan would break it: alpha's slope matters
+    # a plan made without alpha breaks the limit once alpha is added: alpha's slope counts
     _, plain = _plan(robot, planar2_path, (300.0,))
-    assert abs(plain.duration - res.duration) > 1e-3 * res.duration
+    traj = plain.trajectory
+    with_alpha = replace(traj, effort=traj.effort + corr.at(traj.s))
+    assert torque_rate_ratio(with_alpha, planner.rate_limit, robot.joint_names).ratio > 1.01
 
 
 def test_per_joint_limits_and_zero_means_off(planar2, planar2_path):
