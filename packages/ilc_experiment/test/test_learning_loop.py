@@ -105,3 +105,21 @@ def test_default_path_is_torque_limited_on_30_percent_of_the_grid():
     tol = 1e-6 * (rows.hi[:, torque] - rows.lo[:, torque])
     active = (val >= rows.hi[:, torque] - tol) | (val <= rows.lo[:, torque] + tol)
     assert active.any(axis=1).mean() >= 0.30
+
+
+def test_rate_limited_loop_converges_and_every_reference_keeps_the_limit():
+    """planner.torque_rate_limit at half the bang-bang plan's largest feed-forward step."""
+    from topt_planner.verification import torque_rate_ratio
+
+    sc = load_scenario("planar2_payload")
+    limit = 12500.0  # N m/s; the unlimited iteration 0 steps by 25.0 N m in 1 ms
+    sc.params["planner.torque_rate_limit"] = [limit]
+    res = run_offline(sc, 5)
+    hit = _bar(res.summary)
+    assert hit.iteration <= 4
+    names = sc.robot.joint_names
+    for rd in res.runs.values():
+        assert torque_rate_ratio(rd.reference, np.full(2, limit), names).ratio <= 1.001
+    # the smooth plans still converge to the (smooth) oracle
+    last = res.summary.iterations[-1]
+    assert abs(last.duration_s / res.summary.oracle.duration_s - 1.0) < 0.005
