@@ -1,14 +1,14 @@
 """Benchmark: torque-rate-limited plans (planner.torque_rate_limit) against the bang-bang plan.
 
-Cases: the default scenario (ur5e_payload: its nominal model, path, grid settings and PD gains)
-and the 7-DOF panda with a 3 kg payload of ``benchmarks/planner.py``. For a sweep of limits (off,
-then fractions of the bang-bang plan's largest feed-forward rate, loose to tight) and N = 500 and
+Cases: the default scenario (ur5e_payload: path, grid settings and PD gains; planned with its
+true plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg payload of
+``benchmarks/planner.py``. For a sweep of limits (off, then fractions of the bang-bang plan's largest feed-forward rate, loose to tight) and N = 500 and
 1000: duration and its increase over the unlimited plan at the same N, solve time (median of
 ``--runs``; reachability + SCP, coefficients excluded) and SCP iterations, the rate ratio
 (max |d tau_ff / dt| / limit) of the 1 kHz reference and of a 10 kHz resampling, and, at
 N = 1000, the RMS tracking error on the MuJoCo plant with the same PD gains. The plant is the
-planning model itself (no mismatch, no noise) so that the error measures how well the motion can
-be tracked, not how wrong the model is.
+planning model itself (no noise; the panda with kp = 400, kd = 40, the defaults) so that the error
+measures how well the motion can be tracked, not how wrong the model is.
 
 Reference: the default scenario at the limit that halves the largest step, solved with IPOPT on
 the same discretization with a 4x finer grid, rate constraints exact (``|D| sqrt(b) <= L``),
@@ -32,9 +32,11 @@ import casadi as ca
 import numpy as np
 from ilc_experiment.scenario import load_scenario
 from robot_path.reference import JointReference
+from robot_path.robot_model import load_robot
 from robot_path.run_metrics import run_metrics
 from robot_path.smooth_time_law import SmoothTimeLaw
-from robot_sim.sim_params import plant_from_params, settle_time
+from robot_path.true_plant import true_plant_model
+from robot_sim.sim_params import mismatch_from_params, plant_from_params, settle_time
 from topt_planner.planner import PlannerSettings, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
 from topt_planner.torque_rate import RateSCP
@@ -48,14 +50,18 @@ FRACTIONS = (1.0, 0.5, 0.25, 0.1)  # of the bang-bang plan's largest rate (loose
 
 
 def default_case():
-    """(robot, path, settings, plant params) of the default scenario, plant without mismatch."""
+    """Default scenario: planning model = its true plant (payload, armature, viscous damping; the
+    oracle's model), Coulomb friction (frictionloss) and noise left out of the plant: its sign
+    step at a velocity reversal cannot be rate-limited. (The nominal model on a plant without
+    armature is no option: with these gains the wrists are unstable at 1 kHz without it.)"""
     sc = load_scenario(None)
     p = dict(sc.params)
-    for key in ("plant.payload_mass", "sim.noise_q_std", "sim.noise_qd_std", "sim.noise_tau_std"):
+    for key in ("sim.noise_q_std", "sim.noise_qd_std", "sim.noise_tau_std"):
         p[key] = 0.0
-    for key in ("plant.damping", "plant.frictionloss", "plant.armature"):
-        p[key] = [0.0]
-    return "ur5e_payload", sc.robot, sc.path, planner_settings_from_params(sc.params), p
+    p["plant.frictionloss"] = [0.0]
+    model = true_plant_model(str(sc.robot.description), p.get("robot.limits") or None,
+                             mismatch_from_params(p, sc.robot.dof))
+    return "ur5e_payload", model, sc.path, planner_settings_from_params(sc.params), p, sc.robot
 
 
 def panda_case():
@@ -64,11 +70,12 @@ def panda_case():
          "plant.payload_com": list(case.payload_pos),
          "plant.payload_inertia": list(case.payload_inertia), "plant.payload_body": "tool0",
          "path.waypoints": [float(x) for w in case.waypoints for x in w]}
-    return "panda+3kg", robot, path, PlannerSettings(), p
+    return "panda+3kg", robot, path, PlannerSettings(), p, load_robot("panda")
 
 
 def tracking_rms(robot, params, trajectory) -> float:
-    """RMS tracking error (rad) of the reference on the MuJoCo plant of ``params``."""
+    """RMS tracking error (rad) of the reference on the MuJoCo plant of ``params`` (``robot``:
+    the nominal model the plant is built from)."""
     ref = JointReference.from_samples(robot.joint_names, trajectory)
     plant = plant_from_params(params, robot)
     plant.reseed(0)
@@ -90,7 +97,7 @@ def plan(robot, path, settings, runs: int):
 
 
 def sweep(case, runs: int) -> tuple[list[dict], float]:
-    name, robot, path, base, params = case
+    name, robot, path, base, params, nominal = case
     records = []
     free_duration = {}
     # the limits are fractions of the largest feed-forward rate of the N = 1000 bang-bang plan
@@ -102,7 +109,7 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
         planner, res, t_solve = plan(robot, path, settings, runs)
         traj = planner.sample(res.law, None)
         free_duration[n] = res.duration
-        rms = tracking_rms(robot, params, traj) if n == 1000 else float("nan")
+        rms = tracking_rms(nominal, params, traj) if n == 1000 else float("nan")
         records.append({"case": name, "N": n, "limit_Nm_per_s": 0.0, "fraction": 0.0,
                         "duration_s": res.duration, "increase_pct": 0.0, "solve_s": t_solve,
                         "scp_iterations": res.scp_iterations, "rate_ratio_1khz": float("nan"),
@@ -117,7 +124,7 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
             lim = planner.rate_limit
             khz = torque_rate_ratio(traj, lim, robot.joint_names)
             fine = torque_rate_ratio(planner.sample(res.law, None, 1e-4), lim, robot.joint_names)
-            rms = tracking_rms(robot, params, traj) if n == 1000 else float("nan")
+            rms = tracking_rms(nominal, params, traj) if n == 1000 else float("nan")
             records.append({
                 "case": name, "N": n, "limit_Nm_per_s": limit, "fraction": frac,
                 "duration_s": res.duration,
@@ -260,7 +267,7 @@ def main() -> None:
     print_table(records, args.runs)
     out = {"records": records, "largest_rate_Nm_per_s": steps}
     if not args.no_ipopt:
-        name, robot, path, base, _ = default_case()
+        name, robot, path, base, _, _ = default_case()
         limit = 0.5 * steps[name]
         ref = ipopt_reference(robot, path, replace(base, grid_intervals=4 * 1000,
                                                    torque_rate_limit=(limit,)))
