@@ -2,8 +2,8 @@
 
 Cases: the default scenario (ur5e_payload: path, grid settings and PD gains; planned with its
 true plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg payload of
-``benchmarks/planner.py``. For a sweep of limits (off, then fractions of the bang-bang plan's largest feed-forward rate, loose to tight) and N = 500 and
-1000: duration and its increase over the unlimited plan at the same N, solve time (median of
+``benchmarks/planner.py``. For a sweep of limits (off, then fractions of the bang-bang plan's
+largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over the unlimited plan at the same N, solve time (median of
 ``--runs``; reachability + SCP, coefficients excluded) and SCP iterations, the rate ratio
 (max |d tau_ff / dt| / limit) of the 1 kHz reference and of a 10 kHz resampling, and, at
 N = 1000, the RMS tracking error on the MuJoCo plant with the same PD gains. The plant is the
