@@ -3,12 +3,13 @@
 Cases: the default scenario (ur5e_payload: path, grid settings and PD gains; planned with its
 true plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg payload of
 ``benchmarks/planner.py``. For a sweep of limits (off, then fractions of the bang-bang plan's
-largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over the unlimited plan at the same N, solve time (median of
-``--runs``; reachability + SCP, coefficients excluded) and SCP iterations, the rate ratio
-(max |d tau_ff / dt| / limit) of the 1 kHz reference and of a 10 kHz resampling, and, at
-N = 1000, the RMS tracking error on the MuJoCo plant with the same PD gains. The plant is the
-planning model itself (no noise; the panda with kp = 400, kd = 40, the defaults) so that the error
-measures how well the motion can be tracked, not how wrong the model is.
+largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over
+the unlimited plan at the same N, solve time (median of ``--runs``; reachability + SCP,
+coefficients excluded) and SCP iterations, the rate ratio (max |d tau_ff / dt| / limit) of the
+1 kHz reference and of a 10 kHz resampling, and, at N = 1000, the RMS tracking error on the MuJoCo
+plant with the same PD gains. The plant is the planning model itself (no noise; the panda with
+kp = 400, kd = 40, the defaults) so that the error measures how well the motion can be tracked,
+not how wrong the model is.
 
 Reference: the default scenario at the limit that halves the largest step, solved with IPOPT on
 the same discretization with a 4x finer grid, rate constraints exact (``|D| sqrt(b) <= L``),
