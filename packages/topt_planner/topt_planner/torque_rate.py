@@ -55,7 +55,6 @@ from robot_path.path_dynamics import PathCoefficients
 from topt_planner.constraints import acceleration_rows, torque_rows
 
 RATE_SOLVERS = ("highs",)
-HIGHS_OPTIONS: dict = {}
 _B_FLOOR = 1e-9
 
 
@@ -347,7 +346,7 @@ class RateSCP:
             n = A_sp.size2()
             self._solver = ca.conic("torque_rate_lp", self.solver_name,
                                     {"h": ca.Sparsity(n, n), "a": A_sp},
-                                    {"highs": {"output_flag": False, **HIGHS_OPTIONS}})
+                                    {"highs": {"output_flag": False}})
         return self._solver
 
     def _assemble(self, k, coef):
