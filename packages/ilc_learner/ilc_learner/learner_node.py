@@ -11,7 +11,10 @@ are kept in a rolling buffer, so a reference that arrives after its first sample
 or one that does not reach the reference end within ``learner.run_timeout`` (wall s after its
 expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned
 correction is published on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, see
-``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration.
+``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration; its report
+carries ``wall_learn_s``, the wall time of assembling the run and learning from it, s. Joint
+states are taken in batches per executor wake-up (:mod:`ilc_ros_common.subscriptions`), so the
+learner keeps up with an unpaced simulator.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from ilc_ros_common.conversions import (
 )
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,
@@ -107,8 +111,8 @@ class LearnerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
-                                 JOINT_STATES_QOS)
+        subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state,
+                           JOINT_STATES_QOS)
         # Wall-time deadline, checked on the steady clock: under use_sim_time a run whose
         # /clock stopped (simulator gone) must still be refused.
         self.create_timer(0.1, self._check_timeout,
@@ -171,6 +175,7 @@ class LearnerNode(Node):
         if self.buffer[-1][0] < need:
             return
         self.pending = None
+        w0 = time.perf_counter()
         rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt)
         try:
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
@@ -183,7 +188,8 @@ class LearnerNode(Node):
         values = {"iteration": p.iteration, "dtau_norm": result.dtau_norm,
                   "alpha_norm": result.alpha_norm, "samples_used": d.samples_used,
                   "alpha_change_norm": d.alpha_change_norm,
-                  "reference_duration_s": d.reference_duration_s}
+                  "reference_duration_s": d.reference_duration_s,
+                  "wall_learn_s": time.perf_counter() - w0}
         self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, "ilc_learner: correction",
                                              self.robot.name, "ok", "learned", values))
         self.pub_corr.publish(correction_to_msg(result.correction))

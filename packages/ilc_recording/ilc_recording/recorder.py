@@ -74,6 +74,7 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
     CORRECTION_QOS,
@@ -240,9 +241,8 @@ class RunRecorder(Node):
         self._pending: list[tuple[str, bytes, int]] = []
         self.finished_runs: list[Path] = []
         self._subs = [
-            self.create_subscription(message_class(spec.type_name), name,
-                                     partial(self.record, name),
-                                     subscription_qos(spec.qos), raw=True)
+            subscribe_draining(self, message_class(spec.type_name), name,
+                               partial(self.record, name), subscription_qos(spec.qos), raw=True)
             for name, spec in self._specs.items()
         ]
         self._grace_timer = self.create_timer(0.1, self.expire_runs,

@@ -242,6 +242,14 @@ class Execution:
             q_ref=self.q_r[k].copy(),
         )
 
+    def measured(self, k: int) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """What a robot's joint_states carry for done sample ``k``: ``(t s, q_m rad, qd_m rad/s,
+        tau_m N m)`` as in :meth:`sample`, without its copies and saturation check (the
+        streaming node's per-sample path)."""
+        if not 0 <= k < self.k:
+            raise IndexError(f"sample {k} not simulated yet ({self.k} done)")
+        return float(self.t[k]), self.q_m[k], self.qd_m[k], self.tau_applied[k] + self._ntau[k]
+
     def result(self) -> MeasuredRun:
         """The measured run over the samples done so far (all of them once :attr:`done`)."""
         k = self.k

@@ -1,20 +1,32 @@
 """ROS 2 node ``robot_sim``: the MuJoCo true plant under a JTC-style joint controller.
 
-Publishes ``/clock`` (the simulation is the time source: run the other nodes with
-``use_sim_time:=true``; this node steps on the steady clock either way) and ``joint_states``
-(position rad, velocity rad/s, effort = applied torque N m) at the controller rate while a
-reference runs.
+Publishes ``joint_states`` (position rad, velocity rad/s, effort = applied torque N m) at the
+controller rate while a reference runs, one message per controller sample stamped with its sim
+time, and ``/clock`` (the simulation is the time source: run the other nodes with
+``use_sim_time:=true``; this node steps on the steady clock either way) at ``sim.clock_rate_hz``
+of sim time, independent of the joint-state rate, plus the last sample of every run.
 Subscribes ``joint_trajectory_controller/joint_trajectory``; every reference is validated (joint
 names and order, sizes, finite values, strictly increasing time_from_start, last point at rest,
 positions in the limits, start time not in the past); a rejected one is logged, reported on
 ``/diagnostics`` and not executed. A new reference preempts a running one, as in the JTC.
 
 Each run resets the plant to the reference's first point at rest and starts at ``header.stamp``
-(zero: now). Between runs the plant is frozen at its last pose and the clock advances at
-``sim.idle_rate_hz`` ticks of 1/idle_rate s. With ``sim.wait_for_subscribers`` > 0 the clock
-(and joint_states) only start once that many subscribers listen to joint_states, so that no
-consumer misses the first run because DDS discovery was slow. During a run the simulation goes as
-fast as it can (``sim.realtime_factor`` 0) or paced at that multiple of real time.
+(zero: now). Between runs the plant is frozen at its last pose and the clock advances in
+``sim.idle_rate_hz`` ticks of 1/idle_rate s (a held joint state each). With
+``sim.wait_for_subscribers`` > 0 the clock (and joint_states) only start once that many
+subscribers listen to joint_states, so that no consumer misses the first run because DDS
+discovery was slow.
+
+Pacing: with ``sim.realtime_factor`` > 0, runs go at that multiple of real time and idle ticks
+at real time, as on a robot. Unpaced (0), runs go as fast as the machine allows, and once a
+reference is waiting for its start time the idle ticks up to it are published at once (sim time
+jumps to the start instead of waiting on the wall clock); with nothing to wait for (the learner
+and planner at work) the idle ticks stay at wall-clock pace.
+
+Each run's report (``robot_sim: run`` on ``/diagnostics``) carries its wall-time figures (s):
+``wall_step_s`` (MuJoCo + controller), ``wall_publish_s`` (building and publishing joint states
+and clock), ``wall_run_s`` (start to last sample) and ``wall_wait_s`` (reference accepted to
+start).
 """
 
 from __future__ import annotations
@@ -45,7 +57,13 @@ from ilc_ros_common.topics import (
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from robot_path.params import ROBOT_PATH_PARAMS, ParamSpec, path_from_params, robot_from_params
+from robot_path.params import (
+    ROBOT_PATH_PARAMS,
+    ParamsError,
+    ParamSpec,
+    path_from_params,
+    robot_from_params,
+)
 from robot_path.reference import ReferenceError, validate_reference
 from robot_path.run_metrics import run_metrics
 from rosgraph_msgs.msg import Clock
@@ -64,6 +82,8 @@ NODE_PARAMS = (
               "longest reference accepted, s (its samples are precomputed in memory)"),
     ParamSpec("sim.wait_for_subscribers", 0,
               "joint_states subscribers needed before the clock starts (0: start at once)"),
+    ParamSpec("sim.clock_rate_hz", 100.0,
+              "/clock rate in sim time, Hz, independent of joint_states (plus each run's end)"),
 )
 TICK_S = 0.002
 
@@ -86,6 +106,12 @@ class SimNode(Node):
         self.idle_dt = 1.0 / float(self.params["sim.idle_rate_hz"])
         self.max_steps = int(self.params["sim.max_steps_per_tick"])
         self.min_subscribers = int(self.params["sim.wait_for_subscribers"])
+        clock_rate = float(self.params["sim.clock_rate_hz"])
+        if not clock_rate > 0.0:
+            raise ParamsError(f"sim.clock_rate_hz must be > 0, got {clock_rate:g}")
+        self.clock_dt = 1.0 / clock_rate
+        self._next_clock = 0.0
+        self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0}
         self.clock_started = self.min_subscribers <= 0
         self.names = self.robot.joint_names
         self.sim_time = 0.0
@@ -131,6 +157,7 @@ class SimNode(Node):
             self.execution = None
             self.runs += 1
         self.pending = (ref, start)
+        self._wall["accepted"] = time.perf_counter()
         self.get_logger().info(f"accepted trajectory: {ref.t.size} points, {ref.duration:.3f} s, "
                                f"start at {start:.3f} s")
 
@@ -149,16 +176,27 @@ class SimNode(Node):
             self.runs += 1
 
     def _idle(self) -> None:
-        now = time.monotonic()
-        if now - self._last_idle_wall < self.idle_dt:
-            return
-        self._last_idle_wall = now
+        # Unpaced with a reference waiting for its start: nobody needs wall-clock pacing, so the
+        # idle ticks up to the start go out at once (at most max_steps per timer tick).
+        skip = self.rt_factor <= 0.0 and self.pending is not None and self.clock_started
+        if not skip:
+            now = time.monotonic()
+            if now - self._last_idle_wall < self.idle_dt:
+                return
+            self._last_idle_wall = now
         if not self.clock_started:
             if self.pub_js.get_subscription_count() < self.min_subscribers:
                 return
             self.clock_started = True
             self.get_logger().info(f"{self.pub_js.get_subscription_count()} joint_states "
                                    "subscriber(s): clock started")
+        for _ in range(self.max_steps if skip else 1):
+            if self._idle_tick():
+                return
+
+    def _idle_tick(self) -> bool:
+        """Advance sim time by one idle tick (publishing the held state) or up to the pending
+        start (then starting the run); True once the run started."""
         step = self.idle_dt
         if self.pending is not None:
             step = max(0.0, min(step, self.pending[1] - self.sim_time))
@@ -170,10 +208,13 @@ class SimNode(Node):
             self.execution = self.plant.start(ref, self.settle)
             self.run_start = start
             self._last_run_wall = time.monotonic()
-            return  # the run's first sample is the state at its start time
-        self._publish_clock(self.sim_time)
+            self._wall.update(step=0.0, publish=0.0, start=time.perf_counter())
+            return True  # the run's first sample is the state at its start time
+        if self.sim_time >= self._next_clock:
+            self._publish_clock(self.sim_time)
         self.pub_js.publish(joint_state_msg(self.names, self.sim_time, self.q_hold,
                                             np.zeros_like(self.q_hold), self.effort_hold))
+        return False
 
     def _advance_run(self) -> None:
         ex = self.execution
@@ -185,17 +226,22 @@ class SimNode(Node):
             self._last_run_wall += steps * self.plant.dt / self.rt_factor
         else:
             steps = self.max_steps
+        w0 = time.perf_counter()
         new = ex.advance(steps)
+        w1 = time.perf_counter()
+        self._wall["step"] += w1 - w0
         if len(new) == 0:
             return
         t0 = self.run_start
+        last = ex.n_samples - 1
         for k in new:
-            sample = ex.sample(k)
-            t = t0 + sample.t
-            self._publish_clock(t)
-            self.pub_js.publish(joint_state_msg(self.names, t, sample.q_m, sample.qd_m,
-                                                sample.tau_m))
+            tk, q_m, qd_m, tau_m = ex.measured(k)
+            t = t0 + tk
+            if t >= self._next_clock or k == last:
+                self._publish_clock(t)
+            self.pub_js.publish(joint_state_msg(self.names, t, q_m, qd_m, tau_m))
         self.sim_time = t0 + float(ex.t[new[-1]])
+        self._wall["publish"] += time.perf_counter() - w1
         if ex.done:
             self._finish_run(ex)
 
@@ -204,8 +250,11 @@ class SimNode(Node):
         self.q_hold = run.q_m[-1].copy()
         self.effort_hold = run.tau_m[-1].copy()
         metrics = run_metrics(run, ex.reference, self.robot.limits.effort)
+        w = self._wall
         values = {"run": self.runs, "iteration": self.runs, "start_time_s": self.run_start,
-                  "samples": run.t.size, **metrics}
+                  "samples": run.t.size, **metrics, "wall_step_s": w["step"],
+                  "wall_publish_s": w["publish"], "wall_run_s": time.perf_counter() - w["start"],
+                  "wall_wait_s": w["start"] - w["accepted"]}
         self._report("ok", f"run {self.runs} done", values)
         self.get_logger().info(
             f"run {self.runs} done: {run.t.size} samples, rms error "
@@ -216,7 +265,9 @@ class SimNode(Node):
         self._last_idle_wall = time.monotonic()
 
     def _publish_clock(self, t: float) -> None:
+        """Publish sim time ``t`` (s) on /clock and schedule the next one a clock period on."""
         self.pub_clock.publish(Clock(clock=seconds_to_time(t)))
+        self._next_clock = t + self.clock_dt - 1e-9
 
     def _report(self, level: str, message: str, values: dict) -> None:
         if level == "error":
