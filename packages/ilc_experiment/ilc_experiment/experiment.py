@@ -52,16 +52,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"scenario '{scenario.name}' ({scenario.file}), robot '{scenario.robot.name}', "
           f"{rule.max_iterations} iteration(s), mode {args.mode}, output {out}", flush=True)
     t0 = time.monotonic()
-    oracle, _ = (None, None) if args.no_oracle else compute_oracle(scenario)
-    if oracle:
-        print(f"oracle (planner with the true plant's model): T* = {oracle.duration_s:.4f} s, "
-              f"max torque ratio on the plant {oracle.max_torque_ratio:.3f}", flush=True)
 
     def echo(line: str) -> None:
         print(line, flush=True)
 
+    def oracle_now():
+        """The oracle T* (None with --no-oracle), printed once computed."""
+        oracle = None if args.no_oracle else compute_oracle(scenario)[0]
+        if oracle:
+            echo(f"oracle (planner with the true plant's model): T* = {oracle.duration_s:.4f} s, "
+                 f"max torque ratio on the plant {oracle.max_torque_ratio:.3f}")
+        return oracle
+
     traces = []
     if args.mode == "offline":
+        oracle = oracle_now()
         res = run_offline(scenario, rule.max_iterations,
                           on_record=lambda r, o: echo(progress_line(r, o)), with_oracle=False)
         summary: ExperimentSummary = res.summary
@@ -78,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
                           args.realtime_factor)
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
-        summary = run_ros(scenario, rule, out, opts, oracle, echo)
+        # The oracle is computed while the node processes start up.
+        summary = run_ros(scenario, rule, out, opts, oracle_now, echo)
         if summary.iterations:
             traces = traces_from_bags(out / "bags", scenario.robot.joint_names,
                                       [summary.iterations[0].iteration,

@@ -51,6 +51,16 @@ class ProcessGroup:
                 out.append((c.name, c.proc.returncode, tail(c.log_path)))
         return out
 
+    def peak_rss_mb(self) -> dict[str, float]:
+        """Peak resident memory (``VmHWM``, MB) of each child still running."""
+        out = {}
+        for c in self.children:
+            if c.proc is not None and c.proc.poll() is None:
+                mb = peak_rss_mb(c.proc.pid)
+                if mb is not None:
+                    out[c.name] = mb
+        return out
+
     def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
         """Stop every child (SIGINT -> SIGTERM -> SIGKILL); returns their exit codes."""
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
@@ -73,6 +83,18 @@ class ProcessGroup:
             if c.log_file is not None:
                 c.log_file.close()
         return codes
+
+
+def peak_rss_mb(pid: int) -> float | None:
+    """Peak resident memory of process ``pid`` (``VmHWM`` in ``/proc/<pid>/status``), MB;
+    None if it cannot be read."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
 
 
 def tail(path: Path, lines: int = 15) -> str:

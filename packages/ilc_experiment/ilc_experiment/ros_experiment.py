@@ -3,37 +3,44 @@
 Starts ``robot_sim``, ``ilc_learner`` and ``topt_planner`` as separate OS processes on a private
 ``ROS_DOMAIN_ID`` (discovery on localhost unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says
 otherwise), all with the scenario's params file. This process runs a monitor node (collects the
-per-iteration figures from ``/diagnostics``) and the MCAP recorder, prints a progress line per
-iteration, and stops on the stop rule, on an error report, when a node dies (saying which and
-why), on a timeout or on Ctrl-C. Every child is then stopped (SIGINT, SIGTERM, SIGKILL).
+per-iteration figures from ``/diagnostics``) and the MCAP recorder (on its own executor thread),
+prints a progress line per iteration, and stops on the stop rule, on an error report, when a node
+dies (saying which and why), on a timeout or on Ctrl-C. Every child is then stopped (SIGINT,
+SIGTERM, SIGKILL). The oracle can be computed while the node processes start up.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import resource
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
+from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
 from ilc_ros_common.topics import (
-    CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
-    JOINT_STATES_TOPIC,
+    TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
+from ilc_experiment.loop_profile import SIM, LoopProfile
 from ilc_experiment.process_group import ProcessGroup
 from ilc_experiment.scenario import Scenario
 from ilc_experiment.summary import ExperimentSummary, OracleRecord, progress_line
@@ -72,17 +79,28 @@ def revision() -> str:
 
 
 class Monitor(Node):
-    """Collects the nodes' diagnostics into iteration records."""
+    """Collects the nodes' diagnostics into iteration records, and notes for ``profile`` when each
+    reference and report arrives (the reference is taken raw: only its arrival counts)."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, profile: LoopProfile | None = None, **kwargs) -> None:
         super().__init__("ilc_experiment_monitor", **kwargs)
         self.collector = DiagnosticsCollector()
+        self.profile = profile
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
+        if profile is not None:
+            self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC,
+                                     lambda _b: profile.add_reference(time.monotonic()),
+                                     TRAJECTORY_QOS, raw=True)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
+        now = time.monotonic()
         for st in msg.status:
             self.collector.add_status(st)
+            values = diagnostic_values(st)
+            if (self.profile is not None and diagnostic_level(st) == 0
+                    and values.get("iteration", "").isdigit()):
+                self.profile.add_report(st.name, int(values["iteration"]), now, values)
 
 
 def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[str]) -> list[str]:
@@ -90,39 +108,35 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
             "-p", f"use_sim_time:={'true' if use_sim_time else 'false'}", *extra]
 
 
-#: Publishers this process must have discovered before the run starts: (topic, count).
-NODE_PUBLISHERS = ((TRAJECTORY_TOPIC, 1), (JOINT_STATES_TOPIC, 1), (CORRECTION_TOPIC, 1),
-                   (DIAGNOSTICS_TOPIC, len(NODES)))
-
-
-def wait_for_nodes(executor: SingleThreadedExecutor, node: Node, group: ProcessGroup,
-                   stop: dict, timeout_s: float) -> bool:
-    """Spin until ``node`` has discovered the publishers of all nodes (:data:`NODE_PUBLISHERS`);
-    False after ``timeout_s`` s, when a child died or on a signal (the caller reports those)."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if all(node.count_publishers(t) >= k for t, k in NODE_PUBLISHERS):
-            return True
-        if group.dead() or stop["signal"] is not None:
-            return False
-        executor.spin_once(timeout_sec=0.05)
-    return False
-
-
 def finish_recording(executor: SingleThreadedExecutor, recorder: RunRecorder, iteration: int,
-                     timeout_s: float = 5.0) -> None:
-    """Spin until the recorder has closed run ``iteration`` (its model correction arrived), at
-    most ``timeout_s`` s, while the nodes still run: the runner sees the learner's report before
-    the correction, and stopping the learner first lost it (the run ended ``stopped``)."""
+                     until_s: float, timeout_s: float = 5.0) -> None:
+    """Spin until the recorder holds run ``iteration``'s model correction and its joint states up
+    to stamp ``until_s`` (s), at most ``timeout_s`` s, while the nodes still run: the runner sees
+    the learner's report before the correction, and stopping the learner first lost it (the run
+    ended ``stopped``)."""
     end = time.monotonic() + timeout_s
-    while iteration in recorder.open_iterations and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
+    until_ns = round(until_s * 1e9) if math.isfinite(until_s) else 0
+    while not recorder.run_recorded(iteration, until_ns) and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+
+
+def _spin(executor: SingleThreadedExecutor) -> None:
+    try:
+        executor.spin()
+    except Exception:  # shut down from the main thread
+        pass
 
 
 def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptions,
-            oracle: OracleRecord | None = None, echo=print) -> ExperimentSummary:
-    """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics)."""
-    summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros", oracle=oracle)
+            oracle: OracleRecord | Callable[[], OracleRecord | None] | None = None, echo=print,
+            profile: LoopProfile | None = None) -> ExperimentSummary:
+    """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics).
+
+    ``oracle`` may be a function: it is then computed while the node processes start up.
+    ``profile`` (optional) receives the runner's timing view and the processes' peak memory.
+    """
+    profile = profile if profile is not None else LoopProfile(time.monotonic())
+    summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros")
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(options.domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -140,32 +154,44 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     rclpy.init(context=ctx, domain_id=options.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor(context=ctx)
-    monitor = Monitor(context=ctx)
+    monitor = Monitor(profile, context=ctx)
     recorder = None
+    rec_executor = rec_thread = None
     nodes = [monitor]
     try:
         executor.add_node(monitor)
         # Nothing is published before its consumers are matched (DDS discovery between two
         # processes can take seconds): the simulator's clock starts once the learner (and the
         # recorder) listen to joint_states, the planner publishes iteration 0 once simulator,
-        # learner (and recorder) listen to the reference, and the recorder is created once this
-        # process has discovered every node (else it can miss the first correction).
+        # learner (and recorder) listen to the reference. The planner plans the iteration limit
+        # and no more, so no run starts while the runner stops the nodes.
         n_rec = 1 if options.record else 0
         extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
                                "-p", f"sim.wait_for_subscribers:={1 + n_rec}"],
-                 "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}"]}
+                 "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}",
+                                  "-p", f"planner.max_iterations:={int(rule.max_iterations)}"]}
         for name, module, sim_time in NODES:
             group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
             echo(f"started {name} (pid {group.children[-1].proc.pid})")
+        if callable(oracle):  # while the node processes import and discover each other
+            t0 = time.monotonic()
+            oracle = oracle()
+            profile.oracle_s = time.monotonic() - t0
+        summary.oracle = oracle
         if options.record:
             from ilc_experiment.bag_report import recording_metadata
 
-            wait_for_nodes(executor, monitor, group, stop, options.stall_timeout_s)
+            # The recorder spins in its own thread: draining its backlog of joint states must
+            # not delay the monitor's view of the experiment.
             recorder = RunRecorder(out_dir / "bags", scenario=scenario.name, revision=revision(),
                                    metadata=recording_metadata(summary.scenario, oracle, rule),
                                    context=ctx)
             nodes.append(recorder)
-            executor.add_node(recorder)
+            rec_executor = SingleThreadedExecutor(context=ctx)
+            rec_executor.add_node(recorder)
+            rec_thread = threading.Thread(target=_spin, args=(rec_executor,), daemon=True,
+                                          name="recorder")
+            rec_thread.start()
         last_progress = time.monotonic()
         while True:
             executor.spin_once(timeout_sec=0.05)
@@ -184,7 +210,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 summary.stop_reason = why
                 summary.converged = why.startswith("converged")
                 if recorder is not None and summary.iterations:
-                    finish_recording(executor, recorder, summary.iterations[-1].iteration)
+                    last = summary.iterations[-1].iteration
+                    sim_report = profile.reports.get((SIM, last), (0.0, {}))[1]
+                    finish_recording(executor, recorder, last,
+                                     float(sim_report.get("end_time_s", "nan")))
                 break
             dead = group.dead()
             if dead:
@@ -202,14 +231,15 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 echo(summary.stop_reason)
                 break
     finally:
+        profile.peak_rss_mb.update(group.peak_rss_mb())
         codes = group.stop()
         bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
         if bad:
             echo(f"node exit codes: {codes}")
-        # Let the recorder take the last messages, then close its files.
-        t_end = time.monotonic() + 0.3
-        while time.monotonic() < t_end:
-            executor.spin_once(timeout_sec=0.05)
+        if rec_thread is not None:
+            time.sleep(0.3)  # let the recorder take the last messages, then close its files
+            rec_executor.shutdown()
+            rec_thread.join(timeout=5)
         executor.shutdown()
         for n in nodes:
             if isinstance(n, RunRecorder):
@@ -218,4 +248,5 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
         rclpy.try_shutdown(context=ctx)
         for s, h in old.items():
             signal.signal(s, h)
+        profile.peak_rss_mb["runner"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return summary

@@ -240,6 +240,8 @@ class RunRecorder(Node):
         self._iteration: int | None = None
         self._pending: list[tuple[str, bytes, int]] = []
         self.finished_runs: list[Path] = []
+        self._complete: set[int] = set()  # iterations whose file finished with its correction
+        self._last_joint_state_ns = -1
         self._subs = [
             subscribe_draining(self, message_class(spec.type_name), name,
                                partial(self.record, name), subscription_qos(spec.qos), raw=True)
@@ -259,6 +261,15 @@ class RunRecorder(Node):
         """Iterations of the open runs, oldest first."""
         with self._lock:
             return [r.iteration for r in self._runs]
+
+    def run_recorded(self, iteration: int, until_ns: int) -> bool:
+        """True once run ``iteration`` has its model correction and the joint states up to stamp
+        ``until_ns`` (ns) are recorded, or its file finished complete."""
+        with self._lock:
+            run = self._by_iteration(iteration)
+            if run is None:
+                return iteration in self._complete
+            return run.corrected and self._last_joint_state_ns >= until_ns
 
     @property
     def current_iteration(self) -> int | None:
@@ -327,6 +338,8 @@ class RunRecorder(Node):
             run.deadline = time.monotonic() + self.grace
         if type_name == JOINT_STATE_TYPE:
             run.joint_states += 1
+            if t is not None:
+                self._last_joint_state_ns = max(self._last_joint_state_ns, t)
             for older in [r for r in self._runs if r.corrected and r.iteration < run.iteration]:
                 self._finish_run(older, "correction", complete=True)  # its samples are in
 
@@ -408,6 +421,8 @@ class RunRecorder(Node):
                                message_count=str(writer.message_count))
         path = writer.finish()
         self.finished_runs.append(path)
+        if complete:
+            self._complete.add(run.iteration)
         self.get_logger().info(f"run {run.iteration} written to {path} "
                                f"({writer.message_count} messages, {reason})")
         if self.on_run_finished is not None:

@@ -25,8 +25,9 @@ and planner at work) the idle ticks stay at wall-clock pace.
 
 Each run's report (``robot_sim: run`` on ``/diagnostics``) carries its wall-time figures (s):
 ``wall_step_s`` (MuJoCo + controller), ``wall_publish_s`` (building and publishing joint states
-and clock), ``wall_run_s`` (start to last sample) and ``wall_wait_s`` (reference accepted to
-start).
+and clock), ``wall_setup_s`` (reference conversion, validation and the run's precomputation),
+``wall_run_s`` (start to last sample) and ``wall_wait_s`` (reference accepted to start); and
+``end_time_s``, the stamp of its last sample.
 """
 
 from __future__ import annotations
@@ -111,7 +112,7 @@ class SimNode(Node):
             raise ParamsError(f"sim.clock_rate_hz must be > 0, got {clock_rate:g}")
         self.clock_dt = 1.0 / clock_rate
         self._next_clock = 0.0
-        self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0}
+        self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0, "setup": 0.0}
         self.clock_started = self.min_subscribers <= 0
         self.names = self.robot.joint_names
         self.sim_time = 0.0
@@ -137,6 +138,7 @@ class SimNode(Node):
 
     # -- references --------------------------------------------------------------------------
     def _on_trajectory(self, msg: JointTrajectory) -> None:
+        w0 = time.perf_counter()
         try:
             ref = msg_to_reference(msg)
             validate_reference(ref, self.names, self.robot.limits)
@@ -158,6 +160,7 @@ class SimNode(Node):
             self.runs += 1
         self.pending = (ref, start)
         self._wall["accepted"] = time.perf_counter()
+        self._wall["setup"] = self._wall["accepted"] - w0
         self.get_logger().info(f"accepted trajectory: {ref.t.size} points, {ref.duration:.3f} s, "
                                f"start at {start:.3f} s")
 
@@ -204,11 +207,14 @@ class SimNode(Node):
         if self.pending is not None and self.sim_time >= self.pending[1] - 1e-9:
             ref, start = self.pending
             self.pending = None
+            w0 = time.perf_counter()
             self.plant.reseed(run_seed(self.params, self.runs))
             self.execution = self.plant.start(ref, self.settle)
             self.run_start = start
             self._last_run_wall = time.monotonic()
-            self._wall.update(step=0.0, publish=0.0, start=time.perf_counter())
+            w1 = time.perf_counter()
+            self._wall.update(step=0.0, publish=0.0, start=w1,
+                              setup=self._wall["setup"] + w1 - w0)
             return True  # the run's first sample is the state at its start time
         if self.sim_time >= self._next_clock:
             self._publish_clock(self.sim_time)
@@ -254,7 +260,8 @@ class SimNode(Node):
         values = {"run": self.runs, "iteration": self.runs, "start_time_s": self.run_start,
                   "samples": run.t.size, **metrics, "wall_step_s": w["step"],
                   "wall_publish_s": w["publish"], "wall_run_s": time.perf_counter() - w["start"],
-                  "wall_wait_s": w["start"] - w["accepted"]}
+                  "wall_wait_s": w["start"] - w["accepted"], "wall_setup_s": w["setup"],
+                  "end_time_s": self.sim_time}
         self._report("ok", f"run {self.runs} done", values)
         self.get_logger().info(
             f"run {self.runs} done: {run.t.size} samples, rms error "

@@ -6,7 +6,9 @@ rejected. Publishes the
 reference on ``joint_trajectory_controller/joint_trajectory`` (reliable, transient local) with
 ``header.stamp`` = start time (now + ``planner.start_delay`` on the node clock, sim time under
 ``use_sim_time``), and a status per solve on ``/diagnostics``. A failed solve or a rejected
-correction is logged and reported; no trajectory is published then.
+correction is logged and reported; no trajectory is published then. With
+``planner.max_iterations`` K > 0 the planner publishes iterations 0 .. K-1 only (the runner
+sets it to the experiment's iteration limit, so that no extra run starts while it stops).
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ NODE_PARAMS = (
               "time from publishing a reference to its start (header.stamp), s"),
     ParamSpec("planner.wait_for_subscribers", 1,
               "subscribers the reference topic needs before iteration 0 is published"),
+    ParamSpec("planner.max_iterations", 0,
+              "iterations planned and published at most (0: no limit)"),
 )
 
 
@@ -70,6 +74,7 @@ class PlannerNode(Node):
                                           planner_settings_from_params(self.params))
         self.start_delay = float(self.params["planner.start_delay"])
         self.min_subscribers = int(self.params["planner.wait_for_subscribers"])
+        self.max_iterations = int(self.params["planner.max_iterations"])
         self.scenario = scenario_name(self.params)
         self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -115,6 +120,10 @@ class PlannerNode(Node):
                         self.iteration)
             return
         iteration = corr.iteration + 1
+        if 0 < self.max_iterations <= iteration:
+            self.get_logger().info(f"correction {corr.iteration} received: iteration limit "
+                                   f"planner.max_iterations = {self.max_iterations} reached")
+            return
         try:
             result, plan_time = self._plan(corr)
         except Exception as e:  # never let a solver failure take the node down

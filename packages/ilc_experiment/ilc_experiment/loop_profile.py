@@ -1,0 +1,103 @@
+"""Where the wall time of a ROS experiment goes, as the runner sees it (no ROS import).
+
+The runner notes the wall time (monotonic, s) at which each reference and each node's report
+arrives, and keeps the figures the nodes report about their own time (``robot_sim: run``:
+``wall_step_s``, ``wall_publish_s``, ``wall_setup_s``; ``ilc_learner: correction``:
+``wall_learn_s``). An iteration i is the wall time from reference i to reference i+1 at the
+runner (run, learn, re-plan), split into
+
+* ``stepping_s``: MuJoCo + controller in the simulator;
+* ``publishing_s``: building and publishing the joint states and /clock;
+* ``sim_setup_s``: the simulator converting and validating the reference and precomputing the run;
+* ``learner_s``: assembling the run and learning alpha (after the run's last sample is in);
+* ``planner_s``: from the learner's report to reference i+1 at the runner (correction delivery,
+  planning, building and delivering the reference);
+* ``waiting_s``: the rest (message delivery, the learner taking the last samples, idle ticks,
+  executor overhead, other processes on the cores).
+
+The last iteration has no next reference and gets no timing.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from dataclasses import asdict, dataclass, field
+
+SIM = "robot_sim: run"
+LEARNER = "ilc_learner: correction"
+PARTS = ("stepping_s", "publishing_s", "sim_setup_s", "learner_s", "planner_s", "waiting_s")
+
+
+@dataclass(frozen=True)
+class IterationTiming:
+    """Wall time of one iteration and its parts, s (see the module docstring)."""
+
+    iteration: int
+    wall_s: float
+    stepping_s: float
+    publishing_s: float
+    sim_setup_s: float
+    learner_s: float
+    planner_s: float
+    waiting_s: float
+
+
+@dataclass
+class LoopProfile:
+    """Arrival times (monotonic s) and reported figures, filled by the runner while it runs."""
+
+    started: float
+    references: list[float] = field(default_factory=list)
+    reports: dict[tuple[str, int], tuple[float, dict[str, str]]] = field(default_factory=dict)
+    peak_rss_mb: dict[str, float] = field(default_factory=dict)
+    oracle_s: float = 0.0
+
+    def add_reference(self, t: float) -> None:
+        """Reference number ``len(references)`` arrived at wall time ``t``."""
+        self.references.append(t)
+
+    def add_report(self, name: str, iteration: int, t: float, values: dict[str, str]) -> None:
+        """A node's OK report for ``iteration`` arrived at ``t`` (the first one counts)."""
+        self.reports.setdefault((name, iteration), (t, values))
+
+    @property
+    def startup_s(self) -> float:
+        """Runner start (processes, discovery, oracle) to the first reference, s (NaN if none)."""
+        return self.references[0] - self.started if self.references else math.nan
+
+    def _value(self, name: str, iteration: int, key: str) -> float:
+        try:
+            return float(self.reports[(name, iteration)][1][key])
+        except (KeyError, ValueError):
+            return math.nan
+
+    def iterations(self) -> list[IterationTiming]:
+        """Timing of every iteration that has a next reference and all its reports."""
+        out = []
+        for i in range(len(self.references) - 1):
+            learned = self.reports.get((LEARNER, i))
+            if learned is None or (SIM, i) not in self.reports:
+                continue
+            wall = self.references[i + 1] - self.references[i]
+            parts = {"stepping_s": self._value(SIM, i, "wall_step_s"),
+                     "publishing_s": self._value(SIM, i, "wall_publish_s"),
+                     "sim_setup_s": self._value(SIM, i, "wall_setup_s"),
+                     "learner_s": self._value(LEARNER, i, "wall_learn_s"),
+                     "planner_s": self.references[i + 1] - learned[0]}
+            parts["waiting_s"] = wall - sum(parts.values())
+            out.append(IterationTiming(iteration=i, wall_s=wall, **parts))
+        return out
+
+    def median(self) -> dict[str, float]:
+        """Median over :meth:`iterations` of ``wall_s`` and each part, s (NaN if none)."""
+        its = self.iterations()
+        keys = ("wall_s", *PARTS)
+        if not its:
+            return {k: math.nan for k in keys}
+        return {k: statistics.median(getattr(t, k) for t in its) for k in keys}
+
+    def to_json(self) -> dict:
+        return {"startup_s": self.startup_s, "oracle_s": self.oracle_s,
+                "peak_rss_mb": dict(self.peak_rss_mb), "median": self.median(),
+                "iterations": [asdict(t) for t in self.iterations()]}
