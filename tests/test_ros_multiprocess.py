@@ -251,6 +251,12 @@ def test_ros_experiment_records_every_run(default_run):
         with BagReader(path) as bag:
             stamps += [_stamp(m.message.header.stamp) for m in bag.messages(["/joint_states"])]
     stamps = np.unique(stamps)
+    # The runner stops at the iteration limit with no extra run: one file per iteration, no more
+    # (the planner plans experiment.iterations references and stops).
+    names = sorted(p.name for p in (out / "bags").iterdir())
+    assert names == [f"run_{i:03d}.mcap" for i in range(len(its))], names
+    sim_log = (out / "logs" / "robot_sim.log").read_text()
+    assert f"run {len(its) - 1} done" in sim_log and f"run {len(its)} " not in sim_log, sim_log
     for it in its:
         name = f"run_{it['iteration']:03d}.mcap"
         rec = read_run(out / "bags" / name)

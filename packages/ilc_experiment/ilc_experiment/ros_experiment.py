@@ -45,6 +45,11 @@ from ilc_experiment.process_group import ProcessGroup
 from ilc_experiment.scenario import Scenario
 from ilc_experiment.summary import ExperimentSummary, OracleRecord, progress_line
 
+#: Start delay of the references when unpaced, s at least: the unpaced simulator jumps through
+#: it at no wall-time cost, and it must cover planning, the reference's delivery and the learner's
+#: and planner's lag behind /clock on a loaded machine (0.5 s was too short under load here).
+UNPACED_START_DELAY_S = 2.0
+
 NODES = (("robot_sim", "robot_sim.sim_node", False),
          ("ilc_learner", "ilc_learner.learner_node", True),
          ("topt_planner", "topt_planner.planner_node", True))
@@ -170,6 +175,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                "-p", f"sim.wait_for_subscribers:={1 + n_rec}"],
                  "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}",
                                   "-p", f"planner.max_iterations:={int(rule.max_iterations)}"]}
+        if options.realtime_factor <= 0.0:
+            delay = max(float(scenario.params.get("planner.start_delay", 0.0)),
+                        UNPACED_START_DELAY_S)
+            extra["topt_planner"] += ["-p", f"planner.start_delay:={delay}"]
         for name, module, sim_time in NODES:
             group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
             echo(f"started {name} (pid {group.children[-1].proc.pid})")

@@ -1,0 +1,159 @@
+"""Benchmark: the learning loop in ROS mode (three node processes) and offline, side by side.
+
+For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run: the ROS mode
+(``run_ros`` in a child process, so that its peak memory is its own) and then the offline mode
+(``run_offline`` in this process), both for ``--iterations`` runs. Figures:
+
+* wall time per iteration, median: ROS = reference i to reference i+1 at the runner; offline =
+  one plan + run + learn (between consecutive iteration callbacks); the motion duration (median
+  reference duration) and the ratios ROS/motion and ROS/offline;
+* ROS start-up: runner start (node processes, discovery, oracle) to the first reference;
+* peak RSS of each node process and of the runner (``VmHWM`` / ``ru_maxrss``), MB;
+* the median breakdown of a ROS iteration (``ilc_experiment.loop_profile``): simulation stepping,
+  publishing, simulator set-up, learner, planner, waiting;
+* the largest relative difference of the ROS figures from the offline ones (same scenario, seed).
+
+Prints a table and writes ``--json PATH``: ``{"records": [{"scenario", "motion_s",
+"ros_wall_per_iteration_s", "offline_wall_per_iteration_s", "peak_rss_mb": {node: MB}, ...}]}``
+(plus ``ratio_to_motion``, ``ratio_to_offline``, ``startup_s``, ``breakdown_s``, ``iterations``,
+``max_figure_rel_diff``, and the ROS mode's per-iteration timings).
+
+Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 6]``.
+Run it inside a private network namespace or with a private ``ROS_DOMAIN_ID``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
+           "saturated_fraction", "dtau_norm", "alpha_norm")
+PARTS = ("stepping_s", "publishing_s", "sim_setup_s", "learner_s", "planner_s", "waiting_s")
+
+
+def ros_child(scenario_name: str, iterations: int, out: Path, result: Path) -> int:
+    """The ROS mode of one scenario (child process): writes the profile and figures as JSON."""
+    t_start = time.monotonic()
+    from ilc_experiment.learning_loop import compute_oracle
+    from ilc_experiment.loop_profile import LoopProfile
+    from ilc_experiment.ros_experiment import RosOptions, default_domain_id, run_ros
+    from ilc_experiment.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    rule = scenario.stop_rule(iterations)
+    profile = LoopProfile(time.monotonic())
+    summary = run_ros(scenario, rule, out, RosOptions(default_domain_id()),
+                      lambda: compute_oracle(scenario)[0], print, profile)
+    data = {"profile": profile.to_json(), "stop_reason": summary.stop_reason,
+            "import_and_load_s": profile.started - t_start,
+            "iterations": [{k: getattr(r, k) for k in ("iteration", *FIGURES)}
+                           for r in summary.iterations]}
+    result.write_text(json.dumps(data, indent=1))
+    return 0 if len(summary.iterations) == iterations else 1
+
+
+def offline(scenario_name: str, iterations: int) -> tuple[float, list[dict]]:
+    """Median wall time per offline iteration (s) and the per-iteration figures."""
+    from ilc_experiment.learning_loop import run_offline
+    from ilc_experiment.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    marks: list[float] = []
+    t0 = time.perf_counter()
+    res = run_offline(scenario, iterations, with_oracle=False,
+                      on_record=lambda _r, _o: marks.append(time.perf_counter()))
+    walls = [b - a for a, b in zip([t0, *marks[:-1]], marks)][1:]  # the first one builds too
+    figures = [{k: getattr(r, k) for k in ("iteration", *FIGURES)} for r in res.summary.iterations]
+    return (statistics.median(walls) if walls else math.nan), figures
+
+
+def rel_diff(ros: list[dict], off: list[dict]) -> float:
+    """Largest relative difference of the ROS figures from the offline ones."""
+    worst = 0.0
+    for a, b in zip(ros, off):
+        for k in FIGURES:
+            worst = max(worst, abs(a[k] - b[k]) / max(abs(b[k]), 1e-12))
+    return worst if ros and len(ros) == len(off) else math.nan
+
+
+def bench(scenario_name: str, iterations: int, work: Path) -> dict:
+    out = work / scenario_name
+    result = work / f"{scenario_name}.json"
+    cmd = [sys.executable, __file__, "--ros-child", scenario_name, "--iterations",
+           str(iterations), "--out", str(out), "--result", str(result)]
+    with open(work / f"{scenario_name}.log", "w") as log:
+        code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=600).returncode
+    if code != 0 or not result.exists():
+        tail = (work / f"{scenario_name}.log").read_text()[-2000:]
+        raise SystemExit(f"loop.py: ROS mode of {scenario_name} failed (exit {code}):\n{tail}")
+    ros = json.loads(result.read_text())
+    off_wall, off_figs = offline(scenario_name, iterations)
+    prof = ros["profile"]
+    med = prof["median"]
+    motion = statistics.median(r["duration_s"] for r in ros["iterations"])
+    return {"scenario": scenario_name, "iterations": iterations, "motion_s": motion,
+            "ros_wall_per_iteration_s": med["wall_s"], "offline_wall_per_iteration_s": off_wall,
+            "ratio_to_motion": med["wall_s"] / motion, "ratio_to_offline": med["wall_s"] / off_wall,
+            "startup_s": prof["startup_s"], "oracle_s": prof["oracle_s"],
+            "runner_import_and_load_s": ros["import_and_load_s"],
+            "peak_rss_mb": prof["peak_rss_mb"], "breakdown_s": {k: med[k] for k in PARTS},
+            "max_figure_rel_diff": rel_diff(ros["iterations"], off_figs),
+            "ros_iterations": prof["iterations"], "stop_reason": ros["stop_reason"]}
+
+
+def table(records: list[dict]) -> str:
+    head = (f"{'scenario':<16} {'motion s':>8} {'ROS s/it':>8} {'off s/it':>8} {'ROS/mot':>7} "
+            f"{'ROS/off':>7} {'start s':>7} {'rel diff':>8}  peak RSS MB")
+    lines = [head, "-" * (len(head) + 40)]
+    for r in records:
+        rss = ", ".join(f"{k} {v:.0f}" for k, v in sorted(r["peak_rss_mb"].items()))
+        lines.append(f"{r['scenario']:<16} {r['motion_s']:>8.3f} "
+                     f"{r['ros_wall_per_iteration_s']:>8.3f} "
+                     f"{r['offline_wall_per_iteration_s']:>8.3f} {r['ratio_to_motion']:>7.3f} "
+                     f"{r['ratio_to_offline']:>7.2f} {r['startup_s']:>7.2f} "
+                     f"{r['max_figure_rel_diff']:>8.1e}  {rss}")
+    lines += ["", "median ROS iteration breakdown, s:",
+              f"{'scenario':<16} " + " ".join(f"{p[:-2]:>11}" for p in PARTS)]
+    for r in records:
+        lines.append(f"{r['scenario']:<16} "
+                     + " ".join(f"{r['breakdown_s'][p]:>11.3f}" for p in PARTS))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--json", type=Path, default=None, help="write the records here")
+    p.add_argument("--scenarios", nargs="+", default=["ur5e_payload", "planar2_payload"])
+    p.add_argument("--iterations", type=int, default=6)
+    p.add_argument("--ros-child", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--out", type=Path, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--result", type=Path, default=None, help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.iterations < 3:
+        print("loop.py: --iterations must be at least 3 (timings need consecutive references)",
+              file=sys.stderr)
+        return 2
+    if args.ros_child:
+        return ros_child(args.ros_child, args.iterations, args.out, args.result)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    with tempfile.TemporaryDirectory(prefix="ilc-loop-bench-") as tmp:
+        records = [bench(name, args.iterations, Path(tmp)) for name in args.scenarios]
+    print(table(records))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"records": records}, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""The simulator's timing loop over real DDS: unpaced it jumps through idle time, paced it keeps
+real time; /clock has its own rate; joint states keep one message per sample with its stamp.
+
+* Unpaced (``sim.realtime_factor`` 0): a reference starting 20 s of sim time in the future runs
+  within seconds of wall time; the idle ticks up to its start are still published (stamped every
+  1/idle_rate s), the run's joint states are one per controller sample (stamps dt apart, the
+  first at the start), and /clock comes at ``sim.clock_rate_hz``, not with every sample.
+* Paced at ``sim.realtime_factor`` 1: the start delay and the run take their real time.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from ilc_ros_common.conversions import reference_to_msg, seconds_to_time, time_to_seconds
+from ilc_ros_common.topics import CLOCK_TOPIC
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from robot_path.params import load_params_file, path_from_params, robot_from_params
+from robot_path.reference import JointReference
+from robot_sim.sim_node import SimNode
+from rosgraph_msgs.msg import Clock
+
+UNPACED_DOMAIN_ID = 93
+PACED_DOMAIN_ID = 94
+SIM_REPORT = "robot_sim: run"
+OK = DiagnosticStatus.OK
+DT = 1e-3
+
+
+def quintic_reference(planar2_file, duration: float = 0.4) -> JointReference:
+    """Rest-to-rest quintic along the first 20 % of the planar2 path (feed-forward = nominal T)."""
+    params = load_params_file(planar2_file)
+    robot = robot_from_params(params)
+    path = path_from_params(params, robot)
+    q0, q1 = path.q(0.0), path.q(0.2)
+    t = np.arange(round(duration / DT) + 1) * DT
+    s = t / duration
+    p = 10 * s**3 - 15 * s**4 + 6 * s**5
+    dp = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    ddp = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+    q, qd, qdd = q0 + p[:, None] * (q1 - q0), dp[:, None] * (q1 - q0), ddp[:, None] * (q1 - q0)
+    return JointReference(robot.joint_names, t, q, qd, qdd, robot.inverse_dynamics(q, qd, qdd))
+
+
+def clock_recorder(h):
+    """A node on the harness that keeps every /clock time (s)."""
+    times: list[float] = []
+    lock = threading.Lock()
+    node = h.add(Node("clock_probe", context=h.context))
+
+    def on_clock(msg: Clock) -> None:
+        with lock:
+            times.append(time_to_seconds(msg.clock))
+
+    node.create_subscription(Clock, CLOCK_TOPIC, on_clock, 100)
+    return times, lock
+
+
+def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(ros, planar2_file):
+    h = ros(UNPACED_DOMAIN_ID, planar2_file)
+    probe = h.probe()
+    clock, clock_lock = clock_recorder(h)
+    rate = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 50.0)]
+    sim = h.add(SimNode(context=h.context, parameter_overrides=rate))
+    h.start()
+    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
+               10.0, "the simulator's subscription and a running clock")
+    ref = quintic_reference(planar2_file)
+    msg = reference_to_msg(ref)
+    start = round(sim.sim_time + 20.0, 3)
+    msg.header.stamp = seconds_to_time(start)
+    published_at = sim.sim_time
+    t0 = time.monotonic()
+    probe.pub_traj.publish(msg)
+    done = probe.wait_report(SIM_REPORT, OK, 0, 15.0, h)
+    wall = time.monotonic() - t0
+    # At wall-clock pace the 20 s of idle sim time alone would take 20 s.
+    assert wall < 12.0, f"20 s of idle sim time took {wall:.1f} s of wall time"
+    vals = probe.values(done)
+    n = int(vals["samples"])
+    end = float(vals["end_time_s"])
+    assert abs(end - (start + (n - 1) * DT)) < 1e-6
+    for key in ("wall_step_s", "wall_publish_s", "wall_setup_s", "wall_run_s"):
+        assert 0.0 < float(vals[key]) < wall, (key, vals[key])
+
+    h.wait_for(lambda: any(abs(time_to_seconds(js.header.stamp) - end) < 1e-9
+                           for js in probe.snapshot(probe.joint_states)), 5.0, "the last sample")
+    states = probe.snapshot(probe.joint_states)
+    stamps = np.array([time_to_seconds(js.header.stamp) for js in states])
+    assert np.all(np.diff(stamps) > 0), "joint-state stamps not strictly increasing"
+    idle = stamps[(stamps > published_at + 0.1) & (stamps < start - 1e-9)]
+    # The jump still publishes the held state every idle tick (50 Hz default): ~1000 samples.
+    assert idle.size > 900, idle.size
+    assert np.allclose(np.diff(idle), 0.02, atol=1e-6), "idle ticks are not 1/idle_rate apart"
+    run = stamps[(stamps >= start - 1e-9) & (stamps <= end + 1e-9)]
+    assert run.size == n and abs(run[0] - start) < 1e-9
+    assert np.allclose(np.diff(run), DT, atol=1e-6), "a run sample is missing or doubled"
+
+    with clock_lock:
+        ticks = np.array(clock)
+    during = ticks[(ticks >= start - 1e-9) & (ticks <= end + 1e-9)]
+    # 50 Hz of sim time over the run plus its last sample, not one per sample (n = 601).
+    expected = (end - start) * 50.0
+    assert expected - 2 <= during.size <= expected + 3, (during.size, expected, n)
+    assert abs(during[-1] - end) < 1e-9, "the run's last sample has no /clock"
+    assert np.all(np.diff(ticks) >= 0), "/clock went backwards"
+    h.assert_alive()
+
+
+def test_simulator_at_realtime_factor_one_keeps_real_time(ros, planar2_file):
+    h = ros(PACED_DOMAIN_ID, planar2_file)
+    probe = h.probe()
+    paced = [Parameter("sim.realtime_factor", Parameter.Type.DOUBLE, 1.0)]
+    sim = h.add(SimNode(context=h.context, parameter_overrides=paced))
+    h.start()
+    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
+               10.0, "the simulator's subscription and a running clock")
+    ref = quintic_reference(planar2_file)
+    msg = reference_to_msg(ref)
+    delay = 0.5
+    msg.header.stamp = seconds_to_time(sim.sim_time + delay)
+    t0 = time.monotonic()
+    probe.pub_traj.publish(msg)
+    done = probe.wait_report(SIM_REPORT, OK, 0, 15.0, h)
+    wall = time.monotonic() - t0
+    vals = probe.values(done)
+    motion = int(vals["samples"]) * DT  # reference + settle time
+    # Real time: the start delay and the motion each take (at least) their duration.
+    assert wall >= 0.95 * (delay + motion), (wall, delay, motion)
+    assert float(vals["wall_run_s"]) >= 0.95 * motion, vals["wall_run_s"]
+    assert float(vals["wall_wait_s"]) >= 0.9 * delay, vals["wall_wait_s"]
+    h.assert_alive()
