@@ -18,8 +18,12 @@ Prints a table and writes ``--json PATH``: ``{"records": [{"scenario", "motion_s
 (plus ``ratio_to_motion``, ``ratio_to_offline``, ``startup_s``, ``breakdown_s``, ``iterations``,
 ``max_figure_rel_diff``, and the ROS mode's per-iteration timings).
 
-Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 6]``.
-Run it inside a private network namespace or with a private ``ROS_DOMAIN_ID``.
+``--long-motion S`` adds ``planar2_payload`` slowed down (``planner.velocity_scale``) to a motion
+of about S s (e.g. 60): the memory check, with every node's peak RSS next to the short runs'.
+
+Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 6]
+[--long-motion 60]``. Run it inside a private network namespace or with a private
+``ROS_DOMAIN_ID``.
 """
 
 from __future__ import annotations
@@ -85,22 +89,42 @@ def rel_diff(ros: list[dict], off: list[dict]) -> float:
     return worst if ros and len(ros) == len(off) else math.nan
 
 
+#: planar2_payload's duration at planner.velocity_scale 0.02 (s): the velocity limits bind there,
+#: so the duration goes about as 1 / velocity_scale.
+PLANAR2_S_AT_0_02 = 42.5
+
+
+def long_scenario(work: Path, motion_s: float) -> Path:
+    """planar2_payload with ``planner.velocity_scale`` for a motion of about ``motion_s`` s."""
+    import yaml
+    from ilc_experiment.scenario import resolve_scenario
+
+    tree = yaml.safe_load(resolve_scenario("planar2_payload").read_text())
+    params = tree["/**"]["ros__parameters"]
+    params["scenario"]["name"] = f"planar2_{motion_s:g}s"
+    params["planner"]["velocity_scale"] = 0.02 * PLANAR2_S_AT_0_02 / motion_s
+    path = work / f"planar2_{motion_s:g}s.yaml"
+    path.write_text(yaml.safe_dump(tree))
+    return path
+
+
 def bench(scenario_name: str, iterations: int, work: Path) -> dict:
-    out = work / scenario_name
-    result = work / f"{scenario_name}.json"
+    label = Path(scenario_name).stem
+    out = work / label
+    result = work / f"{label}.json"
     cmd = [sys.executable, __file__, "--ros-child", scenario_name, "--iterations",
            str(iterations), "--out", str(out), "--result", str(result)]
-    with open(work / f"{scenario_name}.log", "w") as log:
-        code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=600).returncode
+    with open(work / f"{label}.log", "w") as log:
+        code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=900).returncode
     if code != 0 or not result.exists():
-        tail = (work / f"{scenario_name}.log").read_text()[-2000:]
+        tail = (work / f"{label}.log").read_text()[-2000:]
         raise SystemExit(f"loop.py: ROS mode of {scenario_name} failed (exit {code}):\n{tail}")
     ros = json.loads(result.read_text())
     off_wall, off_figs = offline(scenario_name, iterations)
     prof = ros["profile"]
     med = prof["median"]
     motion = statistics.median(r["duration_s"] for r in ros["iterations"])
-    return {"scenario": scenario_name, "iterations": iterations, "motion_s": motion,
+    return {"scenario": label, "iterations": iterations, "motion_s": motion,
             "ros_wall_per_iteration_s": med["wall_s"], "offline_wall_per_iteration_s": off_wall,
             "ratio_to_motion": med["wall_s"] / motion, "ratio_to_offline": med["wall_s"] / off_wall,
             "startup_s": prof["startup_s"], "oracle_s": prof["oracle_s"],
@@ -134,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=None, help="write the records here")
     p.add_argument("--scenarios", nargs="+", default=["ur5e_payload", "planar2_payload"])
     p.add_argument("--iterations", type=int, default=6)
+    p.add_argument("--long-motion", type=float, default=0.0, metavar="S",
+                   help="also run planar2_payload slowed to a motion of about S s (3 iterations)")
     p.add_argument("--ros-child", default=None, help=argparse.SUPPRESS)
     p.add_argument("--out", type=Path, default=None, help=argparse.SUPPRESS)
     p.add_argument("--result", type=Path, default=None, help=argparse.SUPPRESS)
@@ -147,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory(prefix="ilc-loop-bench-") as tmp:
         records = [bench(name, args.iterations, Path(tmp)) for name in args.scenarios]
+        if args.long_motion > 0:
+            records.append(bench(str(long_scenario(Path(tmp), args.long_motion)), 3, Path(tmp)))
     print(table(records))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -182,18 +182,15 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
         for name, module, sim_time in NODES:
             group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
             echo(f"started {name} (pid {group.children[-1].proc.pid})")
-        if callable(oracle):  # while the node processes import and discover each other
-            t0 = time.monotonic()
-            oracle = oracle()
-            profile.oracle_s = time.monotonic() - t0
-        summary.oracle = oracle
         if options.record:
             from ilc_experiment.bag_report import recording_metadata
 
             # The recorder spins in its own thread: draining its backlog of joint states must
-            # not delay the monitor's view of the experiment.
+            # not delay the monitor's view of the experiment. It starts before the oracle, so
+            # that discovery runs meanwhile; the oracle goes into its metadata afterwards (the
+            # record is written when a file is finished).
             recorder = RunRecorder(out_dir / "bags", scenario=scenario.name, revision=revision(),
-                                   metadata=recording_metadata(summary.scenario, oracle, rule),
+                                   metadata=recording_metadata(summary.scenario, None, rule),
                                    context=ctx)
             nodes.append(recorder)
             rec_executor = SingleThreadedExecutor(context=ctx)
@@ -201,6 +198,13 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             rec_thread = threading.Thread(target=_spin, args=(rec_executor,), daemon=True,
                                           name="recorder")
             rec_thread.start()
+        if callable(oracle):  # while the node processes import and discover each other
+            t0 = time.monotonic()
+            oracle = oracle()
+            profile.oracle_s = time.monotonic() - t0
+        summary.oracle = oracle
+        if recorder is not None and oracle is not None:
+            recorder.update_metadata(recording_metadata(summary.scenario, oracle, rule))
         last_progress = time.monotonic()
         while True:
             executor.spin_once(timeout_sec=0.05)

@@ -262,6 +262,15 @@ class RunRecorder(Node):
         with self._lock:
             return [r.iteration for r in self._runs]
 
+    def update_metadata(self, values: Mapping[str, object]) -> None:
+        """Add ``values`` (converted with ``str``) to the ``ilc_run`` record of every file not
+        finished yet, open ones included (the record is written when a file is finished)."""
+        extra = {str(k): str(v) for k, v in values.items()}
+        with self._lock:
+            self.extra_metadata.update(extra)
+            for run in self._runs:
+                run.writer.metadata.update(extra)
+
     def run_recorded(self, iteration: int, until_ns: int) -> bool:
         """True once run ``iteration`` has its model correction and the joint states up to stamp
         ``until_ns`` (ns) are recorded, or its file finished complete."""
