@@ -103,6 +103,9 @@ def long_scenario(work: Path, motion_s: float) -> Path:
     params = tree["/**"]["ros__parameters"]
     params["scenario"]["name"] = f"planar2_{motion_s:g}s"
     params["planner"]["velocity_scale"] = 0.02 * PLANAR2_S_AT_0_02 / motion_s
+    # A 60 s reference has 60,000 points: building, delivering and converting it takes seconds
+    # of wall time on a loaded machine, and the start delay must cover that (as on a robot).
+    params["planner"]["start_delay"] = max(2.0, 0.2 * motion_s)
     path = work / f"planar2_{motion_s:g}s.yaml"
     path.write_text(yaml.safe_dump(tree))
     return path
@@ -118,7 +121,7 @@ def bench(scenario_name: str, iterations: int, work: Path) -> dict:
         code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=900).returncode
     if code != 0 or not result.exists():
         tail = (work / f"{label}.log").read_text()[-2000:]
-        raise SystemExit(f"loop.py: ROS mode of {scenario_name} failed (exit {code}):\n{tail}")
+        raise RuntimeError(f"ROS mode of {label} failed (exit {code}):\n{tail}")
     ros = json.loads(result.read_text())
     off_wall, off_figs = offline(scenario_name, iterations)
     prof = ros["profile"]
@@ -172,15 +175,22 @@ def main(argv: list[str] | None = None) -> int:
         return ros_child(args.ros_child, args.iterations, args.out, args.result)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory(prefix="ilc-loop-bench-") as tmp:
-        records = [bench(name, args.iterations, Path(tmp)) for name in args.scenarios]
+        runs = [(name, args.iterations) for name in args.scenarios]
         if args.long_motion > 0:
-            records.append(bench(str(long_scenario(Path(tmp), args.long_motion)), 3, Path(tmp)))
+            runs.append((str(long_scenario(Path(tmp), args.long_motion)), 3))
+        records, failed = [], []
+        for name, iterations in runs:
+            try:
+                records.append(bench(name, iterations, Path(tmp)))
+            except RuntimeError as e:
+                print(f"loop.py: {e}", file=sys.stderr)
+                failed.append(name)
     print(table(records))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"records": records}, indent=2) + "\n")
         print(f"wrote {args.json}")
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
