@@ -19,6 +19,7 @@ learner keeps up with an unpaced simulator.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections import deque
 from typing import Any
@@ -111,8 +112,12 @@ class LearnerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS)
+        # The reader queue holds as much as the buffer: a learner lagging an unpaced simulator
+        # on a loaded machine (a 60 s run is 60,000 samples) loses none, within a known bound.
+        reader_qos = copy.copy(JOINT_STATES_QOS)
+        reader_qos.depth = max(JOINT_STATES_QOS.depth, n_buf)
         subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state,
-                           JOINT_STATES_QOS)
+                           reader_qos)
         # Wall-time deadline, checked on the steady clock: under use_sim_time a run whose
         # /clock stopped (simulator gone) must still be refused.
         self.create_timer(0.1, self._check_timeout,
