@@ -87,8 +87,10 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(ros, planar
     for key in ("wall_step_s", "wall_publish_s", "wall_setup_s", "wall_run_s"):
         assert 0.0 < float(vals[key]) < wall, (key, vals[key])
 
+    # The probe takes one message per executor wake-up, next to the simulator's ticks: on a
+    # loaded machine it can trail the simulator's report by seconds.
     h.wait_for(lambda: any(abs(time_to_seconds(js.header.stamp) - end) < 1e-9
-                           for js in probe.snapshot(probe.joint_states)), 5.0, "the last sample")
+                           for js in probe.snapshot(probe.joint_states)), 30.0, "the last sample")
     states = probe.snapshot(probe.joint_states)
     stamps = np.array([time_to_seconds(js.header.stamp) for js in states])
     assert np.all(np.diff(stamps) > 0), "joint-state stamps not strictly increasing"
