@@ -28,7 +28,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
-    msg_to_reference,
     time_to_seconds,
 )
 from ilc_ros_common.node_main import run_node
@@ -44,6 +43,7 @@ from ilc_ros_common.topics import (
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
+from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -111,7 +111,7 @@ class LearnerNode(Node):
         self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
-                                 TRAJECTORY_QOS)
+                                 TRAJECTORY_QOS, raw=True)  # read with numpy (trajectory_cdr)
         # The reader queue holds as much as the buffer: a learner lagging an unpaced simulator
         # on a loaded machine (a 60 s run is 60,000 samples) loses none, within a known bound.
         reader_qos = copy.copy(JOINT_STATES_QOS)
@@ -125,18 +125,17 @@ class LearnerNode(Node):
         self.get_logger().info(f"learner ready: robot '{self.robot.name}', "
                                f"{self.learner.grid.size} path samples")
 
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
+    def _on_trajectory(self, data: bytes) -> None:
         iteration = self.references
         self.references += 1
         if self.pending is not None:
             self._refuse(self.pending.iteration, "superseded by a new reference before the run "
                                                   "completed")
         try:
-            ref = msg_to_reference(msg)
+            ref, start = cdr_to_reference(data)
         except ReferenceError as e:
             self._refuse(iteration, f"unusable reference: {e}")
             return
-        start = time_to_seconds(msg.header.stamp)
         if start == 0.0:
             self._refuse(iteration, "reference has header.stamp 0 (start on receipt): the run's "
                                     "start time cannot be told from joint_states")

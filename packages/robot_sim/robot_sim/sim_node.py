@@ -40,9 +40,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     diagnostic_msg,
     joint_state_msg,
-    msg_to_reference,
     seconds_to_time,
-    time_to_seconds,
 )
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
@@ -55,6 +53,7 @@ from ilc_ros_common.topics import (
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
+from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -128,8 +127,9 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
-                                 TRAJECTORY_QOS)
+                                 TRAJECTORY_QOS, raw=True)
         # The simulator is the time source: its stepping timer runs on the steady clock, so
         # use_sim_time (set for every node by the launch files) cannot stall it.
         self.create_timer(TICK_S, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -138,12 +138,11 @@ class SimNode(Node):
             f"controller {1.0 / self.plant.dt:.0f} Hz, realtime factor {self.rt_factor:g}")
 
     # -- references --------------------------------------------------------------------------
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
+    def _on_trajectory(self, data: bytes) -> None:
         w0 = time.perf_counter()
         try:
-            ref = msg_to_reference(msg)
+            ref, stamp = cdr_to_reference(data)
             validate_reference(ref, self.names, self.robot.limits)
-            stamp = time_to_seconds(msg.header.stamp)
             start = self.sim_time if stamp == 0.0 else stamp
             if start < self.sim_time - 1e-6:
                 raise ReferenceError(f"start time {start:.3f} s is in the past (sim time "
