@@ -33,6 +33,22 @@ ROS_MODULE = re.compile(r"(_node|recorder|replay|ros_experiment|bag_report|diagn
 ROS_ROOTS = {"rclpy", "rcl_interfaces", "builtin_interfaces"}  # ament_index: file lookup only
 
 
+#: Modules of ilc_ros_common that import no ROS package (contracts a pure module may use).
+PURE_COMMON = {"ilc_ros_common.diagnostics_contract"}
+
+
+def imported_modules(path: Path, root: str) -> set[str]:
+    """Full names of the modules under ``root`` that ``path`` imports."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.split(".")[0] == root)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module \
+                and node.module.split(".")[0] == root:
+            out.add(node.module)
+    return out
+
+
 def imported_roots(path: Path) -> set[str]:
     """Top-level names of every module ``path`` imports (absolute imports only)."""
     roots = set()
@@ -65,6 +81,8 @@ def test_algorithms_import_no_ros(package):
             continue
         ros = {r for r in imported_roots(m)
                if r in ROS_ROOTS or r.endswith("_msgs") or r == "ilc_ros_common"}
+        if "ilc_ros_common" in ros and imported_modules(m, "ilc_ros_common") <= PURE_COMMON:
+            ros.discard("ilc_ros_common")
         bad += [f"{m.relative_to(ROOT)} imports {r}" for r in sorted(ros)]
     assert bad == []
 

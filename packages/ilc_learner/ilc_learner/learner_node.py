@@ -11,11 +11,15 @@ are kept in a rolling buffer, so a reference that arrives after its first sample
 or one that does not reach the reference end within ``learner.run_timeout`` (wall s after its
 expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned
 correction is published on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, see
-``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration.
+``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration; its report
+carries ``wall_learn_s``, the wall time of assembling the run and learning from it, s. Joint
+states are taken in batches per executor wake-up (:mod:`ilc_ros_common.subscriptions`), so the
+learner keeps up with an unpaced simulator.
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from collections import deque
 from typing import Any
@@ -24,7 +28,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
-    msg_to_reference,
     time_to_seconds,
 )
 from ilc_ros_common.diagnostics_contract import (
@@ -32,9 +35,11 @@ from ilc_ros_common.diagnostics_contract import (
     DTAU_NORM_KEY,
     ITERATION_KEY,
     LEARNER_STATUS,
+    WALL_LEARN_KEY,
 )
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,
@@ -45,6 +50,7 @@ from ilc_ros_common.topics import (
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
+from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -112,9 +118,13 @@ class LearnerNode(Node):
         self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
-                                 TRAJECTORY_QOS)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
-                                 JOINT_STATES_QOS)
+                                 TRAJECTORY_QOS, raw=True)  # read with numpy (trajectory_cdr)
+        # The reader queue holds as much as the buffer: a learner lagging an unpaced simulator
+        # on a loaded machine (a 60 s run is 60,000 samples) loses none, within a known bound.
+        reader_qos = copy.copy(JOINT_STATES_QOS)
+        reader_qos.depth = max(JOINT_STATES_QOS.depth, n_buf)
+        subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state,
+                           reader_qos)
         # Wall-time deadline, checked on the steady clock: under use_sim_time a run whose
         # /clock stopped (simulator gone) must still be refused.
         self.create_timer(0.1, self._check_timeout,
@@ -123,18 +133,17 @@ class LearnerNode(Node):
                                f"{self.learner.grid.size} path samples, objective "
                                f"{self.learner.objective}")
 
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
+    def _on_trajectory(self, data: bytes) -> None:
         iteration = self.references
         self.references += 1
         if self.pending is not None:
             self._refuse(self.pending.iteration, "superseded by a new reference before the run "
                                                   "completed")
         try:
-            ref = msg_to_reference(msg)
+            ref, start = cdr_to_reference(data)
         except ReferenceError as e:
             self._refuse(iteration, f"unusable reference: {e}")
             return
-        start = time_to_seconds(msg.header.stamp)
         if start == 0.0:
             self._refuse(iteration, "reference has header.stamp 0 (start on receipt): the run's "
                                     "start time cannot be told from joint_states")
@@ -178,6 +187,7 @@ class LearnerNode(Node):
         if self.buffer[-1][0] < need:
             return
         self.pending = None
+        w0 = time.perf_counter()
         rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt)
         try:
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
@@ -190,7 +200,8 @@ class LearnerNode(Node):
         values = {ITERATION_KEY: p.iteration, DTAU_NORM_KEY: result.dtau_norm,
                   ALPHA_NORM_KEY: result.alpha_norm, "samples_used": d.samples_used,
                   "alpha_change_norm": d.alpha_change_norm,
-                  "reference_duration_s": d.reference_duration_s}
+                  "reference_duration_s": d.reference_duration_s,
+                  WALL_LEARN_KEY: time.perf_counter() - w0}
         self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, LEARNER_STATUS,
                                              self.robot.name, "ok", "learned", values))
         self.pub_corr.publish(correction_to_msg(result.correction))

@@ -44,6 +44,7 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
     CORRECTION_QOS,
@@ -200,9 +201,8 @@ class RunRecorder(Node):
         self._lock = threading.Lock()
         self._writers: dict[int, tuple[str, BagWriter]] = {}  # iteration -> (stem, file)
         self._subs = [
-            self.create_subscription(message_class(spec.type_name), name,
-                                     partial(self.record, name),
-                                     subscription_qos(spec.qos), raw=True)
+            subscribe_draining(self, message_class(spec.type_name), name,
+                               partial(self.record, name), subscription_qos(spec.qos), raw=True)
             for name, spec in self._specs.items()
         ]
         self._grace_timer = self.create_timer(0.1, self.expire_runs,
@@ -214,6 +214,21 @@ class RunRecorder(Node):
         """Iterations of the open runs, oldest first."""
         with self._lock:
             return self.router.open_iterations
+
+    def update_metadata(self, values: Mapping[str, object]) -> None:
+        """Add ``values`` (converted with ``str``) to the ``ilc_run`` record of every file not
+        finished yet, open ones included (the record is written when a file is finished)."""
+        extra = {str(k): str(v) for k, v in values.items()}
+        with self._lock:
+            self.extra_metadata.update(extra)
+            for _stem, writer in self._writers.values():
+                writer.metadata.update(extra)
+
+    def run_recorded(self, iteration: int, until_ns: int) -> bool:
+        """True once run ``iteration`` has its model correction and the joint states up to stamp
+        ``until_ns`` (ns) are recorded, or its file finished complete."""
+        with self._lock:
+            return self.router.run_recorded(iteration, until_ns)
 
     def _offered_qos(self, topic: str) -> list[TopicQos]:
         spec = self._specs[topic].qos

@@ -135,6 +135,8 @@ class RunRouter(Generic[P]):
         self._runs: list[_Run] = []  # oldest first
         self._pending: list[tuple[MessageKind, int | None, P]] = []
         self._actions: list[Action] = []
+        self._complete: set[int] = set()  # iterations whose file finished with its correction
+        self._last_joint_state_ns = -1  # newest joint-state stamp routed to a run
 
     @property
     def open_iterations(self) -> list[int]:
@@ -150,6 +152,14 @@ class RunRouter(Generic[P]):
     def kept(self) -> int:
         """Messages kept for the next run."""
         return len(self._pending)
+
+    def run_recorded(self, iteration: int, until_ns: int) -> bool:
+        """True once run ``iteration`` has its model correction and joint states stamped up to
+        ``until_ns`` (ns) were routed, or its file finished complete."""
+        run = self._by_iteration(iteration)
+        if run is None:
+            return iteration in self._complete
+        return run.corrected and self._last_joint_state_ns >= until_ns
 
     def route(self, kind: MessageKind, key: int | None, payload: P, now: float
               ) -> list[Action]:
@@ -224,6 +234,8 @@ class RunRouter(Generic[P]):
             run.deadline = now + self.grace_s
         if kind is MessageKind.JOINT_STATE:
             run.joint_states += 1
+            if key is not None:
+                self._last_joint_state_ns = max(self._last_joint_state_ns, key)
             for older in [r for r in self._runs if r.corrected and r.iteration < run.iteration]:
                 self._finish(older, EndReason.CORRECTION)  # its samples are in
 
@@ -277,4 +289,6 @@ class RunRouter(Generic[P]):
 
     def _finish(self, run: _Run, reason: EndReason) -> None:
         self._runs.remove(run)
+        if reason is EndReason.CORRECTION:
+            self._complete.add(run.iteration)
         self._emit(Finish(run.iteration, reason, complete=reason is EndReason.CORRECTION))

@@ -28,6 +28,16 @@ SATURATED_KEY = "saturated_fraction"  #: fraction of samples with any joint satu
 DTAU_NORM_KEY = "dtau_norm"  #: RMS of the measured torque mismatch on the path grid, N m
 ALPHA_NORM_KEY = "alpha_norm"  #: RMS of the learned alpha on the path grid, N m
 SAMPLES_KEY = "samples"  #: samples of the executed run (simulator)
+START_TIME_KEY = "start_time_s"  #: sim time the run started at, s (simulator)
+END_TIME_KEY = "end_time_s"  #: sim time of the run's last sample, s (simulator)
+
+# Wall-time figures of the nodes' own work (read by ilc_experiment.loop_profile), s.
+WALL_STEP_KEY = "wall_step_s"  #: simulator: MuJoCo + controller stepping
+WALL_PUBLISH_KEY = "wall_publish_s"  #: simulator: building and publishing joint states, /clock
+WALL_SETUP_KEY = "wall_setup_s"  #: simulator: converting, validating, precomputing the reference
+WALL_RUN_KEY = "wall_run_s"  #: simulator: the whole run
+WALL_WAIT_KEY = "wall_wait_s"  #: simulator: from accepting the reference to the run's start
+WALL_LEARN_KEY = "wall_learn_s"  #: learner: assembling the run and learning alpha
 
 #: The figures each status carries at level OK (besides :data:`ITERATION_KEY`).
 STATUS_FIGURES: dict[str, tuple[str, ...]] = {

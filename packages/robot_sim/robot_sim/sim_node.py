@@ -1,20 +1,33 @@
 """ROS 2 node ``robot_sim``: the MuJoCo true plant under a JTC-style joint controller.
 
-Publishes ``/clock`` (the simulation is the time source: run the other nodes with
-``use_sim_time:=true``; this node steps on the steady clock either way) and ``joint_states``
-(position rad, velocity rad/s, effort = applied torque N m) at the controller rate while a
-reference runs.
+Publishes ``joint_states`` (position rad, velocity rad/s, effort = applied torque N m) at the
+controller rate while a reference runs, one message per controller sample stamped with its sim
+time, and ``/clock`` (the simulation is the time source: run the other nodes with
+``use_sim_time:=true``; this node steps on the steady clock either way) at ``sim.clock_rate_hz``
+of sim time, independent of the joint-state rate, plus the last sample of every run.
 Subscribes ``joint_trajectory_controller/joint_trajectory``; every reference is validated (joint
 names and order, sizes, finite values, strictly increasing time_from_start, last point at rest,
 positions in the limits, start time not in the past); a rejected one is logged, reported on
 ``/diagnostics`` and not executed. A new reference preempts a running one, as in the JTC.
 
 Each run resets the plant to the reference's first point at rest and starts at ``header.stamp``
-(zero: now). Between runs the plant is frozen at its last pose and the clock advances at
-``sim.idle_rate_hz`` ticks of 1/idle_rate s. With ``sim.wait_for_subscribers`` > 0 the clock
-(and joint_states) only start once that many subscribers listen to joint_states, so that no
-consumer misses the first run because DDS discovery was slow. During a run the simulation goes as
-fast as it can (``sim.realtime_factor`` 0) or paced at that multiple of real time.
+(zero: now). Between runs the plant is frozen at its last pose and the clock advances in
+``sim.idle_rate_hz`` ticks of 1/idle_rate s (a held joint state each). With
+``sim.wait_for_subscribers`` > 0 the clock (and joint_states) only start once that many
+subscribers listen to joint_states, so that no consumer misses the first run because DDS
+discovery was slow.
+
+Pacing: with ``sim.realtime_factor`` > 0, runs go at that multiple of real time and idle ticks
+at real time, as on a robot. Unpaced (0), runs go as fast as the machine allows, and once a
+reference is waiting for its start time the idle ticks up to it are published at once (sim time
+jumps to the start instead of waiting on the wall clock); with nothing to wait for (the learner
+and planner at work) the idle ticks stay at wall-clock pace.
+
+Each run's report (``robot_sim: run`` on ``/diagnostics``) carries its wall-time figures (s):
+``wall_step_s`` (MuJoCo + controller), ``wall_publish_s`` (building and publishing joint states
+and clock), ``wall_setup_s`` (reference conversion, validation and the run's precomputation),
+``wall_run_s`` (start to last sample) and ``wall_wait_s`` (reference accepted to start); and
+``end_time_s``, the stamp of its last sample.
 """
 
 from __future__ import annotations
@@ -27,11 +40,20 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     diagnostic_msg,
     joint_state_msg,
-    msg_to_reference,
     seconds_to_time,
-    time_to_seconds,
 )
-from ilc_ros_common.diagnostics_contract import ITERATION_KEY, SAMPLES_KEY, SIM_STATUS
+from ilc_ros_common.diagnostics_contract import (
+    END_TIME_KEY,
+    ITERATION_KEY,
+    SAMPLES_KEY,
+    SIM_STATUS,
+    START_TIME_KEY,
+    WALL_PUBLISH_KEY,
+    WALL_RUN_KEY,
+    WALL_SETUP_KEY,
+    WALL_STEP_KEY,
+    WALL_WAIT_KEY,
+)
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
@@ -43,10 +65,17 @@ from ilc_ros_common.topics import (
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
+from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from robot_path.params import ROBOT_PATH_PARAMS, ParamSpec, path_from_params, robot_from_params
+from robot_path.params import (
+    ROBOT_PATH_PARAMS,
+    ParamsError,
+    ParamSpec,
+    path_from_params,
+    robot_from_params,
+)
 from robot_path.reference import ReferenceError, validate_reference
 from robot_path.run_metrics import run_metrics
 from rosgraph_msgs.msg import Clock
@@ -60,11 +89,14 @@ NODE_PARAMS = (
     ParamSpec("sim.realtime_factor", 0.0,
               "pace runs at this multiple of real time (0: as fast as possible)"),
     ParamSpec("sim.idle_rate_hz", 50.0, "clock/joint-state rate while idle, Hz (wall and sim)"),
-    ParamSpec("sim.max_steps_per_tick", 50, "controller steps per timer tick when unpaced"),
+    ParamSpec("sim.max_steps_per_tick", 200,
+              "controller steps (and skipped idle ticks) per timer tick when unpaced"),
     ParamSpec("sim.max_duration", 600.0,
               "longest reference accepted, s (its samples are precomputed in memory)"),
     ParamSpec("sim.wait_for_subscribers", 0,
               "joint_states subscribers needed before the clock starts (0: start at once)"),
+    ParamSpec("sim.clock_rate_hz", 100.0,
+              "/clock rate in sim time, Hz, independent of joint_states (plus each run's end)"),
 )
 TICK_S = 0.002
 
@@ -87,6 +119,12 @@ class SimNode(Node):
         self.idle_dt = 1.0 / float(self.params["sim.idle_rate_hz"])
         self.max_steps = int(self.params["sim.max_steps_per_tick"])
         self.min_subscribers = int(self.params["sim.wait_for_subscribers"])
+        clock_rate = float(self.params["sim.clock_rate_hz"])
+        if not clock_rate > 0.0:
+            raise ParamsError(f"sim.clock_rate_hz must be > 0, got {clock_rate:g}")
+        self.clock_dt = 1.0 / clock_rate
+        self._next_clock = 0.0
+        self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0, "setup": 0.0}
         self.clock_started = self.min_subscribers <= 0
         self.names = self.robot.joint_names
         self.sim_time = 0.0
@@ -101,8 +139,9 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
-                                 TRAJECTORY_QOS)
+                                 TRAJECTORY_QOS, raw=True)
         # The simulator is the time source: its stepping timer runs on the steady clock, so
         # use_sim_time (set for every node by the launch files) cannot stall it.
         self.create_timer(TICK_S, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -111,11 +150,11 @@ class SimNode(Node):
             f"controller {1.0 / self.plant.dt:.0f} Hz, realtime factor {self.rt_factor:g}")
 
     # -- references --------------------------------------------------------------------------
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
+    def _on_trajectory(self, data: bytes) -> None:
+        w0 = time.perf_counter()
         try:
-            ref = msg_to_reference(msg)
+            ref, stamp = cdr_to_reference(data)
             validate_reference(ref, self.names, self.robot.limits)
-            stamp = time_to_seconds(msg.header.stamp)
             start = self.sim_time if stamp == 0.0 else stamp
             if start < self.sim_time - 1e-6:
                 raise ReferenceError(f"start time {start:.3f} s is in the past (sim time "
@@ -132,6 +171,8 @@ class SimNode(Node):
             self.execution = None
             self.runs += 1
         self.pending = (ref, start)
+        self._wall["accepted"] = time.perf_counter()
+        self._wall["setup"] = self._wall["accepted"] - w0
         self.get_logger().info(f"accepted trajectory: {ref.t.size} points, {ref.duration:.3f} s, "
                                f"start at {start:.3f} s")
 
@@ -150,16 +191,27 @@ class SimNode(Node):
             self.runs += 1
 
     def _idle(self) -> None:
-        now = time.monotonic()
-        if now - self._last_idle_wall < self.idle_dt:
-            return
-        self._last_idle_wall = now
+        # Unpaced with a reference waiting for its start: nobody needs wall-clock pacing, so the
+        # idle ticks up to the start go out at once (at most max_steps per timer tick).
+        skip = self.rt_factor <= 0.0 and self.pending is not None and self.clock_started
+        if not skip:
+            now = time.monotonic()
+            if now - self._last_idle_wall < self.idle_dt:
+                return
+            self._last_idle_wall = now
         if not self.clock_started:
             if self.pub_js.get_subscription_count() < self.min_subscribers:
                 return
             self.clock_started = True
             self.get_logger().info(f"{self.pub_js.get_subscription_count()} joint_states "
                                    "subscriber(s): clock started")
+        for _ in range(self.max_steps if skip else 1):
+            if self._idle_tick():
+                return
+
+    def _idle_tick(self) -> bool:
+        """Advance sim time by one idle tick (publishing the held state) or up to the pending
+        start (then starting the run); True once the run started."""
         step = self.idle_dt
         if self.pending is not None:
             step = max(0.0, min(step, self.pending[1] - self.sim_time))
@@ -167,14 +219,20 @@ class SimNode(Node):
         if self.pending is not None and self.sim_time >= self.pending[1] - 1e-9:
             ref, start = self.pending
             self.pending = None
+            w0 = time.perf_counter()
             self.plant.reseed(run_seed(self.params, self.runs))
             self.execution = self.plant.start(ref, self.settle)
             self.run_start = start
             self._last_run_wall = time.monotonic()
-            return  # the run's first sample is the state at its start time
-        self._publish_clock(self.sim_time)
+            w1 = time.perf_counter()
+            self._wall.update(step=0.0, publish=0.0, start=w1,
+                              setup=self._wall["setup"] + w1 - w0)
+            return True  # the run's first sample is the state at its start time
+        if self.sim_time >= self._next_clock:
+            self._publish_clock(self.sim_time)
         self.pub_js.publish(joint_state_msg(self.names, self.sim_time, self.q_hold,
                                             np.zeros_like(self.q_hold), self.effort_hold))
+        return False
 
     def _advance_run(self) -> None:
         ex = self.execution
@@ -186,17 +244,22 @@ class SimNode(Node):
             self._last_run_wall += steps * self.plant.dt / self.rt_factor
         else:
             steps = self.max_steps
+        w0 = time.perf_counter()
         new = ex.advance(steps)
+        w1 = time.perf_counter()
+        self._wall["step"] += w1 - w0
         if len(new) == 0:
             return
         t0 = self.run_start
+        last = ex.n_samples - 1
         for k in new:
-            sample = ex.sample(k)
-            t = t0 + sample.t
-            self._publish_clock(t)
-            self.pub_js.publish(joint_state_msg(self.names, t, sample.q_m, sample.qd_m,
-                                                sample.tau_m))
+            tk, q_m, qd_m, tau_m = ex.measured(k)
+            t = t0 + tk
+            if t >= self._next_clock or k == last:
+                self._publish_clock(t)
+            self.pub_js.publish(joint_state_msg(self.names, t, q_m, qd_m, tau_m))
         self.sim_time = t0 + float(ex.t[new[-1]])
+        self._wall["publish"] += time.perf_counter() - w1
         if ex.done:
             self._finish_run(ex)
 
@@ -205,8 +268,12 @@ class SimNode(Node):
         self.q_hold = run.q_m[-1].copy()
         self.effort_hold = run.tau_m[-1].copy()
         metrics = run_metrics(run, ex.reference, self.robot.limits.effort)
-        values = {"run": self.runs, ITERATION_KEY: self.runs, "start_time_s": self.run_start,
-                  SAMPLES_KEY: run.t.size, **metrics}
+        w = self._wall
+        values = {"run": self.runs, ITERATION_KEY: self.runs, START_TIME_KEY: self.run_start,
+                  SAMPLES_KEY: run.t.size, **metrics, WALL_STEP_KEY: w["step"],
+                  WALL_PUBLISH_KEY: w["publish"], WALL_RUN_KEY: time.perf_counter() - w["start"],
+                  WALL_WAIT_KEY: w["start"] - w["accepted"], WALL_SETUP_KEY: w["setup"],
+                  END_TIME_KEY: self.sim_time}
         self._report("ok", f"run {self.runs} done", values)
         self.get_logger().info(
             f"run {self.runs} done: {run.t.size} samples, rms error "
@@ -217,7 +284,9 @@ class SimNode(Node):
         self._last_idle_wall = time.monotonic()
 
     def _publish_clock(self, t: float) -> None:
+        """Publish sim time ``t`` (s) on /clock and schedule the next one a clock period on."""
         self.pub_clock.publish(Clock(clock=seconds_to_time(t)))
+        self._next_clock = t + self.clock_dt - 1e-9
 
     def _report(self, level: str, message: str, values: dict) -> None:
         if level == "error":
