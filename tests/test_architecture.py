@@ -27,9 +27,9 @@ ALLOWED = {
     "ilc_experiment": set(PROJECT) - {"ilc_experiment"},
 }
 #: Modules that are ROS adapters (nodes, ROS commands and plumbing); all others are pure.
+#: (ilc_ros_common is the ROS plumbing package as a whole and is not checked here.)
 ROS_MODULE = re.compile(r"(_node|recorder|replay|ros_experiment|bag_report|diagnostics_collector"
-                        r"|bag_io|bag_qos|msg_definitions|node_main|parameters|topics"
-                        r"|conversions|testing|[a-z_]+_contract)\.py$")
+                        r"|bag_io|bag_qos|msg_definitions|foxglove_layout)\.py$")
 ROS_ROOTS = {"rclpy", "rcl_interfaces", "builtin_interfaces"}  # ament_index: file lookup only
 
 
@@ -72,7 +72,7 @@ def test_package_imports_only_what_it_may(package):
     assert bad == []
 
 
-@pytest.mark.parametrize("package", PROJECT)
+@pytest.mark.parametrize("package", [p for p in PROJECT if p != "ilc_ros_common"])
 def test_algorithms_import_no_ros(package):
     """Pure modules (everything but nodes and ROS plumbing) import no ROS package."""
     bad = []

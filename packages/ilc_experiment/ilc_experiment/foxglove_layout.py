@@ -30,15 +30,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+# The figures each node reports (one place: the collector that reads them).
+from ilc_ros_common.diagnostics_contract import STATUS_FIGURES as DIAGNOSTIC_FIELDS
 from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     TRAJECTORY_TOPIC,
 )
-
-# The figures each node reports (one place: the collector that reads them).
-from ilc_experiment.diagnostics_collector import _FIELDS as DIAGNOSTIC_FIELDS
 
 
 def _absolute(topic: str) -> str:

@@ -9,17 +9,22 @@ import json
 
 from ilc_experiment.html_report import IDENTIFIED_KEY, write_html_report
 from ilc_experiment.render import MotionVideo
+from ilc_experiment.stop_decision import StopDecision, StopKind
 from ilc_experiment.summary import ExperimentSummary, IterationRecord, OracleRecord
 from PIL import Image
 
 
 def _summary() -> ExperimentSummary:
-    recs = [IterationRecord(i, 1.0 + 0.1 * i, 0.1 / (i + 1), 0.2, r, 0.1, 3.0, 2.0, 0.02)
+    recs = [IterationRecord(iteration=i, duration_s=1.0 + 0.1 * i,
+                            rms_tracking_error_rad=0.1 / (i + 1), max_tracking_error_rad=0.2,
+                            max_torque_ratio=r, saturated_fraction=0.1, dtau_norm=3.0,
+                            alpha_norm=2.0, plan_time_s=0.02)
             for i, r in enumerate((2.5, 0.97))]
-    return ExperimentSummary(recs, OracleRecord(1.2345, 0.98),
-                             {"scenario.name": "s<1>", "robot.description": "planar2",
-                              "plant.payload_mass": 2.0, "plant.damping": [0.5, 0.25],
-                              "learner.gamma3": 10.0}, "offline", False, "iteration limit")
+    return ExperimentSummary(iterations=recs, oracle=OracleRecord(1.2345, 0.98),
+                             scenario={"scenario.name": "s<1>", "robot.description": "planar2",
+                                       "plant.payload_mass": 2.0, "plant.damping": [0.5, 0.25],
+                                       "learner.gamma3": 10.0}, mode="offline",
+                             stop=StopDecision(StopKind.ITERATION_LIMIT, "iteration limit"))
 
 
 def test_report_without_video_says_why_and_holds_the_figures(tmp_path):

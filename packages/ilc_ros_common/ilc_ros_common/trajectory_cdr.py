@@ -194,5 +194,5 @@ def _read_regular(data: bytes) -> tuple[JointReference, float] | None:
     secs[1:] = _view(buf, dur, lay.size, "<i4", (k - 1,))
     nsecs[1:] = _view(buf, dur + 4, lay.size, "<u4", (k - 1,))
     t = secs + nsecs * 1e-9
-    ref = JointReference(tuple(names), t, arrays[0], arrays[1], arrays[2], arrays[3])
+    ref = JointReference(tuple(names), t, arrays[0], arrays[1], arrays[2], effort=arrays[3])
     return ref, sec + nanosec * 1e-9

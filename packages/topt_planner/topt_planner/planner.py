@@ -387,11 +387,13 @@ class TimeOptimalPlanner:
             return PlanResult(False, "infeasible",
                               f"planned duration {law.duration:.6g} s exceeds max_duration "
                               f"{st.max_duration:g} s (torque-rate limit too tight?)",
-                              law.duration, law, None, self.coefficient_time_s, solve_time,
-                              res.iterations, extras=extras)
+                              duration=law.duration, law=law, trajectory=None,
+                              coefficient_time_s=self.coefficient_time_s, solve_time_s=solve_time,
+                              scp_iterations=res.iterations, extras=extras)
         traj = self.sample(law, correction) if sample else None
-        return PlanResult(True, "ok", "solved", law.duration, law, traj,
-                          self.coefficient_time_s, solve_time, res.iterations, extras=extras)
+        return PlanResult(True, "ok", "solved", duration=law.duration, law=law, trajectory=traj,
+                          coefficient_time_s=self.coefficient_time_s, solve_time_s=solve_time,
+                          scp_iterations=res.iterations, extras=extras)
 
     def _solve(self, rows: StageRows) -> ReachabilityResult:
         if self.settings.solver == "reachability":
