@@ -58,8 +58,7 @@ def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
     """Plan with the true plant's model and execute that on the plant."""
     p = scenario.params
     mismatch = mismatch_from_params(p, scenario.robot.dof)
-    true_robot = true_plant_model(str(scenario.robot.description), p.get("robot.limits") or None,
-                                  mismatch)
+    true_robot = true_plant_model(scenario.robot, p.get("robot.limits") or None, mismatch)
     planner = TimeOptimalPlanner(true_robot, scenario.path, planner_settings_from_params(p))
     res = planner.plan(None)
     if not res.ok:

@@ -10,6 +10,8 @@ Shared parameters (robot and path)::
 
     robot.description   shipped robot name (ur5e, panda, planar2) or MJCF/URDF path
     robot.limits        limits YAML path ('' = the shipped/adjacent limits.yaml)
+    robot.joints        controlled joints ('' = every movable joint; the others are locked)
+    robot.locked_positions  positions of the locked joints (rad or m)
     path.waypoints      waypoints, row-major flat list, n values per waypoint (rad)
     scenario.name       name used in logs and recordings
     controller.rate_hz  joint controller rate, Hz (the reference is sampled at its period)
@@ -24,6 +26,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from robot_path.description import parse_joint_list
 from robot_path.path import JointPath, PathError
 from robot_path.robot_model import RobotModel, load_robot
 
@@ -46,6 +49,10 @@ ROBOT_PATH_PARAMS = (
     ParamSpec("scenario.name", "unnamed", "scenario name for logs and recordings"),
     ParamSpec("robot.description", "planar2", "shipped robot name or MJCF/URDF path"),
     ParamSpec("robot.limits", "", "datasheet limits YAML ('' = shipped or adjacent limits.yaml)"),
+    ParamSpec("robot.joints", "",
+              "controlled joints, comma/space separated ('' = all movable; others locked)"),
+    ParamSpec("robot.locked_positions", [0.0],
+              "positions of the locked joints, rad or m (one value, or one per locked joint)"),
     ParamSpec("path.waypoints", [0.0, 0.0, 1.0, 1.0],
               "path waypoints, rad, row-major: n values per waypoint"),
     ParamSpec("controller.rate_hz", 1000.0, "joint controller rate = reference sample rate, Hz"),
@@ -129,7 +136,9 @@ def robot_from_params(params: dict[str, Any]) -> RobotModel:
     """The nominal robot model named by ``robot.description`` / ``robot.limits``."""
     spec = {s.name: s for s in ROBOT_PATH_PARAMS}
     return load_robot(get(params, spec["robot.description"]),
-                      get(params, spec["robot.limits"]) or None)
+                      get(params, spec["robot.limits"]) or None,
+                      joints=parse_joint_list(get(params, spec["robot.joints"])),
+                      locked_positions=get(params, spec["robot.locked_positions"]))
 
 
 def path_from_params(params: dict[str, Any], robot: RobotModel) -> JointPath:
@@ -152,7 +161,7 @@ def scenario_name(params: dict[str, Any]) -> str:
 
 def controller_period(params: dict[str, Any]) -> float:
     """Controller period, s, from ``controller.rate_hz``."""
-    rate = float(get(params, ROBOT_PATH_PARAMS[4]))
+    rate = float(get(params, {s.name: s for s in ROBOT_PATH_PARAMS}["controller.rate_hz"]))
     if not rate > 0:
         raise ParamsError(f"controller.rate_hz must be > 0, got {rate}")
     return 1.0 / rate

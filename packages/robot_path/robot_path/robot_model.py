@@ -1,5 +1,9 @@
 """Robot descriptions (MJCF or URDF) loaded into pinocchio, with datasheet limits and friction.
 
+Descriptions are read by :mod:`robot_path.description` (vendor URDFs, ``package://`` URIs, joint
+selection with the other joints locked); limits come from the URDF's ``<limit>`` plus a limits
+file (project or MoveIt format, :func:`robot_path.limits.resolve_limits`).
+
 A :class:`RobotModel` is what the planner and the learner *believe* about the robot: rigid-body
 dynamics from pinocchio (``rnea`` includes armature read from MJCF, not damping or frictionloss)
 plus an optional modelled joint friction ``tau_f = coulomb * sign(qd) + viscous * qd``.
@@ -18,7 +22,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from robot_path.limits import JointLimits, load_limits
+from robot_path.description import (
+    PACKAGE_SCHEME,
+    DescriptionError,
+    load_description,
+    movable_joints,
+    read_full_model,
+    resolve_package_uri,
+)
+from robot_path.limits import JointLimits, LimitsError, limit_file_table, resolve_limits, \
+    urdf_limit_table
 
 SHIPPED_ROBOTS = ("ur5e", "panda", "planar2")
 
@@ -37,14 +50,23 @@ def resolve_description(name_or_path: str) -> tuple[Path, Path | None]:
     if name_or_path in SHIPPED_ROBOTS:
         d = models_dir() / name_or_path
         return d / f"{name_or_path}.xml", d / "limits.yaml"
-    p = Path(name_or_path).expanduser()
+    if name_or_path.startswith(PACKAGE_SCHEME):
+        try:
+            p = resolve_package_uri(name_or_path)
+        except DescriptionError as e:
+            raise RobotModelError(str(e)) from None
+    else:
+        p = Path(name_or_path).expanduser()
     if not p.is_file():
         raise RobotModelError(
             f"robot description '{name_or_path}' is neither a shipped robot "
             f"{SHIPPED_ROBOTS} nor an existing MJCF/URDF file"
         )
-    sibling = p.parent / "limits.yaml"
-    return p, sibling if sibling.is_file() else None
+    for cand in (p.parent / "limits.yaml", p.parent / "joint_limits.yaml",
+                 p.parent.parent / "config" / "joint_limits.yaml"):
+        if cand.is_file():
+            return p, cand
+    return p, None
 
 
 def build_pinocchio_model(description: Path | str, xml_text: str | None = None) -> pin.Model:
@@ -84,6 +106,8 @@ class RobotModel:
         coulomb: Coulomb friction per joint, N m (``coulomb * sign(qd)``).
         viscous: viscous friction per joint, N m s/rad (``viscous * qd``).
         description: path of the MJCF/URDF it was built from.
+        locked: joints of the description that are not controlled, ``{name: position}`` (rad
+            or m), locked in the model and in the plant.
     """
 
     name: str
@@ -92,6 +116,7 @@ class RobotModel:
     coulomb: np.ndarray = field(default_factory=lambda: np.zeros(0))
     viscous: np.ndarray = field(default_factory=lambda: np.zeros(0))
     description: Path | None = None
+    locked: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = self.model.nv
@@ -154,36 +179,76 @@ class RobotModel:
     def with_friction(self, coulomb: np.ndarray, viscous: np.ndarray) -> RobotModel:
         """Copy of this model with other friction coefficients."""
         return RobotModel(self.name, self.model, self.limits, np.asarray(coulomb, float),
-                          np.asarray(viscous, float), self.description)
+                          np.asarray(viscous, float), self.description, dict(self.locked))
+
+
+def robot_limits(path: Path, limits_path: Path | None, joint_names: tuple[str, ...],
+                 all_joints: tuple[str, ...]) -> tuple[JointLimits, dict[str, dict]]:
+    """Limits of ``joint_names``: the URDF's ``<limit>`` (URDF descriptions) overridden by the
+    limits file; also the file's raw table (for its friction entries)."""
+    sources = []
+    if path.suffix.lower() == ".urdf":
+        sources.append((str(path), urdf_limit_table(path)))
+    table: dict[str, dict] = {}
+    if limits_path is not None:
+        table, _ = limit_file_table(limits_path)
+        sources.append((str(limits_path), table))
+    if not sources:
+        raise RobotModelError(
+            f"no limits file for '{path}': an MJCF carries no effort and velocity limits; pass a "
+            "limits YAML as robot.limits (project or MoveIt joint_limits.yaml format, see "
+            "docs/robots.md)")
+    return resolve_limits(joint_names, all_joints, sources), table
 
 
 def load_robot(
     description: str,
     limits: str | None = None,
     *,
+    joints: tuple[str, ...] = (),
+    locked_positions: list[float] | None = None,
     xml_text: str | None = None,
     coulomb: np.ndarray | None = None,
     viscous: np.ndarray | None = None,
 ) -> RobotModel:
-    """Load a robot: shipped name (``ur5e``, ``panda``, ``planar2``) or MJCF/URDF path, plus limits.
+    """Load a robot: shipped name (``ur5e``, ``panda``, ``planar2``), MJCF/URDF path or
+    ``package://`` URI, plus limits.
 
     Args:
-        description: shipped robot name or path to an MJCF ``.xml`` / URDF ``.urdf``.
-        limits: limits YAML path; default the shipped one or ``limits.yaml`` beside the file.
-        xml_text: build the dynamics from this MJCF string instead (e.g. a true-plant variant);
-            names and limits still come from ``description``/``limits``.
-        coulomb, viscous: friction to model (default: ``coulomb``/``viscous`` of the limits file,
-            else zero).
+        description: shipped robot name, path to an MJCF ``.xml`` / URDF ``.urdf``, or
+            ``package://<package>/<path>``.
+        limits: limits YAML path (project or MoveIt format); default the shipped one, else
+            ``limits.yaml`` / ``joint_limits.yaml`` beside the file or ``../config/
+            joint_limits.yaml``. A URDF's own ``<limit>`` values are the base it overrides.
+        joints: controlled joints (default every movable joint); the others are locked.
+        locked_positions: positions of the locked joints (one value, or one per locked joint in
+            model order; default 0).
+        xml_text: build the dynamics from this MJCF string instead (e.g. a true-plant variant,
+            which holds only the controlled joints); names and limits still come from
+            ``description``/``limits``.
+        coulomb, viscous: friction to model (default: ``coulomb``/``viscous`` of the limits file
+            per joint, else the description's own: URDF ``<dynamics friction damping>``, MJCF
+            ``frictionloss``/``damping``).
     """
     path, default_limits = resolve_description(description)
-    limits_path = Path(limits) if limits else default_limits
-    if limits_path is None or not limits_path.is_file():
-        raise RobotModelError(
-            f"no limits file for '{description}': effort and velocity limits do not come from "
-            "the description; pass a limits YAML (see models/README.md for the format)"
-        )
-    model = build_pinocchio_model(path, xml_text)
-    lim = load_limits(limits_path, tuple(model.names[1:]))
-    c = lim.coulomb if coulomb is None else np.asarray(coulomb, float)
-    v = lim.viscous if viscous is None else np.asarray(viscous, float)
-    return RobotModel(path.stem, model, lim, c, v, path)
+    limits_path = Path(limits).expanduser() if limits else default_limits
+    if limits_path is not None and not limits_path.is_file():
+        raise RobotModelError(f"limits file {limits_path} does not exist")
+    try:
+        full = read_full_model(path)
+        reduced, locked = load_description(path, tuple(joints), locked_positions)
+        model = reduced if xml_text is None else build_pinocchio_model(path, xml_text)
+        names = tuple(reduced.names[1:])
+        if tuple(model.names[1:]) != names:
+            raise RobotModelError(f"plant joints {list(model.names[1:])} differ from the "
+                                  f"description's {list(names)}")
+        lim, table = robot_limits(path, limits_path, names, movable_joints(full))
+    except (DescriptionError, LimitsError) as e:
+        raise RobotModelError(str(e)) from None
+
+    def friction(key: str, own: np.ndarray) -> np.ndarray:
+        return np.array([float(table.get(j, {}).get(key, own[i])) for i, j in enumerate(names)])
+
+    c = friction("coulomb", reduced.friction) if coulomb is None else np.asarray(coulomb, float)
+    v = friction("viscous", reduced.damping) if viscous is None else np.asarray(viscous, float)
+    return RobotModel(path.stem, model, lim, c, v, path, locked)

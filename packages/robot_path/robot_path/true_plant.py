@@ -35,6 +35,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from robot_path.mjcf_from_model import spec_from_model
 from robot_path.robot_model import RobotModel, load_robot, resolve_description
 
 
@@ -171,22 +172,44 @@ def _arm_joints(spec: mujoco.MjSpec) -> list:
             if j.type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)]
 
 
-def make_plant_xml(description: str | Path, mismatch: PlantMismatch) -> str:
-    """MJCF text of the true plant: ``description`` (shipped name or MJCF path) plus ``mismatch``.
+def plant_spec(description: str | Path | RobotModel) -> tuple[mujoco.MjSpec, str]:
+    """MjSpec of the plant without mismatch, and the file name for messages.
+
+    An MJCF with every joint controlled is loaded as it is (all its attributes kept); a URDF, or
+    an MJCF with locked joints, is built from the nominal pinocchio model
+    (:func:`robot_path.mjcf_from_model.spec_from_model`), so the locked joints are locked alike.
+    """
+    robot = description if isinstance(description, RobotModel) else None
+    path = robot.description if robot is not None else resolve_description(str(description))[0]
+    if path is None:
+        raise PlantMismatchError(f"robot '{robot.name}' has no description file")
+    path = Path(path)
+    if path.suffix.lower() == ".xml" and (robot is None or not robot.locked):
+        try:
+            return mujoco.MjSpec.from_file(str(path)), path.name
+        except Exception as e:  # mujoco raises ValueError with the parser's message
+            raise PlantMismatchError(f"{path}: MuJoCo cannot load it: {e}") from None
+    if robot is None:
+        robot = load_robot(str(path))
+    return spec_from_model(robot.model), path.name
+
+
+def make_plant_xml(description: str | Path | RobotModel, mismatch: PlantMismatch) -> str:
+    """MJCF text of the true plant: ``description`` (nominal :class:`RobotModel`, shipped name,
+    MJCF or URDF path) plus ``mismatch``.
 
     Link masses and inertias are multiplied by ``mass_scale`` (every body gets an explicit
-    inertial, so this also works for inertias computed from geoms); joint damping, frictionloss
-    and armature are set per joint; the payload becomes a child body ``payload`` of
-    ``payload_body`` with an explicit inertial. Contacts stay as in the description.
+    inertial, so this also works for inertias computed from geoms); the mismatch's joint damping,
+    frictionloss and armature are *added* to the description's own; the payload becomes a child
+    body ``payload`` of ``payload_body`` with an explicit inertial. Contacts stay as in the
+    description (off for a URDF, which has no geometry here).
     """
-    path, _ = resolve_description(str(description))
-    if path.suffix.lower() != ".xml":
-        raise PlantMismatchError(f"{path.name}: the true plant needs an MJCF (.xml) description")
+    spec, fname = plant_spec(description)
+    path = Path(fname)
     try:
-        spec = mujoco.MjSpec.from_file(str(path))
         model = spec.compile()
     except Exception as e:  # mujoco raises ValueError with the parser's message
-        raise PlantMismatchError(f"{path}: MuJoCo cannot load it: {e}") from None
+        raise PlantMismatchError(f"{fname}: MuJoCo cannot compile it: {e}") from None
     joints = _arm_joints(spec)
     if len(joints) != model.nv:
         raise PlantMismatchError(
@@ -210,10 +233,10 @@ def make_plant_xml(description: str | Path, mismatch: PlantMismatch) -> str:
 
     for j, b, f, a in zip(joints, damping, frictionloss, armature):
         dmp = np.zeros(3)
-        dmp[0] = b
+        dmp[0] = float(np.asarray(j.damping).ravel()[0]) + b  # on top of the description's
         j.damping = dmp
-        j.frictionloss = float(f)
-        j.armature = float(a)
+        j.frictionloss = float(j.frictionloss) + float(f)
+        j.armature = float(j.armature) + float(a)
 
     if mismatch.payload_mass > 0:
         parent = spec.body(mismatch.payload_body)
@@ -239,15 +262,85 @@ def make_plant_xml(description: str | Path, mismatch: PlantMismatch) -> str:
 
 
 def true_plant_model(
-    description: str, limits: str | None, mismatch: PlantMismatch
+    description: str | RobotModel, limits: str | None, mismatch: PlantMismatch
 ) -> RobotModel:
-    """The oracle's model: pinocchio on :func:`make_plant_xml` text, friction from the mismatch.
+    """The oracle's model: pinocchio on :func:`make_plant_xml` text, friction from the plant.
 
     ``rnea`` includes the payload, the mass scale and the armature; the modelled friction is
-    ``coulomb = frictionloss`` (N m) and ``viscous = damping`` (N m s/rad). ``limits`` is the
-    limits YAML path (None: the shipped one / ``limits.yaml`` beside the description).
+    the plant's total ``coulomb = frictionloss`` (N m) and ``viscous = damping`` (N m s/rad),
+    the description's own plus the mismatch. ``description`` is the nominal
+    :class:`RobotModel` (its joint selection is kept) or a shipped name / file path; ``limits``
+    the limits YAML path (None: the default one).
     """
     xml = make_plant_xml(description, mismatch)
-    robot = load_robot(description, limits, xml_text=xml)
-    damping, frictionloss, _ = mismatch.joint_arrays(robot.dof)
-    return robot.with_friction(frictionloss, damping)
+    if isinstance(description, RobotModel):
+        nominal = description
+        robot = load_robot(str(nominal.description), limits, joints=nominal.joint_names,
+                           locked_positions=list(nominal.locked.values()), xml_text=xml)
+    else:
+        robot = load_robot(str(description), limits, xml_text=xml)
+    return robot.with_friction(robot.model.friction.copy(), robot.model.damping.copy())
+
+
+class PlantConsistencyError(PlantMismatchError):
+    """The nominal model and the plant without mismatch disagree."""
+
+
+def check_plant_consistency(robot: RobotModel, samples: int = 20, seed: int = 0,
+                            rtol: float = 1e-4) -> float:
+    """Compare the nominal model with the plant built without mismatch; return the worst error.
+
+    Bodies: mass (kg) of each joint's body in both (after pinocchio merged fixed links).
+    Dynamics: rigid-body inverse dynamics (armature included, friction and damping excluded) at
+    ``samples`` random states, pinocchio ``rnea`` vs MuJoCo ``mj_inverse``. An error larger than
+    ``rtol`` times (1 + the joint's effort limit) N m raises :class:`PlantConsistencyError`
+    naming the joint (``MjSpec.to_xml`` rounds to 6 digits, hence the tolerance).
+    """
+    xml = make_plant_xml(robot, PlantMismatch())
+    m = mujoco.MjModel.from_xml_string(xml)
+    names = tuple(m.joint(j).name for j in range(m.njnt))
+    if names != robot.joint_names:
+        raise PlantConsistencyError(f"plant joints {list(names)} differ from the model's "
+                                    f"{list(robot.joint_names)}")
+    pm = robot.model
+    for jid in range(1, pm.njoints):
+        body = int(m.jnt_bodyid[jid - 1])
+        mj_mass = float(m.body_subtreemass[body])
+        pin_mass = float(sum(pm.inertias[k].mass for k in range(jid, pm.njoints)
+                             if _descends(pm, k, jid)))
+        if abs(mj_mass - pin_mass) > rtol * (1.0 + pin_mass):
+            raise PlantConsistencyError(
+                f"body '{m.body(body).name}' (joint '{names[jid - 1]}'): the plant carries "
+                f"{mj_mass:.6g} kg, the nominal model {pin_mass:.6g} kg")
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SPRING)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.limits.lower, robot.limits.upper
+    lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+    worst = 0.0
+    scale = 1.0 + robot.limits.effort
+    for _ in range(samples):
+        q = rng.uniform(lo, hi)
+        qd = rng.uniform(-1.0, 1.0, robot.dof) * np.minimum(robot.limits.velocity, 3.0)
+        qdd = rng.uniform(-5.0, 5.0, robot.dof)
+        d.qpos[:], d.qvel[:], d.qacc[:] = q, qd, qdd
+        mujoco.mj_inverse(m, d)
+        err = np.abs(d.qfrc_inverse - robot.rnea(q, qd, qdd)) / scale
+        j = int(np.argmax(err))
+        worst = max(worst, float(err[j]))
+        if err[j] > rtol:
+            raise PlantConsistencyError(
+                f"joint '{robot.joint_names[j]}': the plant's inverse dynamics differ from the "
+                f"nominal model's by {err[j] * scale[j]:.3g} N m at q = {np.round(q, 3).tolist()}")
+    return worst
+
+
+def _descends(model, k: int, root: int) -> bool:
+    while k > 0:
+        if k == root:
+            return True
+        k = model.parents[k]
+    return False

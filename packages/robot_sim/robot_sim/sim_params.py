@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from robot_path.params import ParamSpec, controller_period, get, vector
 from robot_path.robot_model import RobotModel
-from robot_path.true_plant import PlantMismatch, make_plant_xml
+from robot_path.true_plant import PlantMismatch, check_plant_consistency, make_plant_xml
 
 from robot_sim.controller import ControllerGains
 from robot_sim.noise import MeasurementNoise
@@ -76,7 +76,8 @@ def settle_time(params: dict[str, Any]) -> float:
 def plant_from_params(params: dict[str, Any], robot: RobotModel) -> MujocoPlant:
     """The MuJoCo true plant of a scenario (``robot`` = nominal model, for names and limits)."""
     mismatch = mismatch_from_params(params, robot.dof)
-    xml = make_plant_xml(robot.description, mismatch)
+    check_plant_consistency(robot)  # nominal model vs the plant without mismatch
+    xml = make_plant_xml(robot, mismatch)
     return MujocoPlant(xml, robot.limits, gains_from_params(params, robot.dof),
                        noise_from_params(params, 0), controller_period(params))
 

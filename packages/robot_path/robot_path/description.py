@@ -1,0 +1,173 @@
+"""Robot description files (URDF or MJCF) into a pinocchio model of the controlled joints.
+
+Vendor URDFs load as they are: ``package://`` and relative mesh paths, mesh formats MuJoCo cannot
+read and xacro leftovers in names do not matter, because only kinematics and inertias are read
+(``pinocchio.buildModelFromUrdf`` builds no geometry). A description may be given as a file path
+or as a ``package://<package>/<path>`` URI, resolved against the ROS share directories
+(``AMENT_PREFIX_PATH``, ``ROS_PACKAGE_PATH``) and the ``cmeel.prefix/share`` of the Python
+environment (where the ``example-robot-data`` wheel puts its robots).
+
+Joint selection: ``joints`` (default every movable joint) are the controlled joints; every other
+joint is locked at its ``locked_positions`` value (rad or m; default 0) with
+``pinocchio.buildReducedModel``, which merges the locked links' inertias into their parents, so
+the nominal model and the plant built from it (``robot_path.mjcf_from_model``) agree.
+"""
+
+from __future__ import annotations
+
+import os
+import site
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+
+class DescriptionError(ValueError):
+    """A robot description cannot be found, read or reduced to the selected joints."""
+
+
+PACKAGE_SCHEME = "package://"
+
+
+def share_dirs() -> list[Path]:
+    """Directories that hold ROS-style packages (``<dir>/<package>/...``), in search order."""
+    dirs: list[Path] = []
+    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if entry:
+            dirs.append(Path(entry))
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            dirs.append(Path(prefix) / "share")
+    roots = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    roots.update(getattr(site, "getsitepackages", list)())
+    for root in sorted(roots):
+        dirs.append(Path(root) / "cmeel.prefix" / "share")
+    dirs.append(Path(sys.prefix) / "share")
+    return [d for d in dirs if d.is_dir()]
+
+
+def resolve_package_uri(uri: str) -> Path:
+    """File of a ``package://<package>/<path>`` URI; DescriptionError names the searched dirs."""
+    rest = uri[len(PACKAGE_SCHEME):]
+    package, _, relative = rest.partition("/")
+    if not package or not relative:
+        raise DescriptionError(f"'{uri}' is not a package://<package>/<path> URI")
+    searched = share_dirs()
+    for d in searched:
+        cand = d / package / relative
+        if cand.is_file():
+            return cand
+    raise DescriptionError(f"'{uri}': package '{package}' has no file '{relative}' in "
+                           f"{[str(d) for d in searched]}")
+
+
+def read_full_model(path: Path) -> pin.Model:
+    """Fixed-base pinocchio model of every joint of a URDF (``.urdf``) or MJCF (``.xml``) file."""
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".urdf":
+            return pin.buildModelFromUrdf(str(path))
+        if suffix == ".xml":
+            return pin.buildModelFromMJCF(str(path))
+    except (RuntimeError, ValueError) as e:
+        raise DescriptionError(f"{path}: pinocchio cannot read it: {e}") from None
+    raise DescriptionError(f"{path}: unknown robot description type '{path.suffix}' "
+                           "(use .urdf or .xml)")
+
+
+def movable_joints(model: pin.Model) -> tuple[str, ...]:
+    """Names of the model's joints with at least one degree of freedom, in model order."""
+    return tuple(model.names[j] for j in range(1, model.njoints) if model.joints[j].nv > 0)
+
+
+def parse_joint_list(value: str | list | tuple | None) -> tuple[str, ...]:
+    """Joint names from a list or a comma/whitespace separated string ('' or None: none)."""
+    if value is None:
+        return ()
+    if isinstance(value, str):
+        return tuple(x for x in value.replace(",", " ").split() if x)
+    return tuple(str(x) for x in value)
+
+
+def locked_values(locked: tuple[str, ...], positions: list | tuple | np.ndarray | None,
+                  source: str) -> dict[str, float]:
+    """``{joint: position}`` for the ``locked`` joints: none/[] -> 0, one value -> all, else one
+    per locked joint in model order."""
+    vals = np.asarray([] if positions is None else positions, dtype=float).ravel()
+    if vals.size == 0:
+        vals = np.zeros(len(locked))
+    elif vals.size == 1:
+        vals = np.full(len(locked), float(vals[0]))
+    elif vals.size != len(locked):
+        raise DescriptionError(f"{source}: robot.locked_positions has {vals.size} values but "
+                               f"{len(locked)} joint(s) are locked {list(locked)} (give one "
+                               "value, or one per locked joint in model order)")
+    if not np.isfinite(vals).all():
+        raise DescriptionError(f"{source}: robot.locked_positions has non-finite values")
+    return dict(zip(locked, vals.tolist()))
+
+
+def select_joints(model: pin.Model, joints: tuple[str, ...], locked_positions, source: str
+                  ) -> tuple[pin.Model, dict[str, float]]:
+    """``model`` reduced to ``joints`` (empty: all movable), the others locked.
+
+    Returns the reduced model and ``{locked joint: position}``. Raises DescriptionError naming
+    an unknown joint (with the known ones), a repeated one, or a locked position outside the
+    joint's range.
+    """
+    movable = movable_joints(model)
+    selected = joints or movable
+    unknown = [j for j in selected if j not in movable]
+    if unknown:
+        raise DescriptionError(f"{source}: robot.joints names {unknown}, which are not movable "
+                               f"joints of the description (movable: {list(movable)})")
+    if len(set(selected)) != len(selected):
+        raise DescriptionError(f"{source}: robot.joints repeats a joint: {list(selected)}")
+    locked = tuple(j for j in movable if j not in selected)
+    values = locked_values(locked, locked_positions, source)
+    if not locked:
+        if tuple(selected) != movable:
+            raise DescriptionError(f"{source}: robot.joints must list the joints in the "
+                                   f"description's order {list(movable)}")
+        return model, values
+    q = pin.neutral(model)
+    ids = []
+    for name, value in values.items():
+        jid = model.getJointId(name)
+        jm = model.joints[jid]
+        lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
+        if jm.nq == 1 and np.isfinite(lo) and np.isfinite(hi) and not lo <= value <= hi:
+            raise DescriptionError(f"{source}: locked position {value:g} of joint '{name}' is "
+                                   f"outside its range [{lo:g}, {hi:g}]")
+        if jm.nq == 1:
+            q[jm.idx_q] = value
+        elif jm.nq == 2:  # continuous joint: (cos, sin)
+            q[jm.idx_q:jm.idx_q + 2] = (np.cos(value), np.sin(value))
+        else:
+            raise DescriptionError(f"{source}: joint '{name}' ({jm.shortname()}) cannot be "
+                                   "locked at a scalar position")
+        ids.append(jid)
+    reduced = pin.buildReducedModel(model, ids, q)
+    kept = tuple(reduced.names[1:])
+    if kept != tuple(selected):
+        raise DescriptionError(f"{source}: robot.joints must list the joints in the "
+                               f"description's order {list(kept)}")
+    return reduced, values
+
+
+def load_description(path: Path, joints: tuple[str, ...] = (), locked_positions=None
+                     ) -> tuple[pin.Model, dict[str, float]]:
+    """Pinocchio model of ``path`` reduced to ``joints``, and the locked positions.
+
+    Raises DescriptionError unless the result is a fixed-base arm of 1-DOF joints.
+    """
+    full = read_full_model(path)
+    model, locked = select_joints(full, tuple(joints), locked_positions, str(path))
+    if model.nq != model.nv or any(model.joints[j].nv != 1 for j in range(1, model.njoints)):
+        raise DescriptionError(
+            f"{path.name}: only fixed-base arms with revolute/prismatic joints are supported "
+            f"(nq={model.nq}, nv={model.nv}; joints {list(model.names[1:])})")
+    return model, locked
