@@ -5,7 +5,8 @@ read and xacro leftovers in names do not matter, because only kinematics and ine
 (``pinocchio.buildModelFromUrdf`` builds no geometry). A description may be given as a file path
 or as a ``package://<package>/<path>`` URI, resolved against the ROS share directories
 (``AMENT_PREFIX_PATH``, ``ROS_PACKAGE_PATH``) and the ``cmeel.prefix/share`` of the Python
-environment (where the ``example-robot-data`` wheel puts its robots).
+environment (where the ``example-robot-data`` wheel puts its robots); ``package://robot_path/...`` (any
+importable Python package) is the package's own directory.
 
 Joint selection: ``joints`` (default every movable joint) are the controlled joints; every other
 joint is locked at its ``locked_positions`` value (rad or m; default 0) with
@@ -15,6 +16,7 @@ the nominal model and the plant built from it (``robot_path.mjcf_from_model``) a
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import site
 import sys
@@ -56,6 +58,12 @@ def resolve_package_uri(uri: str) -> Path:
     if not package or not relative:
         raise DescriptionError(f"'{uri}' is not a package://<package>/<path> URI")
     searched = share_dirs()
+    spec = importlib.util.find_spec(package) if package.isidentifier() else None
+    if spec is not None and spec.submodule_search_locations:  # a Python package's own files
+        searched = [Path(p) for p in spec.submodule_search_locations] + searched
+        for d in spec.submodule_search_locations:
+            if (Path(d) / relative).is_file():
+                return Path(d) / relative
     for d in searched:
         cand = d / package / relative
         if cand.is_file():

@@ -231,6 +231,11 @@ def load_robot(
             ``frictionloss``/``damping``).
     """
     path, default_limits = resolve_description(description)
+    if limits and limits.startswith(PACKAGE_SCHEME):
+        try:
+            limits = str(resolve_package_uri(limits))
+        except DescriptionError as e:
+            raise RobotModelError(f"robot.limits: {e}") from None
     limits_path = Path(limits).expanduser() if limits else default_limits
     if limits_path is not None and not limits_path.is_file():
         raise RobotModelError(f"limits file {limits_path} does not exist")
