@@ -4,6 +4,12 @@ Iteration i plans with alpha_(i-1) (alpha_(-1) = 0), executes the reference on t
 plant, and learns alpha_i from the measured run. The oracle is the planner with the true plant's
 model (payload, mass scale, armature, Coulomb = frictionloss, viscous = damping), executed on the
 same plant: its duration T* is what no learning can beat.
+
+The learner gets the run as the joint_states report it (``robot_sim.sensing``: rate, jitter,
+drops, torque delay, scale, bias, encoder resolution), the figures come from the plant's own
+controller-rate record. A run ended by the protective stop is recorded with its figures and no
+correction, and the loop stops there (the learner refuses an aborted run: it does not cover
+the reference).
 """
 
 from __future__ import annotations
@@ -18,7 +24,13 @@ from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_path.run_metrics import run_metrics
 from robot_path.true_plant import true_plant_model
-from robot_sim.sim_params import mismatch_from_params, plant_from_params, run_seed, settle_time
+from robot_sim.sim_params import (
+    mismatch_from_params,
+    plant_from_params,
+    run_seed,
+    sensor_stream,
+    settle_time,
+)
 from topt_planner.planner import PlanResult, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
 
@@ -33,6 +45,7 @@ class RunData:
     reference: JointReference
     run: MeasuredRun
     correction: PathCorrection
+    measured: MeasuredRun | None = None  # what the learner got (the joint_states)
 
 
 @dataclass
@@ -96,13 +109,24 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
             break
         ref = JointReference.from_samples(robot.joint_names, plan.trajectory)
         plant.reseed(run_seed(p, i))
-        run = plant.run(ref, settle_time(p))
+        ex = plant.start(ref, settle_time(p))
+        ex.advance()
+        run = ex.result()
+        measured = sensor_stream(p, ex, i).run(ex)
         metrics = run_metrics(run, ref, robot.limits.effort)
-        learned = learner.learn(run, ref, correction, i)
+        if ex.aborted:
+            summary.iterations.append(record_from(i, plan, plan_time, metrics, float("nan"),
+                                                  float("nan")))
+            summary.stop_reason = (f"error: iteration {i}: run aborted: {ex.abort_reason}; "
+                                   "nothing learned")
+            if on_record:
+                on_record(summary.iterations[-1], summary.oracle)
+            break
+        learned = learner.learn(measured, ref, correction, i)
         correction = learned.correction
         rec = record_from(i, plan, plan_time, metrics, learned.dtau_norm, learned.alpha_norm)
         summary.iterations.append(rec)
-        result.runs[i] = RunData(ref, run, correction)
+        result.runs[i] = RunData(ref, run, correction, measured)
         if on_record:
             on_record(rec, summary.oracle)
         stop, why = rule.should_stop(summary.iterations)

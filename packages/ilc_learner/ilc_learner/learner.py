@@ -3,8 +3,11 @@
 Steps of :meth:`ModelCorrectionLearner.learn`:
 
 1. Validate the run and refuse bad data with :class:`RunRejected`: joint names and order, array
-   shapes, finite values, strictly increasing and uniform sample times without gaps (a missing
-   sample is reported with its time and size), and coverage of the whole reference.
+   shapes, finite values, strictly increasing sample times without gaps longer than
+   ``max_gap`` (and 1.5 periods; a gap is reported with its time and size), and coverage of the
+   whole reference. Samples are taken by stamp: jittered, decimated runs with bridged gaps are
+   resampled onto a uniform grid at their median period (:mod:`ilc_learner.stamp_resampling`),
+   a known ``torque_delay`` of the measured effort is compensated there.
 2. Differentiate the measured positions with the zero-phase filter of
    :mod:`ilc_learner.differentiation` over the whole run, including any samples before t = 0 and
    after the reference's end. With ``filter_torque`` (default) the measured torque goes through
@@ -50,13 +53,14 @@ from robot_path.reference import (
 from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights, solve_correction
-from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass, sample_period
+from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass
 from ilc_learner.path_resampling import (
     path_coordinate_at,
     regrid_correction,
     resample_on_grid,
     uniform_grid,
 )
+from ilc_learner.stamp_resampling import uniform_run
 
 
 class RunRejected(ValueError):  # noqa: N818 (the name says what happened to the run)
@@ -125,14 +129,19 @@ class ModelCorrectionLearner:
         filter_torque: filter tau_m with the same filter (see module docstring).
         edge_periods: samples closer than ``edge_periods / cutoff_hz`` s to the record's first or
             last sample are not learned from (filter edge transient).
-        period_tolerance: allowed deviation of a sample step from the period, fraction of it.
+        period_tolerance: deviation of a sample step from the period, fraction of it, up to
+            which the run is taken as uniformly sampled as it is (beyond: resampled by stamp).
         path_tolerance: largest allowed distance (rad) of a reference point from ``path``.
+        max_gap: longest step between samples bridged by interpolation, s (a step is always
+            allowed up to 1.5 median periods); a longer one refuses the run.
+        torque_delay: known lag of the measured torque behind the applied one, s (compensated).
     """
 
     def __init__(self, robot: RobotModel, path: JointPath, weights: CorrectionWeights,
                  cutoff_hz: float = 20.0, grid_samples: int = 201, *,
                  filter_torque: bool = True, edge_periods: float = 2.0,
-                 period_tolerance: float = 0.01, path_tolerance: float = 1e-3) -> None:
+                 period_tolerance: float = 0.01, path_tolerance: float = 1e-3,
+                 max_gap: float = 0.0, torque_delay: float = 0.0) -> None:
         if path.dof != robot.dof:
             raise ValueError(f"path has {path.dof} joints, robot '{robot.name}' has {robot.dof}")
         if not isinstance(weights, CorrectionWeights):
@@ -142,7 +151,15 @@ class ModelCorrectionLearner:
         if not (np.isfinite(edge_periods) and edge_periods >= 0):
             raise ValueError(f"edge_periods must be finite and >= 0, got {edge_periods}")
         if not (0 < period_tolerance < 0.5):
-            raise ValueError(f"period_tolerance must be in (0, 0.5), got {period_tolerance}")
+            raise ValueError(f"learner.period_tolerance must be in (0, 0.5), got "
+                             f"{period_tolerance}")
+        if not (np.isfinite(max_gap) and max_gap >= 0):
+            raise ValueError(f"learner.max_gap must be finite and >= 0 s, got {max_gap}")
+        if not (np.isfinite(torque_delay) and torque_delay >= 0):
+            raise ValueError(f"learner.torque_delay must be finite and >= 0 s, got "
+                             f"{torque_delay}")
+        self.max_gap = float(max_gap)
+        self.torque_delay = float(torque_delay)
         self.robot = robot
         self.path = path
         self.weights = weights
@@ -199,23 +216,20 @@ class ModelCorrectionLearner:
             raise RunRejected(f"run times not strictly increasing at sample {i + 1} "
                               f"({t[i]:.6f} s -> {t[i + 1]:.6f} s)")
         dt = float(np.median(step))
-        gap = step > 1.5 * dt
+        gap = step > max(1.5 * dt, self.max_gap)
         if gap.any():
             i = int(np.flatnonzero(gap)[0])
             missing = round(step[i] / dt) - 1
             raise RunRejected(
                 f"gap in the run after t = {t[i]:.4f} s: next sample {step[i] * 1e3:.4g} ms "
-                f"later, about {missing} sample(s) missing (period {dt * 1e3:.4g} ms); "
-                f"{int(gap.sum())} gap(s) in total"
+                f"later, about {missing} sample(s) missing (period {dt * 1e3:.4g} ms, "
+                f"learner.max_gap {self.max_gap * 1e3:g} ms); {int(gap.sum())} gap(s) in total"
             )
-        try:
-            dt = sample_period(t, self.period_tolerance)
-        except ValueError as e:
-            raise RunRejected(f"run sampling: {e}") from e
-        if t[0] > 0.5 * dt:
+        edge = max(0.5 * dt, self.max_gap)
+        if t[0] > edge:
             raise RunRejected(f"run starts at t = {t[0]:.4f} s, after the reference start "
                               "(beginning of the run missing)")
-        if t[-1] < reference.duration - 0.5 * dt:
+        if t[-1] < reference.duration - edge:
             covered = 100.0 * max(t[-1], 0.0) / reference.duration
             raise RunRejected(f"incomplete run: last sample at t = {t[-1]:.4f} s but the "
                               f"reference lasts {reference.duration:.4f} s ({covered:.1f} % "
@@ -244,6 +258,7 @@ class ModelCorrectionLearner:
             CorrectionError: ``previous`` is for other joints.
         """
         dt = self.validate_run(run, reference)
+        run, _ = uniform_run(run, dt, self.period_tolerance, self.torque_delay)
         if previous is not None and tuple(previous.joint_names) != self.joint_names:
             raise CorrectionError(f"previous correction joints {list(previous.joint_names)} do "
                                   f"not match the model's {list(self.joint_names)}")

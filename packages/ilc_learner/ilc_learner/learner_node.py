@@ -171,7 +171,8 @@ class LearnerNode(Node):
         if self.buffer[-1][0] < need:
             return
         self.pending = None
-        rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt)
+        rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt,
+                                  self.learner.max_gap)
         try:
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
             result = self.learner.learn(run, p.ref, self.previous, p.iteration)

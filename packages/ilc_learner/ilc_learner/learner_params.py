@@ -17,6 +17,12 @@ LEARNER_PARAMS = (
     ParamSpec("learner.gamma3", 10.0, "g3: smoothness of alpha along the path (dimensionless)"),
     ParamSpec("learner.cutoff_hz", 20.0, "zero-phase low-pass cutoff for differentiating q, Hz"),
     ParamSpec("learner.grid_samples", 201, "path samples M of alpha"),
+    ParamSpec("learner.max_gap", 0.0,
+              "longest joint_states gap bridged by interpolation, s (0: none beyond 1.5 periods)"),
+    ParamSpec("learner.period_tolerance", 0.01,
+              "step deviation (fraction of the period) up to which a run is taken as uniform"),
+    ParamSpec("learner.torque_delay", 0.0,
+              "known lag of the measured effort behind the applied torque, s (compensated)"),
 )
 
 
@@ -29,4 +35,8 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
                                 float(get(params, spec["learner.gamma3"])))
     return ModelCorrectionLearner(robot, path, weights,
                                   cutoff_hz=float(get(params, spec["learner.cutoff_hz"])),
-                                  grid_samples=int(get(params, spec["learner.grid_samples"])))
+                                  grid_samples=int(get(params, spec["learner.grid_samples"])),
+                                  period_tolerance=float(get(params,
+                                                             spec["learner.period_tolerance"])),
+                                  max_gap=float(get(params, spec["learner.max_gap"])),
+                                  torque_delay=float(get(params, spec["learner.torque_delay"])))

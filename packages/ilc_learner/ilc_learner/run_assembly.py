@@ -4,8 +4,10 @@ A sample is ``(stamp, position, velocity, effort)``: stamp in s (the publisher's
 time in the simulator), joint arrays rad, rad/s, N m in the model's joint order. The run of a
 reference that starts at ``start`` (its ``header.stamp``) and lasts ``duration`` is every sample
 stamped in ``[start, start + duration]``, plus up to ``post_roll`` s after the end that the
-zero-phase filter uses at the path end; the post-roll stops at its first gap (a gap inside the
-run proper is left in, so that the learner refuses the run and says where).
+zero-phase filter uses at the path end; the post-roll stops at its first gap, a step longer than
+1.5 median steps and ``max_gap`` (a gap inside the run proper is left in, so that the learner
+refuses the run and says where). The median step is the joint_states period, which may be
+longer than the controller period.
 """
 
 from __future__ import annotations
@@ -21,13 +23,18 @@ JointSample = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
 
 
 def select_run_samples(samples: Iterable[JointSample], start: float, duration: float,
-                       post_roll: float, dt: float) -> list[JointSample]:
-    """The samples of the run (see module docstring), in stamp order; ``dt`` the period, s."""
+                       post_roll: float, dt: float, max_gap: float = 0.0) -> list[JointSample]:
+    """The samples of the run (see module docstring), in stamp order; ``dt`` the controller
+    period, s; ``max_gap`` the longest gap bridged, s."""
     lo, hi = start - 0.5 * dt, start + duration + post_roll + 0.5 * dt
     rows = sorted((r for r in samples if lo <= r[0] <= hi), key=lambda r: r[0])
-    end = start + duration + 0.5 * dt
+    if len(rows) < 2:
+        return rows
+    period = float(np.median(np.diff([r[0] for r in rows])))
+    end = start + duration + 0.5 * max(dt, period)
+    limit = max(1.5 * max(dt, period), max_gap)
     for i in range(1, len(rows)):
-        if rows[i][0] > end and rows[i][0] - rows[i - 1][0] > 1.5 * dt:
+        if rows[i][0] > end and rows[i][0] - rows[i - 1][0] > limit:
             return rows[:i]
     return rows
 

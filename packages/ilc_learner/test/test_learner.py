@@ -207,10 +207,6 @@ def test_rejects_bad_shapes_and_times(robot, path, base) -> None:
         lrn.learn(dataclasses.replace(base.run, tau_m=base.run.tau_m[:, :1]), base.reference,
                   None, 0)
     t = base.run.t.copy()
-    t[100] += 0.2e-3
-    with pytest.raises(RunRejected, match=r"non-uniform sampling at sample 100: step 1\.2 ms"):
-        lrn.learn(dataclasses.replace(base.run, t=t), base.reference, None, 0)
-    t = base.run.t.copy()
     t[100] = t[99]
     with pytest.raises(RunRejected, match="not strictly increasing at sample 100"):
         lrn.learn(dataclasses.replace(base.run, t=t), base.reference, None, 0)

@@ -5,8 +5,8 @@ read and xacro leftovers in names do not matter, because only kinematics and ine
 (``pinocchio.buildModelFromUrdf`` builds no geometry). A description may be given as a file path
 or as a ``package://<package>/<path>`` URI, resolved against the ROS share directories
 (``AMENT_PREFIX_PATH``, ``ROS_PACKAGE_PATH``) and the ``cmeel.prefix/share`` of the Python
-environment (where the ``example-robot-data`` wheel puts its robots); ``package://robot_path/...`` (any
-importable Python package) is the package's own directory.
+environment (where the ``example-robot-data`` wheel puts its robots);
+``package://robot_path/...`` (any importable Python package) is the package's own directory.
 
 Joint selection: ``joints`` (default every movable joint) are the controlled joints; every other
 joint is locked at its ``locked_positions`` value (rad or m; default 0) with

@@ -5,8 +5,8 @@ joint frame (``model.jointPlacements``), with the joint's inertia (``model.inert
 COM m and rotational inertia kg m^2 in the joint frame; pinocchio has merged fixed and locked
 links into it) and a hinge/slide joint along the joint's motion axis, with the description's
 damping, frictionloss and armature. Every pinocchio BODY frame fixed to a joint (e.g. ``tool0``,
-``panda_hand``) becomes a child body of negligible mass (1e-9 kg), so payloads attach by link name. Names are the
-description's, unchanged (xacro leftovers included): MuJoCo accepts any string.
+``panda_hand``) becomes a child body of negligible mass (1e-9 kg), so payloads attach by link
+name. Names are the description's, unchanged (xacro leftovers included): MuJoCo accepts any string.
 """
 
 from __future__ import annotations

@@ -30,8 +30,13 @@ from robot_path.description import (
     read_full_model,
     resolve_package_uri,
 )
-from robot_path.limits import JointLimits, LimitsError, limit_file_table, resolve_limits, \
-    urdf_limit_table
+from robot_path.limits import (
+    JointLimits,
+    LimitsError,
+    limit_file_table,
+    resolve_limits,
+    urdf_limit_table,
+)
 
 SHIPPED_ROBOTS = ("ur5e", "panda", "planar2")
 

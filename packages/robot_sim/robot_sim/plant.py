@@ -13,6 +13,12 @@ Sample pairing (DESIGN.md section 5): sample ``k`` at ``t_k = k dt`` holds ``q(t
 :meth:`MujocoPlant.start` returns an :class:`Execution` that advances step by step (for a node
 that streams joint states) or all at once; :meth:`MujocoPlant.run` is ``start`` + ``advance`` +
 ``result``. Both use the single loop in :meth:`Execution.advance`.
+
+Protective stop (``max_following_error`` > 0, rad): as on a real controller, a sample whose
+measured position is farther than that from the reference on any joint stops the run: from that
+sample on the controller holds the position measured there (velocity reference 0, feed-forward
+held), which brings the arm to rest, and the record ends ``settle_time`` later.
+:attr:`Execution.abort_reason` then says when, which joint and by how much.
 """
 
 from __future__ import annotations
@@ -62,6 +68,7 @@ class MujocoPlant:
         gains: PD gains ``(n,)``.
         noise: measurement noise (None: noise-free).
         dt: controller period = MuJoCo timestep, s.
+        max_following_error: protective stop threshold on ``|q_r - q_m|``, rad (0: off).
     """
 
     def __init__(
@@ -71,9 +78,14 @@ class MujocoPlant:
         gains: ControllerGains,
         noise: MeasurementNoise | None = None,
         dt: float = 0.001,
+        max_following_error: float = 0.0,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise PlantError(f"controller period dt must be finite and > 0, got {dt}")
+        if not (np.isfinite(max_following_error) and max_following_error >= 0):
+            raise PlantError(f"controller.max_following_error must be finite and >= 0 rad, got "
+                             f"{max_following_error}")
+        self.max_following_error = float(max_following_error)
         try:
             self._model = mujoco.MjModel.from_xml_string(xml)
         except Exception as e:  # mujoco raises ValueError with the parser's message
@@ -178,6 +190,10 @@ class Execution:
         else:
             self.tau_ff = np.zeros((k_total, n))
         self._nq, self._nqd, self._ntau = plant.noise.draw(plant._rng, k_total, n)
+        self.tau_noise = self._ntau
+        self.joint_names = plant.joint_names
+        self.settle_time = settle_time
+        self.abort_reason: str | None = None
         self.q_m = np.empty((k_total, n))
         self.qd_m = np.empty((k_total, n))
         self.tau_cmd = np.empty((k_total, n))
@@ -206,19 +222,47 @@ class Execution:
         q_r, qd_r, tau_ff, tau_cmd, tau_app = (self.q_r, self.qd_r, self.tau_ff, self.tau_cmd,
                                                self.tau_applied)
         step = mujoco.mj_step
+        stop = plant.max_following_error if self.abort_reason is None else 0.0
         for k in range(k0, k1):
+            if k >= self.n_samples:  # shortened by the protective stop
+                break
             qm = np.add(qpos, nq[k], out=q_m[k])
             qdm = np.add(qvel, nqd[k], out=qd_m[k])
+            if stop > 0.0 and np.abs(q_r[k] - qm).max() > stop:
+                k1 = min(k1, self._protective_stop(k, qm))
+                stop = 0.0
             u = pd_feedforward(tau_ff[k], q_r[k], qd_r[k], qm, qdm, kp, kd)
             tau_cmd[k] = u
             qfrc[:] = saturate(u, lo, hi, out=tau_app[k])
             step(m, d)
+        k1 = min(k1, self.n_samples)
         if k1 > k0 and not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
             self._failed = True
             raise PlantError(f"simulation diverged (NaN/huge acceleration) between t = "
                              f"{self.t[k0]:.3f} s and {self.t[k1 - 1]:.3f} s")
         self.k = k1
         return range(k0, k1)
+
+    def _protective_stop(self, k: int, qm: np.ndarray) -> int:
+        """Stop at sample ``k``: hold ``qm`` from here, end ``settle_time`` later; new end."""
+        err = np.abs(self.q_r[k] - qm)
+        j = int(np.argmax(err))
+        self.abort_reason = (
+            f"protective stop at t = {self.t[k]:.3f} s: following error {err[j]:.4g} rad on "
+            f"joint '{self._plant.joint_names[j]}' exceeds controller.max_following_error = "
+            f"{self._plant.max_following_error:g} rad")
+        end = min(self.n_samples, k + int(np.floor(self.settle_time / self._plant.dt + 1e-9)) + 1)
+        self.q_r[k:] = qm
+        self.qd_r[k:] = 0.0
+        self.tau_ff[k:] = self.tau_ff[k]
+        self.n_samples = end
+        self.t = self.t[:end]
+        return end
+
+    @property
+    def aborted(self) -> bool:
+        """True once the protective stop ended this execution early."""
+        return self.abort_reason is not None
 
     def step(self) -> PlantSample:
         """Run one controller step and return its sample."""

@@ -2,8 +2,11 @@
 
 Publishes ``/clock`` (the simulation is the time source: run the other nodes with
 ``use_sim_time:=true``; this node steps on the steady clock either way) and ``joint_states``
-(position rad, velocity rad/s, effort = applied torque N m) at the controller rate while a
-reference runs.
+(position rad, velocity rad/s, effort = measured torque N m) while a reference runs, as a
+real joint_state_broadcaster would (``robot_sim.sensing``: ``sim.joint_states_rate_hz``, stamp
+jitter, drops, torque delay, scale error, bias, encoder resolution; all off by default: every
+controller sample, exact). A run ended by the protective stop
+(``controller.max_following_error``) is reported at level ERROR on ``/diagnostics``.
 Subscribes ``joint_trajectory_controller/joint_trajectory``; every reference is validated (joint
 names and order, sizes, finite values, strictly increasing time_from_start, last point at rest,
 positions in the limits, start time not in the past); a rejected one is logged, reported on
@@ -53,7 +56,15 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_sim.plant import Execution, PlantError
-from robot_sim.sim_params import SIM_PARAMS, plant_from_params, run_seed, settle_time
+from robot_sim.sensing import SensorStream
+from robot_sim.sim_params import (
+    SIM_PARAMS,
+    plant_from_params,
+    run_seed,
+    sensing_from_params,
+    sensor_stream,
+    settle_time,
+)
 
 NODE_PARAMS = (
     ParamSpec("sim.realtime_factor", 0.0,
@@ -80,6 +91,8 @@ class SimNode(Node):
         self.robot = robot_from_params(self.params)
         self.path = path_from_params(self.params, self.robot)
         self.plant = plant_from_params(self.params, self.robot)
+        sensing_from_params(self.params).decimation(self.plant.dt)  # bad settings fail here
+        self.stream: SensorStream | None = None
         self.settle = settle_time(self.params)
         self.max_duration = float(self.params["sim.max_duration"])
         self.rt_factor = float(self.params["sim.realtime_factor"])
@@ -168,6 +181,7 @@ class SimNode(Node):
             self.pending = None
             self.plant.reseed(run_seed(self.params, self.runs))
             self.execution = self.plant.start(ref, self.settle)
+            self.stream = sensor_stream(self.params, self.execution, self.runs)
             self.run_start = start
             self._last_run_wall = time.monotonic()
             return  # the run's first sample is the state at its start time
@@ -189,12 +203,15 @@ class SimNode(Node):
         if len(new) == 0:
             return
         t0 = self.run_start
+        published = set(self.stream.published(new).tolist())
+        stamps, q, qd, tau = self.stream.rows(ex, new)
+        row = 0
         for k in new:
-            sample = ex.sample(k)
-            t = t0 + sample.t
-            self._publish_clock(t)
-            self.pub_js.publish(joint_state_msg(self.names, t, sample.q_m, sample.qd_m,
-                                                sample.tau_m))
+            self._publish_clock(t0 + float(ex.t[k]))
+            if k in published:
+                self.pub_js.publish(joint_state_msg(self.names, t0 + stamps[row], q[row],
+                                                    qd[row], tau[row]))
+                row += 1
         self.sim_time = t0 + float(ex.t[new[-1]])
         if ex.done:
             self._finish_run(ex)
@@ -206,7 +223,11 @@ class SimNode(Node):
         metrics = run_metrics(run, ex.reference, self.robot.limits.effort)
         values = {"run": self.runs, "iteration": self.runs, "start_time_s": self.run_start,
                   "samples": run.t.size, **metrics}
-        self._report("ok", f"run {self.runs} done", values)
+        if ex.aborted:
+            self._report("error", f"run {self.runs} aborted: {ex.abort_reason}",
+                         {**values, "aborted": 1})
+        else:
+            self._report("ok", f"run {self.runs} done", values)
         self.get_logger().info(
             f"run {self.runs} done: {run.t.size} samples, rms error "
             f"{metrics['rms_tracking_error_rad']:.2e} rad, max torque ratio "

@@ -17,6 +17,7 @@ from robot_path.true_plant import PlantMismatch, check_plant_consistency, make_p
 from robot_sim.controller import ControllerGains
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import MujocoPlant
+from robot_sim.sensing import Sensing, SensorStream
 
 SIM_PARAMS = (
     ParamSpec("plant.payload_mass", 0.0, "payload mass on the payload body, kg"),
@@ -35,6 +36,18 @@ SIM_PARAMS = (
     ParamSpec("sim.noise_tau_std", 0.0, "torque measurement noise std, N m"),
     ParamSpec("sim.seed", 0, "noise seed (run i uses seed + i)"),
     ParamSpec("sim.settle_time", 0.2, "time the last point is held after the reference ends, s"),
+    ParamSpec("controller.max_following_error", 0.0,
+              "protective stop when any |q_r - q_m| exceeds this, rad (0: off)"),
+    ParamSpec("sim.joint_states_rate_hz", 0.0,
+              "joint_states publish rate during a run, Hz (0: the controller rate)"),
+    ParamSpec("sim.stamp_jitter_std", 0.0, "joint_states stamp jitter std, s"),
+    ParamSpec("sim.drop_rate", 0.0, "fraction of joint_states lost"),
+    ParamSpec("sim.torque_delay", 0.0, "lag of the measured effort behind the applied torque, s"),
+    ParamSpec("sim.torque_scale_error", [0.0],
+              "relative scale error of the measured effort (per joint or one value)"),
+    ParamSpec("sim.torque_bias", [0.0],
+              "bias of the measured effort, N m (per joint or one value)"),
+    ParamSpec("sim.encoder_resolution", 0.0, "position quantization step, rad (0: none)"),
 )
 
 
@@ -74,12 +87,39 @@ def settle_time(params: dict[str, Any]) -> float:
 
 
 def plant_from_params(params: dict[str, Any], robot: RobotModel) -> MujocoPlant:
-    """The MuJoCo true plant of a scenario (``robot`` = nominal model, for names and limits)."""
+    """The MuJoCo true plant of a scenario (``robot`` = nominal model, for names and limits).
+
+    Checks first that the plant without mismatch agrees with the nominal model
+    (:func:`robot_path.true_plant.check_plant_consistency`)."""
+    spec = {s.name: s for s in SIM_PARAMS}
     mismatch = mismatch_from_params(params, robot.dof)
     check_plant_consistency(robot)  # nominal model vs the plant without mismatch
     xml = make_plant_xml(robot, mismatch)
     return MujocoPlant(xml, robot.limits, gains_from_params(params, robot.dof),
-                       noise_from_params(params, 0), controller_period(params))
+                       noise_from_params(params, 0), controller_period(params),
+                       float(get(params, spec["controller.max_following_error"])))
+
+
+def sensing_from_params(params: dict[str, Any]) -> Sensing:
+    """The joint_states sensing effects (``sim.joint_states_rate_hz`` ... ``sim.encoder_*``)."""
+    spec = {s.name: s for s in SIM_PARAMS}
+    return Sensing(
+        rate_hz=float(get(params, spec["sim.joint_states_rate_hz"])),
+        stamp_jitter_std=float(get(params, spec["sim.stamp_jitter_std"])),
+        drop_rate=float(get(params, spec["sim.drop_rate"])),
+        torque_delay=float(get(params, spec["sim.torque_delay"])),
+        torque_scale_error=np.asarray(get(params, spec["sim.torque_scale_error"]), float),
+        torque_bias=np.asarray(get(params, spec["sim.torque_bias"]), float),
+        encoder_resolution=float(get(params, spec["sim.encoder_resolution"])),
+    )
+
+
+def sensor_stream(params: dict[str, Any], execution, run_index: int) -> SensorStream:
+    """The joint_states of run ``run_index`` of ``execution`` (a ``robot_sim.plant.Execution``),
+    seeded from the run seed."""
+    plant = execution._plant
+    return SensorStream(sensing_from_params(params), plant.dt, execution.n_samples, plant.dof,
+                        run_seed(params, run_index))
 
 
 def run_seed(params: dict[str, Any], run_index: int) -> int:
