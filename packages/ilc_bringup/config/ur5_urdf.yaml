@@ -36,6 +36,14 @@
       noise_tau_std: 0.1            # N m
       seed: 1
       settle_time: 0.2
+      # what the joint_states report (a real joint_state_broadcaster), see docs/robots.md
+      joint_states_rate_hz: 500.0   # Hz, below the 1 kHz controller
+      stamp_jitter_std: 2.0e-5      # s
+      drop_rate: 0.01               # 1 % of the joint_states lost
+      torque_delay: 0.002           # s, measured effort lags the applied torque
+      torque_scale_error: [0.01, -0.01, 0.01, -0.01, 0.01, -0.01]
+      torque_bias: [0.2, 0.2, 0.2, 0.05, 0.05, 0.05]    # N m
+      encoder_resolution: 2.0e-5    # rad
     planner:
       grid_intervals: 1000
       effort_scale: 0.95            # 5 % torque headroom for the PD feedback
@@ -45,5 +53,8 @@
       gamma3: 2.0
       cutoff_hz: 40.0
       grid_samples: 201
+      max_gap: 0.01                 # s: bridge lost joint_states up to 10 ms
+      period_tolerance: 0.25        # stamps within 1/4 period of the 2 ms grid: jitter, snapped
+      torque_delay: 0.002           # s, known from the drive's datasheet: compensated
     experiment:
       iterations: 6
