@@ -72,6 +72,29 @@ def test_default_scenario_reaches_the_bar():
     assert res.summary.oracle.max_torque_ratio <= 1.0
 
 
+def test_default_scenario_has_realistic_sensing_on():
+    """The default scenario's bar above holds with its joint_states as a real robot publishes
+    them (500 Hz, jitter, drops, torque delay/scale/bias, encoder resolution); what the learner
+    got is that stream, not the controller-rate record."""
+    sc = load_scenario(None)
+    assert sc.params["sim.joint_states_rate_hz"] == 500.0
+    assert sc.params["sim.drop_rate"] > 0 and sc.params["sim.torque_delay"] > 0
+    res = run_offline(sc, 1, with_oracle=False)
+    rd = res.runs[0]
+    assert rd.measured.t.size < 0.5 * rd.run.t.size  # decimated and with drops
+    assert not np.array_equal(rd.measured.t, rd.run.t[::2][:rd.measured.t.size])  # jittered
+
+
+@pytest.mark.parametrize("name", ["ur5_urdf", "panda_urdf"])
+def test_vendor_urdf_scenarios_reach_the_bar(name):
+    """Issue 10: the example-robot-data URDFs as they are, with realistic sensing."""
+    sc = load_scenario(name)
+    assert str(sc.robot.description).endswith(".urdf")
+    res = run_offline(sc, 6)
+    _bar(res.summary)
+    assert res.summary.oracle.max_torque_ratio <= 1.0
+
+
 def test_alpha_is_tied_to_the_path_not_to_time():
     """Corrections of successive runs (different durations) live on the same s grid in [0, 1]."""
     sc = load_scenario("planar2_payload")

@@ -187,6 +187,20 @@ class RobotModel:
                           np.asarray(viscous, float), self.description, dict(self.locked))
 
 
+def _check_urdf_limits(path: Path, limits_path: Path | None) -> None:
+    """Name a URDF joint without effort/velocity limit (in the URDF or the limits file) before
+    the URDF parser refuses the whole file."""
+    table = urdf_limit_table(path)
+    extra = limit_file_table(limits_path)[0] if limits_path is not None else {}
+    for joint, entry in table.items():
+        for key in ("effort", "velocity"):
+            if key not in entry and key not in extra.get(joint, {}):
+                where = str(path) + (f" or {limits_path}" if limits_path else "")
+                raise LimitsError(f"joint '{joint}' has no {key} limit in {where} (the URDF "
+                                  "parser needs <limit effort velocity> on every revolute and "
+                                  "prismatic joint)")
+
+
 def robot_limits(path: Path, limits_path: Path | None, joint_names: tuple[str, ...],
                  all_joints: tuple[str, ...]) -> tuple[JointLimits, dict[str, dict]]:
     """Limits of ``joint_names``: the URDF's ``<limit>`` (URDF descriptions) overridden by the
@@ -245,6 +259,8 @@ def load_robot(
     if limits_path is not None and not limits_path.is_file():
         raise RobotModelError(f"limits file {limits_path} does not exist")
     try:
+        if path.suffix.lower() == ".urdf":
+            _check_urdf_limits(path, limits_path)
         full = read_full_model(path)
         reduced, locked = load_description(path, tuple(joints), locked_positions)
         model = reduced if xml_text is None else build_pinocchio_model(path, xml_text)

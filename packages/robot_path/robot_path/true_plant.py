@@ -303,7 +303,7 @@ def check_plant_consistency(robot: RobotModel, samples: int = 20, seed: int = 0,
         raise PlantConsistencyError(f"plant joints {list(names)} differ from the model's "
                                     f"{list(robot.joint_names)}")
     pm = robot.model
-    for jid in range(1, pm.njoints):
+    for jid in range(pm.njoints - 1, 0, -1):  # leaves first: the first mismatch names its body
         body = int(m.jnt_bodyid[jid - 1])
         mj_mass = float(m.body_subtreemass[body])
         pin_mass = float(sum(pm.inertias[k].mass for k in range(jid, pm.njoints)

@@ -1,0 +1,158 @@
+"""Vendor URDFs end to end in robot_path (issue 10, items 1-4): the example-robot-data UR5 and
+Panda as they are, joint selection with locking, limits from the URDF and a MoveIt
+joint_limits.yaml, the plant built from the model and the nominal/plant consistency check."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from robot_path.description import DescriptionError, resolve_package_uri
+from robot_path.robot_model import RobotModelError, load_robot
+from robot_path.true_plant import (
+    PlantConsistencyError,
+    PlantMismatch,
+    check_plant_consistency,
+    make_plant_xml,
+    true_plant_model,
+)
+
+UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+PANDA = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
+ARM7 = tuple(f"panda_joint{i}" for i in range(1, 8))
+UR5_LIMITS = "package://robot_path/models/example_robot_data/ur5_joint_limits.yaml"
+
+
+def test_the_vendor_files_are_what_a_new_user_has() -> None:
+    text = resolve_package_uri(UR5).read_text()
+    assert "package://example-robot-data/robots/ur_description/meshes" in text
+    assert ".dae" in text
+    with pytest.raises(DescriptionError, match="package 'no_such_pkg' has no file"):
+        resolve_package_uri("package://no_such_pkg/robot.urdf")
+
+
+def test_ur5_limits_come_from_the_urdf_and_the_moveit_file() -> None:
+    bare = load_robot(UR5)
+    np.testing.assert_array_equal(bare.limits.effort, [150, 150, 150, 28, 28, 28])
+    np.testing.assert_array_equal(bare.limits.velocity, [3.15, 3.15, 3.15, 3.2, 3.2, 3.2])
+    assert bare.limits.lower[2] == pytest.approx(-np.pi) and bare.limits.upper[0] > 6.28
+    assert np.isinf(bare.limits.acceleration).all()  # a URDF holds no acceleration limit
+    robot = load_robot(UR5, UR5_LIMITS)
+    np.testing.assert_array_equal(robot.limits.acceleration, 40.0)
+    np.testing.assert_array_equal(robot.limits.effort, bare.limits.effort)
+
+
+def test_moveit_and_project_overrides(tmp_path) -> None:
+    moveit = tmp_path / "joint_limits.yaml"
+    moveit.write_text("joint_limits:\n"
+                      "  elbow_joint: {has_velocity_limits: true, max_velocity: 1.5,\n"
+                      "                has_effort_limits: true, max_effort: 90.0,\n"
+                      "                has_acceleration_limits: true, max_acceleration: 7.0,\n"
+                      "                has_position_limits: true, min_position: -2.0,\n"
+                      "                max_position: 2.0}\n"
+                      "  wrist_1_joint: {has_velocity_limits: false, max_velocity: 99.0}\n")
+    r = load_robot(UR5, str(moveit))
+    assert (r.limits.velocity[2], r.limits.effort[2], r.limits.acceleration[2]) == (1.5, 90, 7)
+    assert (r.limits.lower[2], r.limits.upper[2]) == (-2.0, 2.0)
+    assert r.limits.velocity[3] == 3.2  # has_velocity_limits: false keeps the URDF's
+    project = tmp_path / "limits.yaml"
+    project.write_text("joints:\n  shoulder_pan_joint: {effort: 100.0, velocity: 2.0, "
+                       "acceleration: 5.0, coulomb: 1.5}\n")
+    r = load_robot(UR5, str(project))
+    assert (r.limits.effort[0], r.limits.acceleration[0], r.coulomb[0]) == (100.0, 5.0, 1.5)
+    assert r.limits.effort[1] == 150.0  # the others keep the URDF's
+
+
+def test_a_missing_limit_names_the_joint_and_the_files(tmp_path) -> None:
+    urdf = resolve_package_uri(UR5).read_text().replace(
+        '<limit effort="150.0" lower="-3.14159265359" upper="3.14159265359" velocity="3.15"/>',
+        '<limit lower="-3.14159265359" upper="3.14159265359" velocity="3.15"/>')
+    f = tmp_path / "ur5_no_effort.urdf"
+    f.write_text(urdf)
+    with pytest.raises(RobotModelError, match=rf"joint 'elbow_joint' has no effort limit in "
+                                              rf"{f}"):
+        load_robot(str(f))
+    bad = tmp_path / "typo.yaml"
+    bad.write_text("joint_limits:\n  elbo_joint: {has_velocity_limits: true, max_velocity: 1}\n")
+    with pytest.raises(RobotModelError, match=r"typo.yaml: names joints \['elbo_joint'\]"):
+        load_robot(UR5, str(bad))
+    with pytest.raises(RobotModelError, match="limits file .*missing.yaml does not exist"):
+        load_robot(UR5, str(tmp_path / "missing.yaml"))
+
+
+def test_panda_fingers_locked_in_model_and_plant() -> None:
+    full = load_robot(PANDA)
+    assert full.dof == 9 and full.joint_names[-2:] == ("panda_finger_joint1",
+                                                       "panda_finger_joint2")
+    arm = load_robot(PANDA, joints=ARM7, locked_positions=[0.04])
+    assert arm.joint_names == ARM7
+    assert arm.locked == {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}
+    # locking keeps the fingers' mass on the hand: same gravity torque as the full model with
+    # the fingers held at 0.04 m
+    q7 = np.array([0.3, -0.5, 0.2, -1.8, 0.4, 1.5, 0.6])
+    q9 = np.concatenate([q7, [0.04, 0.04]])
+    g_full = pin.computeGeneralizedGravity(full.model, full.data, q9)[:7]
+    g_arm = pin.computeGeneralizedGravity(arm.model, arm.data, q7)
+    np.testing.assert_allclose(g_arm, g_full, atol=1e-10)
+    # the plant has the same 7 joints and agrees with the model
+    m = mujoco.MjModel.from_xml_string(make_plant_xml(arm, PlantMismatch()))
+    assert tuple(m.joint(j).name for j in range(m.njnt)) == ARM7
+    assert check_plant_consistency(arm) < 1e-5
+    d = mujoco.MjData(m)
+    d.qpos[:] = q7
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.qfrc_bias, g_arm, atol=1e-4)
+    with pytest.raises(RobotModelError, match=r"robot.joints names \['panda_joint8'\]"):
+        load_robot(PANDA, joints=("panda_joint1", "panda_joint8"))
+    with pytest.raises(RobotModelError, match="robot.locked_positions has 3 values but 2"):
+        load_robot(PANDA, joints=ARM7, locked_positions=[0.0, 0.0, 0.0])
+    with pytest.raises(RobotModelError, match="locked position 0.5 of joint "
+                                              "'panda_finger_joint1' is outside its range"):
+        load_robot(PANDA, joints=ARM7, locked_positions=[0.5])
+
+
+def test_urdf_plant_and_oracle(tmp_path) -> None:
+    robot = load_robot(UR5, UR5_LIMITS)
+    assert check_plant_consistency(robot) < 1e-5
+    mismatch = PlantMismatch(payload_mass=5.0, payload_com=np.array([0.0, 0.0, 0.06]),
+                             damping=np.full(6, 2.0), frictionloss=np.full(6, 1.0),
+                             armature=np.full(6, 0.1))
+    oracle = true_plant_model(robot, UR5_LIMITS, mismatch)
+    np.testing.assert_allclose(oracle.viscous, 2.0)
+    np.testing.assert_allclose(oracle.coulomb, 1.0)
+    q = np.array([0.1, -1.2, 1.0, -0.5, 0.3, 0.2])
+    dg = oracle.rnea(q, np.zeros(6), np.zeros(6)) - robot.rnea(q, np.zeros(6), np.zeros(6))
+    assert abs(dg[1]) > 10.0  # the 5 kg payload on tool0 loads the shoulder
+
+
+def test_plant_keeps_the_mjcf_attributes_and_adds_the_mismatch(tmp_path) -> None:
+    from robot_path.robot_model import models_dir
+
+    src = (models_dir() / "planar2" / "planar2.xml").read_text()
+    assert 'name="joint1"' in src
+    own = src.replace('name="joint1"', 'name="joint1" damping="0.7" frictionloss="0.3" '
+                                       'armature="0.05"', 1)
+    f = tmp_path / "planar2.xml"
+    f.write_text(own)
+    (tmp_path / "limits.yaml").write_text((models_dir() / "planar2" / "limits.yaml").read_text())
+    robot = load_robot(str(f))
+    # the nominal model knows the description's own friction and armature
+    assert (robot.viscous[0], robot.coulomb[0]) == (0.7, 0.3)
+    m = mujoco.MjModel.from_xml_string(make_plant_xml(robot, PlantMismatch(
+        damping=np.array([0.4, 0.2]), frictionloss=np.array([0.5, 0.3]),
+        armature=np.array([0.02, 0.01]))))
+    np.testing.assert_allclose(m.dof_damping, [1.1, 0.2])
+    np.testing.assert_allclose(m.dof_frictionloss, [0.8, 0.3])
+    np.testing.assert_allclose(m.dof_armature, [0.07, 0.01])
+
+
+def test_consistency_check_names_the_body() -> None:
+    robot = load_robot("planar2")
+    robot.model.inertias[2] = pin.Inertia(robot.model.inertias[2].mass * 1.5,
+                                          robot.model.inertias[2].lever,
+                                          robot.model.inertias[2].inertia)
+    with pytest.raises(PlantConsistencyError, match=r"body 'link2' \(joint 'joint2'\): the "
+                                                    r"plant carries 2.5 kg, the nominal model "
+                                                    r"3.75 kg"):
+        check_plant_consistency(robot)
