@@ -77,7 +77,7 @@ def test_a_missing_limit_names_the_joint_and_the_files(tmp_path) -> None:
     bad.write_text("joint_limits:\n  elbo_joint: {has_velocity_limits: true, max_velocity: 1}\n")
     with pytest.raises(RobotModelError, match=r"typo.yaml: names joints \['elbo_joint'\]"):
         load_robot(UR5, str(bad))
-    with pytest.raises(RobotModelError, match="limits file .*missing.yaml does not exist"):
+    with pytest.raises(RobotModelError, match=r"limits file .*missing\.yaml does not exist"):
         load_robot(UR5, str(tmp_path / "missing.yaml"))
 
 
@@ -105,9 +105,9 @@ def test_panda_fingers_locked_in_model_and_plant() -> None:
     np.testing.assert_allclose(d.qfrc_bias, g_arm, atol=1e-4)
     with pytest.raises(RobotModelError, match=r"robot.joints names \['panda_joint8'\]"):
         load_robot(PANDA, joints=("panda_joint1", "panda_joint8"))
-    with pytest.raises(RobotModelError, match="robot.locked_positions has 3 values but 2"):
+    with pytest.raises(RobotModelError, match=r"robot\.locked_positions has 3 values but 2"):
         load_robot(PANDA, joints=ARM7, locked_positions=[0.0, 0.0, 0.0])
-    with pytest.raises(RobotModelError, match="locked position 0.5 of joint "
+    with pytest.raises(RobotModelError, match=r"locked position 0\.5 of joint "
                                               "'panda_finger_joint1' is outside its range"):
         load_robot(PANDA, joints=ARM7, locked_positions=[0.5])
 
