@@ -1,0 +1,59 @@
+"""A vendor URDF in ROS mode: the three nodes in one process on the ur5_urdf scenario (the
+example-robot-data UR5 URDF as it is, joint_states at 500 Hz with jitter, drops, torque delay,
+scale and bias errors and encoder quantization) reach the learning bar, with the figures of the
+offline mode (issue 10: the sensing module is the same in both).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from ilc_experiment.learning_loop import run_offline
+from ilc_experiment.ros_experiment import Monitor
+from ilc_experiment.scenario import load_scenario, resolve_scenario
+from ilc_learner.learner_node import LearnerNode
+from robot_sim.sim_node import SimNode
+from topt_planner.planner_node import PlannerNode
+
+DOMAIN_ID = 95
+ITERATIONS = 6
+FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
+           "saturated_fraction", "dtau_norm", "alpha_norm")
+#: Stamps travel as integer nanoseconds: the learner's stamp fit sees them rounded.
+RTOL = 1e-5
+
+
+@pytest.fixture(scope="module")
+def offline():
+    return run_offline(load_scenario("ur5_urdf"), ITERATIONS)
+
+
+def test_ur5_urdf_learns_in_ros_mode_like_offline(ros, offline):
+    h = ros(DOMAIN_ID, resolve_scenario("ur5_urdf"))
+    monitor = h.add(Monitor(context=h.context))
+    h.add(SimNode(context=h.context))
+    h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
+    h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
+    h.start()
+    records = []
+
+    def collected() -> bool:
+        assert not monitor.collector.errors, f"error reports: {monitor.collector.errors}"
+        records.extend(monitor.collector.pop_completed())
+        return len(records) >= ITERATIONS
+
+    h.wait_for(collected, 300.0, f"{ITERATIONS} iterations on /diagnostics")
+    h.assert_alive()
+    recs = records[:ITERATIONS]
+    for r, o in zip(recs, offline.summary.iterations):
+        for f in FIGURES:
+            a, b = getattr(r, f), getattr(o, f)
+            assert math.isclose(a, b, rel_tol=RTOL, abs_tol=1e-9), \
+                f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"
+    # the bar: iteration 0 infeasible; within 5 iterations limits kept, error / 10, T within 2 %
+    first, t_star = recs[0], offline.summary.oracle.duration_s
+    assert first.max_torque_ratio > 1.0 and first.saturated_fraction > 0.0
+    assert any(r.max_torque_ratio <= 1.0
+               and r.rms_tracking_error_rad <= first.rms_tracking_error_rad / 10
+               and abs(r.duration_s / t_star - 1.0) <= 0.02 for r in recs[1:6])
