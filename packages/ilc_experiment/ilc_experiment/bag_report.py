@@ -28,6 +28,7 @@ from ilc_ros_common.topics import (
     JOINT_STATES_TOPIC,
     TRAJECTORY_TOPIC,
 )
+from robot_path.input_errors import EXIT_INPUT, INPUT_ERRORS, report_input_error
 from robot_path.measured_run import MeasuredRun
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
@@ -168,18 +169,25 @@ def summary_from_bags(bag_dir: Path) -> ExperimentSummary:
 
 def main(argv: list[str] | None = None) -> int:
     """``ilc-report BAG_DIR [--out DIR]``: summary.json, table and plots from MCAP files."""
-    from robot_path.params import robot_from_params
-
-    from ilc_experiment.report import write_report
-
     p = argparse.ArgumentParser(prog="ilc-report", description=main.__doc__)
     p.add_argument("bag_dir", type=Path, help="directory with run_XXX.mcap files")
     p.add_argument("--out", type=Path, default=None, help="output directory (default: parent)")
     a = p.parse_args(argv)
     files = run_files(a.bag_dir)
     if not files:
-        print(f"no run_*.mcap files in {a.bag_dir}", file=sys.stderr)
-        return 1
+        print(f"ilc-report: no run_*.mcap files in {a.bag_dir}", file=sys.stderr)
+        return EXIT_INPUT
+    try:
+        return _report(a, files)
+    except INPUT_ERRORS as e:
+        return report_input_error("ilc-report", e)
+
+
+def _report(a: argparse.Namespace, files: list[Path]) -> int:
+    from robot_path.params import robot_from_params
+
+    from ilc_experiment.report import write_report
+
     summary = summary_from_bags(a.bag_dir)
     first = read_run(files[0])
     names = first.reference.joint_names

@@ -15,9 +15,11 @@ import sys
 import time
 from pathlib import Path
 
+from robot_path.input_errors import INPUT_ERRORS, report_input_error
+
 from ilc_experiment.learning_loop import compute_oracle, run_offline
 from ilc_experiment.report import torque_trace, write_report
-from ilc_experiment.scenario import load_scenario
+from ilc_experiment.scenario import load_scenario, preflight
 from ilc_experiment.summary import ExperimentSummary, progress_line, table
 
 
@@ -39,10 +41,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    scenario = load_scenario(args.scenario)
-    rule = scenario.stop_rule(args.iterations)
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:  # bad input: one line on stderr, exit 2
+        scenario = load_scenario(args.scenario)
+        rule = scenario.stop_rule(args.iterations)
+        preflight(scenario)
+        out: Path = args.out
+        out.mkdir(parents=True, exist_ok=True)
+    except INPUT_ERRORS as e:
+        return report_input_error("ilc-experiment", e)
     stale = [p for p in (out / "bags").glob("*.mcap*")] if (out / "bags").is_dir() else []
     if stale:
         # DIR holds one experiment: recordings of an earlier one would mix into its report.

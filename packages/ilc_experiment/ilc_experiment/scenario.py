@@ -9,7 +9,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from robot_path.input_errors import closest_name
 from robot_path.params import (
+    ParamsError,
     ParamSpec,
     get,
     load_params_file,
@@ -54,8 +56,42 @@ def resolve_scenario(name_or_path: str | None) -> Path:
         if cand.is_file():
             return cand
     shipped = sorted(x.stem for x in config_dir().glob("*.yaml"))
-    raise FileNotFoundError(f"scenario '{name_or_path}' is neither a file nor a shipped scenario "
-                            f"{shipped}")
+    near = closest_name(Path(name_or_path).stem, shipped)
+    hint = f" (did you mean '{near}'?)" if near else ""
+    raise ParamsError(f"scenario '{name_or_path}' is neither a file nor a shipped scenario "
+                      f"{shipped}{hint}")
+
+
+#: Parameters every ROS node has; a scenario may set them.
+ROS_PARAMS = ("use_sim_time",)
+
+
+def known_parameter_names() -> tuple[str, ...]:
+    """Every parameter a node or the runner declares (the nodes' spec lists)."""
+    from ilc_learner.learner_node import NODE_PARAMS as LEARNER_NODE_PARAMS
+    from ilc_learner.learner_params import LEARNER_PARAMS
+    from robot_path.params import ROBOT_PATH_PARAMS
+    from robot_sim.sim_node import NODE_PARAMS as SIM_NODE_PARAMS
+    from robot_sim.sim_params import SIM_PARAMS
+    from topt_planner.planner_node import NODE_PARAMS as PLANNER_NODE_PARAMS
+    from topt_planner.planner_params import PLANNER_PARAMS
+
+    specs = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *PLANNER_NODE_PARAMS, *SIM_PARAMS,
+             *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *EXPERIMENT_PARAMS)
+    return tuple(s.name for s in specs) + ROS_PARAMS
+
+
+def check_parameter_names(params: dict[str, Any], source: str | Path) -> None:
+    """Raise ParamsError for a parameter no node declares (ROS would ignore it silently),
+    naming the closest known name."""
+    known = known_parameter_names()
+    for name in params:
+        if name in known or name.startswith("qos_overrides."):
+            continue
+        near = closest_name(name, known)
+        hint = f"; did you mean '{near}'?" if near else ""
+        raise ParamsError(f"{source}: unknown parameter '{name}' (no node declares it, ROS "
+                          f"would ignore it){hint}")
 
 
 @dataclass
@@ -85,5 +121,29 @@ def load_scenario(name_or_path: str | None = None) -> Scenario:
     """Load a scenario file (default: the shipped default scenario)."""
     f = resolve_scenario(name_or_path)
     params = load_params_file(f)
-    robot = robot_from_params(params)
-    return Scenario(f, params, robot, path_from_params(params, robot))
+    check_parameter_names(params, f)
+    try:
+        robot = robot_from_params(params)
+        return Scenario(f, params, robot, path_from_params(params, robot))
+    except ValueError as e:
+        raise ParamsError(f"{f}: {e}") from None
+
+
+def preflight(scenario: Scenario) -> None:
+    """Raise ParamsError unless the scenario can run: the plant builds (payload body, per-joint
+    vectors, nominal/plant consistency), the sensing settings fit the controller rate and the
+    nominal model finds a feasible time-optimal plan along the path."""
+    from robot_sim.sim_params import plant_from_params, sensing_from_params
+    from topt_planner.planner import TimeOptimalPlanner
+    from topt_planner.planner_params import planner_settings_from_params
+
+    p, f = scenario.params, scenario.file
+    try:
+        plant = plant_from_params(p, scenario.robot)
+        sensing_from_params(p).decimation(plant.dt)
+        res = TimeOptimalPlanner(scenario.robot, scenario.path,
+                                 planner_settings_from_params(p)).plan(None, sample=False)
+    except ValueError as e:
+        raise ParamsError(f"{f}: {e}") from None
+    if not res.ok:
+        raise ParamsError(f"{f}: path.waypoints: no feasible plan ({res.status}: {res.message})")

@@ -65,5 +65,5 @@ def test_recording_metadata_round_trips_and_report_needs_run_files(tmp_path, cap
                                                      "sim.seed": 7}
     assert float(meta[ORACLE_DURATION_KEY]) == 1.1309641298157622
     assert ORACLE_DURATION_KEY not in recording_metadata({}, None)
-    assert main([str(tmp_path)]) == 1
+    assert main([str(tmp_path)]) == 2
     assert "no run_*.mcap files in" in capsys.readouterr().err

@@ -233,7 +233,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``ilc-replay``; returns the exit status (1 on a bad bag or argument)."""
+    """Entry point of ``ilc-replay``; returns the exit status (2 on a bad bag or argument, one
+    line on stderr)."""
     argv = list(sys.argv if argv is None else ["ilc-replay", *argv])
     own, ros_args = split_ros_args(argv)
     args = _parser().parse_args(own)
@@ -241,7 +242,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         remap = parse_remap(args.remap)
     except ValueError as exc:
         print(f"ilc-replay: {exc}", file=sys.stderr)
-        return 1
+        return 2
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = executor = None
@@ -265,9 +266,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.05)
         if node.error is not None:
             status = 1
-    except (BagError, ValueError) as exc:
-        print(f"ilc-replay: {exc}", file=sys.stderr)
-        status = 1
+    except (BagError, ValueError, OSError) as exc:
+        print(f"ilc-replay: {' '.join(str(exc).split())}", file=sys.stderr)
+        status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

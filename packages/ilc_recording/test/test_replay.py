@@ -259,4 +259,4 @@ def test_cli_plays_with_remap_and_reports_bad_topics(ros, bag):
     assert sink.of("/cli/joint_states") == [js(k) for k in range(16)]
     bad = subprocess.run([sys.executable, "-c", CLI, str(bag), "--topics", "/nope"], env=env,
                          capture_output=True, text=True, timeout=30)
-    assert bad.returncode == 1 and "topics ['/nope'] are not in" in bad.stderr
+    assert bad.returncode == 2 and "topics ['/nope'] are not in" in bad.stderr

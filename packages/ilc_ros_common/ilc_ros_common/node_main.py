@@ -10,11 +10,14 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from pathlib import Path
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from robot_path.input_errors import INPUT_ERRORS, report_input_error
 
 
 def stop_on_signals() -> threading.Event:
@@ -34,17 +37,26 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
              prog: str | None = None) -> int:
     """Create the node with ``factory`` after ``rclpy.init`` and spin it until a signal.
 
-    Returns the process exit code (0 on a clean stop, 1 if the node failed to start; the reason
-    goes to stderr, prefixed ``<prog>:`` when given, else ``[fatal]``).
+    Returns the process exit code: 0 on a clean stop, 2 for bad input (parameters, scenario,
+    robot or limits files; one line ``<prog>: reason`` on stderr, ``prog`` default the command
+    name), 1 if the node failed to start otherwise (``[fatal] Type: reason``).
     """
-    rclpy.init(args=args if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    name = prog or Path(sys.argv[0]).name
+    try:
+        rclpy.init(args=args if args is not None else sys.argv,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # rcl refuses the arguments, e.g. an unparsable --params-file
+        return report_input_error(name, e)
     node = None
     executor = SingleThreadedExecutor()
     stop = stop_on_signals()
     code = 0
     try:
-        node = factory()
+        try:
+            node = factory()
+        except (*INPUT_ERRORS, ParameterException) as e:  # bad input at startup
+            code = report_input_error(name, e)
+            return code
         executor.add_node(node)
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.05)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -38,4 +39,27 @@ def declare_specs(node: Node, *spec_lists: tuple[ParamSpec, ...]) -> dict[str, A
             value = param.value
             out[spec.name] = list(value) if isinstance(value, (list, tuple)) or hasattr(
                 value, "tolist") else value
+    warn_misspelled(node)
+    return out
+
+
+def warn_misspelled(node: Node) -> list[str]:
+    """Warn about overrides (params file, ``-p``) that look like a misspelled declared parameter.
+
+    ROS ignores undeclared parameters silently, and every node gets the whole scenario file, so
+    only names very close (difflib ratio >= 0.85) to one this node declares are reported; the
+    experiment runner checks the file against every node's names before it starts them.
+    Returns the warnings.
+    """
+    declared = list(node._parameters)
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    out = []
+    for name in overrides:
+        if name in declared:
+            continue
+        match = difflib.get_close_matches(name, declared, n=1, cutoff=0.85)
+        if match:
+            out.append(f"parameter '{name}' is not declared and is ignored; did you mean "
+                       f"'{match[0]}'?")
+            node.get_logger().warn(out[-1])
     return out

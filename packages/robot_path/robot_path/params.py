@@ -73,8 +73,14 @@ def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
 
 def load_params_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     """Flat parameters of a ROS 2 params file: ``/**`` first, then ``node_name``'s section."""
-    with open(path) as f:
-        data = yaml.safe_load(f) or {}
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f) or {}
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(e, "problem", None) or str(e)
+        raise ParamsError(f"{path}{where}: not valid YAML ({problem})") from None
     if not isinstance(data, dict):
         raise ParamsError(f"{path}: not a ROS 2 params file (top level must be a mapping)")
     out: dict[str, Any] = {}
