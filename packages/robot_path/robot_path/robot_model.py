@@ -269,7 +269,7 @@ def load_robot(
             raise RobotModelError(f"plant joints {list(model.names[1:])} differ from the "
                                   f"description's {list(names)}")
         lim, table = robot_limits(path, limits_path, names, movable_joints(full))
-    except (DescriptionError, LimitsError) as e:
+    except DescriptionError as e:
         raise RobotModelError(str(e)) from None
 
     def friction(key: str, own: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from robot_path.description import DescriptionError, resolve_package_uri
+from robot_path.limits import LimitsError
 from robot_path.robot_model import RobotModelError, load_robot
 from robot_path.true_plant import (
     PlantConsistencyError,
@@ -70,12 +71,12 @@ def test_a_missing_limit_names_the_joint_and_the_files(tmp_path) -> None:
         '<limit lower="-3.14159265359" upper="3.14159265359" velocity="3.15"/>')
     f = tmp_path / "ur5_no_effort.urdf"
     f.write_text(urdf)
-    with pytest.raises(RobotModelError, match=rf"joint 'elbow_joint' has no effort limit in "
+    with pytest.raises(LimitsError, match=rf"joint 'elbow_joint' has no effort limit in "
                                               rf"{f}"):
         load_robot(str(f))
     bad = tmp_path / "typo.yaml"
     bad.write_text("joint_limits:\n  elbo_joint: {has_velocity_limits: true, max_velocity: 1}\n")
-    with pytest.raises(RobotModelError, match=r"typo.yaml: names joints \['elbo_joint'\]"):
+    with pytest.raises(LimitsError, match=r"typo.yaml: names joints \['elbo_joint'\]"):
         load_robot(UR5, str(bad))
     with pytest.raises(RobotModelError, match=r"limits file .*missing\.yaml does not exist"):
         load_robot(UR5, str(tmp_path / "missing.yaml"))
