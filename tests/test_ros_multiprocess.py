@@ -241,11 +241,14 @@ def _stamp(t) -> float:
 
 def test_ros_experiment_records_every_run(default_run):
     """One MCAP file per run with the reference that ran and the correction learned from it;
-    no joint state of any run is lost (looked up across all files)."""
+    no joint state of any run is lost (looked up across all files): the recorded stamps are
+    exactly those the simulator published, which the offline mode reproduces (the default
+    scenario publishes at 500 Hz with 1 % drops and stamp jitter, ``robot_sim.sensing``)."""
     r, code, out, _ = default_run
     assert code == 0, r.text()
     its = json.loads((out / "summary.json").read_text())["iterations"]
     assert its
+    offline = run_offline(load_scenario(None), len(its), with_oracle=False).runs
     stamps = []
     for path in sorted((out / "bags").glob("*.mcap")):
         with BagReader(path) as bag:
@@ -257,13 +260,16 @@ def test_ros_experiment_records_every_run(default_run):
         assert rec.iteration == it["iteration"]
         assert math.isclose(rec.reference.duration, it["duration_s"], rel_tol=1e-6)
         assert rec.correction is not None and rec.correction.iteration == it["iteration"]
-        assert rec.run.t.size > 100 and rec.run.t[0] < 1e-6
-        assert np.diff(rec.run.t).max() < 1.5e-3, f"gap in the joint states of {name}"
+        published = offline[it["iteration"]].measured.t  # s since the run start
+        published = published[published <= rec.reference.duration + 1e-6]
+        assert rec.run.t.size > 100 and abs(rec.run.t[0] - published[0]) < 1e-8
+        assert np.diff(rec.run.t).max() <= np.diff(published).max() + 1e-8, \
+            f"gap in the joint states of {name}"
         s0 = rec.start_s
-        inside = stamps[(stamps >= s0 - 1e-6) & (stamps <= s0 + rec.reference.duration + 1e-6)]
-        assert inside.size and inside[0] - s0 < 1e-6, name
-        assert inside[-1] > s0 + rec.reference.duration - 1.5e-3, (name, inside[-1] - s0)
-        assert np.diff(inside).max() < 1.5e-3, f"joint states of run {it['iteration']} lost"
+        inside = stamps[(stamps >= s0 + published[0] - 1e-6)
+                        & (stamps <= s0 + rec.reference.duration + 1e-6)]
+        assert inside.size == published.size, f"joint states of run {it['iteration']} lost"
+        np.testing.assert_allclose(inside - s0, published, rtol=0, atol=1e-8)
 
 
 def test_each_run_file_holds_its_whole_run(default_run):
@@ -273,8 +279,8 @@ def test_each_run_file_holds_its_whole_run(default_run):
     assert code == 0, r.text()
     for it in json.loads((out / "summary.json").read_text())["iterations"]:
         rec = read_run(out / "bags" / f"run_{it['iteration']:03d}.mcap")
-        t = rec.run.t
-        assert t[-1] > rec.reference.duration - 1.5e-3, (it["iteration"], t[-1])
+        t = rec.run.t  # joint states at 500 Hz (2 ms), with jitter and 1 % drops
+        assert t[-1] > rec.reference.duration - 2e-3 - 0.4 * 2e-3, (it["iteration"], t[-1])
 
 
 @pytest.fixture
