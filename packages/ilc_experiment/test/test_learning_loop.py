@@ -128,3 +128,18 @@ def test_default_path_is_torque_limited_on_30_percent_of_the_grid():
     tol = 1e-6 * (rows.hi[:, torque] - rows.lo[:, torque])
     active = (val >= rows.hi[:, torque] - tol) | (val <= rows.lo[:, torque] + tol)
     assert active.any(axis=1).mean() >= 0.30
+
+
+def test_protective_stop_aborts_the_run_and_nothing_is_learned():
+    """controller.max_following_error below iteration 0's tracking error: the run is stopped,
+    recorded with its figures, no correction is learned and the loop stops saying why."""
+    sc = load_scenario("planar2_payload")
+    sc.params["controller.max_following_error"] = 0.02  # rad; iteration 0 reaches ~0.1
+    res = run_offline(sc, 3, with_oracle=False)
+    summary = res.summary
+    assert len(summary.iterations) == 1 and not res.runs  # no correction
+    assert np.isnan(summary.iterations[0].alpha_norm)
+    assert summary.stop_reason.startswith("error: iteration 0: run aborted: protective stop at "
+                                          "t = ")
+    assert "exceeds controller.max_following_error = 0.02 rad; nothing learned" in \
+        summary.stop_reason
