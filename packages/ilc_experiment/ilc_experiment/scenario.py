@@ -133,14 +133,14 @@ def preflight(scenario: Scenario) -> None:
     """Raise ParamsError unless the scenario can run: the plant builds (payload body, per-joint
     vectors, nominal/plant consistency), the sensing settings fit the controller rate and the
     nominal model finds a feasible time-optimal plan along the path."""
-    from robot_sim.sim_params import plant_from_params, sensing_from_params
+    from robot_sim.sim_params import check_sensing, plant_from_params
     from topt_planner.planner import TimeOptimalPlanner
     from topt_planner.planner_params import planner_settings_from_params
 
     p, f = scenario.params, scenario.file
     try:
         plant = plant_from_params(p, scenario.robot)
-        sensing_from_params(p).decimation(plant.dt)
+        check_sensing(p, plant.dt, plant.dof)
         res = TimeOptimalPlanner(scenario.robot, scenario.path,
                                  planner_settings_from_params(p)).plan(None, sample=False)
     except ValueError as e:

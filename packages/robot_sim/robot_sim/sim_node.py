@@ -59,9 +59,9 @@ from robot_sim.plant import Execution, PlantError
 from robot_sim.sensing import SensorStream
 from robot_sim.sim_params import (
     SIM_PARAMS,
+    check_sensing,
     plant_from_params,
     run_seed,
-    sensing_from_params,
     sensor_stream,
     settle_time,
 )
@@ -91,7 +91,7 @@ class SimNode(Node):
         self.robot = robot_from_params(self.params)
         self.path = path_from_params(self.params, self.robot)
         self.plant = plant_from_params(self.params, self.robot)
-        sensing_from_params(self.params).decimation(self.plant.dt)  # bad settings fail here
+        check_sensing(self.params, self.plant.dt, self.robot.dof)  # bad settings fail here
         self.stream: SensorStream | None = None
         self.settle = settle_time(self.params)
         self.max_duration = float(self.params["sim.max_duration"])

@@ -114,6 +114,15 @@ def sensing_from_params(params: dict[str, Any]) -> Sensing:
     )
 
 
+def check_sensing(params: dict[str, Any], dt: float, n: int) -> Sensing:
+    """The sensing settings, checked against the controller period ``dt`` (s) and ``n`` joints
+    (raises ``robot_sim.sensing.SensingError``)."""
+    sensing = sensing_from_params(params)
+    sensing.decimation(dt)
+    sensing.per_joint(n)
+    return sensing
+
+
 def sensor_stream(params: dict[str, Any], execution, run_index: int) -> SensorStream:
     """The joint_states of run ``run_index`` of ``execution`` (a ``robot_sim.plant.Execution``),
     seeded from the run seed."""
