@@ -157,3 +157,19 @@ def test_consistency_check_names_the_body() -> None:
                                                     r"plant carries 2.5 kg, the nominal model "
                                                     r"3.75 kg"):
         check_plant_consistency(robot)
+
+
+def test_xacro_leftovers_and_relative_meshes(tmp_path) -> None:
+    """Unexpanded xacro names and relative (missing) mesh paths: model and plant still build."""
+    src = resolve_package_uri(UR5).read_text()
+    text = (src.replace('"wrist_3_link"', '"${prefix}wrist_3_link"')
+            .replace('"elbow_joint"', '"$(arg prefix)elbow_joint"')
+            .replace("package://example-robot-data/robots/ur_description/meshes", "meshes"))
+    f = tmp_path / "ur5_xacro_leftovers.urdf"
+    f.write_text(text)
+    robot = load_robot(str(f))
+    assert robot.joint_names[2] == "$(arg prefix)elbow_joint"
+    assert check_plant_consistency(robot) < 1e-5
+    m = mujoco.MjModel.from_xml_string(make_plant_xml(robot, PlantMismatch(payload_mass=1.0)))
+    names = [m.body(i).name for i in range(m.nbody)]
+    assert "${prefix}wrist_3_link" in names and "payload" in names
