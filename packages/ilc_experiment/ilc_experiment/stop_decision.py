@@ -13,6 +13,7 @@ class StopKind(StrEnum):
     ITERATION_LIMIT = "iteration_limit"  #: the stop rule's number of runs is done
     CONVERGED = "converged"  #: duration and |alpha| settled (the stop rule's early stop)
     PLANNING_FAILED = "planning_failed"  #: the planner found no plan (offline loop)
+    RUN_ABORTED = "run_aborted"  #: the protective stop ended a run (offline loop)
     ERROR_REPORTED = "error_reported"  #: a node reported an error on /diagnostics (ROS)
     NODE_DIED = "node_died"  #: a node process exited (ROS)
     STALLED = "stalled"  #: no iteration completed within the stall timeout (ROS)
@@ -28,6 +29,7 @@ EXIT_CODES: dict[StopKind, int] = {
     StopKind.ITERATION_LIMIT: 0,
     StopKind.CONVERGED: 0,
     StopKind.PLANNING_FAILED: 1,
+    StopKind.RUN_ABORTED: 1,
     StopKind.ERROR_REPORTED: 1,
     StopKind.NODE_DIED: 1,
     StopKind.STALLED: 1,

@@ -188,7 +188,8 @@ class LearnerNode(Node):
             return
         self.pending = None
         w0 = time.perf_counter()
-        rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt)
+        rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt,
+                                  self.learner.max_gap)
         try:
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
             result = self.learner.learn(run, p.ref, self.previous, p.iteration)

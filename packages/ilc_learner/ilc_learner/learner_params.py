@@ -20,6 +20,12 @@ LEARNER_PARAMS = (
     ParamSpec("learner.objective", "squared",
               "correction objective: squared (squared norms, closed form) or paper (eq. 7's "
               "plain norms, SOCP)"),
+    ParamSpec("learner.max_gap", 0.0,
+              "longest joint_states gap bridged by interpolation, s (0: none beyond 1.5 periods)"),
+    ParamSpec("learner.period_tolerance", 0.01,
+              "step deviation (fraction of the period) up to which a run is taken as uniform"),
+    ParamSpec("learner.torque_delay", 0.0,
+              "known lag of the measured effort behind the applied torque, s (compensated)"),
 )
 
 
@@ -37,4 +43,8 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
     return ModelCorrectionLearner(robot, path, weights,
                                   cutoff_hz=float(get(params, spec["learner.cutoff_hz"])),
                                   grid_samples=int(get(params, spec["learner.grid_samples"])),
-                                  objective=objective)
+                                  objective=objective,
+                                  period_tolerance=float(get(params,
+                                                             spec["learner.period_tolerance"])),
+                                  max_gap=float(get(params, spec["learner.max_gap"])),
+                                  torque_delay=float(get(params, spec["learner.torque_delay"])))

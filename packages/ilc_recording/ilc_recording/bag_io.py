@@ -57,7 +57,7 @@ _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}
 
 
-class BagError(RuntimeError):
+class BagError(ValueError):
     """A bag that cannot be written or read as asked (message names the file and topic)."""
 
 

@@ -230,8 +230,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``ilc-replay``; returns the exit status (1 on a bad bag or argument, or
-    when playback failed)."""
+    """Entry point of ``ilc-replay``; returns the exit status (2 on a bad bag or argument, one
+    line on stderr)."""
     argv = list(sys.argv if argv is None else ["ilc-replay", *argv])
     own, ros_args = split_ros_args(argv)
     args = _parser().parse_args(own)
@@ -239,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         remap = parse_remap(args.remap)
     except ValueError as exc:
         print(f"ilc-replay: {exc}", file=sys.stderr)
-        return 1
+        return 2
 
     def play(node: BagPlayer, session: RosSession) -> int:
         session.spin_for(args.delay)  # discovery

@@ -17,13 +17,16 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from types import FrameType
 
 import rclpy
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from robot_path.input_errors import INPUT_ERRORS, report_input_error
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_PERIOD_S = 0.05
@@ -98,16 +101,21 @@ class RosSession:
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              prog: str | None = None, *,
-             body: Callable[[Node, RosSession], int] | None = None,
-             expected_errors: tuple[type[BaseException], ...] = (Exception,)) -> int:
+             body: Callable[[Node, RosSession], int] | None = None) -> int:
     """Create the node with ``factory`` after ``rclpy.init`` and spin it until a signal, or run
     ``body(node, session)`` (it spins through the session) and return its exit code.
 
-    Returns the process exit code: 0 on a clean stop, the body's code, or 1 if creating the
-    node (or the body) raised one of ``expected_errors``; the reason goes to stderr as one line,
-    prefixed ``<prog>:`` when given, else ``[fatal] <exception type>:``.
+    Returns the process exit code: 0 on a clean stop, the body's code, 2 for bad input (rcl
+    refusing the arguments, or parameters, scenario, robot or limits files: one line
+    ``<prog>: reason`` on stderr, ``prog`` default the command name), 1 if the node failed to
+    start otherwise (one line ``<prog>:`` or ``[fatal] <exception type>:`` and the reason).
     """
-    with RosSession(args) as session:
+    name = prog or Path(sys.argv[0]).name
+    try:
+        session = RosSession(args)
+    except Exception as e:  # rcl refuses the arguments, e.g. an unparsable --params-file
+        return report_input_error(name, e)
+    with session:
         try:
             node = session.add(factory())
             if body is not None:
@@ -115,7 +123,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             session.spin_until(lambda: False)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except expected_errors as e:  # bad input or startup failure: say why, exit non-zero
+        except (*INPUT_ERRORS, ParameterException) as e:  # bad input: say why, exit 2
+            return report_input_error(name, e)
+        except Exception as e:  # startup failure: say why, exit 1
             prefix = f"{prog}:" if prog else f"[fatal] {type(e).__name__}:"
             print(f"{prefix} {e}", file=sys.stderr, flush=True)
             return 1

@@ -60,7 +60,7 @@ def test_run_node_spins_until_sigint_and_exits_cleanly():
     assert "Traceback" not in err
 
 
-def test_a_node_that_cannot_start_exits_1_with_one_line():
+def test_a_node_given_bad_input_exits_2_with_one_line():
     proc = _run("""
         import sys
         from ilc_ros_common.node_main import run_node
@@ -69,8 +69,21 @@ def test_a_node_that_cannot_start_exits_1_with_one_line():
         sys.exit(run_node(make, sys.argv, prog="some-node"))
     """)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 1
+    assert proc.returncode == 2
     assert err.strip() == "some-node: robot.description 'nope' is not a shipped robot"
+
+
+def test_a_node_that_cannot_start_for_another_reason_exits_1_with_one_line():
+    proc = _run("""
+        import sys
+        from ilc_ros_common.node_main import run_node
+        def make():
+            raise RuntimeError("no MuJoCo")
+        sys.exit(run_node(make, sys.argv, prog="some-node"))
+    """)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 1
+    assert err.strip() == "some-node: no MuJoCo"
 
 
 def test_run_node_returns_what_the_body_returns(monkeypatch):

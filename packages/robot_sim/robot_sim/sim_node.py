@@ -1,10 +1,13 @@
 """ROS 2 node ``robot_sim``: the MuJoCo true plant under a JTC-style joint controller.
 
-Publishes ``joint_states`` (position rad, velocity rad/s, effort = applied torque N m) at the
-controller rate while a reference runs, one message per controller sample stamped with its sim
-time, and ``/clock`` (the simulation is the time source: run the other nodes with
+Publishes ``/clock`` (the simulation is the time source: run the other nodes with
 ``use_sim_time:=true``; this node steps on the steady clock either way) at ``sim.clock_rate_hz``
-of sim time, independent of the joint-state rate, plus the last sample of every run.
+of sim time, independent of the joint-state rate, plus the last sample of every run, and
+``joint_states`` (position rad, velocity rad/s, effort = measured torque N m) while a reference
+runs, as a real joint_state_broadcaster would (``robot_sim.sensing``: ``sim.joint_states_rate_hz``,
+stamp jitter, drops, torque delay, scale error, bias, encoder resolution; all off by default:
+every controller sample, exact, stamped with its sim time). A run ended by the protective stop
+(``controller.max_following_error``) is reported at level ERROR on ``/diagnostics``.
 Subscribes ``joint_trajectory_controller/joint_trajectory``; every reference is validated (joint
 names and order, sizes, finite values, strictly increasing time_from_start, last point at rest,
 positions in the limits, start time not in the past); a rejected one is logged, reported on
@@ -83,7 +86,15 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_sim.plant import Execution, PlantError
-from robot_sim.sim_params import SIM_PARAMS, plant_from_params, run_seed, settle_time
+from robot_sim.sensing import SensorStream
+from robot_sim.sim_params import (
+    SIM_PARAMS,
+    check_sensing,
+    plant_from_params,
+    run_seed,
+    sensor_stream,
+    settle_time,
+)
 
 NODE_PARAMS = (
     ParamSpec("sim.realtime_factor", 0.0,
@@ -113,6 +124,8 @@ class SimNode(Node):
         self.robot = robot_from_params(self.params)
         self.path = path_from_params(self.params, self.robot)
         self.plant = plant_from_params(self.params, self.robot)
+        check_sensing(self.params, self.plant.dt, self.robot.dof)  # bad settings fail here
+        self.stream: SensorStream | None = None
         self.settle = settle_time(self.params)
         self.max_duration = float(self.params["sim.max_duration"])
         self.rt_factor = float(self.params["sim.realtime_factor"])
@@ -222,6 +235,7 @@ class SimNode(Node):
             w0 = time.perf_counter()
             self.plant.reseed(run_seed(self.params, self.runs))
             self.execution = self.plant.start(ref, self.settle)
+            self.stream = sensor_stream(self.params, self.execution, self.runs)
             self.run_start = start
             self._last_run_wall = time.monotonic()
             w1 = time.perf_counter()
@@ -252,12 +266,17 @@ class SimNode(Node):
             return
         t0 = self.run_start
         last = ex.n_samples - 1
+        published = set(self.stream.published(new).tolist())
+        stamps, q, qd, tau = self.stream.rows(ex, new)
+        row = 0
         for k in new:
-            tk, q_m, qd_m, tau_m = ex.measured(k)
-            t = t0 + tk
+            t = t0 + float(ex.t[k])
             if t >= self._next_clock or k == last:
                 self._publish_clock(t)
-            self.pub_js.publish(joint_state_msg(self.names, t, q_m, qd_m, tau_m))
+            if k in published:
+                self.pub_js.publish(joint_state_msg(self.names, t0 + stamps[row], q[row],
+                                                    qd[row], tau[row]))
+                row += 1
         self.sim_time = t0 + float(ex.t[new[-1]])
         self._wall["publish"] += time.perf_counter() - w1
         if ex.done:
@@ -274,7 +293,11 @@ class SimNode(Node):
                   WALL_PUBLISH_KEY: w["publish"], WALL_RUN_KEY: time.perf_counter() - w["start"],
                   WALL_WAIT_KEY: w["start"] - w["accepted"], WALL_SETUP_KEY: w["setup"],
                   END_TIME_KEY: self.sim_time}
-        self._report("ok", f"run {self.runs} done", values)
+        if ex.aborted:
+            self._report("error", f"run {self.runs} aborted: {ex.abort_reason}",
+                         {**values, "aborted": 1})
+        else:
+            self._report("ok", f"run {self.runs} done", values)
         self.get_logger().info(
             f"run {self.runs} done: {run.t.size} samples, rms error "
             f"{metrics['rms_tracking_error_rad']:.2e} rad, max torque ratio "
