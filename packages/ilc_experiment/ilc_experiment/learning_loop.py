@@ -14,11 +14,13 @@ from dataclasses import dataclass, field
 
 from ilc_learner.learner_params import learner_from_params
 from robot_path.measured_run import MeasuredRun
+from robot_path.parametric import ParametricCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_path.run_metrics import run_metrics
 from robot_path.true_plant import true_plant_model
 from robot_sim.sim_params import mismatch_from_params, plant_from_params, run_seed, settle_time
+from topt_planner.iteration_planner import IterationPlanner, safe_start_from_params
 from topt_planner.planner import PlanResult, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
 
@@ -33,6 +35,7 @@ class RunData:
     reference: JointReference
     run: MeasuredRun
     correction: PathCorrection
+    parametric: ParametricCorrection | None = None
 
 
 @dataclass
@@ -43,7 +46,8 @@ class OfflineResult:
 
 
 def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: dict[str, float],
-                dtau_norm: float, alpha_norm: float) -> IterationRecord:
+                dtau_norm: float, alpha_norm: float,
+                identified: dict[str, float] | None = None) -> IterationRecord:
     """The per-iteration record (same construction in both modes)."""
     return IterationRecord(
         iteration=iteration, duration_s=plan.duration,
@@ -51,7 +55,8 @@ def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: d
         max_tracking_error_rad=metrics["max_tracking_error_rad"],
         max_torque_ratio=metrics["max_torque_ratio"],
         saturated_fraction=metrics["saturated_fraction"],
-        dtau_norm=dtau_norm, alpha_norm=alpha_norm, plan_time_s=plan_time_s)
+        dtau_norm=dtau_norm, alpha_norm=alpha_norm, plan_time_s=plan_time_s,
+        identified=dict(identified or {}))
 
 
 def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
@@ -84,13 +89,15 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
     result = OfflineResult(summary)
     if with_oracle:
         summary.oracle, result.oracle_run = compute_oracle(scenario)
-    planner = TimeOptimalPlanner(robot, path, planner_settings_from_params(p))
+    planner = IterationPlanner(robot, path, planner_settings_from_params(p),
+                               safe_start_from_params(p))
     plant = plant_from_params(p, robot)
     learner = learner_from_params(p, robot, path)
     correction: PathCorrection | None = None
+    parametric: ParametricCorrection | None = None
     for i in range(rule.max_iterations):
         t0 = time.perf_counter()
-        plan = planner.plan(correction)
+        plan = planner.plan(i, correction, parametric)
         plan_time = time.perf_counter() - t0
         if not plan.ok:
             summary.stop_reason = f"iteration {i}: planning {plan.status}: {plan.message}"
@@ -100,10 +107,11 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
         run = plant.run(ref, settle_time(p))
         metrics = run_metrics(run, ref, robot.limits.effort)
         learned = learner.learn(run, ref, correction, i)
-        correction = learned.correction
-        rec = record_from(i, plan, plan_time, metrics, learned.dtau_norm, learned.alpha_norm)
+        correction, parametric = learned.correction, learned.parametric
+        rec = record_from(i, plan, plan_time, metrics, learned.dtau_norm, learned.alpha_norm,
+                          None if parametric is None else parametric.figures())
         summary.iterations.append(rec)
-        result.runs[i] = RunData(ref, run, correction)
+        result.runs[i] = RunData(ref, run, correction, parametric)
         if on_record:
             on_record(rec, summary.oracle)
         stop, why = rule.should_stop(summary.iterations)

@@ -4,7 +4,10 @@ summary.json::
 
     {"iterations": [{"iteration", "duration_s", "rms_tracking_error_rad",
                      "max_tracking_error_rad", "max_torque_ratio", "saturated_fraction",
-                     "dtau_norm", "alpha_norm", "plan_time_s"}, ...],
+                     "dtau_norm", "alpha_norm", "plan_time_s",
+                     "identified": {"payload_mass_kg", "payload_com_x_m", ...,
+                                    "coulomb:<joint>", "viscous:<joint>", "armature:<joint>"}
+                                   (hybrid mode; {} otherwise)}, ...],
      "oracle": {"duration_s", "max_torque_ratio"},
      "scenario": {...flat scenario parameters...},
      "mode": "offline" | "ros", "converged": bool, "stop_reason": str}
@@ -41,10 +44,14 @@ class IterationRecord:
     dtau_norm: float
     alpha_norm: float
     plan_time_s: float
+    #: hybrid mode: identified parameters after this run (kg, m, N m, N m s/rad, kg m^2).
+    identified: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> IterationRecord:
-        return cls(**{k: (int(d[k]) if k == "iteration" else float(d[k])) for k in ITERATION_KEYS})
+        rec = cls(**{k: (int(d[k]) if k == "iteration" else float(d[k])) for k in ITERATION_KEYS})
+        rec.identified = {str(k): float(v) for k, v in (d.get("identified") or {}).items()}
+        return rec
 
 
 @dataclass
@@ -110,15 +117,21 @@ def progress_line(r: IterationRecord, oracle: OracleRecord | None) -> str:
 
 def table(summary: ExperimentSummary) -> str:
     """Result table (fixed-width text)."""
+    hybrid = any(r.identified for r in summary.iterations)
     head = (f"{'iter':>4} {'T [s]':>9} {'rms e [rad]':>12} {'max e [rad]':>12} "
             f"{'max tau/lim':>11} {'sat [%]':>8} {'|dtau| [Nm]':>11} {'|alpha| [Nm]':>12} "
-            f"{'plan [ms]':>9}")
+            f"{'plan [ms]':>9}" + (f" {'m_id [kg]':>9} {'com_id [m]':>24}" if hybrid else ""))
     lines = [head, "-" * len(head)]
     for r in summary.iterations:
-        lines.append(f"{r.iteration:>4} {r.duration_s:>9.4f} {r.rms_tracking_error_rad:>12.3e} "
-                     f"{r.max_tracking_error_rad:>12.3e} {r.max_torque_ratio:>11.3f} "
-                     f"{100 * r.saturated_fraction:>8.2f} {r.dtau_norm:>11.3f} "
-                     f"{r.alpha_norm:>12.3f} {1e3 * r.plan_time_s:>9.1f}")
+        line = (f"{r.iteration:>4} {r.duration_s:>9.4f} {r.rms_tracking_error_rad:>12.3e} "
+                f"{r.max_tracking_error_rad:>12.3e} {r.max_torque_ratio:>11.3f} "
+                f"{100 * r.saturated_fraction:>8.2f} {r.dtau_norm:>11.3f} "
+                f"{r.alpha_norm:>12.3f} {1e3 * r.plan_time_s:>9.1f}")
+        if hybrid:
+            d = r.identified
+            com = ",".join(f"{d.get(f'payload_com_{a}_m', float('nan')):.4f}" for a in "xyz")
+            line += f" {d.get('payload_mass_kg', float('nan')):>9.3f} {com:>24}"
+        lines.append(line)
     if summary.oracle:
         lines.append(f"oracle T* = {summary.oracle.duration_s:.4f} s, max tau/lim on the plant = "
                      f"{summary.oracle.max_torque_ratio:.3f}")

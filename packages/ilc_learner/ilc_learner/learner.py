@@ -28,9 +28,13 @@ Steps of :meth:`ModelCorrectionLearner.learn`:
    positions are projected on the path (:meth:`JointPath.progress`) and interpolated to the sample
    times. Tracking errors therefore do not move samples along the path, and runs of different
    durations share one coordinate.
-5. Bin-average ``dtau`` onto the learner's uniform grid of ``grid_samples`` path points and solve
-   the regularized problem (:func:`ilc_learner.correction.solve_correction`) with the previous
-   correction re-gridded onto the same grid.
+5. Hybrid mode (an ``identifier``, :mod:`ilc_learner.identification`): the samples and ``dtau``
+   are added to the identification's normal equations (all runs so far), the physically
+   consistent parameters are identified, and alpha is learned on the residual
+   ``dtau - Y theta`` instead of ``dtau``.
+6. Bin-average ``dtau`` (or the residual) onto the learner's uniform grid of ``grid_samples``
+   path points and solve the regularized problem (:func:`ilc_learner.correction.solve_correction`)
+   with the previous correction re-gridded onto the same grid.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from robot_path.measured_run import MeasuredRun
+from robot_path.parametric import ParametricCorrection
 from robot_path.path import JointPath
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import (
@@ -51,6 +56,7 @@ from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights, solve_correction
 from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass, sample_period
+from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.path_resampling import (
     path_coordinate_at,
     regrid_correction,
@@ -101,12 +107,17 @@ class LearnResult:
         dtau_norm: RMS over grid and joints of the mismatch dtau on the grid, N m.
         alpha_norm: RMS of the new alpha, N m.
         diagnostics: :class:`LearnDiagnostics`.
+        parametric: hybrid mode: the identified parameters (all runs so far), else None.
+        residual_norm: hybrid mode: RMS of ``dtau - Y theta`` on the grid, N m (what alpha
+            learns), else equal to ``dtau_norm``.
     """
 
     correction: PathCorrection
     dtau_norm: float
     alpha_norm: float
     diagnostics: LearnDiagnostics
+    parametric: ParametricCorrection | None = None
+    residual_norm: float = float("nan")
 
 
 def _rms(x: np.ndarray) -> float:
@@ -127,12 +138,15 @@ class ModelCorrectionLearner:
             last sample are not learned from (filter edge transient).
         period_tolerance: allowed deviation of a sample step from the period, fraction of it.
         path_tolerance: largest allowed distance (rad) of a reference point from ``path``.
+        identifier: hybrid mode: identifies a parametric mismatch before alpha (None: alpha
+            only, the paper's method).
     """
 
     def __init__(self, robot: RobotModel, path: JointPath, weights: CorrectionWeights,
                  cutoff_hz: float = 20.0, grid_samples: int = 201, *,
                  filter_torque: bool = True, edge_periods: float = 2.0,
-                 period_tolerance: float = 0.01, path_tolerance: float = 1e-3) -> None:
+                 period_tolerance: float = 0.01, path_tolerance: float = 1e-3,
+                 identifier: ParametricIdentifier | None = None) -> None:
         if path.dof != robot.dof:
             raise ValueError(f"path has {path.dof} joints, robot '{robot.name}' has {robot.dof}")
         if not isinstance(weights, CorrectionWeights):
@@ -152,6 +166,7 @@ class ModelCorrectionLearner:
         self.edge_periods = float(edge_periods)
         self.period_tolerance = period_tolerance
         self.path_tolerance = path_tolerance
+        self.identifier = identifier
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -273,9 +288,17 @@ class ModelCorrectionLearner:
             s = path_coordinate_at(t[use], reference.t, s_ref)
         except ValueError as e:
             raise RunRejected(f"reference rejected: {e}") from e
+        parametric = None
+        target = dtau
+        if self.identifier is not None:
+            qf, qdf, qddf = motion.q[use], motion.qd[use], motion.qdd[use]
+            self.identifier.add(qf, qdf, qddf, dtau)
+            parametric = self.identifier.solve(int(iteration))
+            target = dtau - self.identifier.predict(parametric, qf, qdf, qddf)
         binned = resample_on_grid(s, dtau, self.grid)
+        residual = binned if target is dtau else resample_on_grid(s, target, self.grid)
         prev = None if previous is None else regrid_correction(previous, self.grid).alpha
-        alpha = solve_correction(binned.values, prev, self.weights)
+        alpha = solve_correction(residual.values, prev, self.weights)
         correction = PathCorrection(self.grid.copy(), alpha, self.joint_names, int(iteration))
         change = alpha if prev is None else alpha - prev
         diagnostics = LearnDiagnostics(
@@ -290,4 +313,5 @@ class ModelCorrectionLearner:
             max_path_deviation_rad=deviation,
             learned_s_range=(float(s[0]), float(s[-1])),
         )
-        return LearnResult(correction, _rms(binned.values), _rms(alpha), diagnostics)
+        return LearnResult(correction, _rms(binned.values), _rms(alpha), diagnostics,
+                           parametric, _rms(residual.values))

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_path.params import ParamSpec, get
+from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
+from robot_path.params import ParamsError, ParamSpec, get
 from robot_path.path import JointPath
 from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights
+from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.learner import ModelCorrectionLearner
 
 LEARNER_PARAMS = (
@@ -17,7 +19,19 @@ LEARNER_PARAMS = (
     ParamSpec("learner.gamma3", 10.0, "g3: smoothness of alpha along the path (dimensionless)"),
     ParamSpec("learner.cutoff_hz", 20.0, "zero-phase low-pass cutoff for differentiating q, Hz"),
     ParamSpec("learner.grid_samples", 201, "path samples M of alpha"),
+    *MODE_PARAMS,
+    ParamSpec("learner.id_regularization", 1e-6,
+              "hybrid: ridge weight of the identification, relative to mean(diag(A'A))"),
 )
+
+
+def learner_mode(params: dict[str, Any]) -> str:
+    """``learner.mode``, checked."""
+    spec = {s.name: s for s in LEARNER_PARAMS}
+    mode = str(get(params, spec["learner.mode"]))
+    if mode not in LEARNER_MODES:
+        raise ParamsError(f"learner.mode must be one of {list(LEARNER_MODES)}, got '{mode}'")
+    return mode
 
 
 def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPath
@@ -27,6 +41,15 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
     weights = CorrectionWeights(float(get(params, spec["learner.gamma1"])),
                                 float(get(params, spec["learner.gamma2"])),
                                 float(get(params, spec["learner.gamma3"])))
+    identifier = None
+    if learner_mode(params) == "hybrid":
+        try:
+            identifier = ParametricIdentifier(
+                robot, str(get(params, spec["learner.payload_body"])),
+                float(get(params, spec["learner.id_regularization"])))
+        except ValueError as e:
+            raise ParamsError(f"learner.mode hybrid: {e}") from None
     return ModelCorrectionLearner(robot, path, weights,
                                   cutoff_hz=float(get(params, spec["learner.cutoff_hz"])),
-                                  grid_samples=int(get(params, spec["learner.grid_samples"])))
+                                  grid_samples=int(get(params, spec["learner.grid_samples"])),
+                                  identifier=identifier)
