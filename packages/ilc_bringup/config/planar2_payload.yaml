@@ -19,6 +19,11 @@
       frictionloss: [0.5, 0.3]
       armature: [0.02, 0.01]
       mass_scale: 1.0
+      link_mass_scale: [1.05, 1.0]  # beyond the hybrid learner's parametric model
+      stribeck_static: [0.7, 0.4]   # N m (>= frictionloss)
+      stribeck_velocity: [0.05]     # rad/s
+      ripple_amplitude: [0.3, 0.15] # N m
+      ripple_period: [0.5]          # rad
     controller:
       rate_hz: 1000.0
       kp: [600.0, 300.0]
@@ -33,6 +38,7 @@
       grid_intervals: 500
       effort_scale: 0.95            # 5 % torque headroom for the PD feedback
     learner:
+      mode: hybrid                  # identified payload/friction/armature + alpha (or: alpha)
       gamma1: 0.0
       gamma2: 0.0
       gamma3: 2.0
@@ -40,3 +46,6 @@
       grid_samples: 201
     experiment:
       iterations: 5
+      safe_start: false
+      safe_start_effort: [0.5, 0.85]
+      safe_start_velocity: [0.2, 0.85]

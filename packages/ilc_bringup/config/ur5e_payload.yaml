@@ -26,6 +26,12 @@
       frictionloss: [4.0, 4.0, 3.0, 0.8, 0.8, 0.8]       # N m
       armature: [0.3, 0.3, 0.2, 0.04, 0.04, 0.04]        # kg m^2
       mass_scale: 1.0
+      # beyond the hybrid learner's parametric model (alpha learns these):
+      link_mass_scale: [1.0, 1.04, 1.06, 1.0, 1.0, 1.0]  # upper arm +4 %, forearm +6 %
+      stribeck_static: [5.0, 5.0, 3.8, 1.0, 1.0, 1.0]    # N m, static friction (>= frictionloss)
+      stribeck_velocity: [0.05]                          # rad/s
+      ripple_amplitude: [1.5, 1.5, 1.0, 0.2, 0.2, 0.2]   # N m, position-dependent torque ripple
+      ripple_period: [0.7]                               # rad
     controller:
       rate_hz: 1000.0
       kp: [1000.0, 1000.0, 700.0, 150.0, 150.0, 100.0]   # N m/rad
@@ -40,6 +46,7 @@
       grid_intervals: 1000
       effort_scale: 0.95            # 5 % torque headroom for the PD feedback
     learner:
+      mode: hybrid                  # identified payload/friction/armature + alpha (or: alpha)
       gamma1: 0.0
       gamma2: 0.5                   # damps the run-to-run oscillation of the time law
       gamma3: 2.0
@@ -47,3 +54,6 @@
       grid_samples: 201
     experiment:
       iterations: 6
+      safe_start: false             # true: slow first runs at a fraction of the limits
+      safe_start_effort: [0.5, 0.85]
+      safe_start_velocity: [0.2, 0.85]

@@ -2,8 +2,10 @@
 
 Iteration i plans with alpha_(i-1) (alpha_(-1) = 0), executes the reference on the MuJoCo true
 plant, and learns alpha_i from the measured run. The oracle is the planner with the true plant's
-model (payload, mass scale, armature, Coulomb = frictionloss, viscous = damping), executed on the
-same plant: its duration T* is what no learning can beat.
+model (payload, mass scales, armature, Coulomb = frictionloss, viscous = damping, the torque
+ripple as an exact additive torque along the path; not the Stribeck excess), executed on the
+same plant: its duration T* is what no learning can beat (up to the Stribeck excess, which acts
+only at joint speeds below a few Stribeck velocities).
 """
 
 from __future__ import annotations
@@ -12,13 +14,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 from ilc_learner.learner_params import learner_from_params
 from robot_path.measured_run import MeasuredRun
 from robot_path.parametric import ParametricCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_path.run_metrics import run_metrics
-from robot_path.true_plant import true_plant_model
+from robot_path.true_plant import joint_load, ripple_torque, true_plant_model
 from robot_sim.sim_params import mismatch_from_params, plant_from_params, run_seed, settle_time
 from topt_planner.iteration_planner import IterationPlanner, safe_start_from_params
 from topt_planner.planner import PlanResult, TimeOptimalPlanner
@@ -59,6 +62,17 @@ def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: d
         identified=dict(identified or {}))
 
 
+def oracle_correction(scenario: Scenario, samples: int = 4001) -> PathCorrection | None:
+    """The plant's torque ripple along the path as an exact additive torque (the oracle models
+    it; it does not model the Stribeck excess, see ``robot_path.true_plant``). None: no ripple."""
+    robot, path = scenario.robot, scenario.path
+    load = joint_load(mismatch_from_params(scenario.params, robot.dof), robot.dof)
+    if not load.ripple_amplitude.any():
+        return None
+    s = np.linspace(0.0, 1.0, samples)
+    return PathCorrection(s, ripple_torque(load, path.q(s)), robot.joint_names)
+
+
 def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
     """Plan with the true plant's model and execute that on the plant."""
     p = scenario.params
@@ -66,7 +80,7 @@ def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
     true_robot = true_plant_model(str(scenario.robot.description), p.get("robot.limits") or None,
                                   mismatch)
     planner = TimeOptimalPlanner(true_robot, scenario.path, planner_settings_from_params(p))
-    res = planner.plan(None)
+    res = planner.plan(oracle_correction(scenario))
     if not res.ok:
         return OracleRecord(float("nan"), float("nan")), None
     ref = JointReference.from_samples(scenario.robot.joint_names, res.trajectory)

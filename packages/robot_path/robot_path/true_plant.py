@@ -19,6 +19,19 @@ What MuJoCo does with these joint attributes (MuJoCo 4.0.1):
   joint while the other forces stay below f, so ``f * sign(qd)`` is wrong there.
   ``test_true_plant.py`` measures how close the model friction is to the plant's in motion.
 
+Mismatch no parametric model of the hybrid learner captures (so that alpha keeps real work):
+
+- ``link_mass_scale`` (per joint's link): factor on the mass and inertia of the bodies moved
+  directly by joint j (the body with joint j and its joint-less descendants), on top of
+  ``mass_scale``. In the MJCF, so the oracle's model has it exactly.
+- Stribeck friction: static friction ``stribeck_static`` (N m, >= frictionloss) falling to the
+  Coulomb level over ``stribeck_velocity`` (rad/s): MuJoCo has no such law, so the plant applies
+  the excess ``-(f_s - f_c) exp(-(qd / v_s)^2) sign(qd)`` as a joint torque every step
+  (:func:`joint_load`). The oracle does not model it.
+- Torque ripple ``ripple_amplitude`` (N m) with period ``ripple_period`` (rad) in joint position:
+  the plant applies ``-A sin(2 pi q / P)`` every step. A function of q, hence of s on the path:
+  the oracle models it exactly as an additive torque along the path (:func:`ripple_torque`).
+
 Units: kg, m, kg m^2, N m s/rad (damping), N m (frictionloss), kg m^2 (armature, reflected
 rotor inertia added to the joint's diagonal of the mass matrix).
 
@@ -66,6 +79,12 @@ class PlantMismatch:
         armature: rotor inertia added to each joint, kg m^2, shape ``(n,)``.
         mass_scale: factor on every link mass and inertia (e.g. 1.05 for a 5 % datasheet error).
         payload_body: body the payload is attached to.
+        link_mass_scale: ``(n,)`` factor on the link of each joint (empty: ones).
+        stribeck_static: ``(n,)`` static friction, N m (empty or 0: no Stribeck effect; else
+            >= frictionloss).
+        stribeck_velocity: ``(n,)`` Stribeck velocity, rad/s (> 0 where stribeck_static > 0).
+        ripple_amplitude: ``(n,)`` torque ripple amplitude, N m.
+        ripple_period: ``(n,)`` ripple period in joint position, rad (> 0 where the amplitude is).
 
     Empty arrays mean zeros (``payload_com``/``payload_inertia`` of size 0 mean ``(0, 0, 0)``).
     """
@@ -78,6 +97,11 @@ class PlantMismatch:
     armature: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mass_scale: float = 1.0
     payload_body: str = "tool0"
+    link_mass_scale: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stribeck_static: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stribeck_velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ripple_amplitude: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ripple_period: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         mass = float(self.payload_mass)
@@ -113,11 +137,20 @@ class PlantMismatch:
             if arr.size:
                 sizes.add(arr.size)
             object.__setattr__(self, key, arr)
+        for key in _EXTRA_KEYS:
+            arr = _vector(key, getattr(self, key))
+            bad = arr <= 0 if key == "link_mass_scale" else arr < 0
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                rel = ">" if key == "link_mass_scale" else ">="
+                raise PlantMismatchError(f"{key}[{i}] must be {rel} 0, got {arr[i]}")
+            if arr.size:
+                sizes.add(arr.size)
+            object.__setattr__(self, key, arr)
         if len(sizes) > 1:
-            raise PlantMismatchError(
-                f"damping, frictionloss and armature have different sizes "
-                f"{[getattr(self, k).size for k in ('damping', 'frictionloss', 'armature')]}"
-            )
+            keys = ("damping", "frictionloss", "armature", *_EXTRA_KEYS)
+            raise PlantMismatchError(f"the per-joint plant arrays have different sizes "
+                                     f"{[getattr(self, k).size for k in keys]}")
 
     def joint_arrays(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(damping, frictionloss, armature)`` as ``(n,)`` arrays (empty -> zeros)."""
@@ -133,6 +166,72 @@ class PlantMismatch:
         return out[0], out[1], out[2]
 
 
+_EXTRA_KEYS = ("link_mass_scale", "stribeck_static", "stribeck_velocity", "ripple_amplitude",
+               "ripple_period")
+
+
+def _joint_array(arr: np.ndarray, n: int, fill: float, key: str) -> np.ndarray:
+    if arr.size == 0:
+        return np.full(n, fill)
+    if arr.size == 1:
+        return np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise PlantMismatchError(f"{key} has {arr.size} entries but the robot has {n} joints")
+    return arr.copy()
+
+
+@dataclass(frozen=True)
+class JointLoad:
+    """Joint torques the plant adds beyond MuJoCo's joint model (Stribeck excess and ripple).
+
+    :meth:`__call__` gives the *load* torque (N m) the motors must overcome at ``q`` rad,
+    ``qd`` rad/s: ``(f_s - f_c) exp(-(qd/v_s)^2) sign(qd) + A sin(2 pi q / P)``; the plant
+    applies ``tau - load``.
+    """
+
+    stribeck_excess: np.ndarray
+    stribeck_velocity: np.ndarray
+    ripple_amplitude: np.ndarray
+    ripple_period: np.ndarray
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        out = ripple_torque(self, q)
+        if self.stribeck_excess.any():
+            out = out + self.stribeck_excess * np.exp(
+                -(qd / self.stribeck_velocity) ** 2) * np.sign(qd)
+        return out
+
+    @property
+    def active(self) -> bool:
+        return bool(self.stribeck_excess.any() or self.ripple_amplitude.any())
+
+
+def ripple_torque(load: JointLoad, q: np.ndarray) -> np.ndarray:
+    """Ripple load ``A sin(2 pi q / P)`` (N m) at positions ``q`` (rad, ``(..., n)``)."""
+    return load.ripple_amplitude * np.sin(2.0 * np.pi * np.asarray(q, float) / load.ripple_period)
+
+
+def joint_load(mismatch: PlantMismatch, n: int) -> JointLoad:
+    """The :class:`JointLoad` of ``mismatch`` for ``n`` joints (checks the Stribeck/ripple
+    values)."""
+    _, fc, _ = mismatch.joint_arrays(n)
+    fs = _joint_array(mismatch.stribeck_static, n, 0.0, "stribeck_static")
+    vs = _joint_array(mismatch.stribeck_velocity, n, 1.0, "stribeck_velocity")
+    amp = _joint_array(mismatch.ripple_amplitude, n, 0.0, "ripple_amplitude")
+    per = _joint_array(mismatch.ripple_period, n, 1.0, "ripple_period")
+    on = fs > 0
+    if (fs[on] < fc[on]).any():
+        j = int(np.flatnonzero(on & (fs < fc))[0])
+        raise PlantMismatchError(f"stribeck_static[{j}] = {fs[j]} N m is below the Coulomb "
+                                 f"level frictionloss[{j}] = {fc[j]} N m")
+    if (vs[on] <= 0).any():
+        raise PlantMismatchError("stribeck_velocity must be > 0 rad/s where stribeck_static > 0")
+    if (per[amp > 0] <= 0).any():
+        raise PlantMismatchError("ripple_period must be > 0 rad where ripple_amplitude > 0")
+    return JointLoad(np.where(on, fs - fc, 0.0), np.where(vs > 0, vs, 1.0), amp,
+                     np.where(per > 0, per, 1.0))
+
+
 def mismatch_from_dict(data: dict, joint_names: tuple[str, ...]) -> PlantMismatch:
     """Build a :class:`PlantMismatch` from parsed YAML.
 
@@ -143,13 +242,13 @@ def mismatch_from_dict(data: dict, joint_names: tuple[str, ...]) -> PlantMismatc
     if not isinstance(data, dict):
         raise PlantMismatchError("plant mismatch must be a mapping")
     known = {"payload_mass", "payload_com", "payload_inertia", "damping", "frictionloss",
-             "armature", "mass_scale", "payload_body"}
+             "armature", "mass_scale", "payload_body", *_EXTRA_KEYS}
     unknown = sorted(set(data) - known)
     if unknown:
         raise PlantMismatchError(f"unknown plant mismatch keys {unknown} (known: {sorted(known)})")
     kwargs = dict(data)
     n = len(joint_names)
-    for key in ("damping", "frictionloss", "armature"):
+    for key in ("damping", "frictionloss", "armature", *_EXTRA_KEYS):
         value = data.get(key)
         if value is None:
             continue
@@ -195,11 +294,16 @@ def make_plant_xml(description: str | Path, mismatch: PlantMismatch) -> str:
         )
     damping, frictionloss, armature = mismatch.joint_arrays(len(joints))
 
-    scale = mismatch.mass_scale
+    link_scale = _joint_array(mismatch.link_mass_scale, len(joints), 1.0, "link_mass_scale")
     for body in spec.bodies:
         bid = body.id
         if bid <= 0 or model.body_mass[bid] <= 0:
             continue
+        owner = bid  # the body whose joint moves this one (itself or a joint-less ancestor)
+        while owner > 0 and model.body_jntnum[owner] == 0:
+            owner = int(model.body_parentid[owner])
+        scale = mismatch.mass_scale * (link_scale[int(model.body_jntadr[owner])]
+                                       if owner > 0 else 1.0)
         body.explicitinertial = True
         body.mass = scale * float(model.body_mass[bid])
         body.ipos = model.body_ipos[bid].copy()

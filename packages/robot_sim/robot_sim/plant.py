@@ -25,6 +25,7 @@ from robot_path.jtc_interpolation import interpolate_effort, interpolate_referen
 from robot_path.limits import JointLimits
 from robot_path.measured_run import MeasuredRun
 from robot_path.reference import JointReference, validate_reference
+from robot_path.true_plant import JointLoad
 
 from robot_sim.controller import ControllerGains, pd_feedforward, saturate, saturated_rows
 from robot_sim.noise import MeasurementNoise
@@ -62,6 +63,9 @@ class MujocoPlant:
         gains: PD gains ``(n,)``.
         noise: measurement noise (None: noise-free).
         dt: controller period = MuJoCo timestep, s.
+        load: joint load torques beyond MuJoCo's joint model (Stribeck excess, ripple;
+            ``robot_path.true_plant.joint_load``): the plant applies ``tau - load(q, qd)`` at
+            the true state every step (deterministic). None: none.
     """
 
     def __init__(
@@ -71,6 +75,7 @@ class MujocoPlant:
         gains: ControllerGains,
         noise: MeasurementNoise | None = None,
         dt: float = 0.001,
+        load: JointLoad | None = None,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise PlantError(f"controller period dt must be finite and > 0, got {dt}")
@@ -101,6 +106,7 @@ class MujocoPlant:
         self.noise = noise if noise is not None else MeasurementNoise()
         self.noise.draw(np.random.default_rng(0), 1, n)  # checks per-joint sizes now
         self.dt = float(dt)
+        self.load = load if load is not None and load.active else None
         self._rng = self.noise.generator()
         self._active: Execution | None = None
 
@@ -206,12 +212,15 @@ class Execution:
         q_r, qd_r, tau_ff, tau_cmd, tau_app = (self.q_r, self.qd_r, self.tau_ff, self.tau_cmd,
                                                self.tau_applied)
         step = mujoco.mj_step
+        load = plant.load
         for k in range(k0, k1):
             qm = np.add(qpos, nq[k], out=q_m[k])
             qdm = np.add(qvel, nqd[k], out=qd_m[k])
             u = pd_feedforward(tau_ff[k], q_r[k], qd_r[k], qm, qdm, kp, kd)
             tau_cmd[k] = u
             qfrc[:] = saturate(u, lo, hi, out=tau_app[k])
+            if load is not None:
+                qfrc[:] -= load(qpos, qvel)
             step(m, d)
         if k1 > k0 and not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
             self._failed = True

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from robot_path.params import ParamSpec, controller_period, get, vector
 from robot_path.robot_model import RobotModel
-from robot_path.true_plant import PlantMismatch, make_plant_xml
+from robot_path.true_plant import PlantMismatch, joint_load, make_plant_xml
 
 from robot_sim.controller import ControllerGains
 from robot_sim.noise import MeasurementNoise
@@ -28,6 +28,15 @@ SIM_PARAMS = (
     ParamSpec("plant.frictionloss", [0.0], "joint dry friction, N m (per joint or one value)"),
     ParamSpec("plant.armature", [0.0], "joint rotor inertia, kg m^2 (per joint or one value)"),
     ParamSpec("plant.mass_scale", 1.0, "factor on every link mass and inertia of the plant"),
+    ParamSpec("plant.link_mass_scale", [1.0],
+              "factor on the mass and inertia of each joint's link (per joint or one value)"),
+    ParamSpec("plant.stribeck_static", [0.0],
+              "static friction, N m, >= frictionloss (0: no Stribeck effect; per joint or one)"),
+    ParamSpec("plant.stribeck_velocity", [0.05],
+              "Stribeck velocity, rad/s (per joint or one value)"),
+    ParamSpec("plant.ripple_amplitude", [0.0],
+              "position-dependent torque ripple amplitude, N m (per joint or one value)"),
+    ParamSpec("plant.ripple_period", [1.0], "torque ripple period in joint position, rad"),
     ParamSpec("controller.kp", [400.0], "PD position gains, N m/rad (per joint or one value)"),
     ParamSpec("controller.kd", [40.0], "PD velocity gains, N m s/rad (per joint or one value)"),
     ParamSpec("sim.noise_q_std", 0.0, "position measurement noise std, rad"),
@@ -49,6 +58,11 @@ def mismatch_from_params(params: dict[str, Any], n: int) -> PlantMismatch:
         armature=vector(params, spec["plant.armature"], n, 0.0),
         mass_scale=float(get(params, spec["plant.mass_scale"])),
         payload_body=str(get(params, spec["plant.payload_body"])),
+        link_mass_scale=vector(params, spec["plant.link_mass_scale"], n, 1.0),
+        stribeck_static=vector(params, spec["plant.stribeck_static"], n, 0.0),
+        stribeck_velocity=vector(params, spec["plant.stribeck_velocity"], n, 0.05),
+        ripple_amplitude=vector(params, spec["plant.ripple_amplitude"], n, 0.0),
+        ripple_period=vector(params, spec["plant.ripple_period"], n, 1.0),
     )
 
 
@@ -78,7 +92,8 @@ def plant_from_params(params: dict[str, Any], robot: RobotModel) -> MujocoPlant:
     mismatch = mismatch_from_params(params, robot.dof)
     xml = make_plant_xml(robot.description, mismatch)
     return MujocoPlant(xml, robot.limits, gains_from_params(params, robot.dof),
-                       noise_from_params(params, 0), controller_period(params))
+                       noise_from_params(params, 0), controller_period(params),
+                       load=joint_load(mismatch, robot.dof))
 
 
 def run_seed(params: dict[str, Any], run_index: int) -> int:
