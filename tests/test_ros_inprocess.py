@@ -4,9 +4,11 @@
 over real DDS; the runner's own monitor node collects the per-iteration figures from
 ``/diagnostics``. Checked: the loop converges (tracking error, torque ratio, duration towards the
 oracle T*) and every ROS figure equals the offline mode's on the same scenario and seed: the nodes
-(messages, stamps, joint-state assembly) add no error (issue 4, item 5). Also: with
-``sim.wait_for_subscribers`` the simulator's clock waits for its consumers (the runner uses it so
-that slow DDS discovery cannot make a node miss the first run).
+(messages, stamps, joint-state assembly) add no error (issue 4, item 5), in both learner modes
+(``alpha``, the paper's, and ``hybrid``: identified parameters travel on
+``ilc/identified_parameters`` and the planner waits for them; the identified figures agree too).
+Also: with ``sim.wait_for_subscribers`` the simulator's clock waits for its consumers (the runner
+uses it so that slow DDS discovery cannot make a node miss the first run).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from robot_sim.sim_node import SimNode
 from sensor_msgs.msg import JointState
 from topt_planner.planner_node import PlannerNode
 
-DOMAIN_ID = 80
+DOMAIN_ID = {"alpha": 80, "hybrid": 81}
 GATE_DOMAIN_ID = 83
 ITERATIONS = 4
 #: Figures compared with the offline mode (plan_time_s is wall time and differs).
@@ -38,18 +40,21 @@ FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "ma
 RTOL = 1e-6
 
 
-@pytest.fixture(scope="module")
-def offline():
-    """The offline mode on the same scenario (with the oracle T*)."""
-    return run_offline(load_scenario("planar2_payload"), ITERATIONS)
+def offline(mode: str):
+    """The offline mode on the same scenario and learner mode (with the oracle T*)."""
+    scenario = load_scenario("planar2_payload")
+    scenario.params["learner.mode"] = mode
+    return run_offline(scenario, ITERATIONS)
 
 
-def test_three_nodes_in_one_executor_learn_like_the_offline_mode(ros, planar2_file, offline):
-    h = ros(DOMAIN_ID, planar2_file)
+@pytest.mark.parametrize("mode", ["alpha", "hybrid"])
+def test_three_nodes_in_one_executor_learn_like_the_offline_mode(ros, planar2_file, mode):
+    h = ros(DOMAIN_ID[mode], planar2_file)
+    overrides = [*h.sim_time_on(), Parameter("learner.mode", Parameter.Type.STRING, mode)]
     monitor = h.add(Monitor(context=h.context))
     sim = h.add(SimNode(context=h.context))
-    learner = h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
-    planner = h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
+    learner = h.add(LearnerNode(context=h.context, parameter_overrides=overrides))
+    planner = h.add(PlannerNode(context=h.context, parameter_overrides=overrides))
     h.start()
 
     records = []
@@ -69,18 +74,34 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(ros, planar2_fi
     assert not monitor.collector.warnings, monitor.collector.warnings
 
     ros_recs = records[:ITERATIONS]
-    off_recs = offline.summary.iterations
+    off = offline(mode)
+    off_recs = off.summary.iterations
     assert len(off_recs) == ITERATIONS
     for r, o in zip(ros_recs, off_recs):
         for f in FIGURES:
             a, b = getattr(r, f), getattr(o, f)
             assert math.isclose(a, b, rel_tol=RTOL, abs_tol=1e-12), \
                 f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"
+        assert r.identified.keys() == o.identified.keys()
+        assert bool(r.identified) == (mode == "hybrid")
+        for k, b in o.identified.items():
+            assert math.isclose(r.identified[k], b, rel_tol=RTOL, abs_tol=1e-9), \
+                f"iteration {r.iteration} identified {k}: ROS {r.identified[k]!r} vs {b!r}"
+    if mode == "hybrid":
+        assert planner.identified and max(planner.identified) == ITERATIONS - 1
+        first, later = ros_recs[0], ros_recs[1:]
+        t_star = off.summary.oracle.duration_s
+        assert first.saturated_fraction > 0.1  # iteration 0: the nominal model
+        for r in later:  # feasible from iteration 1, within 0.5 % of T*
+            assert r.max_torque_ratio <= 1.0 and r.saturated_fraction == 0.0, r
+            assert abs(r.duration_s / t_star - 1.0) < 0.005, (r.duration_s, t_star)
+            assert r.rms_tracking_error_rad < first.rms_tracking_error_rad / 10
+        return
 
     # Convergence (thresholds from what the offline mode reaches on this scenario: error / 70,
     # torque ratio 4.5 -> 0.99, duration within 0.1 % of T*).
     first, last = ros_recs[0], ros_recs[-1]
-    t_star = offline.summary.oracle.duration_s
+    t_star = off.summary.oracle.duration_s
     assert last.rms_tracking_error_rad < first.rms_tracking_error_rad / 20
     assert last.max_tracking_error_rad < first.max_tracking_error_rad / 20
     ratios = [r.max_torque_ratio for r in ros_recs]

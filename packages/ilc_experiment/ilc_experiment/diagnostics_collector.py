@@ -2,7 +2,8 @@
 
 Each iteration's figures come from three nodes: the planner (``topt_planner: plan``: duration_s,
 plan_time_s), the simulator (``robot_sim: run``: tracking errors, torque ratio, saturation) and
-the learner (``ilc_learner: correction``: dtau_norm, alpha_norm), each keyed by ``iteration``.
+the learner (``ilc_learner: correction``: dtau_norm, alpha_norm and, in hybrid mode, the
+identified parameters as ``id.<name>``), each keyed by ``iteration``.
 The same collector serves the live runner and the report rebuilt from recorded MCAP files.
 """
 
@@ -31,7 +32,7 @@ ERROR = 2
 class DiagnosticsCollector:
     """Feed it statuses with :meth:`add`; completed iterations come out of :meth:`pop_completed`."""
 
-    partial: dict[int, dict[str, float]] = field(default_factory=dict)
+    partial: dict[int, dict] = field(default_factory=dict)
     sources: dict[int, set[str]] = field(default_factory=dict)
     completed: list[IterationRecord] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
@@ -55,6 +56,10 @@ class DiagnosticsCollector:
         try:
             it = int(values["iteration"])
             figures = {k: float(values[k]) for k in _FIELDS[name]}
+            if name == LEARNER:
+                identified = {k[3:]: float(v) for k, v in values.items() if k.startswith("id.")}
+                if identified:
+                    figures["identified"] = identified
         except (KeyError, ValueError):
             self.warnings.append(f"{name}: report without the expected figures: {message}")
             return

@@ -4,14 +4,15 @@ From the same filtered samples the learner uses (``q, qd, qdd`` of the zero-phas
 mismatch ``dtau = tau_m - T_nominal``, N m), the mismatch is modelled as linear in
 ``theta = (phi, f_c, f_v, i_a)``::
 
-    dtau_k = Y_p(q_k, qd_k, qdd_k) phi + diag(sign qd_k) f_c + diag(qd_k) f_v + diag(qdd_k) i_a
+    dtau_k = Y_p(q_k, qd_k, qdd_k) phi + diag(sgn qd_k) f_c + diag(qd_k) f_v + diag(qdd_k) i_a
 
 ``Y_p`` (``(n, 10)``) is pinocchio's joint torque regressor (``computeJointTorqueRegressor``)
 restricted to the 10 columns of the joint that carries the payload body, so ``phi`` are the
 payload's inertial parameters in that joint's frame (converted to the payload body frame for the
 :class:`~robot_path.parametric.ParametricCorrection`); ``f_c`` Coulomb friction N m, ``f_v``
 viscous friction N m s/rad, ``i_a`` armature kg m^2, per joint. Each joint's rows are divided by
-its torque limit (so that a wrist counts as much as the shoulder).
+its torque limit (so that a wrist counts as much as the shoulder). ``sgn`` is the sign smoothed
+over :data:`COULOMB_VELOCITY` (``tanh(qd / 0.01 rad/s)``).
 
 **Regularized least squares over all runs so far.** The normal equations of every run are
 accumulated (``A'A``, ``A'b``), and ``theta`` minimizes
@@ -23,10 +24,12 @@ accumulated (``A'A``, ``A'b``), and ``theta`` minimizes
 
 **Physical consistency.** When the unconstrained minimizer has a pseudo-inertia that is not
 positive semidefinite or a negative friction/armature, the same quadratic is minimized under the
-constraints: with ``H = A'A + reg = L L'`` the objective is ``||L' theta - L^-1 A'b||^2``, solved
-by ``scipy.optimize.least_squares`` (trust-region reflective) over ``J = U U'`` (``U`` upper
-triangular with a positive diagonal: 10 free numbers, every such J is PSD) and bounds >= 0 on
-the joint parameters, started from the eigenvalue-clipped unconstrained solution.
+constraints (a convex problem: a quadratic over the 4x4 PSD cone and the nonnegative orthant),
+solved by a small primal barrier (interior-point) method with Newton steps
+(:meth:`ParametricIdentifier._constrained`), started from the eigenvalue-clipped unconstrained
+solution. It is exact to ~1e-13 of the objective's scale, deterministic and takes milliseconds
+(scipy's general solvers were tried first: seconds per solve, and 1e-4 run-to-run differences
+on an optimum at the cone's boundary).
 """
 
 from __future__ import annotations
@@ -41,12 +44,14 @@ from robot_path.parametric import (
     transform_phi,
 )
 from robot_path.robot_model import RobotModel
-from scipy.linalg import cho_factor, cho_solve, solve_triangular
-from scipy.optimize import least_squares
+from scipy.linalg import cho_factor, cho_solve
 
-#: Relative size of the smallest pseudo-inertia eigenvalue after clipping (start point only).
-_CLIP = 1e-9
-_LOG_BOUND = 40.0
+#: Relative size of the smallest eigenvalue / joint parameter of the barrier's start point.
+_START = 1e-3
+#: Velocity (rad/s) of the smoothed sign in the Coulomb column: samples at rest (filtered noise
+#: of ~1e-5 rad/s) then carry no Coulomb torque of random sign, and the estimate does not jump
+#: when a near-zero velocity changes sign by rounding.
+COULOMB_VELOCITY = 1e-2
 
 
 class ParametricIdentifier:
@@ -89,7 +94,7 @@ class ParametricIdentifier:
             out[i, :, :10] = pin.computeJointTorqueRegressor(m, d, q[i], qd[i], qdd[i])[
                 :, c0:c0 + 10]
         idx = np.arange(n)
-        out[:, idx, 10 + idx] = np.sign(qd)
+        out[:, idx, 10 + idx] = np.tanh(qd / COULOMB_VELOCITY)
         out[:, idx, 10 + n + idx] = qd
         out[:, idx, 10 + 2 * n + idx] = qdd
         return out
@@ -126,31 +131,62 @@ class ParametricIdentifier:
                                     joint[:n], joint[n:2 * n], joint[2 * n:], int(iteration))
 
     def _constrained(self, h: np.ndarray, theta0: np.ndarray) -> np.ndarray:
-        low = np.linalg.cholesky(h)
-        target = solve_triangular(low, self.atb, lower=True)
+        """min 0.5 theta' h theta - atb' theta s.t. J(phi) PSD, joint parameters >= 0, by a
+        small primal barrier method: Newton steps on the objective
+        ``- mu (logdet J + sum log joint)`` for mu falling by 10 per stage (exact to ~1e-12 of
+        the objective's scale; a few ms)."""
+        g = self.atb
+        basis = np.array([phi_to_pseudo(e) for e in np.eye(10)])  # J = sum phi_k E_k
+        nj = self.n_params - 10
         phi0, joint0 = self._split(theta0)
-        j0 = phi_to_pseudo(phi0)
-        w, v = np.linalg.eigh(j0)
-        w = np.maximum(w, _CLIP * max(1.0, float(np.abs(w).max())))
-        u0 = _upper_cholesky(v @ np.diag(w) @ v.T)
-        iu = np.triu_indices(4, 1)
-        x0 = np.concatenate([np.log(np.diag(u0)), u0[iu], np.maximum(joint0, 0.0)])
-        # log of U's diagonal bounded so that exp() stays finite (mass up to e^20 kg)
-        x0[:4] = np.clip(x0[:4], -_LOG_BOUND, 10.0)
-        lo = np.concatenate([np.full(4, -_LOG_BOUND), np.full(6, -np.inf), np.zeros(joint0.size)])
-        hi = np.concatenate([np.full(4, 10.0), np.full(6 + joint0.size, np.inf)])
+        w, v = np.linalg.eigh(phi_to_pseudo(phi0))
+        floor = _START * max(float(np.abs(w).max()), 1e-12)
+        phi = pseudo_to_phi(v @ np.diag(np.maximum(w, floor)) @ v.T)
+        joint = np.maximum(joint0, _START * max(float(np.abs(joint0).max()), 1e-12))
+        theta = np.concatenate([phi, joint])
+        scale = max(abs(float(g @ theta0)), 1e-300)
+        nu = 4 + nj  # barrier parameter: the duality gap is nu * mu
 
-        def theta_of(x: np.ndarray) -> np.ndarray:
-            u = np.diag(np.exp(x[:4]))
-            u[iu] = x[4:10]
-            return np.concatenate([pseudo_to_phi(u @ u.T), x[10:]])
+        def barrier(th: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+            j = phi_to_pseudo(th[:10])
+            try:
+                c = np.linalg.cholesky(j)
+            except np.linalg.LinAlgError:
+                return None
+            if (th[10:] <= 0).any():
+                return None
+            ji = np.linalg.inv(j)
+            a = np.einsum("ij,kji->k", ji, basis)  # tr(J^-1 E_k)
+            m = ji @ basis  # J^-1 E_k
+            hb = np.zeros((self.n_params, self.n_params))
+            hb[:10, :10] = np.einsum("kij,lji->kl", m, m)
+            hb[10:, 10:] = np.diag(1.0 / th[10:] ** 2)
+            grad = np.concatenate([a, 1.0 / th[10:]])
+            value = 2.0 * np.log(np.diag(c)).sum() + np.log(th[10:]).sum()
+            return value, grad, hb
 
-        def residual(x: np.ndarray) -> np.ndarray:
-            return low.T @ theta_of(x) - target
+        def objective(th: np.ndarray, mu: float) -> float | None:
+            b = barrier(th)
+            return None if b is None else 0.5 * th @ h @ th - g @ th - mu * b[0]
 
-        sol = least_squares(residual, x0, bounds=(lo, hi), method="trf",
-                            x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
-        return theta_of(sol.x)
+        mu = scale / nu
+        while nu * mu > 1e-13 * scale:
+            for _ in range(50):
+                _, grad_b, hess_b = barrier(theta)
+                grad = h @ theta - g - mu * grad_b
+                step = -np.linalg.solve(h + mu * hess_b, grad)
+                decrement = -float(grad @ step)
+                if decrement < 1e-15 * scale:
+                    break
+                f0, t = objective(theta, mu), 1.0
+                while t > 1e-12:
+                    f1 = objective(theta + t * step, mu)
+                    if f1 is not None and f1 <= f0 - 0.25 * t * decrement:
+                        break
+                    t *= 0.5
+                theta = theta + t * step
+            mu *= 0.1
+        return theta
 
     def predict(self, correction: ParametricCorrection, q: np.ndarray, qd: np.ndarray,
                 qdd: np.ndarray) -> np.ndarray:
@@ -160,9 +196,3 @@ class ParametricIdentifier:
                                 correction.armature])
         return self.regressor(q, qd, qdd) @ theta
 
-
-def _upper_cholesky(j: np.ndarray) -> np.ndarray:
-    """Upper-triangular U with J = U U' (J positive definite)."""
-    p = np.eye(4)[::-1]
-    low = np.linalg.cholesky(p @ j @ p)
-    return p @ low @ p

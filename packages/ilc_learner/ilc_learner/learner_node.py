@@ -11,7 +11,9 @@ are kept in a rolling buffer, so a reference that arrives after its first sample
 or one that does not reach the reference end within ``learner.run_timeout`` (wall s after its
 expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned
 correction is published on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, see
-``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration.
+``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration. In
+``learner.mode: hybrid`` the identified parameters are published first on
+``ilc/identified_parameters`` (same ``data_offset``), and the diagnostics carry them (``id.*``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
     msg_to_reference,
+    parametric_to_msg,
     time_to_seconds,
 )
 from ilc_ros_common.node_main import run_node
@@ -34,6 +37,8 @@ from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
+    IDENTIFIED_QOS,
+    IDENTIFIED_TOPIC,
     JOINT_STATES_QOS,
     JOINT_STATES_TOPIC,
     TRAJECTORY_QOS,
@@ -104,6 +109,8 @@ class LearnerNode(Node):
         self.references = 0
         self._bad_names_reported = False
         self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
+        self.pub_ident = self.create_publisher(Float64MultiArray, IDENTIFIED_TOPIC,
+                                               IDENTIFIED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS)
@@ -184,8 +191,13 @@ class LearnerNode(Node):
                   "alpha_norm": result.alpha_norm, "samples_used": d.samples_used,
                   "alpha_change_norm": d.alpha_change_norm,
                   "reference_duration_s": d.reference_duration_s}
+        if result.parametric is not None:
+            values["residual_norm"] = result.residual_norm
+            values.update({f"id.{k}": v for k, v in result.parametric.figures().items()})
         self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, "ilc_learner: correction",
                                              self.robot.name, "ok", "learned", values))
+        if result.parametric is not None:  # before alpha: the planner re-plans on both
+            self.pub_ident.publish(parametric_to_msg(result.parametric))
         self.pub_corr.publish(correction_to_msg(result.correction))
         self.get_logger().info(f"iteration {p.iteration}: learned alpha from {d.samples_used} "
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "

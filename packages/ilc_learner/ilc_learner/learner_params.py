@@ -20,7 +20,7 @@ LEARNER_PARAMS = (
     ParamSpec("learner.cutoff_hz", 20.0, "zero-phase low-pass cutoff for differentiating q, Hz"),
     ParamSpec("learner.grid_samples", 201, "path samples M of alpha"),
     *MODE_PARAMS,
-    ParamSpec("learner.id_regularization", 1e-6,
+    ParamSpec("learner.id_regularization", 1e-4,
               "hybrid: ridge weight of the identification, relative to mean(diag(A'A))"),
 )
 

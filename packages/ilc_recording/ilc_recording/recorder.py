@@ -80,6 +80,8 @@ from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
+    IDENTIFIED_QOS,
+    IDENTIFIED_TOPIC,
     JOINT_STATES_QOS,
     JOINT_STATES_TOPIC,
     TRAJECTORY_QOS,
@@ -122,6 +124,8 @@ DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, qos_from_profile(JOINT_STATES_QOS)),
     TopicSpec(CORRECTION_TOPIC, "std_msgs/msg/Float64MultiArray",
               qos_from_profile(CORRECTION_QOS)),
+    TopicSpec(IDENTIFIED_TOPIC, "std_msgs/msg/Float64MultiArray",
+              qos_from_profile(IDENTIFIED_QOS)),
     TopicSpec(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, qos_from_profile(DIAGNOSTICS_QOS)),
     TopicSpec(CLOCK_TOPIC, CLOCK_TYPE, CLOCK_QOS),
 )

@@ -11,6 +11,12 @@ Contract (DESIGN.md section 3):
   ``"s,<joint_1>,...,<joint_n>"``, size n+1; column 0 is the path coordinate s in [0, 1], the
   others alpha in N m); ``data_offset`` = learning iteration the correction was computed from
   (the run it is tied to). Row-major data, ``M * (n + 1)`` values.
+* identified parameters (hybrid mode): ``std_msgs/Float64MultiArray`` with one dimension whose
+  label lists the entries (``"<body>:m,<body>:mcx,...,<body>:izz,coulomb:<joint_1>,...,
+  viscous:<joint_1>,...,armature:<joint_1>,..."``, size 10 + 3n): the payload's dynamic
+  parameters in the payload body frame (kg, kg m, kg m^2 about the body origin), then the extra
+  Coulomb (N m), viscous (N m s/rad) friction and armature (kg m^2) per joint;
+  ``data_offset`` = the iteration (run) they were identified after.
 * ``diagnostic_msgs/DiagnosticArray``: one DiagnosticStatus per report, figures as key/values.
 """
 
@@ -21,6 +27,7 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from robot_path.parametric import ParametricCorrection, ParametricError
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference, ReferenceError
 from sensor_msgs.msg import JointState
@@ -139,6 +146,31 @@ def msg_to_correction(msg: Float64MultiArray) -> PathCorrection:
         raise CorrectionError(f"model correction holds {data.size} values, layout says {m}x{w}")
     table = data.reshape(m, w)
     return PathCorrection(table[:, 0], table[:, 1:], tuple(cols[1:]), int(msg.layout.data_offset))
+
+
+def parametric_to_msg(corr: ParametricCorrection) -> Float64MultiArray:
+    """Float64MultiArray of identified parameters (layout in the module docstring)."""
+    values = corr.vector()
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=",".join(corr.labels()), size=values.size,
+                                          stride=values.size)]
+    msg.layout.data_offset = max(int(corr.iteration), 0)
+    msg.data = values.tolist()
+    return msg
+
+
+def msg_to_parametric(msg: Float64MultiArray) -> ParametricCorrection:
+    """ParametricCorrection of a Float64MultiArray; raises ParametricError on a bad layout."""
+    dims = msg.layout.dim
+    if len(dims) != 1:
+        raise ParametricError(f"identified parameters need a 1-D layout, got {len(dims)} "
+                              "dimensions")
+    labels = dims[0].label.split(",")
+    data = np.asarray(msg.data, dtype=float)
+    if dims[0].size != data.size:
+        raise ParametricError(f"identified parameters hold {data.size} values, layout says "
+                              f"{dims[0].size}")
+    return ParametricCorrection.from_labels(labels, data, int(msg.layout.data_offset))
 
 
 LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,

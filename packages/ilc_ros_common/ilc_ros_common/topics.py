@@ -12,6 +12,7 @@ from rclpy.qos import (
 TRAJECTORY_TOPIC = "joint_trajectory_controller/joint_trajectory"
 JOINT_STATES_TOPIC = "joint_states"
 CORRECTION_TOPIC = "ilc/model_correction"
+IDENTIFIED_TOPIC = "ilc/identified_parameters"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
 
@@ -21,6 +22,10 @@ TRAJECTORY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Model correction alpha(s): like the reference.
 CORRECTION_QOS = TRAJECTORY_QOS
+#: Identified parameters (hybrid mode), one message per run: reliable (the planner waits for the
+#: identification of an iteration before it re-plans, so a lost one would stall the loop) and
+#: transient local, depth 1 (a planner or recorder that joins late gets the latest).
+IDENTIFIED_QOS = TRAJECTORY_QOS
 #: Joint states at 1 kHz: reliable with a deep queue, so no sample of a run is dropped.
 JOINT_STATES_QOS = QoSProfile(depth=20000, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE,

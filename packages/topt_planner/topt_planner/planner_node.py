@@ -2,7 +2,10 @@
 
 Plans iteration 0 (alpha = 0) on start, then re-plans on every model correction tied to the
 iteration it last published (``layout.data_offset``); older ones are ignored, newer ones
-rejected. Publishes the
+rejected. In ``learner.mode: hybrid`` it plans with nominal + identified + alpha: it waits
+until the identified parameters of the same iteration (``ilc/identified_parameters``) are in
+as well. With ``experiment.safe_start`` the first iterations use scaled-down limits
+(:mod:`topt_planner.iteration_planner`). Publishes the
 reference on ``joint_trajectory_controller/joint_trajectory`` (reliable, transient local) with
 ``header.stamp`` = start time (now + ``planner.start_delay`` on the node clock, sim time under
 ``use_sim_time``), and a status per solve on ``/diagnostics``. A failed solve or a rejected
@@ -18,6 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     diagnostic_msg,
     msg_to_correction,
+    msg_to_parametric,
     reference_to_msg,
     seconds_to_time,
 )
@@ -28,12 +32,16 @@ from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
+    IDENTIFIED_QOS,
+    IDENTIFIED_TOPIC,
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
 from rclpy.node import Node
+from robot_path.parametric import LEARNER_MODES, MODE_PARAMS, ParametricCorrection, ParametricError
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
+    ParamsError,
     ParamSpec,
     path_from_params,
     robot_from_params,
@@ -44,7 +52,11 @@ from robot_path.reference import JointReference
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from topt_planner.planner import TimeOptimalPlanner
+from topt_planner.iteration_planner import (
+    SAFE_START_PARAMS,
+    IterationPlanner,
+    safe_start_from_params,
+)
 from topt_planner.planner_params import PLANNER_PARAMS, planner_settings_from_params
 
 NODE_PARAMS = (
@@ -63,11 +75,19 @@ class PlannerNode(Node):
         ``parameter_overrides``), for running the node in-process."""
         super().__init__("topt_planner", **node_kwargs)
         self.params: dict[str, Any] = declare_specs(self, ROBOT_PATH_PARAMS, PLANNER_PARAMS,
-                                                    NODE_PARAMS)
+                                                    NODE_PARAMS, MODE_PARAMS, SAFE_START_PARAMS)
         self.robot = robot_from_params(self.params)
         self.path = path_from_params(self.params, self.robot)
-        self.planner = TimeOptimalPlanner(self.robot, self.path,
-                                          planner_settings_from_params(self.params))
+        self.hybrid = self.params["learner.mode"] == "hybrid"
+        if self.params["learner.mode"] not in LEARNER_MODES:
+            raise ParamsError(f"learner.mode must be one of {list(LEARNER_MODES)}, got "
+                              f"'{self.params['learner.mode']}'")
+        self.planner = IterationPlanner(self.robot, self.path,
+                                        planner_settings_from_params(self.params),
+                                        safe_start_from_params(self.params))
+        #: hybrid mode: identified parameters by iteration, and a correction waiting for them
+        self.identified: dict[int, ParametricCorrection] = {}
+        self._waiting = None
         self.start_delay = float(self.params["planner.start_delay"])
         self.min_subscribers = int(self.params["planner.wait_for_subscribers"])
         self.scenario = scenario_name(self.params)
@@ -75,6 +95,8 @@ class PlannerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
                                  CORRECTION_QOS)
+        self.create_subscription(Float64MultiArray, IDENTIFIED_TOPIC, self._on_identified,
+                                 IDENTIFIED_QOS)
         self.iteration = 0
         self._pending, self._pending_time = self._plan(None)
         self._initial_timer = self.create_timer(0.05, self._publish_initial)
@@ -114,6 +136,31 @@ class PlannerNode(Node):
                         f"but the last reference published is iteration {self.iteration}",
                         self.iteration)
             return
+        if self.hybrid and corr.iteration not in self.identified:
+            self._waiting = corr  # planned when its identified parameters arrive
+            return
+        self._replan(corr)
+
+    def _on_identified(self, msg: Float64MultiArray) -> None:
+        try:
+            ident = msg_to_parametric(msg)
+            if tuple(ident.joint_names) != self.robot.joint_names:
+                raise ParametricError(f"joints {list(ident.joint_names)} do not match the "
+                                      f"robot's {list(self.robot.joint_names)}")
+        except ParametricError as e:
+            self._error(f"rejected identified parameters: {e}", self.iteration)
+            return
+        if not self.hybrid:
+            self.get_logger().warn("ignoring identified parameters: learner.mode is not hybrid")
+            return
+        self.identified = {k: v for k, v in self.identified.items() if k >= self.iteration - 1}
+        self.identified[ident.iteration] = ident
+        waiting = self._waiting
+        if waiting is not None and waiting.iteration == ident.iteration:
+            self._waiting = None
+            self._replan(waiting)
+
+    def _replan(self, corr) -> None:
         iteration = corr.iteration + 1
         try:
             result, plan_time = self._plan(corr)
@@ -128,8 +175,10 @@ class PlannerNode(Node):
 
     def _plan(self, corr):
         """Plan and measure the wall time of the call (s), as the offline mode does."""
+        iteration = 0 if corr is None else corr.iteration + 1
+        ident = None if corr is None or not self.hybrid else self.identified[corr.iteration]
         t0 = time.perf_counter()
-        result = self.planner.plan(corr)
+        result = self.planner.plan(iteration, corr, ident)
         return result, time.perf_counter() - t0
 
     def _publish(self, result, iteration: int) -> None:
