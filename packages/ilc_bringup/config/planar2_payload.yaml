@@ -47,5 +47,5 @@
     experiment:
       iterations: 5
       safe_start: false
-      safe_start_effort: [0.5, 0.85]
-      safe_start_velocity: [0.2, 0.85]
+      safe_start_effort: [0.8, 0.9]      # fraction of the torque limits, iterations 0, 1
+      safe_start_velocity: [0.25, 0.85]  # fraction of the velocity and acceleration limits

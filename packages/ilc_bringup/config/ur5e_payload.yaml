@@ -55,5 +55,5 @@
     experiment:
       iterations: 6
       safe_start: false             # true: slow first runs at a fraction of the limits
-      safe_start_effort: [0.5, 0.85]
-      safe_start_velocity: [0.2, 0.85]
+      safe_start_effort: [0.5, 0.85]     # fraction of the torque limits, iterations 0, 1
+      safe_start_velocity: [0.2, 0.85]   # fraction of the velocity and acceleration limits

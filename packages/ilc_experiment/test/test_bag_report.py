@@ -31,7 +31,7 @@ def test_report_from_bags_reproduces_the_live_summary_and_plots(recorded_experim
     assert set(rebuilt) == set(live)
     assert [r["iteration"] for r in live["iterations"]] == [0, 1]
     for got, want in zip(rebuilt["iterations"], live["iterations"], strict=True):
-        assert list(got) == list(want) == list(ITERATION_KEYS)
+        assert list(got) == list(want) == [*ITERATION_KEYS, "identified"]
         assert got == want  # same figures, bit for bit (the recorded diagnostics)
     assert live["oracle"] is not None and rebuilt["oracle"] == live["oracle"]
     assert rebuilt["scenario"] == live["scenario"] and rebuilt["mode"] == live["mode"] == "ros"

@@ -76,3 +76,9 @@ def make_run(robot: RobotModel, path: JointPath) -> Callable[..., SyntheticRun]:
     def factory(**kwargs) -> SyntheticRun:
         return synthesize(robot, path, **kwargs)
     return factory
+
+
+@pytest.fixture(scope="session")
+def synthesize_for() -> Callable[..., SyntheticRun]:
+    """:func:`synthesize` for any model and path: ``synthesize_for(robot, path, **kwargs)``."""
+    return synthesize

@@ -29,9 +29,9 @@ from topt_planner.planner import PlannerSettings, PlanResult, TimeOptimalPlanner
 SAFE_START_PARAMS = (
     ParamSpec("experiment.safe_start", False,
               "plan the first runs with scaled-down limits (schedule below)"),
-    ParamSpec("experiment.safe_start_effort", [0.5, 0.85],
+    ParamSpec("experiment.safe_start_effort", [0.8, 0.9],
               "safe start: torque-limit fraction for iterations 0, 1, ... (1 after the list)"),
-    ParamSpec("experiment.safe_start_velocity", [0.5, 0.85],
+    ParamSpec("experiment.safe_start_velocity", [0.25, 0.85],
               "safe start: velocity/acceleration-limit fraction for iterations 0, 1, ..."),
 )
 

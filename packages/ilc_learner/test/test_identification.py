@@ -1,0 +1,127 @@
+"""Hybrid identification: recovery on an exactly parametric plant, consistency under noise, the
+residual alpha vanishing when the mismatch is parametric (real pinocchio, the learner's filter)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from ilc_learner.correction import CorrectionWeights
+from ilc_learner.identification import ParametricIdentifier
+from ilc_learner.learner import ModelCorrectionLearner
+from robot_path.parametric import (
+    ParametricCorrection,
+    consistency_problem,
+    phi_to_pseudo,
+    transform_phi,
+)
+from robot_path.path import JointPath
+from robot_path.robot_model import load_robot
+
+UR5E_WAYPOINTS = np.array([[-1.20, -2.20, 2.00, -1.50, -1.57, 0.00],
+                           [-0.60, -0.40, 0.20, -1.00, -1.20, 0.40],
+                           [0.00, -2.20, 2.00, -1.40, -1.40, 0.80],
+                           [0.60, -0.40, 0.20, -1.00, -1.20, 1.20],
+                           [1.20, -2.20, 2.00, -1.50, -1.57, 1.60]])
+MASS, COM = 5.0, np.array([0.02, -0.01, 0.06])
+
+
+@pytest.fixture(scope="module")
+def ur5e():
+    robot = load_robot("ur5e")
+    return robot, JointPath(UR5E_WAYPOINTS, robot.joint_names)
+
+
+def true_mismatch(robot, mass=MASS, com=COM) -> ParametricCorrection:
+    inertia = pin.Inertia(mass, com, np.diag([0.006, 0.005, 0.004]))
+    n = robot.dof
+    return ParametricCorrection(robot.joint_names, "tool0", inertia.toDynamicParameters(),
+                                np.linspace(4.0, 0.8, n), np.linspace(2.0, 0.4, n),
+                                np.linspace(0.3, 0.04, n))
+
+
+def hybrid_learner(robot, path, regularization=1e-4):
+    return ModelCorrectionLearner(robot, path, CorrectionWeights(g3=2.0), cutoff_hz=40.0,
+                                  identifier=ParametricIdentifier(robot, "tool0",
+                                                                  regularization))
+
+
+def test_recovers_payload_mass_and_com_on_an_exactly_parametric_plant(ur5e, synthesize_for):
+    robot, path = ur5e
+    truth = true_mismatch(robot)
+    plant = truth.apply(robot)  # the measured torque is exactly nominal + parametric mismatch
+    learner = hybrid_learner(robot, path)
+    for i, scale in enumerate((0.5, 1.0)):  # two runs of different speed, accumulated
+        syn = synthesize_for(plant, path, scale=scale)
+        res = learner.learn(syn.run, syn.reference, None, i)
+    ident = res.parametric
+    assert abs(ident.payload_mass / MASS - 1.0) < 0.01, ident.payload_mass
+    assert np.linalg.norm(ident.payload_com - COM) < 0.01 * np.linalg.norm(COM), ident.payload_com
+    assert not consistency_problem(ident.payload)
+    # Coulomb and viscous friction are correlated on two runs of one path (the ridge splits
+    # their sum); the torque they predict together is checked by the residual test below.
+
+
+def test_residual_alpha_vanishes_when_the_mismatch_is_parametric(ur5e, synthesize_for):
+    robot, path = ur5e
+    plant = true_mismatch(robot).apply(robot)
+    syn = synthesize_for(plant, path, scale=1.0)
+    hybrid = hybrid_learner(robot, path).learn(syn.run, syn.reference, None, 0)
+    alpha_only = ModelCorrectionLearner(robot, path, CorrectionWeights(g3=2.0),
+                                        cutoff_hz=40.0).learn(syn.run, syn.reference, None, 0)
+    assert alpha_only.alpha_norm > 0.9 * alpha_only.dtau_norm  # the paper's alpha learns it all
+    assert hybrid.dtau_norm > 5.0  # N m: a large mismatch ...
+    assert hybrid.alpha_norm < 0.01 * hybrid.dtau_norm  # ... explained by the parameters
+    assert hybrid.residual_norm < 0.01 * hybrid.dtau_norm
+
+
+def test_identified_parameters_stay_physically_consistent_under_noise(ur5e, synthesize_for):
+    robot, path = ur5e
+    # a light payload, no friction, much torque noise: the plain least squares is not consistent
+    truth = true_mismatch(robot, mass=0.05, com=np.array([0.0, 0.0, 0.01]))
+    truth = ParametricCorrection(truth.joint_names, "tool0", truth.payload,
+                                 np.zeros(robot.dof), np.zeros(robot.dof), np.zeros(robot.dof))
+    syn = synthesize_for(truth.apply(robot), path, scale=1.0, tau_noise=3.0, seed=3)
+    ident = ParametricIdentifier(robot, "tool0", regularization=1e-8)
+    motion_learner = hybrid_learner(robot, path, 1e-8)
+    motion_learner.identifier = ident
+    res = motion_learner.learn(syn.run, syn.reference, None, 0)
+    scale = float(np.mean(np.diag(ident.ata)))
+    plain = np.linalg.solve(ident.ata + (1e-8 + 1e-12) * scale * np.eye(ident.n_params),
+                            ident.atb)
+    inconsistent = (np.linalg.eigvalsh(phi_to_pseudo(plain[:10]))[0] < 0) or (plain[10:] < 0).any()
+    assert inconsistent, "the test needs data whose plain estimate is inconsistent"
+    p = res.parametric
+    assert not consistency_problem(p.payload), consistency_problem(p.payload)
+    assert p.payload_mass >= 0
+    assert (p.coulomb >= 0).all() and (p.viscous >= 0).all() and (p.armature >= 0).all()
+
+    def cost(theta):
+        return 0.5 * theta @ (ident.ata + (1e-8 + 1e-12) * scale * np.eye(theta.size)) @ theta \
+            - ident.atb @ theta
+
+    theta = np.concatenate([transform_phi(p.payload, ident._placement), p.coulomb, p.viscous,
+                            p.armature])
+    clipped = np.concatenate([plain[:10] * 0.0, np.maximum(plain[10:], 0.0)])  # feasible
+    assert cost(theta) <= cost(clipped) + 1e-12 * abs(cost(clipped))
+    assert cost(theta) >= cost(plain) - 1e-12 * abs(cost(plain))  # the unconstrained minimum
+
+
+def test_apply_adds_exactly_what_predict_says(ur5e):
+    robot, _ = ur5e
+    truth = true_mismatch(robot)
+    ident = ParametricIdentifier(robot, "tool0")
+    rng = np.random.default_rng(0)
+    q, qd, qdd = (rng.uniform(-1, 1, (5, robot.dof)) for _ in range(3))
+    corrected = truth.apply(robot)
+    expected = corrected.inverse_dynamics(q, qd, qdd) - robot.inverse_dynamics(q, qd, qdd)
+    # predict uses a smoothed sign (tanh(qd / 0.01 rad/s)): the sign to 1e-8 for |qd| > 0.1
+    got = ident.predict(truth, q, qd, qdd)
+    fast = np.abs(qd) > 0.1
+    np.testing.assert_allclose(got[fast], expected[fast], atol=1e-6)
+
+
+def test_identifier_refuses_an_unknown_payload_body(ur5e):
+    robot, _ = ur5e
+    with pytest.raises(ValueError, match="payload body 'gripper' is not a frame"):
+        ParametricIdentifier(robot, "gripper")
