@@ -14,8 +14,10 @@ def _exact(scenario_name: str):
     sc = load_scenario(scenario_name)
     for key in ("plant.payload_mass",):
         sc.params[key] = 0.0
-    for key in ("plant.damping", "plant.frictionloss", "plant.armature"):
+    for key in ("plant.damping", "plant.frictionloss", "plant.armature", "plant.stribeck_static",
+                "plant.ripple_amplitude"):
         sc.params[key] = [0.0]
+    sc.params["plant.link_mass_scale"] = [1.0]
     for key in ("sim.noise_q_std", "sim.noise_qd_std", "sim.noise_tau_std"):
         sc.params[key] = 0.0
     return sc
@@ -63,9 +65,13 @@ def test_loop_converges_on_the_2dof_arm():
     assert hit.iteration <= 5
 
 
-def test_default_scenario_reaches_the_bar():
+@pytest.mark.parametrize("mode", ["alpha", "hybrid"])
+def test_default_scenario_reaches_the_bar(mode):
+    """Both modes meet issue 3's bar (the paper's alpha keeps it with the plant options of
+    issue 11: per-link mass scale, Stribeck friction, torque ripple)."""
     sc = load_scenario(None)
     assert sc.name == "ur5e_payload"
+    sc.params["learner.mode"] = mode
     res = run_offline(sc, 6)
     _bar(res.summary)
     # the oracle itself respects the limits on the plant
@@ -105,3 +111,38 @@ def test_default_path_is_torque_limited_on_30_percent_of_the_grid():
     tol = 1e-6 * (rows.hi[:, torque] - rows.lo[:, torque])
     active = (val >= rows.hi[:, torque] - tol) | (val <= rows.lo[:, torque] + tol)
     assert active.any(axis=1).mean() >= 0.30
+
+
+def _feasible(r) -> bool:
+    return r.max_torque_ratio <= 1.0 and r.saturated_fraction == 0.0
+
+
+@pytest.mark.parametrize("name", ["planar2_payload", "ur5e_payload"])
+def test_hybrid_is_feasible_from_iteration_1_and_within_half_a_percent_by_2(name):
+    """Issue 11's goal for ``learner.mode: hybrid`` (the shipped default)."""
+    sc = load_scenario(name)
+    assert sc.params["learner.mode"] == "hybrid"
+    res = run_offline(sc, 3)
+    recs, t_star = res.summary.iterations, res.summary.oracle.duration_s
+    assert not _feasible(recs[0])  # the nominal model's plan
+    for r in recs[1:]:
+        assert _feasible(r), r
+        assert r.rms_tracking_error_rad <= recs[0].rms_tracking_error_rad / 10
+    assert abs(recs[2].duration_s / t_star - 1.0) <= 0.005, (recs[2].duration_s, t_star)
+    assert recs[2].identified["payload_mass_kg"] == pytest.approx(sc.params["plant.payload_mass"],
+                                                                  rel=0.2)
+
+
+def test_safe_start_keeps_every_run_inside_the_limits_on_the_2dof_arm():
+    """``experiment.safe_start``: the slow first run at a fraction of the limits does not
+    saturate on the heavier, more frictional plant, and hybrid reaches T* within 0.5 % by
+    iteration 3 anyway."""
+    sc = load_scenario("planar2_payload")
+    sc.params["experiment.safe_start"] = True
+    res = run_offline(sc, 4)
+    recs, t_star = res.summary.iterations, res.summary.oracle.duration_s
+    for r in recs:
+        assert r.saturated_fraction <= 0.01 and r.max_tracking_error_rad <= 0.05, r
+    assert recs[0].max_torque_ratio < 1.0
+    assert recs[0].duration_s > 2.0 * t_star  # slow: velocity at 25 % of the limits
+    assert any(abs(r.duration_s / t_star - 1.0) <= 0.005 for r in recs[1:4])

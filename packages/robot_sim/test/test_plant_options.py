@@ -1,0 +1,78 @@
+"""Plant options beyond the hybrid learner's parametric model: per-link mass scale, Stribeck
+friction and position-dependent torque ripple (real MuJoCo)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from robot_path.robot_model import load_robot
+from robot_path.true_plant import (
+    PlantMismatch,
+    PlantMismatchError,
+    joint_load,
+    make_plant_xml,
+    true_plant_model,
+)
+from robot_sim.controller import ControllerGains
+from robot_sim.plant import MujocoPlant
+
+GAINS = ControllerGains.uniform(2, kp=400.0, kd=40.0)
+
+
+def _masses(xml: str) -> dict[str, float]:
+    m = mujoco.MjModel.from_xml_string(xml)
+    return {m.body(b).name: float(m.body_mass[b]) for b in range(1, m.nbody)}
+
+
+def test_link_mass_scale_scales_the_bodies_each_joint_moves():
+    base = _masses(make_plant_xml("planar2", PlantMismatch()))
+    scaled = _masses(make_plant_xml("planar2", PlantMismatch(link_mass_scale=[1.5, 1.2],
+                                                             mass_scale=1.1)))
+    assert scaled["link1"] == pytest.approx(1.1 * 1.5 * base["link1"], rel=1e-5)
+    assert scaled["link2"] == pytest.approx(1.1 * 1.2 * base["link2"], rel=1e-5)
+    # tool0 has no joint: it belongs to link2's joint
+    assert scaled["tool0"] == pytest.approx(1.1 * 1.2 * base["tool0"], rel=1e-5)
+    # the oracle's model has it too
+    nominal = load_robot("planar2")
+    true = true_plant_model("planar2", None, PlantMismatch(link_mass_scale=[1.5, 1.0]))
+    q = np.array([0.3, 0.2])
+    assert not np.allclose(true.rnea(q, 0 * q, 0 * q), nominal.rnea(q, 0 * q, 0 * q))
+
+
+def test_ripple_and_stribeck_act_as_joint_loads_the_motor_must_overcome(ref_for):
+    nominal = load_robot("planar2")
+    options = dict(frictionloss=[0.5, 0.3], stribeck_static=[0.9, 0.5],
+                   stribeck_velocity=[0.05, 0.05], ripple_amplitude=[0.4, 0.2],
+                   ripple_period=[0.5, 0.7])
+    load = joint_load(PlantMismatch(**options), 2)
+    q = np.array([0.1, -0.3])
+    np.testing.assert_allclose(load(q, np.zeros(2)), [0.4 * np.sin(2 * np.pi * 0.1 / 0.5),
+                                                      0.2 * np.sin(2 * np.pi * -0.3 / 0.7)])
+    stribeck = load(np.zeros(2), np.array([0.01, -0.2])) - load(np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(stribeck, [0.4 * np.exp(-0.04), -0.2 * np.exp(-16.0)])
+
+    # Held at rest at q with the gravity feed-forward: the PD supplies the ripple, so the
+    # applied (measured) torque is gravity + ripple once settled.
+    t = np.arange(1501) * 1e-3
+    qs = np.repeat(q[None], t.size, 0)
+    ref = ref_for(nominal, t, qs, 0 * qs, 0 * qs)
+    applied = {}
+    for name, mm in (("plain", PlantMismatch()), ("ripple", PlantMismatch(
+            ripple_amplitude=[0.4, 0.2], ripple_period=[0.5, 0.7]))):
+        plant = MujocoPlant(make_plant_xml("planar2", mm), nominal.limits, GAINS,
+                            load=joint_load(mm, 2))
+        applied[name] = plant.run(ref, 0.0).tau_m[-1]
+    # (to 2 %: the PD settles ripple / kp ~ 1e-3 rad away from q, which moves gravity and
+    # ripple a little)
+    np.testing.assert_allclose(applied["ripple"] - applied["plain"], load(q, np.zeros(2)),
+                               rtol=0.02)
+
+
+def test_stribeck_and_ripple_values_are_checked():
+    with pytest.raises(PlantMismatchError, match="below the Coulomb level"):
+        joint_load(PlantMismatch(frictionloss=[0.5, 0.3], stribeck_static=[0.4, 0.5]), 2)
+    with pytest.raises(PlantMismatchError, match="ripple_period must be > 0"):
+        joint_load(PlantMismatch(ripple_amplitude=[0.4, 0.0], ripple_period=[0.0, 1.0]), 2)
+    with pytest.raises(PlantMismatchError, match=r"link_mass_scale\[1\] must be > 0"):
+        PlantMismatch(link_mass_scale=[1.0, 0.0])
