@@ -11,6 +11,7 @@ from ilc_learner.learner_params import LEARNER_PARAMS
 from robot_path.params import ROBOT_PATH_PARAMS
 from robot_sim.sim_node import NODE_PARAMS as SIM_NODE_PARAMS
 from robot_sim.sim_params import SIM_PARAMS
+from topt_planner.iteration_planner import SAFE_START_PARAMS
 from topt_planner.planner_node import NODE_PARAMS as PLANNER_NODE_PARAMS
 from topt_planner.planner_params import PLANNER_PARAMS
 
@@ -20,7 +21,8 @@ README = (ROOT / "README.md").read_text()
 
 def test_every_declared_parameter_is_documented():
     specs = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *PLANNER_NODE_PARAMS, *SIM_PARAMS,
-             *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *EXPERIMENT_PARAMS)
+             *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *EXPERIMENT_PARAMS,
+             *SAFE_START_PARAMS)
     missing = [s.name for s in specs if f"`{s.name}`" not in README]
     assert not missing, f"README.md lacks parameters {missing}"
 

@@ -89,6 +89,7 @@ JS = "/joint_states"
 CORR = "/ilc/model_correction"
 DIAG = "/diagnostics"
 CLOCK = "/clock"
+IDENT = "/ilc/identified_parameters"
 TYPES = {TRAJ: "trajectory_msgs/msg/JointTrajectory", JS: "sensor_msgs/msg/JointState",
          CORR: "std_msgs/msg/Float64MultiArray", DIAG: "diagnostic_msgs/msg/DiagnosticArray",
          CLOCK: "rosgraph_msgs/msg/Clock"}
@@ -602,7 +603,7 @@ def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
         path = tmp_path / f"run_{it:03d}.mcap"
         with RosbagsReader(path) as rb:
             counts = {c.topic: c.msgcount for c in rb.connections}
-        assert counts == {TRAJ: 1, JS: 50, CORR: 1, DIAG: 1, CLOCK: 0}, path
+        assert counts == {TRAJ: 1, JS: 50, CORR: 1, DIAG: 1, CLOCK: 0, IDENT: 0}, path
         with BagReader(path) as br:
             assert br.metadata_record() == {
                 "scenario": "kill", "iteration": str(it), "revision": "r9",

@@ -295,3 +295,27 @@ def test_diagnostic_values_format_numpy_floats_as_plain_numbers():
     assert float(kv["x"]) == 0.1
     assert kv["y"] == "inf"
     assert kv["n"] == "4"
+
+
+def test_identified_parameters_round_trip_and_describe_themselves():
+    from ilc_ros_common.conversions import msg_to_parametric, parametric_to_msg
+    from robot_path.parametric import ParametricCorrection, ParametricError
+
+    joints = ("shoulder", "elbow")
+    p = ParametricCorrection(joints, "tool0", np.arange(10.0), np.array([0.5, 0.3]),
+                             np.array([0.4, 0.2]), np.array([0.02, 0.01]), 3)
+    msg = parametric_to_msg(p)
+    assert msg.layout.data_offset == 3 and msg.layout.dim[0].size == 16
+    labels = msg.layout.dim[0].label.split(",")
+    assert labels[:2] == ["tool0:m", "tool0:mcx"] and labels[10:12] == ["coulomb:shoulder",
+                                                                         "coulomb:elbow"]
+    back = msg_to_parametric(msg)
+    assert back.joint_names == joints and back.payload_body == "tool0" and back.iteration == 3
+    np.testing.assert_array_equal(back.vector(), p.vector())
+    msg.data = msg.data[:-1]
+    with pytest.raises(ParametricError, match="hold 15 values, layout says 16"):
+        msg_to_parametric(msg)
+    msg = parametric_to_msg(p)
+    msg.layout.dim[0].label = msg.layout.dim[0].label.replace("viscous:elbow", "damping:elbow")
+    with pytest.raises(ParametricError, match="joint labels must be"):
+        msg_to_parametric(msg)
