@@ -6,7 +6,9 @@ published, and the node keeps working.
   positions outside the limits, start time in the past); then a valid trajectory runs.
 * ``topt_planner``: malformed model corrections (layout, column labels, size, NaN, other
   joints, path coordinate not increasing) and one it cannot plan with (infeasible); then a valid
-  correction is planned and published.
+  correction is planned and published. In ``learner.mode: hybrid``: malformed identified
+  parameters are rejected, a correction waits for the identification of its iteration and is
+  planned when it arrives.
 """
 
 from __future__ import annotations
@@ -16,13 +18,21 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from ilc_ros_common.conversions import correction_to_msg, reference_to_msg, seconds_to_time
+from ilc_ros_common.conversions import (
+    correction_to_msg,
+    parametric_to_msg,
+    reference_to_msg,
+    seconds_to_time,
+)
+from ilc_ros_common.topics import IDENTIFIED_QOS, IDENTIFIED_TOPIC
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from robot_path.parametric import ParametricCorrection
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_sim.sim_node import SimNode
-from std_msgs.msg import MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from topt_planner.planner_node import PlannerNode
 
 SIM_DOMAIN_ID = 81
@@ -194,7 +204,8 @@ def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(ros, 
     robot, _ = _scenario(planar2_file)
     h = ros(PLANNER_DOMAIN_ID, planar2_file)
     probe = h.probe()
-    grid = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100)]
+    grid = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
+            Parameter("learner.mode", Parameter.Type.STRING, "alpha")]
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=grid))
     h.start()
     h.wait_for(lambda: probe.snapshot(probe.trajectories), 10.0, "the iteration-0 reference")
@@ -239,3 +250,53 @@ def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(ros, 
     for what, expected, _ in _bad_corrections(robot):
         assert expected in err, f"rejection '{what}' not logged"
     assert "planning infeasible" in err
+
+
+HYBRID_DOMAIN_ID = 84
+
+
+def test_planner_in_hybrid_mode_waits_for_the_identification(ros, planar2_file, capfd):
+    robot, _ = _scenario(planar2_file)
+    h = ros(HYBRID_DOMAIN_ID, planar2_file)
+    probe = h.probe()
+    grid = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
+            Parameter("learner.mode", Parameter.Type.STRING, "hybrid")]
+    planner = h.add(PlannerNode(context=h.context, parameter_overrides=grid))
+    source = h.add(Node("identification_source", context=h.context))
+    pub = source.create_publisher(Float64MultiArray, IDENTIFIED_TOPIC, IDENTIFIED_QOS)
+    h.start()
+    h.wait_for(lambda: probe.snapshot(probe.trajectories), 10.0, "the iteration-0 reference")
+    h.wait_for(lambda: pub.get_subscription_count() >= 1 and
+               probe.pub_corr.get_subscription_count() >= 1, 5.0, "the planner's subscriptions")
+    n = robot.dof
+    ident = ParametricCorrection(robot.joint_names, "tool0",
+                                 np.array([1.0, 0, 0, 0, 5e-4, 0, 5e-4, 0, 0, 5e-4]),
+                                 np.full(n, 0.4), np.full(n, 0.3), np.full(n, 0.01), 0)
+
+    bad = parametric_to_msg(ident)
+    bad.data = list(bad.data)[:-1]
+    since = len(probe.snapshot(probe.statuses))
+    pub.publish(bad)
+    st = probe.wait_report(PLAN_REPORT, ERROR, since, 5.0, h)
+    assert st.message == ("rejected identified parameters: identified parameters hold 15 "
+                          "values, layout says 16"), st.message
+    other = ParametricCorrection(("a", "b"), "tool0", ident.payload, ident.coulomb,
+                                 ident.viscous, ident.armature, 0)
+    since = len(probe.snapshot(probe.statuses))
+    pub.publish(parametric_to_msg(other))
+    st = probe.wait_report(PLAN_REPORT, ERROR, since, 5.0, h)
+    assert "joints ['a', 'b'] do not match the robot's" in st.message, st.message
+
+    # alpha of iteration 0 alone: nothing is planned until its identification arrives
+    since = len(probe.snapshot(probe.statuses))
+    probe.pub_corr.publish(_correction(robot, alpha_value=0.1, iteration=0))
+    h.wait_for(lambda: planner._waiting is not None, 5.0, "the correction to be received")
+    assert planner.iteration == 0 and len(probe.snapshot(probe.trajectories)) == 1
+    pub.publish(parametric_to_msg(ident))
+    ok = probe.wait_report(PLAN_REPORT, OK, since, 10.0, h)
+    assert probe.values(ok)["iteration"] == "1"
+    h.wait_for(lambda: len(probe.snapshot(probe.trajectories)) == 2, 5.0, "the new reference")
+    assert planner.iteration == 1 and 0 in planner.identified
+    assert not probe.reports(PLAN_REPORT, ERROR, since)
+    h.assert_alive()
+    assert "rejected identified parameters" in capfd.readouterr().err

@@ -45,6 +45,8 @@
     planner:
       grid_intervals: 1000
       effort_scale: 0.95            # 5 % torque headroom for the PD feedback
+      start_delay: 1.5              # s: time for the 3000-point reference to reach the simulator
+                                    # (0.5 s was too short with the machine loaded)
     learner:
       mode: hybrid                  # identified payload/friction/armature + alpha (or: alpha)
       gamma1: 0.0
