@@ -214,8 +214,10 @@ def test_ros_experiment_on_the_default_scenario(default_run):
     its = summary["iterations"]
     assert [it["iteration"] for it in its] == [0, 1]
     for it in its:
-        assert set(it) == set(ITERATION_KEYS)
+        assert set(it) == {*ITERATION_KEYS, "identified"}
         assert all(math.isfinite(it[k]) for k in ITERATION_KEYS), it
+        # the default scenario is hybrid: the identified payload is reported per iteration
+        assert it["identified"]["payload_mass_kg"] == pytest.approx(5.0, rel=0.1), it
     assert math.isfinite(summary["oracle"]["duration_s"]) and summary["oracle"]["duration_s"] > 0
     # Progress line per iteration.
     assert len([ln for ln in r.stdout if re.match(r"iter +\d+ +T=", ln)]) == 2
@@ -226,6 +228,8 @@ def test_ros_experiment_on_the_default_scenario(default_run):
         for f in FIGURES:
             assert math.isclose(it[f], getattr(o, f), rel_tol=1e-6, abs_tol=1e-12), \
                 (it["iteration"], f, it[f], getattr(o, f))
+        for k, v in o.identified.items():
+            assert math.isclose(it["identified"][k], v, rel_tol=1e-6, abs_tol=1e-9), (k, v)
 
     for name in ("convergence.png", "torque.png"):
         data = (out / name).read_bytes()

@@ -144,7 +144,7 @@ class ParametricCorrection:
             raise ParametricError(f"{len(labels)} labels for {values.size} values: need 10 "
                                   "payload labels and 3 per joint")
         body = labels[0].split(":", 1)[0]
-        if [lb for lb in labels[:10]] != [f"{body}:{p}" for p in PAYLOAD_NAMES]:
+        if labels[:10] != [f"{body}:{p}" for p in PAYLOAD_NAMES]:
             raise ParametricError(f"the first 10 labels must be <body>:{','.join(PAYLOAD_NAMES)}"
                                   f", got {labels[:10]}")
         n = (len(labels) - 10) // 3

@@ -80,9 +80,8 @@ class IterationPlanner:
         self.path = path
         self.settings = settings
         self.safe_start = safe_start
-        self._key: tuple | None = None
         self.planner = TimeOptimalPlanner(robot, path, settings)
-        self._key = (None, 1.0, 1.0)
+        self._key: tuple = (None, 1.0, 1.0)  # (identified parameters, effort, velocity fraction)
 
     def settings_for(self, iteration: int) -> PlannerSettings:
         """Settings of ``iteration`` (safe-start fractions applied)."""
