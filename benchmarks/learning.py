@@ -12,8 +12,10 @@ experiment:
 - ``max_saturated_fraction`` and ``max_following_error_rad``: maxima over every run;
 - ``final_duration_error``: last duration / T* - 1;
 
-``null`` where never reached. Scenarios are discovered in the shipped config directory; the
-objective dimension is ``squared`` plus ``paper`` when the learner declares ``learner.objective``.
+``null`` where never reached. An experiment that cannot run (e.g. hybrid on a robot without
+the payload body) is reported with ``error`` and null figures, and the exit code is 1.
+Scenarios are discovered in the shipped config directory; the objective dimension is
+``squared`` plus ``paper`` when the learner declares ``learner.objective``.
 
 Usage: ``python benchmarks/learning.py [--json PATH] [--plot PATH] [--iterations 6]
 [--scenarios NAME ...] [--modes alpha hybrid] [--safe-start off on] [--objectives ...]``
@@ -184,16 +186,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.iterations < 1:
         print("learning.py: --iterations must be >= 1", file=sys.stderr)
         return 2
-    records = []
+    records: list[dict] = []
+    failed: list[dict] = []
     for name in args.scenarios:
         for mode in args.modes:
             for safe in args.safe_start:
                 for objective in args.objectives:
                     try:
                         rec = run(name, mode, safe == "on", objective, args.iterations)
-                    except (FileNotFoundError, ValueError) as e:
-                        print(f"learning.py: scenario '{name}': {e}", file=sys.stderr)
+                    except FileNotFoundError as e:
+                        print(f"learning.py: {e}", file=sys.stderr)
                         return 2
+                    except ValueError as e:  # e.g. no payload body for hybrid: go on
+                        print(f"learning.py: {name} {mode} safe start {safe} {objective}: {e}",
+                              file=sys.stderr)
+                        rec = {"scenario": name, "mode": mode, "safe_start": safe == "on",
+                               "objective": objective, **evaluate(ExperimentSummary()),
+                               "wall_time_s": 0.0, "error": str(e), "goal_met": "no"}
+                        failed.append(rec)
                     records.append(rec)
                     print(f"{name} {mode} safe start {safe} {objective}: "
                           f"{rec['wall_time_s']:.1f} s", flush=True)
@@ -211,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     if plot_path:
         plot(records, plot_path)
         print(f"wrote {plot_path}")
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
