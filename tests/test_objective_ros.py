@@ -31,14 +31,13 @@ def offline_paper():
     return run_offline(sc, ITERATIONS, with_oracle=False)
 
 
-def test_paper_objective_over_ros_learns_like_offline(ros, planar2_file, offline_paper):
-    h = ros(DOMAIN_ID, planar2_file)
+def test_paper_objective_over_ros_learns_like_offline(make_ros, planar2_file, offline_paper):
+    h = make_ros(DOMAIN_ID, planar2_file)
     monitor = h.add(Monitor(context=h.context))
     h.add(SimNode(context=h.context))
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on() + PAPER))
     h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     assert learner.learner.objective == "paper"
-    h.start()
     records = []
 
     def collected() -> bool:
@@ -57,8 +56,8 @@ def test_paper_objective_over_ros_learns_like_offline(ros, planar2_file, offline
     assert records[ITERATIONS - 1].max_torque_ratio < records[0].max_torque_ratio
 
 
-def test_failed_solve_is_refused_naming_the_joint(ros, planar2_file):
-    h = ros(FAIL_DOMAIN_ID, planar2_file)
+def test_failed_solve_is_refused_naming_the_joint(make_ros, planar2_file):
+    h = make_ros(FAIL_DOMAIN_ID, planar2_file)
     monitor = h.add(Monitor(context=h.context))
     h.add(SimNode(context=h.context))
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on() + PAPER))
@@ -66,7 +65,6 @@ def test_failed_solve_is_refused_naming_the_joint(ros, planar2_file):
     learner.learner.paper_solver = PaperCorrectionSolver(learner.learner.weights,
                                                          max_iterations=1)
     h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
-    h.start()
     h.wait_for(lambda: monitor.collector.errors, 60.0, "the learner's error report")
     h.assert_alive()
     text = " ".join(str(e) for e in monitor.collector.errors)

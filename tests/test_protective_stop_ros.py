@@ -13,15 +13,14 @@ from topt_planner.planner_node import PlannerNode
 DOMAIN_ID = 96
 
 
-def test_protective_stop_is_reported_and_not_learned(ros, planar2_file):
-    h = ros(DOMAIN_ID, planar2_file)
+def test_protective_stop_is_reported_and_not_learned(make_ros, planar2_file):
+    h = make_ros(DOMAIN_ID, planar2_file)
     probe = h.probe()
     stop = [Parameter("controller.max_following_error", Parameter.Type.DOUBLE, 0.02)]
     sim = h.add(SimNode(context=h.context, parameter_overrides=stop))
     timeout = [Parameter("learner.run_timeout", Parameter.Type.DOUBLE, 1.0)]
     h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on() + timeout))
     h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
-    h.start()
     st = probe.wait_report("robot_sim: run", 2, 0, 60.0, h)
     assert st.message.startswith("run 0 aborted: protective stop at t = "), st.message
     assert "exceeds controller.max_following_error = 0.02 rad" in st.message

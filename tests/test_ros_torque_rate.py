@@ -34,16 +34,15 @@ def smooth_file(tmp_path, planar2_file):
     return path
 
 
-def test_rate_limited_loop_over_dds_matches_offline(ros, smooth_file):
+def test_rate_limited_loop_over_dds_matches_offline(make_ros, smooth_file):
     offline = run_offline(load_scenario(str(smooth_file)), ITERATIONS)
-    h = ros(DOMAIN_ID, smooth_file)
+    h = make_ros(DOMAIN_ID, smooth_file)
     probe = h.probe()
     monitor = h.add(Monitor(context=h.context))
     h.add(SimNode(context=h.context))
     h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     assert planner.planner.rate_limit.tolist() == [LIMIT, LIMIT]
-    h.start()
     records = []
 
     def collected() -> bool:

@@ -29,13 +29,12 @@ def offline():
     return run_offline(load_scenario("ur5_urdf"), ITERATIONS)
 
 
-def test_ur5_urdf_learns_in_ros_mode_like_offline(ros, offline):
-    h = ros(DOMAIN_ID, resolve_scenario("ur5_urdf"))
+def test_ur5_urdf_learns_in_ros_mode_like_offline(make_ros, offline):
+    h = make_ros(DOMAIN_ID, resolve_scenario("ur5_urdf"))
     monitor = h.add(Monitor(context=h.context))
     h.add(SimNode(context=h.context))
     h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
-    h.start()
     records = []
 
     def collected() -> bool:

@@ -60,13 +60,12 @@ def clock_recorder(h):
     return times, lock
 
 
-def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(ros, planar2_file):
-    h = ros(UNPACED_DOMAIN_ID, planar2_file)
+def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, planar2_file):
+    h = make_ros(UNPACED_DOMAIN_ID, planar2_file)
     probe = h.probe()
     clock, clock_lock = clock_recorder(h)
     rate = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 50.0)]
     sim = h.add(SimNode(context=h.context, parameter_overrides=rate))
-    h.start()
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
                10.0, "the simulator's subscription and a running clock")
     ref = quintic_reference(planar2_file)
@@ -113,12 +112,11 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(ros, planar
     h.assert_alive()
 
 
-def test_simulator_at_realtime_factor_one_keeps_real_time(ros, planar2_file):
-    h = ros(PACED_DOMAIN_ID, planar2_file)
+def test_simulator_at_realtime_factor_one_keeps_real_time(make_ros, planar2_file):
+    h = make_ros(PACED_DOMAIN_ID, planar2_file)
     probe = h.probe()
     paced = [Parameter("sim.realtime_factor", Parameter.Type.DOUBLE, 1.0)]
     sim = h.add(SimNode(context=h.context, parameter_overrides=paced))
-    h.start()
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
                10.0, "the simulator's subscription and a running clock")
     ref = quintic_reference(planar2_file)

@@ -2,7 +2,8 @@
 
 Each iteration's figures come from three nodes: the planner, the simulator and the learner, each
 status keyed by its iteration (names and value keys:
-:mod:`ilc_ros_common.diagnostics_contract`).
+:mod:`ilc_ros_common.diagnostics_contract`); in hybrid mode the learner's status also carries
+the identified parameters as ``id.<name>``.
 The same collector serves the live runner and the report rebuilt from recorded MCAP files.
 """
 
@@ -12,7 +13,7 @@ from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
-from ilc_ros_common.diagnostics_contract import ITERATION_KEY, STATUS_FIGURES
+from ilc_ros_common.diagnostics_contract import ITERATION_KEY, LEARNER_STATUS, STATUS_FIGURES
 
 from ilc_experiment.summary import IterationRecord
 
@@ -23,7 +24,7 @@ ERROR = 2
 class DiagnosticsCollector:
     """Feed it statuses with :meth:`add`; completed iterations come out of :meth:`pop_completed`."""
 
-    partial: dict[int, dict[str, float]] = field(default_factory=dict)
+    partial: dict[int, dict] = field(default_factory=dict)
     sources: dict[int, set[str]] = field(default_factory=dict)
     completed: list[IterationRecord] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
@@ -47,6 +48,10 @@ class DiagnosticsCollector:
         try:
             it = int(values[ITERATION_KEY])
             figures = {k: float(values[k]) for k in STATUS_FIGURES[name]}
+            if name == LEARNER_STATUS:
+                identified = {k[3:]: float(v) for k, v in values.items() if k.startswith("id.")}
+                if identified:
+                    figures["identified"] = identified
         except (KeyError, ValueError):
             self.warnings.append(f"{name}: report without the expected figures: {message}")
             return

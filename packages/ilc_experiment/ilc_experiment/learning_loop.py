@@ -2,9 +2,12 @@
 
 Iteration i plans with alpha_(i-1) (alpha_(-1) = 0), executes the reference on the MuJoCo true
 plant, and learns alpha_i from the measured run. The oracle is the planner with the true plant's
-model (payload, mass scale, armature, Coulomb = frictionloss, viscous = damping), executed on the
+model (payload, mass scales, armature, Coulomb = frictionloss, viscous = damping, the torque
+ripple as an exact additive torque along the path; not the Stribeck excess), executed on the
 same plant: T* is the shortest plan the true plant can follow within the planned torque (a
-learned plan can be shorter only by needing more torque than planned somewhere: docs/method.md).
+learned plan can be shorter only by needing more torque than planned somewhere, or by the
+Stribeck excess the oracle does not model, which acts only at joint speeds below a few Stribeck
+velocities: docs/method.md).
 
 The learner gets the run as the joint_states report it (``robot_sim.sensing``: rate, jitter,
 drops, torque delay, scale, bias, encoder resolution), the figures come from the plant's own
@@ -19,12 +22,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 from ilc_learner.learner_params import learner_from_params
 from robot_path.measured_run import MeasuredRun
+from robot_path.parametric import ParametricCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_path.run_metrics import run_metrics
-from robot_path.true_plant import true_plant_model
+from robot_path.true_plant import joint_load, ripple_torque, true_plant_model
 from robot_sim.sim_params import (
     mismatch_from_params,
     plant_from_params,
@@ -32,6 +37,7 @@ from robot_sim.sim_params import (
     sensor_stream,
     settle_time,
 )
+from topt_planner.iteration_planner import IterationPlanner, safe_start_from_params
 from topt_planner.planner import PlanResult, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
 
@@ -48,6 +54,7 @@ class RunData:
     run: MeasuredRun
     correction: PathCorrection
     measured: MeasuredRun | None = None  # what the learner got (the joint_states)
+    parametric: ParametricCorrection | None = None
 
 
 @dataclass
@@ -58,7 +65,8 @@ class OfflineResult:
 
 
 def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: dict[str, float],
-                dtau_norm: float, alpha_norm: float) -> IterationRecord:
+                dtau_norm: float, alpha_norm: float,
+                identified: dict[str, float] | None = None) -> IterationRecord:
     """The per-iteration record (same construction in both modes)."""
     return IterationRecord(
         iteration=iteration, duration_s=plan.duration,
@@ -66,7 +74,19 @@ def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: d
         max_tracking_error_rad=metrics["max_tracking_error_rad"],
         max_torque_ratio=metrics["max_torque_ratio"],
         saturated_fraction=metrics["saturated_fraction"],
-        dtau_norm=dtau_norm, alpha_norm=alpha_norm, plan_time_s=plan_time_s)
+        dtau_norm=dtau_norm, alpha_norm=alpha_norm, plan_time_s=plan_time_s,
+        identified=dict(identified or {}))
+
+
+def oracle_correction(scenario: Scenario, samples: int = 4001) -> PathCorrection | None:
+    """The plant's torque ripple along the path as an exact additive torque (the oracle models
+    it; it does not model the Stribeck excess, see ``robot_path.true_plant``). None: no ripple."""
+    robot, path = scenario.robot, scenario.path
+    load = joint_load(mismatch_from_params(scenario.params, robot.dof), robot.dof)
+    if not load.ripple_amplitude.any():
+        return None
+    s = np.linspace(0.0, 1.0, samples)
+    return PathCorrection(s, ripple_torque(load, path.q(s)), robot.joint_names)
 
 
 def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
@@ -75,7 +95,7 @@ def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
     mismatch = mismatch_from_params(p, scenario.robot.dof)
     true_robot = true_plant_model(scenario.robot, p.get("robot.limits") or None, mismatch)
     planner = TimeOptimalPlanner(true_robot, scenario.path, planner_settings_from_params(p))
-    res = planner.plan(None)
+    res = planner.plan(oracle_correction(scenario))
     if not res.ok:
         return OracleRecord(float("nan"), float("nan")), None
     ref = JointReference.from_samples(scenario.robot.joint_names, res.trajectory)
@@ -98,13 +118,15 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
     result = OfflineResult(summary)
     if with_oracle:
         summary.oracle, result.oracle_run = compute_oracle(scenario)
-    planner = TimeOptimalPlanner(robot, path, planner_settings_from_params(p))
+    planner = IterationPlanner(robot, path, planner_settings_from_params(p),
+                               safe_start_from_params(p))
     plant = plant_from_params(p, robot)
     learner = learner_from_params(p, robot, path)
     correction: PathCorrection | None = None
+    parametric: ParametricCorrection | None = None
     for i in range(rule.max_iterations):
         t0 = time.perf_counter()
-        plan = planner.plan(correction)
+        plan = planner.plan(i, correction, parametric)
         plan_time = time.perf_counter() - t0
         if not plan.ok:
             summary.stop = StopDecision(StopKind.PLANNING_FAILED,
@@ -127,10 +149,11 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
                 on_record(summary.iterations[-1], summary.oracle)
             break
         learned = learner.learn(measured, ref, correction, i)
-        correction = learned.correction
-        rec = record_from(i, plan, plan_time, metrics, learned.dtau_norm, learned.alpha_norm)
+        correction, parametric = learned.correction, learned.parametric
+        rec = record_from(i, plan, plan_time, metrics, learned.dtau_norm, learned.alpha_norm,
+                          None if parametric is None else parametric.figures())
         summary.iterations.append(rec)
-        result.runs[i] = RunData(ref, run, correction, measured)
+        result.runs[i] = RunData(ref, run, correction, measured=measured, parametric=parametric)
         if on_record:
             on_record(rec, summary.oracle)
         summary.stop = rule.should_stop(summary.iterations)

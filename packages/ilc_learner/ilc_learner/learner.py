@@ -31,10 +31,14 @@ Steps of :meth:`ModelCorrectionLearner.learn`:
    positions are projected on the path (:meth:`JointPath.progress`) and interpolated to the sample
    times. Tracking errors therefore do not move samples along the path, and runs of different
    durations share one coordinate.
-5. Bin-average ``dtau`` onto the learner's uniform grid of ``grid_samples`` path points and solve
-   the regularized problem with the previous correction re-gridded onto the same grid
-   (:meth:`ModelCorrectionLearner.solve`): ``objective="squared"`` the closed form of
-   :func:`ilc_learner.correction.solve_correction`, ``"paper"`` eq. 7 with plain norms
+5. Hybrid mode (an ``identifier``, :mod:`ilc_learner.identification`): the samples and ``dtau``
+   are added to the identification's normal equations (all runs so far), the physically
+   consistent parameters are identified, and alpha is learned on the residual
+   ``dtau - Y theta`` instead of ``dtau``.
+6. Bin-average ``dtau`` (or the residual) onto the learner's uniform grid of ``grid_samples``
+   path points and solve the regularized problem with the previous correction re-gridded onto
+   the same grid (:meth:`ModelCorrectionLearner.solve`): ``objective="squared"`` the closed form
+   of :func:`ilc_learner.correction.solve_correction`, ``"paper"`` eq. 7 with plain norms
    (:class:`ilc_learner.correction_socp.PaperCorrectionSolver`).
 """
 
@@ -44,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from robot_path.measured_run import MeasuredRun
+from robot_path.parametric import ParametricCorrection
 from robot_path.path import JointPath
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import (
@@ -57,6 +62,7 @@ from robot_path.robot_model import RobotModel
 from ilc_learner.correction import CorrectionWeights, solve_correction
 from ilc_learner.correction_socp import PaperCorrectionSolver
 from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass
+from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.path_resampling import (
     path_coordinate_at,
     regrid_correction,
@@ -111,12 +117,17 @@ class LearnResult:
         dtau_norm: RMS over grid and joints of the mismatch dtau on the grid, N m.
         alpha_norm: RMS of the new alpha, N m.
         diagnostics: :class:`LearnDiagnostics`.
+        parametric: hybrid mode: the identified parameters (all runs so far), else None.
+        residual_norm: hybrid mode: RMS of ``dtau - Y theta`` on the grid, N m (what alpha
+            learns), else equal to ``dtau_norm``.
     """
 
     correction: PathCorrection
     dtau_norm: float
     alpha_norm: float
     diagnostics: LearnDiagnostics
+    parametric: ParametricCorrection | None = None
+    residual_norm: float = float("nan")
 
 
 def _rms(x: np.ndarray) -> float:
@@ -143,6 +154,8 @@ class ModelCorrectionLearner:
         max_gap: longest step between samples bridged by interpolation, s (a step is always
             allowed up to 1.5 median periods); a longer one refuses the run.
         torque_delay: known lag of the measured torque behind the applied one, s (compensated).
+        identifier: hybrid mode: identifies a parametric mismatch before alpha (None: alpha
+            only, the paper's method).
     """
 
     def __init__(self, robot: RobotModel, path: JointPath, weights: CorrectionWeights,
@@ -150,7 +163,8 @@ class ModelCorrectionLearner:
                  filter_torque: bool = True, edge_periods: float = 2.0,
                  period_tolerance: float = 0.01, path_tolerance: float = 1e-3,
                  objective: str = "squared", max_gap: float = 0.0,
-                 torque_delay: float = 0.0) -> None:
+                 torque_delay: float = 0.0,
+                 identifier: ParametricIdentifier | None = None) -> None:
         if path.dof != robot.dof:
             raise ValueError(f"path has {path.dof} joints, robot '{robot.name}' has {robot.dof}")
         if not isinstance(weights, CorrectionWeights):
@@ -184,6 +198,7 @@ class ModelCorrectionLearner:
         self.objective = objective
         #: The eq. 7 solver (``objective="paper"``; None for ``"squared"``).
         self.paper_solver = PaperCorrectionSolver(weights) if objective == "paper" else None
+        self.identifier = identifier
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -316,9 +331,17 @@ class ModelCorrectionLearner:
             s = path_coordinate_at(t[use], reference.t, s_ref)
         except ValueError as e:
             raise RunRejected(f"reference rejected: {e}") from e
+        parametric = None
+        target = dtau
+        if self.identifier is not None:
+            qf, qdf, qddf = motion.q[use], motion.qd[use], motion.qdd[use]
+            self.identifier.add(qf, qdf, qddf, dtau)
+            parametric = self.identifier.solve(int(iteration))
+            target = dtau - self.identifier.predict(parametric, qf, qdf, qddf)
         binned = resample_on_grid(s, dtau, self.grid)
+        residual = binned if target is dtau else resample_on_grid(s, target, self.grid)
         prev = None if previous is None else regrid_correction(previous, self.grid).alpha
-        alpha = self.solve(binned.values, prev)
+        alpha = self.solve(residual.values, prev)
         correction = PathCorrection(self.grid.copy(), alpha, self.joint_names, int(iteration))
         change = alpha if prev is None else alpha - prev
         diagnostics = LearnDiagnostics(
@@ -333,4 +356,5 @@ class ModelCorrectionLearner:
             max_path_deviation_rad=deviation,
             learned_s_range=(float(s[0]), float(s[-1])),
         )
-        return LearnResult(correction, _rms(binned.values), _rms(alpha), diagnostics)
+        return LearnResult(correction, _rms(binned.values), _rms(alpha), diagnostics,
+                           parametric, _rms(residual.values))

@@ -12,9 +12,11 @@ or one that does not reach the reference end within ``learner.run_timeout`` (wal
 expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned
 correction is published on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, see
 ``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration; its report
-carries ``wall_learn_s``, the wall time of assembling the run and learning from it, s. Joint
-states are taken in batches per executor wake-up (:mod:`ilc_ros_common.subscriptions`), so the
-learner keeps up with an unpaced simulator.
+carries ``wall_learn_s``, the wall time of assembling the run and learning from it, s. In
+``learner.mode: hybrid`` the identified parameters are published first on
+``ilc/identified_parameters`` (same ``data_offset``), and the diagnostics carry them (``id.*``).
+Joint states are taken in batches per executor wake-up (:mod:`ilc_ros_common.subscriptions`), so
+the learner keeps up with an unpaced simulator.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
+    parametric_to_msg,
     time_to_seconds,
 )
 from ilc_ros_common.diagnostics_contract import (
@@ -45,6 +48,8 @@ from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
+    IDENTIFIED_QOS,
+    IDENTIFIED_TOPIC,
     JOINT_STATES_QOS,
     JOINT_STATES_TOPIC,
     TRAJECTORY_QOS,
@@ -116,6 +121,8 @@ class LearnerNode(Node):
         self.references = 0
         self._bad_names_reported = False
         self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
+        self.pub_ident = self.create_publisher(Float64MultiArray, IDENTIFIED_TOPIC,
+                                               IDENTIFIED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS, raw=True)  # read with numpy (trajectory_cdr)
@@ -203,8 +210,13 @@ class LearnerNode(Node):
                   "alpha_change_norm": d.alpha_change_norm,
                   "reference_duration_s": d.reference_duration_s,
                   WALL_LEARN_KEY: time.perf_counter() - w0}
+        if result.parametric is not None:
+            values["residual_norm"] = result.residual_norm
+            values.update({f"id.{k}": v for k, v in result.parametric.figures().items()})
         self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, LEARNER_STATUS,
                                              self.robot.name, "ok", "learned", values))
+        if result.parametric is not None:  # before alpha: the planner re-plans on both
+            self.pub_ident.publish(parametric_to_msg(result.parametric))
         self.pub_corr.publish(correction_to_msg(result.correction))
         self.get_logger().info(f"iteration {p.iteration}: learned alpha from {d.samples_used} "
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "

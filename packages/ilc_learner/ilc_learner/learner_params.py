@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
+from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
 from robot_path.params import ParamsError, ParamSpec, get
 from robot_path.path import JointPath
 from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights
+from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.learner import OBJECTIVES, ModelCorrectionLearner
 
 LEARNER_PARAMS = (
@@ -26,7 +28,19 @@ LEARNER_PARAMS = (
               "step deviation (fraction of the period) up to which a run is taken as uniform"),
     ParamSpec("learner.torque_delay", 0.0,
               "known lag of the measured effort behind the applied torque, s (compensated)"),
+    *MODE_PARAMS,
+    ParamSpec("learner.id_regularization", 1e-4,
+              "hybrid: ridge weight of the identification, relative to mean(diag(A'A))"),
 )
+
+
+def learner_mode(params: dict[str, Any]) -> str:
+    """``learner.mode``, checked."""
+    spec = {s.name: s for s in LEARNER_PARAMS}
+    mode = str(get(params, spec["learner.mode"]))
+    if mode not in LEARNER_MODES:
+        raise ParamsError(f"learner.mode must be one of {list(LEARNER_MODES)}, got '{mode}'")
+    return mode
 
 
 def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPath
@@ -40,6 +54,14 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
     if objective not in OBJECTIVES:
         raise ParamsError(f"parameter 'learner.objective' must be one of {', '.join(OBJECTIVES)}"
                           f", got {objective!r}")
+    identifier = None
+    if learner_mode(params) == "hybrid":
+        try:
+            identifier = ParametricIdentifier(
+                robot, str(get(params, spec["learner.payload_body"])),
+                float(get(params, spec["learner.id_regularization"])))
+        except ValueError as e:
+            raise ParamsError(f"learner.mode hybrid: {e}") from None
     return ModelCorrectionLearner(robot, path, weights,
                                   cutoff_hz=float(get(params, spec["learner.cutoff_hz"])),
                                   grid_samples=int(get(params, spec["learner.grid_samples"])),
@@ -47,4 +69,5 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
                                   period_tolerance=float(get(params,
                                                              spec["learner.period_tolerance"])),
                                   max_gap=float(get(params, spec["learner.max_gap"])),
-                                  torque_delay=float(get(params, spec["learner.torque_delay"])))
+                                  torque_delay=float(get(params, spec["learner.torque_delay"])),
+                                  identifier=identifier)

@@ -31,6 +31,7 @@ from robot_path.jtc_interpolation import interpolate_effort, interpolate_referen
 from robot_path.limits import JointLimits
 from robot_path.measured_run import MeasuredRun
 from robot_path.reference import JointReference, validate_reference
+from robot_path.true_plant import JointLoad
 
 from robot_sim.controller import ControllerGains, pd_feedforward, saturate, saturated_rows
 from robot_sim.noise import MeasurementNoise
@@ -69,6 +70,9 @@ class MujocoPlant:
         noise: measurement noise (None: noise-free).
         dt: controller period = MuJoCo timestep, s.
         max_following_error: protective stop threshold on ``|q_r - q_m|``, rad (0: off).
+        load: joint load torques beyond MuJoCo's joint model (Stribeck excess, ripple;
+            ``robot_path.true_plant.joint_load``): the plant applies ``tau - load(q, qd)`` at
+            the true state every step (deterministic). None: none.
     """
 
     def __init__(
@@ -79,6 +83,7 @@ class MujocoPlant:
         noise: MeasurementNoise | None = None,
         dt: float = 0.001,
         max_following_error: float = 0.0,
+        load: JointLoad | None = None,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise PlantError(f"controller period dt must be finite and > 0, got {dt}")
@@ -113,6 +118,7 @@ class MujocoPlant:
         self.noise = noise if noise is not None else MeasurementNoise()
         self.noise.draw(np.random.default_rng(0), 1, n)  # checks per-joint sizes now
         self.dt = float(dt)
+        self.load = load if load is not None and load.active else None
         self._rng = self.noise.generator()
         self._active: Execution | None = None
 
@@ -223,6 +229,7 @@ class Execution:
                                                self.tau_applied)
         step = mujoco.mj_step
         stop = plant.max_following_error if self.abort_reason is None else 0.0
+        load = plant.load
         for k in range(k0, k1):
             if k >= self.n_samples:  # shortened by the protective stop
                 break
@@ -234,6 +241,8 @@ class Execution:
             u = pd_feedforward(tau_ff[k], q_r[k], qd_r[k], qm, qdm, kp, kd)
             tau_cmd[k] = u
             qfrc[:] = saturate(u, lo, hi, out=tau_app[k])
+            if load is not None:
+                qfrc[:] -= load(qpos, qvel)
             step(m, d)
         k1 = min(k1, self.n_samples)
         if k1 > k0 and not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):

@@ -1,0 +1,198 @@
+"""Parametric identification of the model mismatch (hybrid mode; pure Python, no ROS).
+
+From the same filtered samples the learner uses (``q, qd, qdd`` of the zero-phase filter, the
+mismatch ``dtau = tau_m - T_nominal``, N m), the mismatch is modelled as linear in
+``theta = (phi, f_c, f_v, i_a)``::
+
+    dtau_k = Y_p(q_k, qd_k, qdd_k) phi + diag(sgn qd_k) f_c + diag(qd_k) f_v + diag(qdd_k) i_a
+
+``Y_p`` (``(n, 10)``) is pinocchio's joint torque regressor (``computeJointTorqueRegressor``)
+restricted to the 10 columns of the joint that carries the payload body, so ``phi`` are the
+payload's inertial parameters in that joint's frame (converted to the payload body frame for the
+:class:`~robot_path.parametric.ParametricCorrection`); ``f_c`` Coulomb friction N m, ``f_v``
+viscous friction N m s/rad, ``i_a`` armature kg m^2, per joint. Each joint's rows are divided by
+its torque limit (so that a wrist counts as much as the shoulder). ``sgn`` is the sign smoothed
+over :data:`COULOMB_VELOCITY` (``tanh(qd / 0.01 rad/s)``).
+
+**Regularized least squares over all runs so far.** The normal equations of every run are
+accumulated (``A'A``, ``A'b``), and ``theta`` minimizes
+
+    ||A theta - b||^2 + rho * mean(diag(A'A)) * ||theta||^2
+
+(``rho`` = ``learner.id_regularization``, dimensionless): parameters the runs do not excite
+(inertia about an axis that never turns, say) stay near 0, i.e. at the nominal model.
+
+**Physical consistency.** When the unconstrained minimizer has a pseudo-inertia that is not
+positive semidefinite or a negative friction/armature, the same quadratic is minimized under the
+constraints (a convex problem: a quadratic over the 4x4 PSD cone and the nonnegative orthant),
+solved by a small primal barrier (interior-point) method with Newton steps
+(:meth:`ParametricIdentifier._constrained`), started from the eigenvalue-clipped unconstrained
+solution. It is exact to ~1e-13 of the objective's scale, deterministic and takes milliseconds
+(scipy's general solvers were tried first: seconds per solve, and 1e-4 run-to-run differences
+on an optimum at the cone's boundary).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from robot_path.parametric import (
+    ParametricCorrection,
+    payload_joint,
+    phi_to_pseudo,
+    pseudo_to_phi,
+    transform_phi,
+)
+from robot_path.robot_model import RobotModel
+from scipy.linalg import cho_factor, cho_solve
+
+#: Relative size of the smallest eigenvalue / joint parameter of the barrier's start point.
+_START = 1e-3
+#: Velocity (rad/s) of the smoothed sign in the Coulomb column: samples at rest (filtered noise
+#: of ~1e-5 rad/s) then carry no Coulomb torque of random sign, and the estimate does not jump
+#: when a near-zero velocity changes sign by rounding.
+COULOMB_VELOCITY = 1e-2
+
+
+class ParametricIdentifier:
+    """Accumulates runs and identifies a :class:`ParametricCorrection` for ``robot``.
+
+    Args:
+        robot: nominal model (its pinocchio model gives the regressor, its limits the row
+            weights).
+        payload_body: body (pinocchio frame) the payload is attached to.
+        regularization: ``rho`` (dimensionless, >= 0), see the module docstring.
+    """
+
+    def __init__(self, robot: RobotModel, payload_body: str = "tool0",
+                 regularization: float = 1e-6) -> None:
+        if not (np.isfinite(regularization) and regularization >= 0):
+            raise ValueError(f"regularization must be finite and >= 0, got {regularization}")
+        self.robot = robot
+        self.payload_body = payload_body
+        self.regularization = float(regularization)
+        self._model = robot.model
+        self._data = self._model.createData()
+        self._joint, self._placement = payload_joint(self._model, payload_body)
+        n = robot.dof
+        self.n_params = 10 + 3 * n
+        self._weight = 1.0 / np.where(np.isfinite(robot.limits.effort) & (robot.limits.effort > 0),
+                                      robot.limits.effort, 1.0)
+        self.ata = np.zeros((self.n_params, self.n_params))
+        self.atb = np.zeros(self.n_params)
+        self.rows = 0
+
+    # ------------------------------------------------------------------ regressor
+    def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Unweighted regressor ``(K, n, 10 + 3n)`` at the samples (rad, rad/s, rad/s^2)."""
+        q, qd, qdd = (np.atleast_2d(np.asarray(x, float)) for x in (q, qd, qdd))
+        k, n = q.shape
+        c0 = 10 * (self._joint - 1)
+        out = np.zeros((k, n, self.n_params))
+        m, d = self._model, self._data
+        for i in range(k):
+            out[i, :, :10] = pin.computeJointTorqueRegressor(m, d, q[i], qd[i], qdd[i])[
+                :, c0:c0 + 10]
+        idx = np.arange(n)
+        out[:, idx, 10 + idx] = np.tanh(qd / COULOMB_VELOCITY)
+        out[:, idx, 10 + n + idx] = qd
+        out[:, idx, 10 + 2 * n + idx] = qdd
+        return out
+
+    def add(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, dtau: np.ndarray) -> None:
+        """Add one run's samples (``(K, n)`` each; ``dtau`` N m) to the normal equations."""
+        y = self.regressor(q, qd, qdd) * self._weight[None, :, None]
+        b = np.asarray(dtau, float) * self._weight[None, :]
+        if not (np.isfinite(y).all() and np.isfinite(b).all()):
+            raise ValueError("identification data are not finite")
+        a = y.reshape(-1, self.n_params)
+        self.ata += a.T @ a
+        self.atb += a.T @ b.ravel()
+        self.rows += a.shape[0]
+
+    # ------------------------------------------------------------------ solve
+    def _split(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return theta[:10], theta[10:]
+
+    def solve(self, iteration: int = -1) -> ParametricCorrection:
+        """The consistent regularized least-squares estimate from every run added so far."""
+        n = self.robot.dof
+        if self.rows == 0:
+            return ParametricCorrection.zero(self.robot.joint_names, self.payload_body)
+        scale = float(np.mean(np.diag(self.ata))) or 1.0
+        h = self.ata + (self.regularization * scale + 1e-12 * scale) * np.eye(self.n_params)
+        theta = cho_solve(cho_factor(h), self.atb)
+        phi, joint = self._split(theta)
+        if np.linalg.eigvalsh(phi_to_pseudo(phi))[0] < 0 or (joint < 0).any():
+            theta = self._constrained(h, theta)
+            phi, joint = self._split(theta)
+        phi_body = transform_phi(phi, self._placement.inverse())
+        return ParametricCorrection(self.robot.joint_names, self.payload_body, phi_body,
+                                    joint[:n], joint[n:2 * n], joint[2 * n:], int(iteration))
+
+    def _constrained(self, h: np.ndarray, theta0: np.ndarray) -> np.ndarray:
+        """min 0.5 theta' h theta - atb' theta s.t. J(phi) PSD, joint parameters >= 0, by a
+        small primal barrier method: Newton steps on the objective
+        ``- mu (logdet J + sum log joint)`` for mu falling by 10 per stage (exact to ~1e-12 of
+        the objective's scale; a few ms)."""
+        g = self.atb
+        basis = np.array([phi_to_pseudo(e) for e in np.eye(10)])  # J = sum phi_k E_k
+        nj = self.n_params - 10
+        phi0, joint0 = self._split(theta0)
+        w, v = np.linalg.eigh(phi_to_pseudo(phi0))
+        floor = _START * max(float(np.abs(w).max()), 1e-12)
+        phi = pseudo_to_phi(v @ np.diag(np.maximum(w, floor)) @ v.T)
+        joint = np.maximum(joint0, _START * max(float(np.abs(joint0).max()), 1e-12))
+        theta = np.concatenate([phi, joint])
+        scale = max(abs(float(g @ theta0)), 1e-300)
+        nu = 4 + nj  # barrier parameter: the duality gap is nu * mu
+
+        def barrier(th: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+            j = phi_to_pseudo(th[:10])
+            try:
+                c = np.linalg.cholesky(j)
+            except np.linalg.LinAlgError:
+                return None
+            if (th[10:] <= 0).any():
+                return None
+            ji = np.linalg.inv(j)
+            a = np.einsum("ij,kji->k", ji, basis)  # tr(J^-1 E_k)
+            m = ji @ basis  # J^-1 E_k
+            hb = np.zeros((self.n_params, self.n_params))
+            hb[:10, :10] = np.einsum("kij,lji->kl", m, m)
+            hb[10:, 10:] = np.diag(1.0 / th[10:] ** 2)
+            grad = np.concatenate([a, 1.0 / th[10:]])
+            value = 2.0 * np.log(np.diag(c)).sum() + np.log(th[10:]).sum()
+            return value, grad, hb
+
+        def objective(th: np.ndarray, mu: float) -> float | None:
+            b = barrier(th)
+            return None if b is None else 0.5 * th @ h @ th - g @ th - mu * b[0]
+
+        mu = scale / nu
+        while nu * mu > 1e-13 * scale:
+            for _ in range(50):
+                _, grad_b, hess_b = barrier(theta)
+                grad = h @ theta - g - mu * grad_b
+                step = -np.linalg.solve(h + mu * hess_b, grad)
+                decrement = -float(grad @ step)
+                if decrement < 1e-15 * scale:
+                    break
+                f0, t = objective(theta, mu), 1.0
+                while t > 1e-12:
+                    f1 = objective(theta + t * step, mu)
+                    if f1 is not None and f1 <= f0 - 0.25 * t * decrement:
+                        break
+                    t *= 0.5
+                theta = theta + t * step
+            mu *= 0.1
+        return theta
+
+    def predict(self, correction: ParametricCorrection, q: np.ndarray, qd: np.ndarray,
+                qdd: np.ndarray) -> np.ndarray:
+        """Torque ``(K, n)`` (N m) of ``correction`` at the samples: ``Y theta``."""
+        phi_joint = transform_phi(correction.payload, self._placement)
+        theta = np.concatenate([phi_joint, correction.coulomb, correction.viscous,
+                                correction.armature])
+        return self.regressor(q, qd, qdd) @ theta
+
