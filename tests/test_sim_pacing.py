@@ -43,7 +43,8 @@ def quintic_reference(planar2_file, duration: float = 0.4) -> JointReference:
     dp = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
     ddp = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
     q, qd, qdd = q0 + p[:, None] * (q1 - q0), dp[:, None] * (q1 - q0), ddp[:, None] * (q1 - q0)
-    return JointReference(robot.joint_names, t, q, qd, qdd, robot.inverse_dynamics(q, qd, qdd))
+    return JointReference(robot.joint_names, t, q, qd, qdd,
+                          effort=robot.inverse_dynamics(q, qd, qdd))
 
 
 def clock_recorder(h):

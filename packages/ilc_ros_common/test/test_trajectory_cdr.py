@@ -21,7 +21,7 @@ def reference(names: tuple[str, ...], k: int, fields=("qd", "qdd", "tau"), seed:
     t = np.cumsum(rng.uniform(1e-4, 2e-3, k)) - 1e-4
     arrays = {f: (rng.normal(size=(k, n)) if f in fields else None) for f in ("qd", "qdd", "tau")}
     return JointReference(names, t, rng.normal(size=(k, n)), arrays["qd"], arrays["qdd"],
-                          arrays["tau"])
+                          effort=arrays["tau"])
 
 
 def rclpy_bytes(ref: JointReference, stamp_s: float, frame_id: str = "") -> bytes:
