@@ -136,8 +136,9 @@ def test_learner_refuses_a_run_with_a_gap(ros, planar2_file, run_data):
     assert not probe.snapshot(probe.corrections), "a correction was published from a gap"
     assert learner.previous is None and learner.pending is None
     h.assert_alive()
-    # Still learning: the next, complete run gives the offline learner's alpha.
-    expect_learned(h, probe, run_data, 20.0, 1, run_data.offline_alpha(iteration=1))
+    # Still learning: the next, complete run (untagged, so the repeat of the unlearned
+    # iteration 0: run identity does not count references) gives the offline learner's alpha.
+    expect_learned(h, probe, run_data, 20.0, 0, run_data.offline_alpha(iteration=0))
 
 
 def test_learner_refuses_an_incomplete_run_after_the_timeout(ros, planar2_file, run_data):
@@ -159,7 +160,7 @@ def test_learner_refuses_an_incomplete_run_after_the_timeout(ros, planar2_file, 
     r = run_data.run
     truncated = MeasuredRun(r.joint_names, r.t[end_only], r.q_m[end_only], r.qd_m[end_only],
                             r.tau_m[end_only])
-    expect_learned(h, probe, run_data, 20.0, 1, run_data.offline_alpha(truncated, 1),
+    expect_learned(h, probe, run_data, 20.0, 0, run_data.offline_alpha(truncated, 0),
                    keep=lambda k, t: end_only[k])
 
 
@@ -181,7 +182,7 @@ def test_learner_survives_nan_and_wrong_size_joint_states(ros, planar2_file, run
 
     since = len(probe.snapshot(probe.statuses))
     publish_run(probe, run_data, 20.0, edit=short_position)
-    expect_refusal(h, probe, since, "iteration 1: refusing to learn: joint_states sample 200 at "
+    expect_refusal(h, probe, since, "iteration 0: refusing to learn: joint_states sample 200 at "
                    "20.2000 s has position/velocity/effort sizes 1/2/2, expected 2")
 
     since = len(probe.snapshot(probe.statuses))
@@ -194,5 +195,5 @@ def test_learner_survives_nan_and_wrong_size_joint_states(ros, planar2_file, run
     assert len(probe.reports(REPORT, ERROR, since)) == 1, "the wrong names were reported twice"
     assert not probe.snapshot(probe.corrections) and learner.previous is None
     h.assert_alive()
-    expect_learned(h, probe, run_data, 30.0, 2, run_data.offline_alpha(iteration=2))
+    expect_learned(h, probe, run_data, 30.0, 0, run_data.offline_alpha(iteration=0))
     h.assert_alive()

@@ -12,22 +12,35 @@ or one that does not reach the reference end within ``learner.run_timeout`` (wal
 expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned
 correction is published on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, see
 ``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration.
+
+Run identity and state (docs/faults.md): a reference's iteration is its ``header.frame_id`` tag,
+else one more than the newest correction seen (:mod:`robot_path.run_identity`); references are
+taken from transient-local and volatile publishers alike. The previous alpha is the newest
+correction on ``ilc/model_correction`` (transient local: held by any live publisher) or in
+``learner.state_file`` (written atomically after every correction), so a restarted learner goes on
+where it stopped. A new reference while a run is pending replaces it (a retry, or the planner
+moved on). Joint states that go back in time (a restarted simulator) drop the buffered samples at
+or after their stamp.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections import deque
+from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
+    msg_to_correction,
     msg_to_reference,
     time_to_seconds,
 )
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
@@ -42,6 +55,7 @@ from ilc_ros_common.topics import (
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
     ParamsError,
@@ -52,6 +66,7 @@ from robot_path.params import (
 )
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference, ReferenceError
+from robot_path.run_identity import reference_iteration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -66,6 +81,8 @@ NODE_PARAMS = (
     ParamSpec("learner.buffer_seconds", 120.0, "joint-state history kept, s of samples"),
     ParamSpec("learner.post_roll", 0.2,
               "joint states after the reference end used for filtering, s (cut at a gap)"),
+    ParamSpec("learner.state_file", "",
+              "file the last correction is kept in and resumed from ('' = none)"),
 )
 
 
@@ -101,12 +118,17 @@ class LearnerNode(Node):
         self.buffer: deque[tuple[float, list, list, list]] = deque(maxlen=n_buf)
         self.pending: _PendingRun | None = None
         self.previous: PathCorrection | None = None
-        self.references = 0
+        self._history: dict[int, PathCorrection] = {}  # recent corrections by iteration
         self._bad_names_reported = False
+        self.state_file = Path(self.params["learner.state_file"]) if \
+            self.params["learner.state_file"] else None
         self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+        self._load_state()
+        create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS)
+        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
+                                 CORRECTION_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
                                  JOINT_STATES_QOS)
         # Wall-time deadline, checked on the steady clock: under use_sim_time a run whose
@@ -116,12 +138,71 @@ class LearnerNode(Node):
         self.get_logger().info(f"learner ready: robot '{self.robot.name}', "
                                f"{self.learner.grid.size} path samples")
 
+    @property
+    def last_iteration(self) -> int | None:
+        """Iteration of the newest correction known (None before any)."""
+        return None if self.previous is None else self.previous.iteration
+
+    def _keep(self, corr: PathCorrection) -> None:
+        self._history[corr.iteration] = corr
+        for k in sorted(self._history)[:-5]:
+            del self._history[k]
+        if self.previous is None or corr.iteration >= self.previous.iteration:
+            self.previous = corr
+
+    def previous_for(self, iteration: int) -> PathCorrection | None:
+        """The alpha run ``iteration`` was planned with: the newest correction before it."""
+        older = [k for k in self._history if k < iteration]
+        return self._history[max(older)] if older else None
+
+    def _adopt(self, corr: PathCorrection, source: str) -> None:
+        """Keep a correction learned elsewhere (wire, state file) if it fits the robot."""
+        if tuple(corr.joint_names) != self.names or corr.iteration in self._history:
+            return
+        newest = self.previous is None or corr.iteration > self.previous.iteration
+        self._keep(corr)
+        if newest:
+            self.get_logger().info(f"resuming after iteration {corr.iteration} (correction "
+                                   f"from {source})")
+
+    def _load_state(self) -> None:
+        if self.state_file is None or not self.state_file.is_file():
+            return
+        try:
+            msg = deserialize_message(self.state_file.read_bytes(), Float64MultiArray)
+            self._adopt(msg_to_correction(msg), str(self.state_file))
+        except Exception as e:  # a damaged state file must not keep the learner down
+            self._error(f"ignoring learner.state_file {self.state_file}: {type(e).__name__}: "
+                        f"{e}", -1)
+
+    def _save_state(self, msg: Float64MultiArray) -> None:
+        if self.state_file is None:
+            return
+        try:
+            self.state_file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.state_file.with_name(self.state_file.name + ".tmp")
+            with open(tmp, "wb") as f:
+                f.write(serialize_message(msg))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.state_file)
+        except OSError as e:
+            self._error(f"cannot write learner.state_file {self.state_file}: {e}", -1)
+
+    def _on_correction(self, msg: Float64MultiArray) -> None:
+        """A correction on the wire (ours, or held by another publisher when we started)."""
+        try:
+            corr = msg_to_correction(msg)
+        except CorrectionError:
+            return  # the planner reports malformed corrections
+        self._adopt(corr, "ilc/model_correction")
+
     def _on_trajectory(self, msg: JointTrajectory) -> None:
-        iteration = self.references
-        self.references += 1
+        iteration = reference_iteration(msg.header.frame_id, self.last_iteration)
         if self.pending is not None:
-            self._refuse(self.pending.iteration, "superseded by a new reference before the run "
-                                                  "completed")
+            self.get_logger().warn(f"iteration {self.pending.iteration}: run replaced by a new "
+                                   f"reference (iteration {iteration}) before it completed")
+            self.pending = None
         try:
             ref = msg_to_reference(msg)
         except ReferenceError as e:
@@ -148,8 +229,12 @@ class LearnerNode(Node):
                 self._error(f"joint_states names {list(msg.name)} do not match the model's "
                             f"{list(self.names)}; ignoring them", -1)
             return
-        self.buffer.append((time_to_seconds(msg.header.stamp), msg.position, msg.velocity,
-                            msg.effort))
+        t = time_to_seconds(msg.header.stamp)
+        if self.buffer and t < self.buffer[-1][0]:
+            # The clock went back (a restarted simulator): what is buffered after t is stale.
+            while self.buffer and self.buffer[-1][0] >= t:
+                self.buffer.pop()
+        self.buffer.append((t, msg.position, msg.velocity, msg.effort))
         if self.pending is not None and self.buffer[-1][0] >= self._post_end(self.pending):
             self._try_complete()
 
@@ -174,11 +259,13 @@ class LearnerNode(Node):
         rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt)
         try:
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
-            result = self.learner.learn(run, p.ref, self.previous, p.iteration)
+            result = self.learner.learn(run, p.ref, self.previous_for(p.iteration), p.iteration)
         except (RunRejected, CorrectionError, ValueError) as e:
             self._refuse(p.iteration, str(e))
             return
-        self.previous = result.correction
+        self._keep(result.correction)
+        corr_msg = correction_to_msg(result.correction)
+        self._save_state(corr_msg)
         d = result.diagnostics
         values = {"iteration": p.iteration, "dtau_norm": result.dtau_norm,
                   "alpha_norm": result.alpha_norm, "samples_used": d.samples_used,
@@ -186,7 +273,7 @@ class LearnerNode(Node):
                   "reference_duration_s": d.reference_duration_s}
         self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, "ilc_learner: correction",
                                              self.robot.name, "ok", "learned", values))
-        self.pub_corr.publish(correction_to_msg(result.correction))
+        self.pub_corr.publish(corr_msg)
         self.get_logger().info(f"iteration {p.iteration}: learned alpha from {d.samples_used} "
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "
                                f"{result.alpha_norm:.3f} N m")

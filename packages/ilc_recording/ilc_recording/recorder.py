@@ -8,7 +8,9 @@ Run boundaries and message routing (several runs can be open at once):
 
 * A run starts when a reference arrives on the trajectory topic; the reference is part of the
   run it starts, and its ``header.stamp`` is the run's start time S (zero: unknown). Its
-  iteration is the ``data_offset`` of the last model correction seen plus one
+  iteration is the ``ilc_iteration=<k>`` tag in its ``header.frame_id``
+  (:mod:`robot_path.run_identity`; a repeated run gets ``run_<k>_1.mcap``), else the
+  ``data_offset`` of the last model correction seen plus one
   (``first_iteration`` before any correction; the correction topic is transient local, so a
   recorder started between runs still learns it), or the previous run's iteration plus one if
   that is larger. Start the recorder before the planner publishes to get exact numbering.
@@ -89,6 +91,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
+from robot_path.run_identity import tagged_iteration
 from std_msgs.msg import Float64MultiArray
 
 from ilc_recording.bag_io import BagError, BagWriter, run_metadata
@@ -144,6 +147,17 @@ def cdr_stamp_ns(data: bytes) -> int | None:
         return None
     sec, nanosec = struct.unpack_from(f"{endian}iI", data, 4)
     return sec * 1_000_000_000 + nanosec
+
+
+def cdr_frame_id(data: bytes) -> str:
+    """``header.frame_id`` of a CDR message starting with a ``std_msgs/Header`` ('' if the
+    bytes are not CDR or too short)."""
+    endian = _CDR_ENDIAN.get(bytes(data[:2]))
+    if endian is None or len(data) < 16:
+        return ""
+    (n,) = struct.unpack_from(f"{endian}I", data, 12)
+    raw = bytes(data[16:16 + n])
+    return raw.rstrip(b"\x00").decode("utf-8", "replace") if len(raw) == n else ""
 
 
 def diagnostics_iteration(data: bytes) -> int | None:
@@ -283,7 +297,7 @@ class RunRecorder(Node):
             try:
                 self._expire(time.monotonic())
                 if topic == self.trajectory_topic:
-                    self._start_run(cdr_stamp_ns(data))
+                    self._start_run(cdr_stamp_ns(data), tagged_iteration(cdr_frame_id(data)))
                     self._runs[-1].writer.write(topic, data, stamp)
                 elif topic == self.correction_topic:
                     self._on_correction(data, stamp)
@@ -294,7 +308,8 @@ class RunRecorder(Node):
                                         f"{exc}")
 
     def _by_iteration(self, k: int | None) -> _OpenRun | None:
-        return next((r for r in self._runs if r.iteration == k), None)
+        """The newest open run of iteration ``k`` (a repeated run is newer than its first try)."""
+        return next((r for r in reversed(self._runs) if r.iteration == k), None)
 
     def _uncorrected(self) -> _OpenRun | None:
         """Newest open run still waiting for its correction (None: kept for the next run)."""
@@ -358,15 +373,15 @@ class RunRecorder(Node):
         if k is not None:
             self._next_iteration = max(self._next_iteration, k + 1)
 
-    def _start_run(self, start_ns: int | None) -> None:
+    def _start_run(self, start_ns: int | None, tagged: int | None = None) -> None:
         prev = self._runs[-1] if self._runs else None
         if prev is not None and not prev.corrected:
             prev.deadline = time.monotonic() + self.grace
             self.get_logger().info(f"run {prev.iteration}: next reference before its model "
                                    f"correction; waiting up to {self.grace:g} s for it")
         self._expire(time.monotonic())
-        iteration = self._next_iteration
-        self._next_iteration += 1
+        iteration = self._next_iteration if tagged is None else tagged
+        self._next_iteration = max(self._next_iteration, iteration + 1)
         self._iteration = iteration
         run = _OpenRun(iteration, self._open(f"run_{iteration:03d}", iteration),
                        start_ns or None)

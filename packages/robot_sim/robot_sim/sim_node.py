@@ -15,11 +15,22 @@ Each run resets the plant to the reference's first point at rest and starts at `
 (and joint_states) only start once that many subscribers listen to joint_states, so that no
 consumer misses the first run because DDS discovery was slow. During a run the simulation goes as
 fast as it can (``sim.realtime_factor`` 0) or paced at that multiple of real time.
+
+Faults (docs/faults.md): references are taken from transient-local and volatile publishers
+alike; a run's iteration (diagnostics ``iteration``, noise seed ``sim.seed + iteration``) is the
+reference's ``header.frame_id`` tag, else one more than the newest model correction seen
+(:mod:`robot_path.run_identity`). With ``sim.state_file`` the simulated time is kept in that file
+(at each run start as the run's end time, and every 0.5 s wall while idle), so a restarted
+simulator continues its clock instead of going back to 0, and a reference held for late joiners
+whose start has passed is ignored (not run twice).
 """
 
 from __future__ import annotations
 
+import json
+import os
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,14 +38,18 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.conversions import (
     diagnostic_msg,
     joint_state_msg,
+    msg_to_correction,
     msg_to_reference,
     seconds_to_time,
     time_to_seconds,
 )
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
+    CORRECTION_QOS,
+    CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_QOS,
@@ -46,10 +61,13 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from robot_path.params import ROBOT_PATH_PARAMS, ParamSpec, path_from_params, robot_from_params
+from robot_path.path_correction import CorrectionError
 from robot_path.reference import ReferenceError, validate_reference
+from robot_path.run_identity import reference_iteration
 from robot_path.run_metrics import run_metrics
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_sim.plant import Execution, PlantError
@@ -64,7 +82,10 @@ NODE_PARAMS = (
               "longest reference accepted, s (its samples are precomputed in memory)"),
     ParamSpec("sim.wait_for_subscribers", 0,
               "joint_states subscribers needed before the clock starts (0: start at once)"),
+    ParamSpec("sim.state_file", "",
+              "file the simulated time is kept in and resumed from ('' = start at 0)"),
 )
+STATE_SAVE_PERIOD_S = 0.5
 TICK_S = 0.002
 
 
@@ -92,6 +113,13 @@ class SimNode(Node):
         self.q_hold = self.path.q(0.0)
         self.effort_hold = np.zeros(self.robot.dof)
         self.runs = 0
+        self.iteration = 0  # of the run in progress
+        self.pending_iteration = 0
+        self.last_correction: int | None = None
+        self.state_file = Path(self.params["sim.state_file"]) if \
+            self.params["sim.state_file"] else None
+        self._last_save_wall = 0.0
+        self.sim_time = self._load_state()
         self.pending: tuple[Any, float] | None = None
         self.execution: Execution | None = None
         self.run_start = 0.0
@@ -100,8 +128,10 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+        create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS)
+        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
+                                 CORRECTION_QOS)
         # The simulator is the time source: its stepping timer runs on the steady clock, so
         # use_sim_time (set for every node by the launch files) cannot stall it.
         self.create_timer(TICK_S, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -109,13 +139,55 @@ class SimNode(Node):
             f"simulator ready: robot '{self.robot.name}' ({self.robot.dof} joints), "
             f"controller {1.0 / self.plant.dt:.0f} Hz, realtime factor {self.rt_factor:g}")
 
+    # -- state -------------------------------------------------------------------------------
+    def _load_state(self) -> float:
+        """Simulated time to start from, s (``sim.state_file``, else 0)."""
+        if self.state_file is None or not self.state_file.is_file():
+            return 0.0
+        try:
+            t = float(json.loads(self.state_file.read_text())["sim_time"])
+            if not t >= 0.0:
+                raise ValueError(f"sim_time {t} is not >= 0")
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            self.get_logger().error(f"ignoring sim.state_file {self.state_file}: {e}")
+            return 0.0
+        self.get_logger().info(f"resuming the clock at {t:.3f} s ({self.state_file})")
+        return t
+
+    def _save_state(self, sim_time: float) -> None:
+        if self.state_file is None:
+            return
+        self._last_save_wall = time.monotonic()
+        try:
+            self.state_file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.state_file.with_name(self.state_file.name + ".tmp")
+            tmp.write_text(json.dumps({"sim_time": sim_time}))
+            os.replace(tmp, self.state_file)
+        except OSError as e:
+            self.get_logger().error(f"cannot write sim.state_file {self.state_file}: {e}")
+
+    def _on_correction(self, msg: Float64MultiArray) -> None:
+        try:
+            k = msg_to_correction(msg).iteration
+        except CorrectionError:
+            return
+        self.last_correction = k if self.last_correction is None else max(k, self.last_correction)
+
     # -- references --------------------------------------------------------------------------
     def _on_trajectory(self, msg: JointTrajectory) -> None:
+        iteration = reference_iteration(msg.header.frame_id, self.last_correction)
         try:
             ref = msg_to_reference(msg)
             validate_reference(ref, self.names, self.robot.limits)
             stamp = time_to_seconds(msg.header.stamp)
             start = self.sim_time if stamp == 0.0 else stamp
+            if start < self.sim_time - 1e-6 and self.state_file is not None and \
+                    self.runs == 0 and self.execution is None and self.pending is None:
+                # The held reference of a run that ran before this simulator restarted.
+                self.get_logger().warn(f"ignoring a reference (iteration {iteration}) that "
+                                       f"started at {start:.3f} s, before the resumed clock "
+                                       f"{self.sim_time:.3f} s")
+                return
             if start < self.sim_time - 1e-6:
                 raise ReferenceError(f"start time {start:.3f} s is in the past (sim time "
                                      f"{self.sim_time:.3f} s)")
@@ -123,14 +195,16 @@ class SimNode(Node):
                 raise ReferenceError(f"duration {ref.duration:.6g} s exceeds sim.max_duration "
                                      f"{self.max_duration:g} s")
         except ReferenceError as e:
-            self._report("error", f"rejected trajectory: {e}", {"run": self.runs})
+            self._report("error", f"rejected trajectory: {e}", {"run": self.runs,
+                                                                  "iteration": iteration})
             return
         if self.execution is not None:
             self._report("warn", f"run {self.runs} preempted by a new trajectory",
-                         {"run": self.runs})
+                         {"run": self.runs, "iteration": self.iteration})
             self.execution = None
             self.runs += 1
         self.pending = (ref, start)
+        self.pending_iteration = iteration
         self.get_logger().info(f"accepted trajectory: {ref.t.size} points, {ref.duration:.3f} s, "
                                f"start at {start:.3f} s")
 
@@ -143,7 +217,8 @@ class SimNode(Node):
                 self._idle()
         except Exception as e:  # a failed run must not take the simulator (the clock) down
             why = str(e) if isinstance(e, PlantError) else f"{type(e).__name__}: {e}"
-            self._report("error", f"run {self.runs} aborted: {why}", {"run": self.runs})
+            self._report("error", f"run {self.runs} aborted: {why}",
+                         {"run": self.runs, "iteration": self.iteration})
             self.execution = None
             self.pending = None
             self.runs += 1
@@ -166,11 +241,15 @@ class SimNode(Node):
         if self.pending is not None and self.sim_time >= self.pending[1] - 1e-9:
             ref, start = self.pending
             self.pending = None
-            self.plant.reseed(run_seed(self.params, self.runs))
+            self.iteration = self.pending_iteration
+            self.plant.reseed(run_seed(self.params, self.iteration))
             self.execution = self.plant.start(ref, self.settle)
             self.run_start = start
+            self._save_state(start + ref.duration + self.settle)
             self._last_run_wall = time.monotonic()
             return  # the run's first sample is the state at its start time
+        if self.state_file is not None and now - self._last_save_wall >= STATE_SAVE_PERIOD_S:
+            self._save_state(self.sim_time)
         self._publish_clock(self.sim_time)
         self.pub_js.publish(joint_state_msg(self.names, self.sim_time, self.q_hold,
                                             np.zeros_like(self.q_hold), self.effort_hold))
@@ -204,7 +283,7 @@ class SimNode(Node):
         self.q_hold = run.q_m[-1].copy()
         self.effort_hold = run.tau_m[-1].copy()
         metrics = run_metrics(run, ex.reference, self.robot.limits.effort)
-        values = {"run": self.runs, "iteration": self.runs, "start_time_s": self.run_start,
+        values = {"run": self.runs, "iteration": self.iteration, "start_time_s": self.run_start,
                   "samples": run.t.size, **metrics}
         self._report("ok", f"run {self.runs} done", values)
         self.get_logger().info(

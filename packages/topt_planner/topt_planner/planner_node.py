@@ -5,8 +5,18 @@ iteration it last published (``layout.data_offset``); older ones are ignored, ne
 rejected. Publishes the
 reference on ``joint_trajectory_controller/joint_trajectory`` (reliable, transient local) with
 ``header.stamp`` = start time (now + ``planner.start_delay`` on the node clock, sim time under
-``use_sim_time``), and a status per solve on ``/diagnostics``. A failed solve or a rejected
-correction is logged and reported; no trajectory is published then.
+``use_sim_time``), ``header.frame_id`` = ``ilc_iteration=<k>`` (:mod:`robot_path.run_identity`),
+and a status per solve on ``/diagnostics``. A failed solve or a rejected correction is logged and
+reported; no trajectory is published then.
+
+Faults (docs/faults.md): the first reference waits until the reference topic's subscribers named
+in ``planner.wait_for_nodes`` are matched (any start order, any host), then
+``planner.recovery_wait`` s more for a correction still held on the transient-local correction
+topic: a restarted planner resumes from it (its iteration and model) instead of starting over.
+A reference whose correction has not arrived ``planner.retry_timeout`` s (wall) after its
+expected end is published again with a new start time (a retry, reported at WARN with
+``retry`` = count), so a refused, incomplete or lost run, or a lost correction, never stalls the
+loop.
 """
 
 from __future__ import annotations
@@ -31,6 +41,8 @@ from ilc_ros_common.topics import (
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
@@ -41,6 +53,7 @@ from robot_path.params import (
 )
 from robot_path.path_correction import CorrectionError
 from robot_path.reference import JointReference
+from robot_path.run_identity import iteration_tag
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
@@ -52,6 +65,14 @@ NODE_PARAMS = (
               "time from publishing a reference to its start (header.stamp), s"),
     ParamSpec("planner.wait_for_subscribers", 1,
               "subscribers the reference topic needs before iteration 0 is published"),
+    ParamSpec("planner.wait_for_nodes", "",
+              "comma-separated node names whose reference subscriptions must be matched before "
+              "the first reference ('' = none)"),
+    ParamSpec("planner.recovery_wait", 1.0,
+              "wall time after the start gate opens to take a held correction and resume, s"),
+    ParamSpec("planner.retry_timeout", 10.0,
+              "wall time after a reference's expected end without its correction before it is "
+              "published again, s (0: never)"),
 )
 
 
@@ -71,13 +92,24 @@ class PlannerNode(Node):
         self.start_delay = float(self.params["planner.start_delay"])
         self.min_subscribers = int(self.params["planner.wait_for_subscribers"])
         self.scenario = scenario_name(self.params)
+        self.wait_for_nodes = [n.strip() for n in str(self.params["planner.wait_for_nodes"])
+                               .split(",") if n.strip()]
+        self.recovery_wait = max(0.0, float(self.params["planner.recovery_wait"]))
+        self.retry_timeout = float(self.params["planner.retry_timeout"])
+        self.retries = 0
+        self._last: tuple | None = None  # (result, iteration) of the last reference published
+        self._retry_deadline: float | None = None
+        self._gate_open_since: float | None = None
         self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
                                  CORRECTION_QOS)
         self.iteration = 0
+        self.started = False  # True once the first reference went out
         self._pending, self._pending_time = self._plan(None)
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._initial_timer = self.create_timer(0.05, self._publish_initial)
+        self.create_timer(0.1, self._check_retry, clock=steady)
         self.get_logger().info(
             f"planner ready: robot '{self.robot.name}', {self.robot.dof} joints, "
             f"N={self.planner.settings.grid_intervals}, iteration 0 duration "
@@ -86,15 +118,50 @@ class PlannerNode(Node):
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def missing_subscribers(self) -> list[str]:
+        """Nodes of ``planner.wait_for_nodes`` without a matched reference subscription (and
+        ``['<k> more']`` while fewer than ``planner.wait_for_subscribers`` are matched)."""
+        topic = self.pub_traj.topic_name
+        present = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+        missing = [n for n in self.wait_for_nodes if n not in present]
+        short = max(self.min_subscribers, len(self.wait_for_nodes)) - \
+            self.pub_traj.get_subscription_count()
+        if short > 0 and not missing:
+            missing.append(f"{short} more")
+        return missing
+
     def _publish_initial(self) -> None:
-        """Publish iteration 0 once the clock runs and a controller listens."""
-        if self.pub_traj.get_subscription_count() < self.min_subscribers:
+        """Publish the first reference once the clock runs, the configured subscribers are
+        matched and a held correction had ``planner.recovery_wait`` s to arrive."""
+        if self.missing_subscribers():
+            self._gate_open_since = None
             return
         if self.get_parameter("use_sim_time").value and self._now_s() <= 0.0:
             return  # no /clock yet
+        now = time.monotonic()
+        if self._gate_open_since is None:
+            self._gate_open_since = now
+        if now - self._gate_open_since < self.recovery_wait:
+            return
         self._initial_timer.cancel()
-        self._report(self._pending, 0, self._pending_time)
-        self._publish(self._pending, 0)
+        self.started = True
+        self._report(self._pending, self.iteration, self._pending_time)
+        self._publish(self._pending, self.iteration)
+
+    def _check_retry(self) -> None:
+        """Publish the last reference again when its correction is overdue."""
+        if self._retry_deadline is None or time.monotonic() < self._retry_deadline:
+            return
+        result, iteration = self._last
+        self.retries += 1
+        message = (f"iteration {iteration}: no model correction {self.retry_timeout:g} s after "
+                   f"the run's expected end; publishing its reference again (retry "
+                   f"{self.retries})")
+        self.get_logger().warn(message)
+        self.pub_diag.publish(diagnostic_msg(self._now_s(), "topt_planner: plan",
+                                             self.robot.name, "warn", message,
+                                             {"iteration": iteration, "retry": self.retries}))
+        self._publish(result, iteration)
 
     def _on_correction(self, msg: Float64MultiArray) -> None:
         try:
@@ -104,6 +171,25 @@ class PlannerNode(Node):
                                       f"{list(self.robot.joint_names)}")
         except CorrectionError as e:
             self._error(f"rejected model correction: {e}", self.iteration)
+            return
+        if not self.started and corr.iteration >= self.iteration:
+            # Before the first reference: a correction held on the topic means the loop ran
+            # before this planner started (a restart): resume after that iteration.
+            if corr.iteration > self.iteration:
+                self.get_logger().info(f"resuming after iteration {corr.iteration} (correction "
+                                       "held on the topic)")
+            self.iteration = corr.iteration
+            try:
+                result, plan_time = self._plan(corr)
+            except Exception as e:
+                self._error(f"iteration {corr.iteration + 1}: planning failed: "
+                            f"{type(e).__name__}: {e}", corr.iteration + 1)
+                return
+            if result.ok:
+                self.iteration = corr.iteration + 1
+                self._pending, self._pending_time = result, plan_time
+            else:
+                self._report(result, corr.iteration + 1, plan_time)
             return
         if corr.iteration < self.iteration:
             self.get_logger().warn(f"ignoring correction from iteration {corr.iteration}: "
@@ -125,6 +211,8 @@ class PlannerNode(Node):
         if result.ok:  # a failed solve does not consume the iteration: a retry is planned
             self.iteration = iteration
             self._publish(result, iteration)
+        else:
+            self._retry_deadline = None  # the correction came: repeating its run cannot help
 
     def _plan(self, corr):
         """Plan and measure the wall time of the call (s), as the offline mode does."""
@@ -136,9 +224,12 @@ class PlannerNode(Node):
         if not result.ok:
             return
         ref = JointReference.from_samples(self.robot.joint_names, result.trajectory)
-        msg = reference_to_msg(ref)
+        msg = reference_to_msg(ref, frame_id=iteration_tag(iteration))
         msg.header.stamp = seconds_to_time(self._now_s() + self.start_delay)
         self.pub_traj.publish(msg)
+        self._last = (result, iteration)
+        self._retry_deadline = (time.monotonic() + self.start_delay + ref.duration
+                                + self.retry_timeout if self.retry_timeout > 0 else None)
         self.get_logger().info(f"iteration {iteration}: published reference, "
                                f"{ref.t.size} points, {result.duration:.4f} s")
 
