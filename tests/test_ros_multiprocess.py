@@ -3,7 +3,8 @@
 * The default scenario (UR5e with payload) for 2 iterations: exit code 0, summary.json (keys,
   figures equal to the offline mode's), table and plots, one complete MCAP file per run, node
   logs, and no process left behind.
-* A node killed mid-run: the runner names it, exits non-zero and stops the other nodes.
+* A node killed mid-run with ``--no-respawn``: the runner names it, exits non-zero and stops the
+  other nodes (respawning is covered by ``tests/test_chaos.py``).
 * Ctrl-C (SIGINT) to the runner: everything stops cleanly and summary.json is still written.
 
 The runner is started as ``python -m ilc_experiment.experiment`` with a private domain id and
@@ -37,7 +38,8 @@ KILL_DOMAIN_ID = 91
 SIGINT_DOMAIN_ID = 92
 NODES = ("robot_sim", "ilc_learner", "topt_planner")
 STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
-SUMMARY_KEYS = {"iterations", "oracle", "scenario", "mode", "converged", "stop_reason"}
+SUMMARY_KEYS = {"iterations", "oracle", "scenario", "mode", "converged", "stop_reason",
+                "retries", "respawns", "faults"}
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
 
@@ -288,7 +290,7 @@ def shm_cleanup():
 def test_runner_reports_a_killed_node_and_stops_the_others(shm_cleanup, runner, tmp_path):
     out = tmp_path / "kill"
     r = runner(out, KILL_DOMAIN_ID, "--scenario", "planar2_payload", "--iterations", "50",
-               "--no-oracle")
+               "--no-oracle", "--no-respawn")
     r.wait_line(r"^iter +0 ", 90.0)
     pids = r.pids()
     os.kill(pids["ilc_learner"], signal.SIGKILL)

@@ -36,6 +36,8 @@ class DiagnosticsCollector:
     completed: list[IterationRecord] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    #: The planner's repeated references: ``{"iteration", "retry", "reason"}`` each.
+    retries: list[dict] = field(default_factory=list)
     _emitted: set[int] = field(default_factory=set)
 
     def add_status(self, status: DiagnosticStatus) -> None:
@@ -51,6 +53,9 @@ class DiagnosticsCollector:
             return
         if level == 1:
             self.warnings.append(f"{name}: {message}")
+            if name == PLANNER and "retry" in values and "iteration" in values:
+                self.retries.append({"iteration": int(values["iteration"]),
+                                     "retry": int(values["retry"]), "reason": message})
             return
         try:
             it = int(values["iteration"])

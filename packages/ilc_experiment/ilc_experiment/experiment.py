@@ -1,6 +1,7 @@
 """``ilc-experiment``: the learning experiment, with ROS nodes (default) or offline.
 
     ilc-experiment [--mode ros|offline] [--scenario FILE|NAME] [--iterations K] [--out DIR]
+                   [--no-respawn] [--retry-timeout S] [--resume DIR]
 
 Writes ``DIR/summary.json``, ``DIR/table.txt``, ``DIR/convergence.png`` (duration and tracking
 error per iteration with the oracle T*), ``DIR/torque.png`` (worst joint's torque vs its limit,
@@ -34,7 +35,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--realtime-factor", type=float, default=0.0,
                    help="pace the simulator at this multiple of real time (0: fast as possible)")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle T*")
-    return p.parse_args(argv)
+    p.add_argument("--no-respawn", action="store_true",
+                   help="stop when a node dies (default: start it again, same parameters)")
+    p.add_argument("--retry-timeout", type=float, default=10.0, metavar="S",
+                   help="wall s after a run's expected end before the planner repeats it")
+    p.add_argument("--resume", type=Path, default=None, metavar="DIR",
+                   help="continue the stopped ROS experiment in DIR from its recordings")
+    args = p.parse_args(argv)
+    if args.resume is not None:
+        if args.mode != "ros":
+            p.error("--resume needs --mode ros")
+        args.out = args.resume
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,10 +55,25 @@ def main(argv: list[str] | None = None) -> int:
     rule = scenario.stop_rule(args.iterations)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    done = []
+    if args.resume is not None:
+        from ilc_experiment.resume import resume_point
+        from ilc_experiment.ros_experiment import state_dir
+
+        try:
+            point = resume_point(out, state_dir(out))
+        except ValueError as e:
+            print(f"ilc-experiment: {e}", file=sys.stderr)
+            return 2
+        done = point.iterations
+        print(f"resuming {out}: {len(done)} iteration(s) recorded, planning after iteration "
+              f"{point.last_correction}, clock at {point.sim_time_s:.3f} s", flush=True)
     stale = [p for p in (out / "bags").glob("*.mcap*")] if (out / "bags").is_dir() else []
-    if stale:
+    stale += [p for p in (out / "state").glob("*")] if (out / "state").is_dir() else []
+    if stale and args.resume is None:
         # DIR holds one experiment: recordings of an earlier one would mix into its report.
-        print(f"removing {len(stale)} recording(s) of a previous experiment in {out / 'bags'}")
+        print(f"removing {len(stale)} recording(s)/state file(s) of a previous experiment in "
+              f"{out}")
         for p in stale:
             p.unlink()
     print(f"scenario '{scenario.name}' ({scenario.file}), robot '{scenario.robot.name}', "
@@ -76,9 +103,10 @@ def main(argv: list[str] | None = None) -> int:
         from ilc_experiment.ros_experiment import RosOptions, default_domain_id, run_ros
 
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
-                          args.realtime_factor)
+                          args.realtime_factor, respawn=not args.no_respawn,
+                          retry_timeout_s=args.retry_timeout)
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
-        summary = run_ros(scenario, rule, out, opts, oracle, echo)
+        summary = run_ros(scenario, rule, out, opts, oracle, echo, done=done)
         if summary.iterations:
             traces = traces_from_bags(out / "bags", scenario.robot.joint_names,
                                       [summary.iterations[0].iteration,

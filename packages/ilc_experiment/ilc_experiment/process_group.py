@@ -3,7 +3,7 @@
 Each child runs in its own process group with stdout/stderr to ``<log_dir>/<name>.log``. Stop
 order: SIGINT (the nodes' own handler shuts rclpy down), then SIGTERM, then SIGKILL after
 timeouts. :meth:`ProcessGroup.dead` reports a child that exited on its own, with the tail of its
-log.
+log; :meth:`ProcessGroup.respawn` starts it again with the same command line (its log goes on).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ class Child:
     log_path: Path
     proc: subprocess.Popen | None = None
     log_file: object | None = None
+    respawns: int = 0
 
 
 @dataclass
@@ -37,10 +38,27 @@ class ProcessGroup:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         child = Child(name, argv, self.log_dir / f"{name}.log")
         child.log_file = open(child.log_path, "w")
-        child.proc = subprocess.Popen(argv, env=self.env, stdout=child.log_file,
+        self._spawn(child)
+        self.children.append(child)
+        return child
+
+    def _spawn(self, child: Child) -> None:
+        child.proc = subprocess.Popen(child.argv, env=self.env, stdout=child.log_file,
                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                       start_new_session=True)
-        self.children.append(child)
+
+    def child(self, name: str) -> Child:
+        return next(c for c in self.children if c.name == name)
+
+    def respawn(self, name: str) -> Child:
+        """Start the exited child ``name`` again with the same command line and environment."""
+        child = self.child(name)
+        if child.proc is not None and child.proc.poll() is None:
+            raise RuntimeError(f"{name} is still running")
+        child.log_file.write(f"--- respawned after exit code {child.proc.returncode} ---\n")
+        child.log_file.flush()
+        child.respawns += 1
+        self._spawn(child)
         return child
 
     def dead(self) -> list[tuple[str, int, str]]:

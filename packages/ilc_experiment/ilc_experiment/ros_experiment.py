@@ -4,8 +4,12 @@ Starts ``robot_sim``, ``ilc_learner`` and ``topt_planner`` as separate OS proces
 ``ROS_DOMAIN_ID`` (discovery on localhost unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says
 otherwise), all with the scenario's params file. This process runs a monitor node (collects the
 per-iteration figures from ``/diagnostics``) and the MCAP recorder, prints a progress line per
-iteration, and stops on the stop rule, on an error report, when a node dies (saying which and
-why), on a timeout or on Ctrl-C. Every child is then stopped (SIGINT, SIGTERM, SIGKILL).
+iteration, and stops on the stop rule, on a planner error, on a timeout or on Ctrl-C. A node that
+dies is started again with the same command line and says so (``respawn``; without it the
+experiment stops, naming the node and why); the learner's and the simulator's error reports are
+faults the planner's retry repairs, listed in summary.json. Each node keeps its state in
+``OUT/state/<node>.state``, so a respawned node goes on where it stopped. Every child is then
+stopped (SIGINT, SIGTERM, SIGKILL).
 """
 
 from __future__ import annotations
@@ -36,7 +40,12 @@ from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.process_group import ProcessGroup
 from ilc_experiment.scenario import Scenario
-from ilc_experiment.summary import ExperimentSummary, OracleRecord, progress_line
+from ilc_experiment.summary import (
+    ExperimentSummary,
+    IterationRecord,
+    OracleRecord,
+    progress_line,
+)
 
 NODES = (("robot_sim", "robot_sim.sim_node", False),
          ("ilc_learner", "ilc_learner.learner_node", True),
@@ -51,6 +60,9 @@ class RosOptions:
     realtime_factor: float = 0.0
     stall_timeout_s: float = 120.0
     record: bool = True
+    respawn: bool = True
+    max_respawns: int = 10
+    retry_timeout_s: float = 10.0
 
 
 def default_domain_id() -> int:
@@ -119,10 +131,22 @@ def finish_recording(executor: SingleThreadedExecutor, recorder: RunRecorder, it
         executor.spin_once(timeout_sec=0.05)
 
 
+RECORDER_NODE = "run_recorder"
+PLANNER_REPORT = "topt_planner: plan"
+
+
+def state_dir(out_dir: Path) -> Path:
+    """Where the nodes keep their state files (one per node)."""
+    return Path(out_dir) / "state"
+
+
 def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptions,
-            oracle: OracleRecord | None = None, echo=print) -> ExperimentSummary:
-    """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics)."""
-    summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros", oracle=oracle)
+            oracle: OracleRecord | None = None, echo=print,
+            done: list[IterationRecord] | None = None) -> ExperimentSummary:
+    """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics).
+    ``done``: iterations of an earlier, resumed part (the nodes resume from ``state_dir``)."""
+    summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros", oracle=oracle,
+                                iterations=list(done or []))
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(options.domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -151,9 +175,16 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
         # learner (and recorder) listen to the reference, and the recorder is created once this
         # process has discovered every node (else it can miss the first correction).
         n_rec = 1 if options.record else 0
+        gate = ",".join(["robot_sim", "ilc_learner"] + ([RECORDER_NODE] if n_rec else []))
+        states = state_dir(out_dir)
         extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
-                               "-p", f"sim.wait_for_subscribers:={1 + n_rec}"],
-                 "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}"]}
+                               "-p", f"sim.wait_for_subscribers:={1 + n_rec}",
+                               "-p", f"sim.state_file:={states / 'robot_sim.state'}"],
+                 "ilc_learner": ["-p", f"learner.state_file:={states / 'ilc_learner.state'}"],
+                 "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}",
+                                  "-p", f"planner.wait_for_nodes:={gate}",
+                                  "-p", f"planner.retry_timeout:={options.retry_timeout_s}",
+                                  "-p", f"planner.state_file:={states / 'topt_planner.state'}"]}
         for name, module, sim_time in NODES:
             group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
             echo(f"started {name} (pid {group.children[-1].proc.pid})")
@@ -163,7 +194,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             wait_for_nodes(executor, monitor, group, stop, options.stall_timeout_s)
             recorder = RunRecorder(out_dir / "bags", scenario=scenario.name, revision=revision(),
                                    metadata=recording_metadata(summary.scenario, oracle, rule),
-                                   context=ctx)
+                                   node_name=RECORDER_NODE, context=ctx)
             nodes.append(recorder)
             executor.add_node(recorder)
         last_progress = time.monotonic()
@@ -174,9 +205,17 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 summary.iterations.append(rec)
                 echo(progress_line(rec, oracle))
                 last_progress = time.monotonic()
+            for retry in col.retries[len(summary.retries):]:
+                summary.retries.append(retry)
+                echo(f"retry: {retry['reason']}")
             errors = col.pop_errors()
-            if errors:
-                summary.stop_reason = "error reported: " + "; ".join(errors)
+            fatal = [e for e in errors if e.startswith(PLANNER_REPORT)]
+            for e in errors:
+                if e not in fatal:
+                    summary.faults.append(e)
+                    echo(f"fault (the run is repeated): {e}")
+            if fatal:
+                summary.stop_reason = "error reported: " + "; ".join(fatal)
                 echo(summary.stop_reason)
                 break
             done, why = rule.should_stop(summary.iterations)
@@ -187,9 +226,21 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     finish_recording(executor, recorder, summary.iterations[-1].iteration)
                 break
             dead = group.dead()
+            if dead and options.respawn and all(
+                    group.child(n).respawns < options.max_respawns for n, _, _ in dead):
+                for name, code, _log in dead:
+                    child = group.respawn(name)
+                    summary.respawns.append({"node": name, "exit_code": code,
+                                             "respawn": child.respawns})
+                    echo(f"node {name} died (exit code {code}); respawned {name} "
+                         f"(pid {child.proc.pid}), respawn {child.respawns}")
+                last_progress = time.monotonic()
+                dead = []
             if dead:
                 name, code, log = dead[0]
                 summary.stop_reason = f"node {name} died (exit code {code})"
+                if options.respawn:
+                    summary.stop_reason += f" after {options.max_respawns} respawns"
                 echo(f"{summary.stop_reason}; last lines of its log:\n{log}")
                 break
             if stop["signal"] is not None:

@@ -7,7 +7,10 @@ summary.json::
                      "dtau_norm", "alpha_norm", "plan_time_s"}, ...],
      "oracle": {"duration_s", "max_torque_ratio"},
      "scenario": {...flat scenario parameters...},
-     "mode": "offline" | "ros", "converged": bool, "stop_reason": str}
+     "mode": "offline" | "ros", "converged": bool, "stop_reason": str,
+     "retries": [{"iteration", "retry", "reason"}, ...],   # references the planner repeated
+     "respawns": [{"node", "exit_code", "respawn"}, ...],  # nodes the runner restarted
+     "faults": [str, ...]}                                 # non-fatal error reports
 
 Units: durations and times s, tracking errors rad, torques as ratios of the effort limit,
 dtau_norm / alpha_norm RMS N m.
@@ -63,6 +66,9 @@ class ExperimentSummary:
     mode: str = "offline"
     converged: bool = False
     stop_reason: str = ""
+    retries: list[dict[str, Any]] = field(default_factory=list)
+    respawns: list[dict[str, Any]] = field(default_factory=list)
+    faults: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -72,6 +78,9 @@ class ExperimentSummary:
             "mode": self.mode,
             "converged": self.converged,
             "stop_reason": self.stop_reason,
+            "retries": self.retries,
+            "respawns": self.respawns,
+            "faults": self.faults,
         }
 
     def write(self, out_dir: Path) -> Path:

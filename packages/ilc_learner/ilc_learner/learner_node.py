@@ -25,7 +25,6 @@ or after their stamp.
 
 from __future__ import annotations
 
-import os
 import time
 from collections import deque
 from pathlib import Path
@@ -42,6 +41,7 @@ from ilc_ros_common.conversions import (
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,
@@ -55,7 +55,6 @@ from ilc_ros_common.topics import (
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
     ParamsError,
@@ -166,26 +165,20 @@ class LearnerNode(Node):
                                    f"from {source})")
 
     def _load_state(self) -> None:
-        if self.state_file is None or not self.state_file.is_file():
+        if self.state_file is None:
             return
         try:
-            msg = deserialize_message(self.state_file.read_bytes(), Float64MultiArray)
-            self._adopt(msg_to_correction(msg), str(self.state_file))
-        except Exception as e:  # a damaged state file must not keep the learner down
-            self._error(f"ignoring learner.state_file {self.state_file}: {type(e).__name__}: "
-                        f"{e}", -1)
+            msg = load_state(self.state_file, Float64MultiArray)
+            if msg is not None:
+                self._adopt(msg_to_correction(msg), str(self.state_file))
+        except (StateFileError, CorrectionError) as e:  # a damaged file must not stop us
+            self._error(f"ignoring learner.state_file: {e}", -1)
 
     def _save_state(self, msg: Float64MultiArray) -> None:
         if self.state_file is None:
             return
         try:
-            self.state_file.parent.mkdir(parents=True, exist_ok=True)
-            tmp = self.state_file.with_name(self.state_file.name + ".tmp")
-            with open(tmp, "wb") as f:
-                f.write(serialize_message(msg))
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.state_file)
+            save_state(self.state_file, msg)
         except OSError as e:
             self._error(f"cannot write learner.state_file {self.state_file}: {e}", -1)
 

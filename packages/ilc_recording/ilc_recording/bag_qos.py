@@ -219,3 +219,58 @@ def playback_qos(profiles: Sequence[TopicQos]) -> TopicQos:
             p.liveliness_lease_duration_ns) == key for p in profiles[1:]):
         return first
     return TopicQos()
+
+
+_OVERRIDE_KEYS = ("history", "depth", "reliability", "durability", "deadline", "lifespan",
+                  "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions")
+
+
+def parse_qos_overrides(text: str, source: str = "QoS overrides") -> dict[str, TopicQos]:
+    """``{topic: profile}`` of a ``ros2 bag play --qos-profile-overrides-path`` YAML file: a
+    mapping from topic name to policies (``history``, ``depth``, ``reliability``,
+    ``durability``, ``deadline``/``lifespan``/``liveliness_lease_duration`` as ``{sec, nsec}``,
+    ``liveliness``, ``avoid_ros_namespace_conventions``); unset policies keep the defaults of
+    :class:`TopicQos` (reliable, volatile, keep-last 10). Raises QosFormatError naming the topic
+    and the policy."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise QosFormatError(f"{source} is not YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise QosFormatError(f"{source} must map topic names to QoS policies, got a "
+                             f"{type(data).__name__}")
+    out: dict[str, TopicQos] = {}
+    for topic, policies in data.items():
+        where = f"{source}: topic '{topic}'"
+        if not isinstance(topic, str) or not isinstance(policies, dict):
+            raise QosFormatError(f"{where}: expected a mapping of QoS policies")
+        unknown = sorted(set(policies) - set(_OVERRIDE_KEYS))
+        if unknown:
+            raise QosFormatError(f"{where}: unknown QoS policies {unknown} (known: "
+                                 f"{list(_OVERRIDE_KEYS)})")
+        kwargs: dict = {}
+        try:
+            for field in ("history", "reliability", "durability", "liveliness"):
+                if field in policies:
+                    key = _policy_key(field, policies[field])
+                    if key == "unknown":
+                        raise QosFormatError(f"{field} '{policies[field]}' is not one of "
+                                             f"{_POLICIES[field].short_keys()}")
+                    kwargs[field] = key
+            if "depth" in policies:
+                depth = policies["depth"]
+                if isinstance(depth, bool) or not isinstance(depth, int) or depth < 0:
+                    raise QosFormatError(f"depth {depth!r} is not an integer >= 0")
+                kwargs["depth"] = depth
+            for field in _DURATIONS:
+                if field in policies:
+                    kwargs[f"{field}_ns"] = _duration_ns(field, policies[field])
+            if "avoid_ros_namespace_conventions" in policies:
+                kwargs["avoid_ros_namespace_conventions"] = bool(
+                    policies["avoid_ros_namespace_conventions"])
+            out[topic if topic.startswith("/") else "/" + topic] = TopicQos(**kwargs)
+        except (QosFormatError, ValueError, TypeError) as exc:
+            raise QosFormatError(f"{where}: {exc}") from None
+    return out

@@ -1,7 +1,7 @@
 """Bag player node and ``ilc-replay`` command: publish recorded topics as ``ros2 bag play`` does.
 
 ``ilc-replay BAG [--rate F] [--topics T ...] [--remap OLD:=NEW ...] [--loop] [--clock [HZ]]
-[--start-offset S] [--delay S] [--wait-for-subscribers [S]]``
+[--start-offset S] [--delay S] [--wait-for-subscribers [S]] [--qos-profile-overrides-path FILE]``
 
 * BAG: an MCAP file, a rosbag2 directory (``metadata.yaml`` + ``.mcap``/``.db3``, e.g. written
   by ``rosbags``) or a ``.db3`` file (:class:`ilc_recording.bag_io.BagReader`).
@@ -9,7 +9,11 @@
   start (monotonic clock); ``--start-offset S`` skips the first S seconds of the bag.
 * QoS: each topic is offered with its recorded ``offered_qos_profiles``
   (:func:`ilc_recording.bag_qos.playback_qos`; transient local stays transient local, so a late
-  subscriber still gets the reference), reliable/volatile keep-last 10 when none is recorded.
+  subscriber still gets the reference). A bag without QoS for a topic (e.g. written by another
+  tool) gets the project's QoS on the project's topics (:data:`PROJECT_QOS`, from
+  ``ilc_ros_common.topics``), reliable/volatile keep-last 10 on others.
+  ``--qos-profile-overrides-path FILE`` (``ros2 bag play``'s YAML: topic -> policies) overrides
+  both per topic.
 * ``--topics`` plays only the named topics, ``--remap OLD:=NEW`` publishes OLD under NEW (names
   without a leading ``/`` are taken as absolute, as recorded).
 * ``--clock [HZ]`` publishes the bag time on ``/clock`` at HZ (default 40) while playing; the
@@ -39,11 +43,15 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ilc_recording.bag_io import BagError, BagReader
-from ilc_recording.bag_qos import playback_qos
+from ilc_recording.bag_qos import QosFormatError, TopicQos, parse_qos_overrides, playback_qos
 from ilc_recording.msg_definitions import message_class
+from ilc_recording.recorder import DEFAULT_TOPICS
 from ilc_recording.ros_cli import split_ros_args
 
 DEFAULT_CLOCK_HZ = 40.0
+#: The project's topics (absolute names, as recorded) and the QoS their publishers offer.
+PROJECT_QOS: dict[str, TopicQos] = {
+    (t.name if t.name.startswith("/") else "/" + t.name): t.qos for t in DEFAULT_TOPICS}
 
 
 def absolute_topic(name: str) -> str:
@@ -74,6 +82,7 @@ class BagPlayer(Node):
     def __init__(self, bag: str | Path, *, rate: float = 1.0,
                  topics: Sequence[str] | None = None, remap: Mapping[str, str] | None = None,
                  loop: bool = False, clock_hz: float | None = None, start_offset: float = 0.0,
+                 qos_overrides: Mapping[str, TopicQos] | None = None,
                  node_name: str = "bag_player", **node_kwargs) -> None:
         if not rate > 0.0:
             raise ValueError(f"playback rate {rate} must be positive")
@@ -110,9 +119,14 @@ class BagPlayer(Node):
         self.output_names = {t: remap.get(t, t) for t in selected}
         self.published: dict[str, int] = dict.fromkeys(selected, 0)
         self.publishers_by_topic = {}
+        self.offered_qos: dict[str, TopicQos] = {}
+        overrides = dict(qos_overrides or {})
         for t in selected:
             info = self.reader.topics[t]
-            qos = playback_qos(info.qos).to_profile()
+            offered = overrides.get(t) or (playback_qos(info.qos) if info.qos
+                                           else PROJECT_QOS.get(t, TopicQos()))
+            self.offered_qos[t] = offered
+            qos = offered.to_profile()
             self.publishers_by_topic[t] = self.create_publisher(
                 message_class(info.type_name), self.output_names[t], qos)
         self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
@@ -229,6 +243,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="wait S seconds before playing (discovery)")
     p.add_argument("--wait-for-subscribers", type=float, nargs="?", const=10.0, default=None,
                    metavar="S", help="wait up to S s (default 10) for a subscriber per topic")
+    p.add_argument("--qos-profile-overrides-path", type=Path, default=None, metavar="FILE",
+                   help="YAML of topic -> QoS policies, as for ros2 bag play")
     return p
 
 
@@ -242,13 +258,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"ilc-replay: {exc}", file=sys.stderr)
         return 1
+    overrides = None
+    if args.qos_profile_overrides_path is not None:
+        path = args.qos_profile_overrides_path
+        try:
+            overrides = parse_qos_overrides(path.read_text(), str(path))
+        except (OSError, QosFormatError) as exc:
+            print(f"ilc-replay: --qos-profile-overrides-path: {exc}", file=sys.stderr)
+            return 2
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = executor = None
     status = 0
     try:
         node = BagPlayer(args.bag, rate=args.rate, topics=args.topics, remap=remap,
-                         loop=args.loop, clock_hz=args.clock, start_offset=args.start_offset)
+                         loop=args.loop, clock_hz=args.clock, start_offset=args.start_offset,
+                         qos_overrides=overrides)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         started = time.monotonic()

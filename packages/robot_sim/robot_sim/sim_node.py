@@ -27,8 +27,6 @@ whose start has passed is ignored (not run twice).
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -46,6 +44,7 @@ from ilc_ros_common.conversions import (
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
     CORRECTION_QOS,
@@ -142,15 +141,16 @@ class SimNode(Node):
     # -- state -------------------------------------------------------------------------------
     def _load_state(self) -> float:
         """Simulated time to start from, s (``sim.state_file``, else 0)."""
-        if self.state_file is None or not self.state_file.is_file():
+        if self.state_file is None:
             return 0.0
         try:
-            t = float(json.loads(self.state_file.read_text())["sim_time"])
-            if not t >= 0.0:
-                raise ValueError(f"sim_time {t} is not >= 0")
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            self.get_logger().error(f"ignoring sim.state_file {self.state_file}: {e}")
+            msg = load_state(self.state_file, Clock)
+        except StateFileError as e:
+            self.get_logger().error(f"ignoring sim.state_file: {e}")
             return 0.0
+        if msg is None:
+            return 0.0
+        t = time_to_seconds(msg.clock)
         self.get_logger().info(f"resuming the clock at {t:.3f} s ({self.state_file})")
         return t
 
@@ -159,10 +159,7 @@ class SimNode(Node):
             return
         self._last_save_wall = time.monotonic()
         try:
-            self.state_file.parent.mkdir(parents=True, exist_ok=True)
-            tmp = self.state_file.with_name(self.state_file.name + ".tmp")
-            tmp.write_text(json.dumps({"sim_time": sim_time}))
-            os.replace(tmp, self.state_file)
+            save_state(self.state_file, Clock(clock=seconds_to_time(sim_time)))
         except OSError as e:
             self.get_logger().error(f"cannot write sim.state_file {self.state_file}: {e}")
 

@@ -33,6 +33,7 @@ from ilc_ros_common.conversions import (
 )
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,
@@ -70,6 +71,8 @@ NODE_PARAMS = (
               "the first reference ('' = none)"),
     ParamSpec("planner.recovery_wait", 1.0,
               "wall time after the start gate opens to take a held correction and resume, s"),
+    ParamSpec("planner.state_file", "",
+              "file the last correction planned from is kept in and resumed from ('' = none)"),
     ParamSpec("planner.retry_timeout", 10.0,
               "wall time after a reference's expected end without its correction before it is "
               "published again, s (0: never)"),
@@ -108,11 +111,20 @@ class PlannerNode(Node):
         self.started = False  # True once the first reference went out
         self._pending, self._pending_time = self._plan(None)
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.state_file = str(self.params["planner.state_file"])
+        if self.state_file:
+            try:
+                held = load_state(self.state_file, Float64MultiArray)
+            except StateFileError as e:
+                held = None
+                self._error(f"ignoring planner.state_file: {e}", 0)
+            if held is not None:
+                self._on_correction(held)
         self._initial_timer = self.create_timer(0.05, self._publish_initial)
         self.create_timer(0.1, self._check_retry, clock=steady)
         self.get_logger().info(
             f"planner ready: robot '{self.robot.name}', {self.robot.dof} joints, "
-            f"N={self.planner.settings.grid_intervals}, iteration 0 duration "
+            f"N={self.planner.settings.grid_intervals}, iteration {self.iteration} duration "
             f"{self._pending.duration:.4f} s ({self._pending.status})")
 
     def _now_s(self) -> float:
@@ -188,6 +200,7 @@ class PlannerNode(Node):
             if result.ok:
                 self.iteration = corr.iteration + 1
                 self._pending, self._pending_time = result, plan_time
+                self._save(msg)
             else:
                 self._report(result, corr.iteration + 1, plan_time)
             return
@@ -210,9 +223,18 @@ class PlannerNode(Node):
         self._report(result, iteration, plan_time)
         if result.ok:  # a failed solve does not consume the iteration: a retry is planned
             self.iteration = iteration
+            self._save(msg)
             self._publish(result, iteration)
         else:
             self._retry_deadline = None  # the correction came: repeating its run cannot help
+
+    def _save(self, msg: Float64MultiArray) -> None:
+        if not self.state_file:
+            return
+        try:
+            save_state(self.state_file, msg)
+        except OSError as e:
+            self._error(f"cannot write planner.state_file {self.state_file}: {e}", self.iteration)
 
     def _plan(self, corr):
         """Plan and measure the wall time of the call (s), as the offline mode does."""
