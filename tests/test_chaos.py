@@ -1,0 +1,161 @@
+"""Chaos (issue 12 item 6a): SIGKILL the simulator, the learner and the planner at seeded random
+moments during one ``ilc-experiment``, twice each; the runner respawns them.
+
+The scenario is planar2 with ``learner.gamma2`` = 0.5, so every alpha depends on the previous one
+and a learner that lost its state would learn a different last alpha. The experiment must reach
+its iteration limit, its last iteration's figures must equal those of an undisturbed run (the
+offline mode: same pure code, same seeds; the ROS mode reproduces it to ~1e-12 undisturbed) within
+a tolerance, each kill must be reported and repaired (respawn in summary.json), and every
+completed run must be in the MCAP files exactly once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from ilc_experiment.learning_loop import run_offline
+from ilc_experiment.scenario import load_scenario, resolve_scenario
+from ilc_recording.bag_io import BagReader
+
+DOMAIN_ID = 93
+SEED = 12
+ITERATIONS = 8
+KILLS = ("robot_sim", "ilc_learner", "topt_planner") * 2
+PID_LINE = re.compile(r"(?:started|respawned) (\w+) \(pid (\d+)\)")
+ITER_LINE = re.compile(r"^iter +(\d+) ")
+#: Relative tolerance on the last iteration's figures (undisturbed ROS vs offline: ~1e-12).
+RTOL = 1e-6
+
+
+def chaos_scenario(tmp: Path) -> Path:
+    data = yaml.safe_load(resolve_scenario("planar2_payload").read_text())
+    params = data["/**"]["ros__parameters"]
+    params["learner"]["gamma2"] = 0.5
+    params["scenario"]["name"] = "planar2_chaos"
+    path = tmp / "planar2_chaos.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+class Experiment:
+    """``ilc-experiment`` in its own session, stdout collected by a thread."""
+
+    def __init__(self, out: Path, *args: str) -> None:
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                   ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_LOG_DIR=str(out / "ros_log"),
+                   MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "ilc_experiment.experiment", "--mode", "ros", "--out",
+             str(out), "--domain-id", str(DOMAIN_ID), *args],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True)
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def pids(self) -> dict[str, int]:
+        return {m.group(1): int(m.group(2)) for ln in list(self.lines)
+                if (m := PID_LINE.search(ln))}
+
+    def iterations_done(self) -> int:
+        return sum(1 for ln in list(self.lines) if ITER_LINE.search(ln))
+
+    def wait_for(self, cond, timeout_s: float, what: str) -> None:
+        end = time.monotonic() + timeout_s
+        while not cond():
+            if time.monotonic() > end or self.proc.poll() is not None:
+                pytest.fail(f"{what} (exit code {self.proc.poll()}):\n" + "\n".join(self.lines))
+            time.sleep(0.05)
+
+    def kill_all(self) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(timeout=10)
+        for pid in self.pids().values():
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def complete_runs(bag_dir: Path) -> dict[int, list[str]]:
+    """iteration -> names of the files holding it as a complete run."""
+    out: dict[int, list[str]] = {}
+    for path in sorted(bag_dir.glob("*.mcap")):
+        with BagReader(path) as bag:
+            meta = bag.metadata_record() or {}
+        if meta.get("complete") == "true":
+            out.setdefault(int(meta["iteration"]), []).append(path.name)
+    return out
+
+
+def test_experiment_survives_random_sigkills_of_every_node(ros_env, tmp_path):
+    scenario = chaos_scenario(tmp_path)
+    undisturbed = run_offline(load_scenario(str(scenario)), ITERATIONS,
+                              with_oracle=False).summary.iterations[-1]
+    out = tmp_path / "chaos"
+    exp = Experiment(out, "--scenario", str(scenario), "--iterations", str(ITERATIONS),
+                     "--no-oracle", "--retry-timeout", "2")
+    rng = random.Random(SEED)
+    kills = list(KILLS)
+    rng.shuffle(kills)
+    killed: list[tuple[str, int, int]] = []  # (node, pid, iterations done at the kill)
+    t0 = time.monotonic()
+    try:
+        for k, name in enumerate(kills):
+            # Spread over the experiment: one more iteration done since the last kill, then a
+            # random moment of the next (planning, running, learning or between).
+            exp.wait_for(lambda k=k: exp.iterations_done() >= k + 1, 120.0,
+                         f"no iteration {k} before kill {k}")
+            time.sleep(rng.uniform(0.0, 1.5))
+            pid = exp.pids()[name]
+            done = exp.iterations_done()
+            assert done < ITERATIONS, f"the experiment ended before kill {k} ({name})"
+            os.kill(pid, signal.SIGKILL)
+            killed.append((name, pid, done))
+            exp.wait_for(lambda name=name, pid=pid: exp.pids()[name] != pid, 60.0,
+                         f"{name} (pid {pid}) was not respawned")
+        code = exp.proc.wait(timeout=240)
+        exp.reader.join(timeout=5)
+    finally:
+        exp.kill_all()
+    text = "\n".join(exp.lines)
+    elapsed = time.monotonic() - t0
+    assert code == 0, text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stop_reason"] == f"iteration limit ({ITERATIONS}) reached", text
+    assert [r["iteration"] for r in summary["iterations"]] == list(range(ITERATIONS)), text
+    # Each kill was seen and repaired by a respawn of that node.
+    assert sorted(r["node"] for r in summary["respawns"]) == sorted(KILLS), summary["respawns"]
+    assert all(r["exit_code"] == -9 for r in summary["respawns"]), summary["respawns"]
+    for name, _pid, _ in killed:
+        assert f"node {name} died (exit code -9); respawned {name}" in text, text
+    # The last iteration as in an undisturbed run.
+    last = summary["iterations"][-1]
+    for key in ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad",
+                "max_torque_ratio", "saturated_fraction", "dtau_norm", "alpha_norm"):
+        assert last[key] == pytest.approx(getattr(undisturbed, key), rel=RTOL, abs=1e-12), (
+            key, last[key], getattr(undisturbed, key), text)
+    # Every completed run recorded exactly once.
+    runs = complete_runs(out / "bags")
+    assert set(range(ITERATIONS)) <= set(runs), (runs, text)
+    assert all(len(files) == 1 for files in runs.values()), runs
+    print("\n".join(ln for ln in exp.lines if re.search("respawned|retry|fault", ln)))
+    print(f"chaos: {len(killed)} kills at iterations {[d for *_, d in killed]}, "
+          f"{len(summary['retries'])} retries, {len(summary['faults'])} faults, "
+          f"{elapsed:.1f} s")
