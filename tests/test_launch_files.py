@@ -173,3 +173,26 @@ def test_every_node_gets_params_file_and_use_sim_time(path):
         keys = {literal(k, "parameter name") for d in rest if isinstance(d, ast.Dict)
                 for k in d.keys}
         assert "use_sim_time" in keys, f"line {call.lineno}: no use_sim_time"
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_every_node_is_respawned(path):
+    """A node that dies is started again (issue 12): ``respawn=True`` with a delay."""
+    for call in calls(parse(path), "Node"):
+        respawn = keyword(call, "respawn")
+        assert isinstance(respawn, ast.Constant) and respawn.value is True, \
+            f"{path.name} line {call.lineno}: no respawn=True"
+        delay = keyword(call, "respawn_delay")
+        assert isinstance(delay, ast.Constant) and delay.value > 0, \
+            f"{path.name} line {call.lineno}: no respawn_delay"
+
+
+def test_experiment_planner_waits_for_the_recorder_it_launches():
+    """The planner's start gate names the launched nodes, so no run precedes the recorder."""
+    tree = parse(LAUNCH_DIR / "ilc_experiment.launch.py")
+    names = {literal(keyword(c, "name"), "Node name") for c in calls(tree, "Node")}
+    (planner,) = [c for c in calls(tree, "Node")
+                  if literal(keyword(c, "executable"), "") == "topt_planner_node"]
+    gate = next(v for d in keyword(planner, "parameters").elts if isinstance(d, ast.Dict)
+                for k, v in zip(d.keys, d.values) if literal(k, "") == "planner.wait_for_nodes")
+    assert set(literal(gate, "wait_for_nodes").split(",")) == names - {"topt_planner"}

@@ -31,5 +31,6 @@ def generate_launch_description() -> LaunchDescription:
         Node(
             package="ilc_learner", executable="ilc_learner_node", name="ilc_learner",
             parameters=[params_file, {"use_sim_time": use_sim_time}], output="screen",
+            respawn=True, respawn_delay=1.0,
         ),
     ])

@@ -31,5 +31,6 @@ def generate_launch_description() -> LaunchDescription:
         Node(
             package="robot_sim", executable="robot_sim_node", name="robot_sim",
             parameters=[params_file, {"use_sim_time": use_sim_time}], output="screen",
+            respawn=True, respawn_delay=1.0,
         ),
     ])

@@ -31,5 +31,6 @@ def generate_launch_description() -> LaunchDescription:
         Node(
             package="topt_planner", executable="topt_planner_node", name="topt_planner",
             parameters=[params_file, {"use_sim_time": use_sim_time}], output="screen",
+            respawn=True, respawn_delay=1.0,
         ),
     ])
