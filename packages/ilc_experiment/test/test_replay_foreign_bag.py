@@ -26,7 +26,7 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_typestore
 
-DOMAIN_ID = 72
+DOMAIN_ID = 76
 TRAJ = "/" + TRAJECTORY_TOPIC
 JS = "/" + JOINT_STATES_TOPIC
 TYPES = {TRAJ: "trajectory_msgs/msg/JointTrajectory", JS: "sensor_msgs/msg/JointState"}

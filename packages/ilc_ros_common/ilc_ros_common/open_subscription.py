@@ -13,6 +13,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
@@ -50,8 +51,12 @@ def create_open_subscription(node: Node, msg_type: type, topic: str,
         seen.append([msg, index, False])
         callback(msg)
 
-    subs = [node.create_subscription(msg_type, topic, lambda m: deliver(0, m), qos)]
-    if qos.durability != DurabilityPolicy.VOLATILE:
-        subs.append(node.create_subscription(msg_type, topic, lambda m: deliver(1, m),
-                                             volatile_variant(qos)))
-    return subs
+    if qos.durability == DurabilityPolicy.VOLATILE:
+        return [node.create_subscription(msg_type, topic, lambda m: deliver(0, m), qos)]
+    # A volatile publisher is incompatible with the transient-local subscription by design (the
+    # volatile one takes it): no "incompatible QoS" warning for it.
+    quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _event: None)
+    return [node.create_subscription(msg_type, topic, lambda m: deliver(0, m), qos,
+                                     event_callbacks=quiet),
+            node.create_subscription(msg_type, topic, lambda m: deliver(1, m),
+                                     volatile_variant(qos))]

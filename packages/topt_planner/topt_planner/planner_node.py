@@ -222,8 +222,8 @@ class PlannerNode(Node):
             return
         self._report(result, iteration, plan_time)
         if result.ok:  # a failed solve does not consume the iteration: a retry is planned
+            self._save(msg)  # persisted before anything acts on the new iteration
             self.iteration = iteration
-            self._save(msg)
             self._publish(result, iteration)
         else:
             self._retry_deadline = None  # the correction came: repeating its run cannot help
