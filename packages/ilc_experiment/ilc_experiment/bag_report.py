@@ -81,6 +81,24 @@ def run_files(bag_dir: Path) -> list[Path]:
     return sorted(Path(bag_dir).glob("run_*.mcap"))
 
 
+def run_file(bag_dir: Path, iteration: int) -> Path | None:
+    """The file of ``iteration``'s run: the complete one when the run was repeated
+    (``run_XXX.mcap``, ``run_XXX_1.mcap``, ...; the newest complete, else ``run_XXX.mcap``)."""
+    first = Path(bag_dir) / f"run_{iteration:03d}.mcap"
+    repeats = sorted(Path(bag_dir).glob(f"run_{iteration:03d}_*.mcap"),
+                     key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    tries = [first, *repeats]
+    complete = []
+    for path in tries:
+        if path.is_file():
+            with BagReader(path) as bag:
+                if (bag.metadata_record() or {}).get("complete") == "true":
+                    complete.append(path)
+    if complete:
+        return complete[-1]
+    return first if first.is_file() else None
+
+
 def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
     """Reference, its joint states (selected and assembled by the learner's own functions,
     with ``post_roll`` s after the end) and correction. Raises ValueError for a file without a
@@ -116,8 +134,8 @@ def traces_from_bags(bag_dir: Path, joint_names: tuple[str, ...], iterations: li
     """Torque traces (feed-forward and applied) of the given iterations' run files."""
     out = []
     for it in sorted(set(iterations)):
-        path = Path(bag_dir) / f"run_{it:03d}.mcap"
-        if not path.is_file():
+        path = run_file(bag_dir, it)
+        if path is None:
             continue
         try:
             rr = read_run(path)
