@@ -7,6 +7,7 @@
   next untagged reference after it; it accepts references from a volatile publisher and takes a
   tagged reference's iteration.
 * Simulator: runs a reference from a volatile publisher and reports the tagged iteration.
+* Recorder: numbers a run by its reference's tag and takes references from volatile publishers.
 * The open subscription delivers a transient-local publication once, and every message of a
   volatile publisher.
 """
@@ -19,6 +20,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_learner.learner_node import LearnerNode
+from ilc_recording.recorder import RunRecorder
 from ilc_ros_common.conversions import correction_to_msg, msg_to_correction, reference_to_msg
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.state_file import load_state, save_state
@@ -199,3 +201,28 @@ def test_open_subscription_delivers_each_publication_once(ros, planar2_file):
     h.wait_for(lambda: len(got) == 3, 5.0, "the volatile publisher's second message")
     time.sleep(0.3)
     assert len(got) == 3
+
+
+def test_recorder_numbers_runs_by_tag_and_takes_volatile_references(ros, planar2_file,
+                                                                    tmp_path):
+    h = ros(NODES_DOMAIN_ID)
+    recorder = h.add(RunRecorder(tmp_path / "bags", grace=0.2, context=h.context))
+    user = h.add(Node("user_node", context=h.context))
+    plain = user.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, 10)
+    latched = user.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
+    h.start()
+    h.wait_for(lambda: plain.get_subscription_count() >= 1
+               and latched.get_subscription_count() >= 2, 10.0, "the recorder's subscriptions")
+    msg = planned_reference(planar2_file)
+    msg.header.frame_id = iteration_tag(5)
+    plain.publish(msg)
+    h.wait_for(lambda: recorder.open_iterations == [5], 5.0, "run 5 opened by a volatile "
+               "publisher's tagged reference")
+    msg.header.frame_id = iteration_tag(5)  # the planner repeating run 5 (new start time)
+    msg.header.stamp.sec = 100
+    latched.publish(msg)  # reaches both recorder subscriptions: one more run, not two
+    h.wait_for(lambda: len(recorder.open_iterations) == 2, 5.0, "the repeated run 5")
+    time.sleep(0.5)  # a second delivery of it would open a third file
+    recorder.stop()
+    names = sorted(p.name for p in (tmp_path / "bags").glob("*.mcap"))
+    assert names == ["run_005.mcap", "run_005_1.mcap"], names

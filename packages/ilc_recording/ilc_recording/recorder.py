@@ -59,7 +59,8 @@ recorded per topic is what the topic's publishers offer (ROS graph) when any is 
 run start, with history/depth taken from the topic spec (the graph does not report them), else
 the spec's profile. The recorder subscribes with the spec's reliability and durability and
 keep-all history: ``/diagnostics`` is transient local, so diagnostics of volatile publishers
-(plain diagnostic tools) are not recorded.
+(plain diagnostic tools) are not recorded. The reference is also taken from volatile publishers
+(:func:`ilc_ros_common.open_subscription.create_open_subscription`: each publication once).
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
     CORRECTION_QOS,
@@ -253,12 +255,16 @@ class RunRecorder(Node):
         self._iteration: int | None = None
         self._pending: list[tuple[str, bytes, int]] = []
         self.finished_runs: list[Path] = []
-        self._subs = [
-            self.create_subscription(message_class(spec.type_name), name,
-                                     partial(self.record, name),
-                                     subscription_qos(spec.qos), raw=True)
-            for name, spec in self._specs.items()
-        ]
+        self._subs = []
+        for name, spec in self._specs.items():
+            if name == self.trajectory_topic:  # references from volatile publishers too
+                self._subs += create_open_subscription(
+                    self, message_class(spec.type_name), name, partial(self.record, name),
+                    subscription_qos(spec.qos), raw=True)
+            else:
+                self._subs.append(self.create_subscription(
+                    message_class(spec.type_name), name, partial(self.record, name),
+                    subscription_qos(spec.qos), raw=True))
         self._grace_timer = self.create_timer(0.1, self.expire_runs,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {sorted(self._specs)} into {self.output_dir}")

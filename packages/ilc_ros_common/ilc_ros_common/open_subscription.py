@@ -35,12 +35,13 @@ def _same(a: Any, b: Any) -> bool:
 
 def create_open_subscription(node: Node, msg_type: type, topic: str,
                              callback: Callable[[Any], None], qos: QoSProfile,
-                             remember: int = 8) -> list:
+                             remember: int = 8, raw: bool = False) -> list:
     """Subscribe ``topic`` with ``qos`` (transient local) and its volatile variant; ``callback``
     gets each message once: one that arrives on the other subscription equal to one of the last
     ``remember`` delivered is the same publication (a transient-local publisher matches both)
     and is dropped. Equal messages on one subscription (a publisher repeating itself) are all
-    delivered. Returns both subscriptions."""
+    delivered. ``raw``: serialized messages (bytes), as ``create_subscription(raw=True)``.
+    Returns both subscriptions."""
     seen: deque[list] = deque(maxlen=remember)  # [message, subscription index, paired]
 
     def deliver(index: int, msg: Any) -> None:
@@ -52,11 +53,12 @@ def create_open_subscription(node: Node, msg_type: type, topic: str,
         callback(msg)
 
     if qos.durability == DurabilityPolicy.VOLATILE:
-        return [node.create_subscription(msg_type, topic, lambda m: deliver(0, m), qos)]
+        return [node.create_subscription(msg_type, topic, lambda m: deliver(0, m), qos,
+                                         raw=raw)]
     # A volatile publisher is incompatible with the transient-local subscription by design (the
     # volatile one takes it): no "incompatible QoS" warning for it.
     quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _event: None)
     return [node.create_subscription(msg_type, topic, lambda m: deliver(0, m), qos,
-                                     event_callbacks=quiet),
+                                     event_callbacks=quiet, raw=raw),
             node.create_subscription(msg_type, topic, lambda m: deliver(1, m),
-                                     volatile_variant(qos))]
+                                     volatile_variant(qos), raw=raw)]
