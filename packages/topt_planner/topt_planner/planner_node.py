@@ -110,6 +110,7 @@ class PlannerNode(Node):
         self.iteration = 0
         self.started = False  # True once the first reference went out
         self._pending, self._pending_time = self._plan(None)
+        self._pending_iteration = 0
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.state_file = str(self.params["planner.state_file"])
         if self.state_file:
@@ -157,8 +158,8 @@ class PlannerNode(Node):
             return
         self._initial_timer.cancel()
         self.started = True
-        self._report(self._pending, self.iteration, self._pending_time)
-        self._publish(self._pending, self.iteration)
+        self._report(self._pending, self._pending_iteration, self._pending_time)
+        self._publish(self._pending, self._pending_iteration)
 
     def _check_retry(self) -> None:
         """Publish the last reference again when its correction is overdue."""
@@ -185,24 +186,21 @@ class PlannerNode(Node):
             self._error(f"rejected model correction: {e}", self.iteration)
             return
         if not self.started and corr.iteration >= self.iteration:
-            # Before the first reference: a correction held on the topic means the loop ran
-            # before this planner started (a restart): resume after that iteration.
-            if corr.iteration > self.iteration:
-                self.get_logger().info(f"resuming after iteration {corr.iteration} (correction "
-                                       "held on the topic)")
-            self.iteration = corr.iteration
+            # Before the first reference: a correction held on the topic (or in the state file)
+            # means the loop ran before this planner started: resume after that iteration.
             try:
                 result, plan_time = self._plan(corr)
-            except Exception as e:
+            except Exception as e:  # keep the plan we had; never take the node down
                 self._error(f"iteration {corr.iteration + 1}: planning failed: "
                             f"{type(e).__name__}: {e}", corr.iteration + 1)
                 return
+            self.get_logger().info(f"resuming after iteration {corr.iteration}")
+            # The first reference is this plan; a failed one is reported then, nothing published.
+            self._pending, self._pending_time = result, plan_time
+            self._pending_iteration = corr.iteration + 1
+            self.iteration = corr.iteration + (1 if result.ok else 0)
             if result.ok:
-                self.iteration = corr.iteration + 1
-                self._pending, self._pending_time = result, plan_time
                 self._save(msg)
-            else:
-                self._report(result, corr.iteration + 1, plan_time)
             return
         if corr.iteration < self.iteration:
             self.get_logger().warn(f"ignoring correction from iteration {corr.iteration}: "
