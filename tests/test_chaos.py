@@ -110,7 +110,7 @@ def test_experiment_survives_random_sigkills_of_every_node(ros_env, tmp_path):
                               with_oracle=False).summary.iterations[-1]
     out = tmp_path / "chaos"
     exp = Experiment(out, "--scenario", str(scenario), "--iterations", str(ITERATIONS),
-                     "--no-oracle", "--retry-timeout", "2")
+                     "--no-oracle", "--retry-timeout", "3")
     rng = random.Random(SEED)
     kills = list(KILLS)
     rng.shuffle(kills)

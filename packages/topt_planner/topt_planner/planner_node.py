@@ -16,7 +16,8 @@ topic: a restarted planner resumes from it (its iteration and model) instead of 
 A reference whose correction has not arrived ``planner.retry_timeout`` s (wall) after its
 expected end is published again with a new start time (a retry, reported at WARN with
 ``retry`` = count), so a refused, incomplete or lost run, or a lost correction, never stalls the
-loop.
+loop. Each further retry of the same iteration waits twice as long (up to 16x), so a learner
+that lags behind the joint states on a loaded machine is not interrupted for good.
 """
 
 from __future__ import annotations
@@ -100,6 +101,7 @@ class PlannerNode(Node):
         self.recovery_wait = max(0.0, float(self.params["planner.recovery_wait"]))
         self.retry_timeout = float(self.params["planner.retry_timeout"])
         self.retries = 0
+        self._attempt = 0  # retries of the iteration last published
         self._last: tuple | None = None  # (result, iteration) of the last reference published
         self._retry_deadline: float | None = None
         self._gate_open_since: float | None = None
@@ -167,14 +169,16 @@ class PlannerNode(Node):
             return
         result, iteration = self._last
         self.retries += 1
-        message = (f"iteration {iteration}: no model correction {self.retry_timeout:g} s after "
+        self._attempt += 1
+        waited = self.retry_timeout * 2 ** min(self._attempt - 1, 4)
+        message = (f"iteration {iteration}: no model correction {waited:g} s after "
                    f"the run's expected end; publishing its reference again (retry "
                    f"{self.retries})")
         self.get_logger().warn(message)
         self.pub_diag.publish(diagnostic_msg(self._now_s(), "topt_planner: plan",
                                              self.robot.name, "warn", message,
                                              {"iteration": iteration, "retry": self.retries}))
-        self._publish(result, iteration)
+        self._publish(result, iteration, retry=True)
 
     def _on_correction(self, msg: Float64MultiArray) -> None:
         try:
@@ -240,16 +244,19 @@ class PlannerNode(Node):
         result = self.planner.plan(corr)
         return result, time.perf_counter() - t0
 
-    def _publish(self, result, iteration: int) -> None:
+    def _publish(self, result, iteration: int, retry: bool = False) -> None:
         if not result.ok:
             return
+        if not retry:
+            self._attempt = 0
         ref = JointReference.from_samples(self.robot.joint_names, result.trajectory)
         msg = reference_to_msg(ref, frame_id=iteration_tag(iteration))
         msg.header.stamp = seconds_to_time(self._now_s() + self.start_delay)
         self.pub_traj.publish(msg)
         self._last = (result, iteration)
-        self._retry_deadline = (time.monotonic() + self.start_delay + ref.duration
-                                + self.retry_timeout if self.retry_timeout > 0 else None)
+        wait = self.retry_timeout * 2 ** min(self._attempt, 4)  # backoff: 1x, 2x, ... 16x
+        self._retry_deadline = (time.monotonic() + self.start_delay + ref.duration + wait
+                                if self.retry_timeout > 0 else None)
         self.get_logger().info(f"iteration {iteration}: published reference, "
                                f"{ref.t.size} points, {result.duration:.4f} s")
 
