@@ -7,7 +7,8 @@ namespaces cannot be created. DDS runs over UDP only (``FASTDDS_BUILTIN_TRANSPOR
 shared memory across "hosts"), discovery by ``ROS_STATIC_PEERS`` with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``. The four processes start in a seeded shuffled order;
 the planner's start gate (``planner.wait_for_nodes``) holds iteration 0 until the simulator, the
-learner and the recorder are matched, so the recorder gets every run. Once run 1 is recorded,
+learner and the recorder are matched, so the recorder gets every run from its first attempt
+(checked for the runs before the cut). Once run 1 is recorded,
 one host's link is cut for 5 s (``ip link set eth0 down``); the loop must go on (reliable
 delivery catches up, or the planner's retry repeats the run) until every iteration up to
 :data:`ITERATIONS` is recorded as a complete run, each exactly once.
@@ -96,11 +97,13 @@ def commands(scenario: Path, out: Path) -> dict[str, list[str]]:
     ros = ["--ros-args", "--params-file", str(scenario)]
     py = sys.executable
     return {
-        "robot_sim": [py, "-m", "robot_sim.sim_node", *ros, "-p", "sim.wait_for_subscribers:=2"],
+        # The simulator's defaults: its clock runs at once, so only the planner's gate keeps the
+        # first runs from happening before the recorder (or the learner) listens.
+        "robot_sim": [py, "-m", "robot_sim.sim_node", *ros],
         "ilc_learner": [py, "-m", "ilc_learner.learner_node", *ros, "-p", "use_sim_time:=true"],
         "topt_planner": [py, "-m", "topt_planner.planner_node", *ros, "-p", "use_sim_time:=true",
                          "-p", "planner.wait_for_nodes:=robot_sim,ilc_learner,run_recorder",
-                         "-p", "planner.retry_timeout:=3.0"],
+                         "-p", "planner.retry_timeout:=8.0"],
         "run_recorder": [py, "-m", "ilc_recording.recorder", str(out / "bags"),
                          "--scenario", "planar2_payload"],
     }
@@ -182,6 +185,10 @@ def test_nodes_on_separate_hosts_record_every_run_through_a_link_cut(ros_env, tm
     runs = complete_runs(out / "bags")  # after stop: the files finished at SIGINT too
     assert set(range(ITERATIONS)) <= set(runs), runs
     assert all(len(files) == 1 for files in runs.values()), runs
+    # The runs before the cut are recorded at their first attempt: the recorder was matched
+    # before iteration 0 went out (without the gate, run 0 started before the recorder listened
+    # and was recorded only when repeated).
+    assert runs[0] == ["run_000.mcap"] and runs[1] == ["run_001.mcap"], runs
     with BagReader(out / "bags" / runs[0][0]) as bag:  # the first run recorded from its start
         counts = {t: i.message_count for t, i in bag.topics.items()}
     assert counts["/joint_trajectory_controller/joint_trajectory"] == 1, counts
