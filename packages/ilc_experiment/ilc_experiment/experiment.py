@@ -42,6 +42,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the stopped ROS experiment in DIR from its recordings")
     args = p.parse_args(argv)
+    if not args.retry_timeout >= 0.0:
+        p.error(f"--retry-timeout must be >= 0 s (0: never repeat a run), got {args.retry_timeout}")
     if args.resume is not None:
         if args.mode != "ros":
             p.error("--resume needs --mode ros")
