@@ -13,7 +13,13 @@ from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
-from ilc_ros_common.diagnostics_contract import ITERATION_KEY, LEARNER_STATUS, STATUS_FIGURES
+from ilc_ros_common.diagnostics_contract import (
+    ITERATION_KEY,
+    LEARNER_STATUS,
+    PLANNER_STATUS,
+    RETRY_KEY,
+    STATUS_FIGURES,
+)
 
 from ilc_experiment.summary import IterationRecord
 
@@ -29,6 +35,8 @@ class DiagnosticsCollector:
     completed: list[IterationRecord] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    #: The planner's repeated references: ``{"iteration", "retry", "reason"}`` each.
+    retries: list[dict] = field(default_factory=list)
     _emitted: set[int] = field(default_factory=set)
 
     def add_status(self, status: DiagnosticStatus) -> None:
@@ -44,6 +52,9 @@ class DiagnosticsCollector:
             return
         if level == 1:
             self.warnings.append(f"{name}: {message}")
+            if name == PLANNER_STATUS and RETRY_KEY in values and ITERATION_KEY in values:
+                self.retries.append({"iteration": int(values[ITERATION_KEY]),
+                                     "retry": int(values[RETRY_KEY]), "reason": message})
             return
         try:
             it = int(values[ITERATION_KEY])

@@ -4,9 +4,13 @@ Starts ``robot_sim``, ``ilc_learner`` and ``topt_planner`` as separate OS proces
 ``ROS_DOMAIN_ID`` (discovery on localhost unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says
 otherwise), all with the scenario's params file. This process runs a monitor node (collects the
 per-iteration figures from ``/diagnostics``) and the MCAP recorder (on its own executor thread),
-prints a progress line per iteration, and stops on the stop rule, on an error report, when a node
-dies (saying which and why), on a timeout or on Ctrl-C. Every child is then stopped (SIGINT,
-SIGTERM, SIGKILL). The oracle can be computed while the node processes start up.
+prints a progress line per iteration, and stops on the stop rule, on a planner error, on a
+timeout or on Ctrl-C. A node that dies is started again with the same command line and says so
+(``respawn``; without it the experiment stops, naming the node and why); the learner's and the
+simulator's error reports are faults the planner's retry repairs, listed in summary.json. Each
+node keeps its state in ``OUT/state/<node>.state``, so a respawned node goes on where it stopped.
+Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed while the
+node processes start up.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
-from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY
+from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
 from ilc_ros_common.topics import (
     DIAGNOSTICS_QOS,
@@ -44,7 +48,12 @@ from ilc_experiment.loop_profile import SIM, LoopProfile
 from ilc_experiment.process_group import ProcessGroup
 from ilc_experiment.scenario import Scenario
 from ilc_experiment.stop_decision import StopDecision, StopKind
-from ilc_experiment.summary import ExperimentSummary, OracleRecord, progress_line
+from ilc_experiment.summary import (
+    ExperimentSummary,
+    IterationRecord,
+    OracleRecord,
+    progress_line,
+)
 
 #: Start delay of the references when unpaced, s at least: the unpaced simulator jumps through
 #: it at no wall-time cost, and it must cover planning, the reference's delivery and the learner's
@@ -64,6 +73,9 @@ class RosOptions:
     realtime_factor: float = 0.0
     stall_timeout_s: float = 120.0
     record: bool = True
+    respawn: bool = True
+    max_respawns: int = 10
+    retry_timeout_s: float = 10.0
 
 
 def default_domain_id() -> int:
@@ -131,16 +143,28 @@ def _spin(executor: SingleThreadedExecutor) -> None:
         pass
 
 
+RECORDER_NODE = "run_recorder"
+PLANNER_REPORT = PLANNER_STATUS
+
+
+def state_dir(out_dir: Path) -> Path:
+    """Where the nodes keep their state files (one per node)."""
+    return Path(out_dir) / "state"
+
+
 def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptions,
             oracle: OracleRecord | Callable[[], OracleRecord | None] | None = None, echo=print,
-            profile: LoopProfile | None = None) -> ExperimentSummary:
+            profile: LoopProfile | None = None,
+            done: list[IterationRecord] | None = None) -> ExperimentSummary:
     """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics).
 
     ``oracle`` may be a function: it is then computed while the node processes start up.
     ``profile`` (optional) receives the runner's timing view and the processes' peak memory.
+    ``done``: iterations of an earlier, resumed part (the nodes resume from ``state_dir``).
     """
     profile = profile if profile is not None else LoopProfile(time.monotonic())
-    summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros")
+    summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros",
+                                iterations=list(done or []))
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(options.domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -159,13 +183,22 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
         try:
             # Nothing is published before its consumers are matched (DDS discovery between two
             # processes can take seconds): the simulator's clock starts once the learner (and
-            # the recorder) listen to joint_states, the planner publishes iteration 0 once
-            # simulator, learner (and recorder) listen to the reference. The planner plans the
-            # iteration limit and no more, so no run starts while the runner stops the nodes.
+            # the recorder) listen to joint_states, the planner publishes its first reference
+            # once the simulator, the learner (and the recorder) subscribe to it, named in
+            # planner.wait_for_nodes. The planner plans the iteration limit and no more, so no
+            # run starts while the runner stops the nodes.
             n_rec = 1 if options.record else 0
+            gate = ",".join(["robot_sim", "ilc_learner"] + ([RECORDER_NODE] if n_rec else []))
+            states = state_dir(out_dir)
             extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
-                                   "-p", f"sim.wait_for_subscribers:={1 + n_rec}"],
+                                   "-p", f"sim.wait_for_subscribers:={1 + n_rec}",
+                                   "-p", f"sim.state_file:={states / 'robot_sim.state'}"],
+                     "ilc_learner": ["-p",
+                                     f"learner.state_file:={states / 'ilc_learner.state'}"],
                      "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}",
+                                      "-p", f"planner.wait_for_nodes:={gate}",
+                                      "-p", f"planner.retry_timeout:={options.retry_timeout_s}",
+                                      "-p", f"planner.state_file:={states / 'topt_planner.state'}",
                                       "-p", f"planner.max_iterations:={int(rule.max_iterations)}"]}
             if options.realtime_factor <= 0.0:
                 delay = max(float(scenario.params.get("planner.start_delay", 0.0)),
@@ -183,7 +216,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 recorder = RunRecorder(out_dir / "bags", scenario=scenario.name,
                                        revision=revision(),
                                        metadata=recording_metadata(summary.scenario, None, rule),
-                                       context=session.context)
+                                       node_name=RECORDER_NODE, context=session.context)
                 rec_executor = SingleThreadedExecutor(context=session.context)
                 rec_executor.add_node(recorder)
                 rec_thread = threading.Thread(target=_spin, args=(rec_executor,), daemon=True,
@@ -204,10 +237,18 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     summary.iterations.append(rec)
                     echo(progress_line(rec, oracle))
                     last_progress = time.monotonic()
+                for retry in col.retries[len(summary.retries):]:
+                    summary.retries.append(retry)
+                    echo(f"retry: {retry['reason']}")
                 errors = col.pop_errors()
-                if errors:
+                fatal = [e for e in errors if e.startswith(PLANNER_REPORT)]
+                for e in errors:
+                    if e not in fatal:
+                        summary.faults.append(e)
+                        echo(f"fault (the run is repeated): {e}")
+                if fatal:
                     summary.stop = StopDecision(StopKind.ERROR_REPORTED,
-                                                "error reported: " + "; ".join(errors))
+                                                "error reported: " + "; ".join(fatal))
                     echo(summary.stop_reason)
                     break
                 summary.stop = rule.should_stop(summary.iterations)
@@ -219,10 +260,22 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                          float(sim_report.get(END_TIME_KEY, "nan")))
                     break
                 dead = group.dead()
+                if dead and options.respawn and all(
+                        group.child(n).respawns < options.max_respawns for n, _, _ in dead):
+                    for name, code, _log in dead:
+                        child = group.respawn(name)
+                        summary.respawns.append({"node": name, "exit_code": code,
+                                                 "respawn": child.respawns})
+                        echo(f"node {name} died (exit code {code}); respawned {name} "
+                             f"(pid {child.proc.pid}), respawn {child.respawns}")
+                    last_progress = time.monotonic()
+                    dead = []
                 if dead:
                     name, code, log = dead[0]
-                    summary.stop = StopDecision(StopKind.NODE_DIED,
-                                                f"node {name} died (exit code {code})")
+                    why = f"node {name} died (exit code {code})"
+                    if options.respawn:
+                        why += f" after {options.max_respawns} respawns"
+                    summary.stop = StopDecision(StopKind.NODE_DIED, why)
                     echo(f"{summary.stop_reason}; last lines of its log:\n{log}")
                     break
                 if session.signal is not None:

@@ -11,7 +11,10 @@ summary.json::
      "oracle": {"duration_s", "max_torque_ratio"},
      "scenario": {...flat scenario parameters...},
      "mode": "offline" | "ros", "converged": bool, "stop_reason": str,
-     "stop_kind": one of :class:`ilc_experiment.stop_decision.StopKind` or null}
+     "stop_kind": one of :class:`ilc_experiment.stop_decision.StopKind` or null,
+     "retries": [{"iteration", "retry", "reason"}, ...],   # references the planner repeated
+     "respawns": [{"node", "exit_code", "respawn"}, ...],  # nodes the runner restarted
+     "faults": [str, ...]}                                 # non-fatal error reports
 
 Units: durations and times s, tracking errors rad, torques as ratios of the effort limit,
 dtau_norm / alpha_norm RMS N m.
@@ -84,6 +87,9 @@ class ExperimentSummary:
     @property
     def stop_reason(self) -> str:
         return self.stop.reason if self.stop is not None else ""
+    retries: list[dict[str, Any]] = field(default_factory=list)
+    respawns: list[dict[str, Any]] = field(default_factory=list)
+    faults: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -94,6 +100,9 @@ class ExperimentSummary:
             "converged": self.converged,
             "stop_reason": self.stop_reason,
             "stop_kind": str(self.stop.kind) if self.stop is not None else None,
+            "retries": self.retries,
+            "respawns": self.respawns,
+            "faults": self.faults,
         }
 
     def write(self, out_dir: Path) -> Path:
@@ -110,7 +119,8 @@ class ExperimentSummary:
         stop = StopDecision(StopKind(kind), d.get("stop_reason", "")) if kind else None
         return cls(iterations=[IterationRecord.from_dict(r) for r in d["iterations"]],
                    oracle=OracleRecord(**o) if o else None, scenario=d.get("scenario", {}),
-                   mode=d.get("mode", ""), stop=stop)
+                   mode=d.get("mode", ""), stop=stop, retries=list(d.get("retries", [])),
+                   respawns=list(d.get("respawns", [])), faults=list(d.get("faults", [])))
 
 
 def json_default(o: Any) -> Any:

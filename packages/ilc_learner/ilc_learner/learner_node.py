@@ -17,6 +17,15 @@ carries ``wall_learn_s``, the wall time of assembling the run and learning from 
 ``ilc/identified_parameters`` (same ``data_offset``), and the diagnostics carry them (``id.*``).
 Joint states are taken in batches per executor wake-up (:mod:`ilc_ros_common.subscriptions`), so
 the learner keeps up with an unpaced simulator.
+
+Run identity and state (docs/faults.md): a reference's iteration is its ``header.frame_id`` tag,
+else one more than the newest correction seen (:mod:`ilc_ros_common.run_identity`); references are
+taken from transient-local and volatile publishers alike. The previous alpha is the newest
+correction on ``ilc/model_correction`` (transient local: held by any live publisher) or in
+``learner.state_file`` (written atomically after every correction), so a restarted learner goes on
+where it stopped. A new reference while a run is pending replaces it (a retry, or the planner
+moved on). Joint states that go back in time (a restarted simulator) drop the buffered samples at
+or after their stamp.
 """
 
 from __future__ import annotations
@@ -24,12 +33,15 @@ from __future__ import annotations
 import copy
 import time
 from collections import deque
+from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common.cdr_header import cdr_frame_id
 from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
+    msg_to_correction,
     parametric_to_msg,
     time_to_seconds,
 )
@@ -41,7 +53,10 @@ from ilc_ros_common.diagnostics_contract import (
     WALL_LEARN_KEY,
 )
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.run_identity import reference_iteration
+from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
@@ -83,6 +98,8 @@ NODE_PARAMS = (
     ParamSpec("learner.buffer_seconds", 120.0, "joint-state history kept, s of samples"),
     ParamSpec("learner.post_roll", 0.2,
               "joint states after the reference end used for filtering, s (cut at a gap)"),
+    ParamSpec("learner.state_file", "",
+              "file the last correction is kept in and resumed from ('' = none)"),
 )
 
 
@@ -118,14 +135,21 @@ class LearnerNode(Node):
         self.buffer: deque[tuple[float, list, list, list]] = deque(maxlen=n_buf)
         self.pending: _PendingRun | None = None
         self.previous: PathCorrection | None = None
-        self.references = 0
+        self._history: dict[int, PathCorrection] = {}  # recent corrections by iteration
         self._bad_names_reported = False
+        self.state_file = Path(self.params["learner.state_file"]) if \
+            self.params["learner.state_file"] else None
         self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
         self.pub_ident = self.create_publisher(Float64MultiArray, IDENTIFIED_TOPIC,
                                                IDENTIFIED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
-                                 TRAJECTORY_QOS, raw=True)  # read with numpy (trajectory_cdr)
+        self._load_state()
+        # Raw: the reference is read with numpy (trajectory_cdr), from transient-local and
+        # volatile publishers alike.
+        create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+                                 TRAJECTORY_QOS, raw=True)
+        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
+                                 CORRECTION_QOS)
         # The reader queue holds as much as the buffer: a learner lagging an unpaced simulator
         # on a loaded machine (a 60 s run is 60,000 samples) loses none, within a known bound.
         reader_qos = copy.copy(JOINT_STATES_QOS)
@@ -140,12 +164,65 @@ class LearnerNode(Node):
                                f"{self.learner.grid.size} path samples, objective "
                                f"{self.learner.objective}")
 
+    @property
+    def last_iteration(self) -> int | None:
+        """Iteration of the newest correction known (None before any)."""
+        return None if self.previous is None else self.previous.iteration
+
+    def _keep(self, corr: PathCorrection) -> None:
+        self._history[corr.iteration] = corr
+        for k in sorted(self._history)[:-5]:
+            del self._history[k]
+        if self.previous is None or corr.iteration >= self.previous.iteration:
+            self.previous = corr
+
+    def previous_for(self, iteration: int) -> PathCorrection | None:
+        """The alpha run ``iteration`` was planned with: the newest correction before it."""
+        older = [k for k in self._history if k < iteration]
+        return self._history[max(older)] if older else None
+
+    def _adopt(self, corr: PathCorrection, source: str) -> None:
+        """Keep a correction learned elsewhere (wire, state file) if it fits the robot."""
+        if tuple(corr.joint_names) != self.names or corr.iteration in self._history:
+            return
+        newest = self.previous is None or corr.iteration > self.previous.iteration
+        self._keep(corr)
+        if newest:
+            self.get_logger().info(f"resuming after iteration {corr.iteration} (correction "
+                                   f"from {source})")
+
+    def _load_state(self) -> None:
+        if self.state_file is None:
+            return
+        try:
+            msg = load_state(self.state_file, Float64MultiArray)
+            if msg is not None:
+                self._adopt(msg_to_correction(msg), str(self.state_file))
+        except (StateFileError, CorrectionError) as e:  # a damaged file must not stop us
+            self._error(f"ignoring learner.state_file: {e}", -1)
+
+    def _save_state(self, msg: Float64MultiArray) -> None:
+        if self.state_file is None:
+            return
+        try:
+            save_state(self.state_file, msg)
+        except OSError as e:
+            self._error(f"cannot write learner.state_file {self.state_file}: {e}", -1)
+
+    def _on_correction(self, msg: Float64MultiArray) -> None:
+        """A correction on the wire (ours, or held by another publisher when we started)."""
+        try:
+            corr = msg_to_correction(msg)
+        except CorrectionError:
+            return  # the planner reports malformed corrections
+        self._adopt(corr, "ilc/model_correction")
+
     def _on_trajectory(self, data: bytes) -> None:
-        iteration = self.references
-        self.references += 1
+        iteration = reference_iteration(cdr_frame_id(data), self.last_iteration)
         if self.pending is not None:
-            self._refuse(self.pending.iteration, "superseded by a new reference before the run "
-                                                  "completed")
+            self.get_logger().warn(f"iteration {self.pending.iteration}: run replaced by a new "
+                                   f"reference (iteration {iteration}) before it completed")
+            self.pending = None
         try:
             ref, start = cdr_to_reference(data)
         except ReferenceError as e:
@@ -171,8 +248,12 @@ class LearnerNode(Node):
                 self._error(f"joint_states names {list(msg.name)} do not match the model's "
                             f"{list(self.names)}; ignoring them", -1)
             return
-        self.buffer.append((time_to_seconds(msg.header.stamp), msg.position, msg.velocity,
-                            msg.effort))
+        t = time_to_seconds(msg.header.stamp)
+        if self.buffer and t < self.buffer[-1][0]:
+            # The clock went back (a restarted simulator): what is buffered after t is stale.
+            while self.buffer and self.buffer[-1][0] >= t:
+                self.buffer.pop()
+        self.buffer.append((t, msg.position, msg.velocity, msg.effort))
         if self.pending is not None and self.buffer[-1][0] >= self._post_end(self.pending):
             self._try_complete()
 
@@ -199,11 +280,13 @@ class LearnerNode(Node):
                                   self.learner.max_gap)
         try:
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
-            result = self.learner.learn(run, p.ref, self.previous, p.iteration)
+            result = self.learner.learn(run, p.ref, self.previous_for(p.iteration), p.iteration)
         except (RunRejected, CorrectionError, ValueError) as e:
             self._refuse(p.iteration, str(e))
             return
-        self.previous = result.correction
+        self._keep(result.correction)
+        corr_msg = correction_to_msg(result.correction)
+        self._save_state(corr_msg)
         d = result.diagnostics
         values = {ITERATION_KEY: p.iteration, DTAU_NORM_KEY: result.dtau_norm,
                   ALPHA_NORM_KEY: result.alpha_norm, "samples_used": d.samples_used,
@@ -217,7 +300,7 @@ class LearnerNode(Node):
                                              self.robot.name, "ok", "learned", values))
         if result.parametric is not None:  # before alpha: the planner re-plans on both
             self.pub_ident.publish(parametric_to_msg(result.parametric))
-        self.pub_corr.publish(correction_to_msg(result.correction))
+        self.pub_corr.publish(corr_msg)
         self.get_logger().info(f"iteration {p.iteration}: learned alpha from {d.samples_used} "
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "
                                f"{result.alpha_norm:.3f} N m")

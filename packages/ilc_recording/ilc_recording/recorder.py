@@ -8,7 +8,9 @@ Run boundaries and message routing (which message goes to which run, when a run'
 finished, what happens to messages of no open run) are :class:`ilc_recording.run_router.RunRouter`;
 this node classifies each received message (reference, correction, diagnostics, joint state,
 clock, other) with the key the rules need (the reference's and joint states' ``header.stamp``,
-the correction's ``data_offset``, the diagnostics' iteration value), feeds it to the router and
+the reference's ``ilc_iteration=<k>`` tag in ``header.frame_id``
+(:mod:`ilc_ros_common.run_identity`), the correction's ``data_offset``, the diagnostics'
+iteration value), feeds it to the router and
 carries out the file actions it answers with. Start the recorder before the planner publishes
 to get exact numbering (the correction topic is transient local, so a recorder started between
 runs still learns the last iteration). An existing file is never overwritten: a second run with
@@ -26,13 +28,13 @@ recorded per topic is what the topic's publishers offer (ROS graph) when any is 
 run start, with history/depth taken from the topic spec (the graph does not report them), else
 the spec's profile. The recorder subscribes with the spec's reliability and durability and
 keep-all history: ``/diagnostics`` is transient local, so diagnostics of volatile publishers
-(plain diagnostic tools) are not recorded.
+(plain diagnostic tools) are not recorded. The reference is also taken from volatile publishers
+(:func:`ilc_ros_common.open_subscription.create_open_subscription`: each publication once).
 """
 
 from __future__ import annotations
 
 import argparse
-import struct
 import sys
 import threading
 import time
@@ -42,8 +44,11 @@ from functools import partial
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common.cdr_header import cdr_frame_id, cdr_stamp_ns
 from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.open_subscription import create_open_subscription
+from ilc_ros_common.run_identity import tagged_iteration
 from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
@@ -85,9 +90,6 @@ CLOCK_QOS = TopicQos(history="keep_last", depth=10)
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
-_CDR_ENDIAN = {b"\x00\x00": ">", b"\x00\x01": "<"}  # CDR_BE, CDR_LE encapsulation ids
-
-
 @dataclass(frozen=True)
 class TopicSpec:
     """A topic to record: name (relative names resolve in the recorder's namespace),
@@ -116,17 +118,6 @@ def subscription_qos(spec: TopicQos) -> QoSProfile:
     profile = spec.to_profile()
     profile.history = HistoryPolicy.KEEP_ALL
     return profile
-
-
-def cdr_stamp_ns(data: bytes) -> int | None:
-    """Time (ns) in the first field of a CDR message whose first field is a
-    ``builtin_interfaces/Time`` (any message starting with a ``std_msgs/Header``, and
-    ``rosgraph_msgs/Clock``); None if the bytes are not CDR or too short."""
-    endian = _CDR_ENDIAN.get(bytes(data[:2]))
-    if endian is None or len(data) < 12:
-        return None
-    sec, nanosec = struct.unpack_from(f"{endian}iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def diagnostics_iteration(data: bytes) -> int | None:
@@ -204,11 +195,16 @@ class RunRecorder(Node):
 
         self._lock = threading.Lock()
         self._writers: dict[int, tuple[str, BagWriter]] = {}  # iteration -> (stem, file)
-        self._subs = [
-            subscribe_draining(self, message_class(spec.type_name), name,
-                               partial(self.record, name), subscription_qos(spec.qos), raw=True)
-            for name, spec in self._specs.items()
-        ]
+        self._subs = []
+        for name, spec in self._specs.items():
+            if name == self.trajectory_topic:  # references from volatile publishers too
+                self._subs += create_open_subscription(
+                    self, message_class(spec.type_name), name, partial(self.record, name),
+                    subscription_qos(spec.qos), raw=True)
+            else:
+                self._subs.append(subscribe_draining(
+                    self, message_class(spec.type_name), name, partial(self.record, name),
+                    subscription_qos(spec.qos), raw=True))
         self._grace_timer = self.create_timer(0.1, self.expire_runs,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {sorted(self._specs)} into {self.output_dir}")
@@ -251,7 +247,10 @@ class RunRecorder(Node):
         kind, key = self._classify(topic, data)
         with self._lock:
             try:
-                self._apply(self.router.route(kind, key, (topic, data, stamp), time.monotonic()))
+                tag = (tagged_iteration(cdr_frame_id(data)) if topic == self.trajectory_topic
+                       else None)
+                self._apply(self.router.route(kind, key, (topic, data, stamp), time.monotonic(),
+                                              tag=tag))
             except (OSError, BagError) as exc:  # e.g. disk full: report, keep the node alive
                 self.get_logger().error(f"recording {topic} into {self.output_dir} failed: "
                                         f"{exc}")

@@ -7,9 +7,10 @@ Rules (several runs can be open at once):
 
 * A run starts with a :attr:`MessageKind.REFERENCE` (the reference is part of the run it
   starts); its key is the reference's ``header.stamp`` in ns, the run's start time S (0 or None:
-  unknown). Its iteration is the iteration of the last correction seen plus one
-  (``first_iteration`` before any correction), or the previous run's iteration plus one if that
-  is larger.
+  unknown). Its iteration is the reference's tag (``ilc_iteration=<k>`` in ``header.frame_id``,
+  :mod:`ilc_ros_common.run_identity`; a repeated run gets ``run_<k>_1``), else the iteration of
+  the last correction seen plus one (``first_iteration`` before any correction), or the previous
+  run's iteration plus one if that is larger.
 * A run is complete when its correction (a :attr:`MessageKind.CORRECTION` keyed by the run's
   iteration) arrives (:attr:`EndReason.CORRECTION`, complete). Its file is finished once its
   last joint states are in too: when a joint state is routed to a newer run (joint states
@@ -161,12 +162,13 @@ class RunRouter(Generic[P]):
             return iteration in self._complete
         return run.corrected and self._last_joint_state_ns >= until_ns
 
-    def route(self, kind: MessageKind, key: int | None, payload: P, now: float
-              ) -> list[Action]:
-        """Route one message of ``kind`` with its ``key`` (see :class:`MessageKind`)."""
+    def route(self, kind: MessageKind, key: int | None, payload: P, now: float, *,
+              tag: int | None = None) -> list[Action]:
+        """Route one message of ``kind`` with its ``key`` (see :class:`MessageKind`); ``tag``:
+        a reference's iteration tag (``ilc_ros_common.run_identity``; None: untagged)."""
         self._expire(now)
         if kind is MessageKind.REFERENCE:
-            self._start_run(key, now)
+            self._start_run(key, now, tag)
             self._emit(Write(self._runs[-1].iteration, payload))
         elif kind is MessageKind.CORRECTION:
             self._on_correction(key, payload, now)
@@ -203,7 +205,8 @@ class RunRouter(Generic[P]):
         return out
 
     def _by_iteration(self, k: int | None) -> _Run | None:
-        return next((r for r in self._runs if r.iteration == k), None)
+        """The newest open run of iteration ``k`` (a repeated run is newer than its first try)."""
+        return next((r for r in reversed(self._runs) if r.iteration == k), None)
 
     def _uncorrected(self) -> _Run | None:
         """Newest open run still waiting for its correction (None: kept for the next run)."""
@@ -262,15 +265,15 @@ class RunRouter(Generic[P]):
         if k is not None:
             self._next_iteration = max(self._next_iteration, k + 1)
 
-    def _start_run(self, start_ns: int | None, now: float) -> None:
+    def _start_run(self, start_ns: int | None, now: float, tag: int | None = None) -> None:
         prev = self._runs[-1] if self._runs else None
         if prev is not None and not prev.corrected:
             prev.deadline = now + self.grace_s
             self._emit(Note("info", f"run {prev.iteration}: next reference before its model "
                                     f"correction; waiting up to {self.grace_s:g} s for it"))
         self._expire(now)
-        iteration = self._next_iteration
-        self._next_iteration += 1
+        iteration = self._next_iteration if tag is None else tag
+        self._next_iteration = max(self._next_iteration, iteration + 1)
         self._iteration = iteration
         self._emit(Open(iteration, f"run_{iteration:03d}"))
         self._runs.append(_Run(iteration, start_ns or None))

@@ -28,6 +28,7 @@ SATURATED_KEY = "saturated_fraction"  #: fraction of samples with any joint satu
 DTAU_NORM_KEY = "dtau_norm"  #: RMS of the measured torque mismatch on the path grid, N m
 ALPHA_NORM_KEY = "alpha_norm"  #: RMS of the learned alpha on the path grid, N m
 SAMPLES_KEY = "samples"  #: samples of the executed run (simulator)
+RETRY_KEY = "retry"  #: planner, level WARN: how often this iteration's reference was repeated
 START_TIME_KEY = "start_time_s"  #: sim time the run started at, s (simulator)
 END_TIME_KEY = "end_time_s"  #: sim time of the run's last sample, s (simulator)
 

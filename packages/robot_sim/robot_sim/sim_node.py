@@ -31,19 +31,31 @@ Each run's report (``robot_sim: run`` on ``/diagnostics``) carries its wall-time
 and clock), ``wall_setup_s`` (reference conversion, validation and the run's precomputation),
 ``wall_run_s`` (start to last sample) and ``wall_wait_s`` (reference accepted to start); and
 ``end_time_s``, the stamp of its last sample.
+
+Faults (docs/faults.md): references are taken from transient-local and volatile publishers
+alike; a run's iteration (diagnostics ``iteration``, noise seed ``sim.seed + iteration``) is the
+reference's ``header.frame_id`` tag, else one more than the newest model correction seen
+(:mod:`ilc_ros_common.run_identity`). With ``sim.state_file`` the simulated time is kept in that
+file (at each run start as the run's end time, and every 0.5 s wall while idle), so a restarted
+simulator continues its clock instead of going back to 0, and a reference held for late joiners
+whose start has passed is ignored (not run twice).
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common.cdr_header import cdr_frame_id
 from ilc_ros_common.conversions import (
     diagnostic_msg,
     joint_state_msg,
+    msg_to_correction,
     seconds_to_time,
+    time_to_seconds,
 )
 from ilc_ros_common.diagnostics_contract import (
     END_TIME_KEY,
@@ -58,9 +70,14 @@ from ilc_ros_common.diagnostics_contract import (
     WALL_WAIT_KEY,
 )
 from ilc_ros_common.node_main import run_node
+from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.run_identity import reference_iteration
+from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
+    CORRECTION_QOS,
+    CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_QOS,
@@ -79,10 +96,12 @@ from robot_path.params import (
     path_from_params,
     robot_from_params,
 )
+from robot_path.path_correction import CorrectionError
 from robot_path.reference import ReferenceError, validate_reference
 from robot_path.run_metrics import run_metrics
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_sim.plant import Execution, PlantError
@@ -108,7 +127,10 @@ NODE_PARAMS = (
               "joint_states subscribers needed before the clock starts (0: start at once)"),
     ParamSpec("sim.clock_rate_hz", 100.0,
               "/clock rate in sim time, Hz, independent of joint_states (plus each run's end)"),
+    ParamSpec("sim.state_file", "",
+              "file the simulated time is kept in and resumed from ('' = start at 0)"),
 )
+STATE_SAVE_PERIOD_S = 0.5
 TICK_S = 0.002
 
 
@@ -144,6 +166,13 @@ class SimNode(Node):
         self.q_hold = self.path.q(0.0)
         self.effort_hold = np.zeros(self.robot.dof)
         self.runs = 0
+        self.iteration = 0  # of the run in progress
+        self.pending_iteration = 0
+        self.last_correction: int | None = None
+        self.state_file = Path(self.params["sim.state_file"]) if \
+            self.params["sim.state_file"] else None
+        self._last_save_wall = 0.0
+        self.sim_time = self._load_state()
         self.pending: tuple[Any, float] | None = None
         self.execution: Execution | None = None
         self.run_start = 0.0
@@ -153,8 +182,10 @@ class SimNode(Node):
         self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
-        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+        create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS, raw=True)
+        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
+                                 CORRECTION_QOS)
         # The simulator is the time source: its stepping timer runs on the steady clock, so
         # use_sim_time (set for every node by the launch files) cannot stall it.
         self.create_timer(TICK_S, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -162,13 +193,53 @@ class SimNode(Node):
             f"simulator ready: robot '{self.robot.name}' ({self.robot.dof} joints), "
             f"controller {1.0 / self.plant.dt:.0f} Hz, realtime factor {self.rt_factor:g}")
 
+    # -- state -------------------------------------------------------------------------------
+    def _load_state(self) -> float:
+        """Simulated time to start from, s (``sim.state_file``, else 0)."""
+        if self.state_file is None:
+            return 0.0
+        try:
+            msg = load_state(self.state_file, Clock)
+        except StateFileError as e:
+            self.get_logger().error(f"ignoring sim.state_file: {e}")
+            return 0.0
+        if msg is None:
+            return 0.0
+        t = time_to_seconds(msg.clock)
+        self.get_logger().info(f"resuming the clock at {t:.3f} s ({self.state_file})")
+        return t
+
+    def _save_state(self, sim_time: float) -> None:
+        if self.state_file is None:
+            return
+        self._last_save_wall = time.monotonic()
+        try:
+            save_state(self.state_file, Clock(clock=seconds_to_time(sim_time)))
+        except OSError as e:
+            self.get_logger().error(f"cannot write sim.state_file {self.state_file}: {e}")
+
+    def _on_correction(self, msg: Float64MultiArray) -> None:
+        try:
+            k = msg_to_correction(msg).iteration
+        except CorrectionError:
+            return
+        self.last_correction = k if self.last_correction is None else max(k, self.last_correction)
+
     # -- references --------------------------------------------------------------------------
     def _on_trajectory(self, data: bytes) -> None:
         w0 = time.perf_counter()
+        iteration = reference_iteration(cdr_frame_id(data), self.last_correction)
         try:
             ref, stamp = cdr_to_reference(data)
             validate_reference(ref, self.names, self.robot.limits)
             start = self.sim_time if stamp == 0.0 else stamp
+            if start < self.sim_time - 1e-6 and self.state_file is not None and \
+                    self.runs == 0 and self.execution is None and self.pending is None:
+                # The held reference of a run that ran before this simulator restarted.
+                self.get_logger().warn(f"ignoring a reference (iteration {iteration}) that "
+                                       f"started at {start:.3f} s, before the resumed clock "
+                                       f"{self.sim_time:.3f} s")
+                return
             if start < self.sim_time - 1e-6:
                 raise ReferenceError(f"start time {start:.3f} s is in the past (sim time "
                                      f"{self.sim_time:.3f} s)")
@@ -176,14 +247,16 @@ class SimNode(Node):
                 raise ReferenceError(f"duration {ref.duration:.6g} s exceeds sim.max_duration "
                                      f"{self.max_duration:g} s")
         except ReferenceError as e:
-            self._report("error", f"rejected trajectory: {e}", {"run": self.runs})
+            self._report("error", f"rejected trajectory: {e}", {"run": self.runs,
+                                                                  ITERATION_KEY: iteration})
             return
         if self.execution is not None:
             self._report("warn", f"run {self.runs} preempted by a new trajectory",
-                         {"run": self.runs})
+                         {"run": self.runs, ITERATION_KEY: self.iteration})
             self.execution = None
             self.runs += 1
         self.pending = (ref, start)
+        self.pending_iteration = iteration
         self._wall["accepted"] = time.perf_counter()
         self._wall["setup"] = self._wall["accepted"] - w0
         self.get_logger().info(f"accepted trajectory: {ref.t.size} points, {ref.duration:.3f} s, "
@@ -198,7 +271,8 @@ class SimNode(Node):
                 self._idle()
         except Exception as e:  # a failed run must not take the simulator (the clock) down
             why = str(e) if isinstance(e, PlantError) else f"{type(e).__name__}: {e}"
-            self._report("error", f"run {self.runs} aborted: {why}", {"run": self.runs})
+            self._report("error", f"run {self.runs} aborted: {why}",
+                         {"run": self.runs, ITERATION_KEY: self.iteration})
             self.execution = None
             self.pending = None
             self.runs += 1
@@ -233,15 +307,20 @@ class SimNode(Node):
             ref, start = self.pending
             self.pending = None
             w0 = time.perf_counter()
-            self.plant.reseed(run_seed(self.params, self.runs))
+            self.iteration = self.pending_iteration
+            self.plant.reseed(run_seed(self.params, self.iteration))
             self.execution = self.plant.start(ref, self.settle)
-            self.stream = sensor_stream(self.params, self.execution, self.runs)
+            self.stream = sensor_stream(self.params, self.execution, self.iteration)
             self.run_start = start
+            self._save_state(start + ref.duration + self.settle)
             self._last_run_wall = time.monotonic()
             w1 = time.perf_counter()
             self._wall.update(step=0.0, publish=0.0, start=w1,
                               setup=self._wall["setup"] + w1 - w0)
             return True  # the run's first sample is the state at its start time
+        if self.state_file is not None and \
+                time.monotonic() - self._last_save_wall >= STATE_SAVE_PERIOD_S:
+            self._save_state(self.sim_time)
         if self.sim_time >= self._next_clock:
             self._publish_clock(self.sim_time)
         self.pub_js.publish(joint_state_msg(self.names, self.sim_time, self.q_hold,
@@ -288,7 +367,7 @@ class SimNode(Node):
         self.effort_hold = run.tau_m[-1].copy()
         metrics = run_metrics(run, ex.reference, self.robot.limits.effort)
         w = self._wall
-        values = {"run": self.runs, ITERATION_KEY: self.runs, START_TIME_KEY: self.run_start,
+        values = {"run": self.runs, ITERATION_KEY: self.iteration, START_TIME_KEY: self.run_start,
                   SAMPLES_KEY: run.t.size, **metrics, WALL_STEP_KEY: w["step"],
                   WALL_PUBLISH_KEY: w["publish"], WALL_RUN_KEY: time.perf_counter() - w["start"],
                   WALL_WAIT_KEY: w["start"] - w["accepted"], WALL_SETUP_KEY: w["setup"],

@@ -8,9 +8,20 @@ as well. With ``experiment.safe_start`` the first iterations use scaled-down lim
 (:mod:`topt_planner.iteration_planner`). Publishes the
 reference on ``joint_trajectory_controller/joint_trajectory`` (reliable, transient local) with
 ``header.stamp`` = start time (now + ``planner.start_delay`` on the node clock, sim time under
-``use_sim_time``), and a status per solve on ``/diagnostics``. A failed solve or a rejected
-correction is logged and reported; no trajectory is published then. With
-``planner.max_iterations`` K > 0 the planner publishes iterations 0 .. K-1 only (the runner
+``use_sim_time``), ``header.frame_id`` = ``ilc_iteration=<k>`` (:mod:`ilc_ros_common.run_identity`),
+and a status per solve on ``/diagnostics``. A failed solve or a rejected correction is logged and
+reported; no trajectory is published then.
+
+Faults (docs/faults.md): the first reference waits until the reference topic's subscribers named
+in ``planner.wait_for_nodes`` are matched (any start order, any host), then
+``planner.recovery_wait`` s more for a correction still held on the transient-local correction
+topic: a restarted planner resumes from it (its iteration and model) instead of starting over.
+A reference whose correction has not arrived ``planner.retry_timeout`` s (wall) after its
+expected end is published again with a new start time (a retry, reported at WARN with
+``retry`` = count), so a refused, incomplete or lost run, or a lost correction, never stalls the
+loop. Each further retry of the same iteration waits twice as long (up to 16x), so a learner
+that lags behind the joint states on a loaded machine is not interrupted for good.
+With ``planner.max_iterations`` K > 0 the planner publishes iterations 0 .. K-1 only (the runner
 sets it to the experiment's iteration limit, so that no extra run starts while it stops).
 """
 
@@ -30,9 +41,12 @@ from ilc_ros_common.diagnostics_contract import (
     ITERATION_KEY,
     PLAN_TIME_KEY,
     PLANNER_STATUS,
+    RETRY_KEY,
 )
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.run_identity import iteration_tag
+from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,
@@ -44,6 +58,8 @@ from ilc_ros_common.topics import (
     TRAJECTORY_TOPIC,
 )
 from ilc_ros_common.trajectory_cdr import reference_to_cdr
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from robot_path.parametric import LEARNER_MODES, MODE_PARAMS, ParametricCorrection, ParametricError
 from robot_path.params import (
@@ -73,6 +89,16 @@ NODE_PARAMS = (
               "subscribers the reference topic needs before iteration 0 is published"),
     ParamSpec("planner.max_iterations", 0,
               "iterations planned and published at most (0: no limit)"),
+    ParamSpec("planner.wait_for_nodes", "",
+              "comma-separated node names whose reference subscriptions must be matched before "
+              "the first reference ('' = none)"),
+    ParamSpec("planner.recovery_wait", 1.0,
+              "wall time after the start gate opens to take a held correction and resume, s"),
+    ParamSpec("planner.state_file", "",
+              "file the last correction planned from is kept in and resumed from ('' = none)"),
+    ParamSpec("planner.retry_timeout", 10.0,
+              "wall time after a reference's expected end without its correction before it is "
+              "published again, s (0: never)"),
 )
 
 
@@ -101,6 +127,15 @@ class PlannerNode(Node):
         self.min_subscribers = int(self.params["planner.wait_for_subscribers"])
         self.max_iterations = int(self.params["planner.max_iterations"])
         self.scenario = scenario_name(self.params)
+        self.wait_for_nodes = [n.strip() for n in str(self.params["planner.wait_for_nodes"])
+                               .split(",") if n.strip()]
+        self.recovery_wait = max(0.0, float(self.params["planner.recovery_wait"]))
+        self.retry_timeout = float(self.params["planner.retry_timeout"])
+        self.retries = 0
+        self._attempt = 0  # retries of the iteration last published
+        self._last: tuple | None = None  # (result, iteration) of the last reference published
+        self._retry_deadline: float | None = None
+        self._gate_open_since: float | None = None
         self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
@@ -108,25 +143,75 @@ class PlannerNode(Node):
         self.create_subscription(Float64MultiArray, IDENTIFIED_TOPIC, self._on_identified,
                                  IDENTIFIED_QOS)
         self.iteration = 0
+        self.started = False  # True once the first reference went out
         self._pending, self._pending_time = self._plan(None)
+        self._pending_iteration = 0
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.state_file = str(self.params["planner.state_file"])
+        if self.state_file:
+            try:
+                held = load_state(self.state_file, Float64MultiArray)
+            except StateFileError as e:
+                held = None
+                self._error(f"ignoring planner.state_file: {e}", 0)
+            if held is not None:
+                self._on_correction(held)
         self._initial_timer = self.create_timer(0.05, self._publish_initial)
+        self.create_timer(0.1, self._check_retry, clock=steady)
         self.get_logger().info(
             f"planner ready: robot '{self.robot.name}', {self.robot.dof} joints, "
-            f"N={self.planner.settings.grid_intervals}, iteration 0 duration "
+            f"N={self.planner.settings.grid_intervals}, iteration {self.iteration} duration "
             f"{self._pending.duration:.4f} s ({self._pending.status})")
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def missing_subscribers(self) -> list[str]:
+        """Nodes of ``planner.wait_for_nodes`` without a matched reference subscription (and
+        ``['<k> more']`` while fewer than ``planner.wait_for_subscribers`` are matched)."""
+        topic = self.pub_traj.topic_name
+        present = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+        missing = [n for n in self.wait_for_nodes if n not in present]
+        short = max(self.min_subscribers, len(self.wait_for_nodes)) - \
+            self.pub_traj.get_subscription_count()
+        if short > 0 and not missing:
+            missing.append(f"{short} more")
+        return missing
+
     def _publish_initial(self) -> None:
-        """Publish iteration 0 once the clock runs and a controller listens."""
-        if self.pub_traj.get_subscription_count() < self.min_subscribers:
+        """Publish the first reference once the clock runs, the configured subscribers are
+        matched and a held correction had ``planner.recovery_wait`` s to arrive."""
+        if self.missing_subscribers():
+            self._gate_open_since = None
             return
         if self.get_parameter("use_sim_time").value and self._now_s() <= 0.0:
             return  # no /clock yet
+        now = time.monotonic()
+        if self._gate_open_since is None:
+            self._gate_open_since = now
+        if now - self._gate_open_since < self.recovery_wait:
+            return
         self._initial_timer.cancel()
-        self._report(self._pending, 0, self._pending_time)
-        self._publish(self._pending, 0)
+        self.started = True
+        self._report(self._pending, self._pending_iteration, self._pending_time)
+        self._publish(self._pending, self._pending_iteration)
+
+    def _check_retry(self) -> None:
+        """Publish the last reference again when its correction is overdue."""
+        if self._retry_deadline is None or time.monotonic() < self._retry_deadline:
+            return
+        result, iteration = self._last
+        self.retries += 1
+        self._attempt += 1
+        waited = self.retry_timeout * 2 ** min(self._attempt - 1, 4)
+        message = (f"iteration {iteration}: no model correction {waited:g} s after "
+                   f"the run's expected end; publishing its reference again (retry "
+                   f"{self.retries})")
+        self.get_logger().warn(message)
+        self.pub_diag.publish(diagnostic_msg(self._now_s(), PLANNER_STATUS,
+                                             self.robot.name, "warn", message,
+                                             {ITERATION_KEY: iteration, RETRY_KEY: self.retries}))
+        self._publish(result, iteration, retry=True)
 
     def _on_correction(self, msg: Float64MultiArray) -> None:
         try:
@@ -136,6 +221,27 @@ class PlannerNode(Node):
                                       f"{list(self.robot.joint_names)}")
         except CorrectionError as e:
             self._error(f"rejected model correction: {e}", self.iteration)
+            return
+        if not self.started and corr.iteration >= self.iteration:
+            # Before the first reference: a correction held on the topic (or in the state file)
+            # means the loop ran before this planner started: resume after that iteration (in
+            # hybrid mode with its identified parameters, when they were held too).
+            if self.hybrid and corr.iteration not in self.identified:
+                self._waiting = (corr, msg)
+                return
+            try:
+                result, plan_time = self._plan(corr)
+            except Exception as e:  # keep the plan we had; never take the node down
+                self._error(f"iteration {corr.iteration + 1}: planning failed: "
+                            f"{type(e).__name__}: {e}", corr.iteration + 1)
+                return
+            self.get_logger().info(f"resuming after iteration {corr.iteration}")
+            # The first reference is this plan; a failed one is reported then, nothing published.
+            self._pending, self._pending_time = result, plan_time
+            self._pending_iteration = corr.iteration + 1
+            self.iteration = corr.iteration + (1 if result.ok else 0)
+            if result.ok:
+                self._save(msg)
             return
         if corr.iteration < self.iteration:
             self.get_logger().warn(f"ignoring correction from iteration {corr.iteration}: "
@@ -147,9 +253,9 @@ class PlannerNode(Node):
                         self.iteration)
             return
         if self.hybrid and corr.iteration not in self.identified:
-            self._waiting = corr  # planned when its identified parameters arrive
+            self._waiting = (corr, msg)  # planned when its identified parameters arrive
             return
-        self._replan(corr)
+        self._replan(corr, msg)
 
     def _on_identified(self, msg: Float64MultiArray) -> None:
         try:
@@ -166,11 +272,15 @@ class PlannerNode(Node):
         self.identified = {k: v for k, v in self.identified.items() if k >= self.iteration - 1}
         self.identified[ident.iteration] = ident
         waiting = self._waiting
-        if waiting is not None and waiting.iteration == ident.iteration:
+        if waiting is not None and waiting[0].iteration == ident.iteration:
             self._waiting = None
-            self._replan(waiting)
+            if self.started:
+                self._replan(*waiting)
+            else:  # the held correction of a resume: its plan waits for the start gate
+                self._on_correction(waiting[1])
 
-    def _replan(self, corr) -> None:
+    def _replan(self, corr, msg: Float64MultiArray) -> None:
+        """Plan the iteration after correction ``corr`` (its message ``msg`` is persisted)."""
         iteration = corr.iteration + 1
         if 0 < self.max_iterations <= iteration:
             self.get_logger().info(f"correction {corr.iteration} received: iteration limit "
@@ -184,23 +294,41 @@ class PlannerNode(Node):
             return
         self._report(result, iteration, plan_time)
         if result.ok:  # a failed solve does not consume the iteration: a retry is planned
+            self._save(msg)  # persisted before anything acts on the new iteration
             self.iteration = iteration
             self._publish(result, iteration)
+        else:
+            self._retry_deadline = None  # the correction came: repeating its run cannot help
+
+    def _save(self, msg: Float64MultiArray) -> None:
+        if not self.state_file:
+            return
+        try:
+            save_state(self.state_file, msg)
+        except OSError as e:
+            self._error(f"cannot write planner.state_file {self.state_file}: {e}", self.iteration)
 
     def _plan(self, corr):
         """Plan and measure the wall time of the call (s), as the offline mode does."""
         iteration = 0 if corr is None else corr.iteration + 1
-        ident = None if corr is None or not self.hybrid else self.identified[corr.iteration]
+        ident = None if corr is None or not self.hybrid else self.identified.get(corr.iteration)
         t0 = time.perf_counter()
         result = self.planner.plan(iteration, corr, ident)
         return result, time.perf_counter() - t0
 
-    def _publish(self, result, iteration: int) -> None:
+    def _publish(self, result, iteration: int, retry: bool = False) -> None:
         if not result.ok:
             return
+        if not retry:
+            self._attempt = 0
         ref = JointReference.from_samples(self.robot.joint_names, result.trajectory)
         # Serialized with numpy: the same bytes as reference_to_msg + rclpy, 100x faster.
-        self.pub_traj.publish(reference_to_cdr(ref, self._now_s() + self.start_delay))
+        self.pub_traj.publish(reference_to_cdr(ref, self._now_s() + self.start_delay,
+                                               frame_id=iteration_tag(iteration)))
+        self._last = (result, iteration)
+        wait = self.retry_timeout * 2 ** min(self._attempt, 4)  # backoff: 1x, 2x, ... 16x
+        self._retry_deadline = (time.monotonic() + self.start_delay + ref.duration + wait
+                                if self.retry_timeout > 0 else None)
         self.get_logger().info(f"iteration {iteration}: published reference, "
                                f"{ref.t.size} points, {result.duration:.4f} s")
 
