@@ -47,7 +47,7 @@
       stamp_jitter_std: 2.0e-5      # s
       drop_rate: 0.01               # 1 % of the joint_states lost
       torque_delay: 0.002           # s, measured effort lags the applied torque
-      torque_scale_error: [0.01, -0.01, 0.01, -0.01, 0.01, -0.01]
+      torque_scale_error: [0.003, -0.003, 0.003, -0.003, 0.003, -0.003]  # a calibrated sensor
       torque_bias: [0.2, 0.2, 0.2, 0.05, 0.05, 0.05]    # N m
       encoder_resolution: 2.0e-5    # rad
     planner:

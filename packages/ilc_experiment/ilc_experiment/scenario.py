@@ -70,14 +70,17 @@ def known_parameter_names() -> tuple[str, ...]:
     """Every parameter a node or the runner declares (the nodes' spec lists)."""
     from ilc_learner.learner_node import NODE_PARAMS as LEARNER_NODE_PARAMS
     from ilc_learner.learner_params import LEARNER_PARAMS
+    from robot_path.parametric import MODE_PARAMS
     from robot_path.params import ROBOT_PATH_PARAMS
     from robot_sim.sim_node import NODE_PARAMS as SIM_NODE_PARAMS
     from robot_sim.sim_params import SIM_PARAMS
+    from topt_planner.iteration_planner import SAFE_START_PARAMS
     from topt_planner.planner_node import NODE_PARAMS as PLANNER_NODE_PARAMS
     from topt_planner.planner_params import PLANNER_PARAMS
 
     specs = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *PLANNER_NODE_PARAMS, *SIM_PARAMS,
-             *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *EXPERIMENT_PARAMS)
+             *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *MODE_PARAMS,
+             *SAFE_START_PARAMS, *EXPERIMENT_PARAMS)
     return tuple(s.name for s in specs) + ROS_PARAMS
 
 

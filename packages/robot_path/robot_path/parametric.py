@@ -191,8 +191,9 @@ class ParametricCorrection:
             model.inertias[joint] = model.inertias[joint] + pin.Inertia.FromDynamicParameters(
                 phi_joint)
         model.armature = np.asarray(model.armature) + self.armature
-        return RobotModel(robot.name, model, robot.limits, robot.coulomb + self.coulomb,
-                          robot.viscous + self.viscous, robot.description)
+        return RobotModel(robot.name, model, robot.limits, coulomb=robot.coulomb + self.coulomb,
+                          viscous=robot.viscous + self.viscous, description=robot.description,
+                          locked=dict(robot.locked))
 
 
 def payload_joint(model: pin.Model, body: str) -> tuple[int, pin.SE3]:
