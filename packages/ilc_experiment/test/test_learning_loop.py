@@ -123,3 +123,13 @@ def test_rate_limited_loop_converges_and_every_reference_keeps_the_limit():
     # the smooth plans still converge to the (smooth) oracle
     last = res.summary.iterations[-1]
     assert abs(last.duration_s / res.summary.oracle.duration_s - 1.0) < 0.005
+
+
+def test_the_smooth_scenario_turns_the_limit_on():
+    from topt_planner.planner_params import planner_settings_from_params
+
+    sc = load_scenario("ur5e_smooth")
+    settings = planner_settings_from_params(sc.params)
+    assert settings.rate_limits(sc.robot.dof).tolist() == [30000.0] * 6
+    default = planner_settings_from_params(load_scenario(None).params)
+    assert default.rate_limits(6) is None  # off by default

@@ -122,3 +122,4 @@ def test_too_tight_a_limit_comes_back_as_a_status(planar2, planar2_path):
     assert not res.ok and res.status == "infeasible" and res.trajectory is None
     assert "torque rate limit of joint 'joint" in res.message and " at s=" in res.message
     assert 0.0 <= res.failed_s <= 1.0
+
