@@ -85,7 +85,8 @@ class PlannerSettings:
         torque_rate_limit: bound on |d tau_ff / dt| per joint, N m/s: one value for all joints
             or one per joint; 0 (or an empty tuple, the default) = no limit for that joint.
             Any positive entry switches the planner to the torque-rate SCP.
-        torque_rate_solver: casadi conic solver of its QPs (``highs``, ``osqp``, ``proxqp``).
+        torque_rate_solver: casadi conic solver of its LPs (``highs``; the QP solvers osqp,
+            proxqp, daqp, qpOASES failed or took 10-20 s on these subproblems).
         torque_rate_max_iterations / torque_rate_tolerance: its iteration limit and the
             relative duration change it stops at.
     """
@@ -325,7 +326,7 @@ class TimeOptimalPlanner:
                 converged = True
                 break
         if converged and self.rate_limit is not None:
-            return self._plan_rate_limited(alpha, correction, b_bar, history, t0, sample)
+            return self._plan_rate_limited(correction, b_bar, history, t0, sample)
         solve_time = time.perf_counter() - t0
         if not converged:
             return PlanResult(False, "not_converged",
@@ -360,7 +361,7 @@ class TimeOptimalPlanner:
             rate=self.rate_limit, b_max=self._rate_b_max, b_mid_max=self._rate_b_mid_max,
             joint_names=self.robot.joint_names, tolerance=self.settings.interval_tolerance)
 
-    def _plan_rate_limited(self, alpha, correction, b_start, history, t0, sample) -> PlanResult:
+    def _plan_rate_limited(self, correction, b_start, history, t0, sample) -> PlanResult:
         """Second stage of :meth:`plan`: the torque-rate SCP from the reachability profile."""
         problem = self.rate_problem(correction)
         b_start = np.interp(self.rate_grid, self.grid, b_start)
