@@ -7,10 +7,16 @@ reference on ``joint_trajectory_controller/joint_trajectory`` (reliable, transie
 ``header.stamp`` = start time (now + ``planner.start_delay`` on the node clock, sim time under
 ``use_sim_time``), and a status per solve on ``/diagnostics``. A failed solve or a rejected
 correction is logged and reported; no trajectory is published then.
+
+Re-plans run on a worker thread (a torque-rate-limited plan takes seconds): the executor keeps
+taking ``/clock`` meanwhile, so the start stamp is computed from the current time when the plan
+is published, not from the time the correction arrived. A correction that arrives while a
+re-plan is running is ignored with a warning.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
@@ -76,6 +82,10 @@ class PlannerNode(Node):
         self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
                                  CORRECTION_QOS)
         self.iteration = 0
+        self._lock = threading.Lock()
+        self._worker: threading.Thread | None = None
+        self._done: tuple | None = None  # (result or exception, plan time s, iteration)
+        self.create_timer(0.01, self._collect_plan)
         self._pending, self._pending_time = self._plan(None)
         self._initial_timer = self.create_timer(0.05, self._publish_initial)
         self.get_logger().info(
@@ -115,11 +125,34 @@ class PlannerNode(Node):
                         self.iteration)
             return
         iteration = corr.iteration + 1
+        if self._worker is not None:
+            self.get_logger().warn(f"ignoring correction from iteration {corr.iteration}: "
+                                   f"iteration {iteration} is being planned")
+            return
+        self._worker = threading.Thread(target=self._plan_in_worker, args=(corr, iteration),
+                                        name="topt_planner-replan", daemon=True)
+        self._worker.start()
+
+    def _plan_in_worker(self, corr, iteration: int) -> None:
+        t0 = time.perf_counter()
         try:
             result, plan_time = self._plan(corr)
         except Exception as e:  # never let a solver failure take the node down
-            self._error(f"iteration {iteration}: planning failed: {type(e).__name__}: {e}",
-                        iteration)
+            result, plan_time = e, time.perf_counter() - t0
+        with self._lock:
+            self._done = (result, plan_time, iteration)
+
+    def _collect_plan(self) -> None:
+        """Timer: report and publish a finished re-plan (on the executor thread)."""
+        with self._lock:
+            done, self._done = self._done, None
+        if done is None:
+            return
+        self._worker = None
+        result, plan_time, iteration = done
+        if isinstance(result, Exception):
+            self._error(f"iteration {iteration}: planning failed: {type(result).__name__}: "
+                        f"{result}", iteration)
             return
         self._report(result, iteration, plan_time)
         if result.ok:  # a failed solve does not consume the iteration: a retry is planned
