@@ -283,7 +283,9 @@ def main() -> None:
               f"{ref['ipopt_s']:.1f} s; SCP at that N {ref['scp_duration_s']:.6f} s); "
               f"N = 1000 plan {ours['duration_s']:.6f} s: {ref['n1000_error_pct']:+.4f} %")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(out, indent=2) + "\n")
+    out["records"] = [{k: None if isinstance(v, float) and np.isnan(v) else v
+                       for k, v in r.items()} for r in records]  # strict JSON: no NaN
+    args.json.write_text(json.dumps(out, indent=2, allow_nan=False) + "\n")
     print(f"wrote {args.json}")
     png = args.plot or args.json.with_suffix(".png")
     plot(records, png)
