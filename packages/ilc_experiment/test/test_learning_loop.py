@@ -227,3 +227,13 @@ def test_safe_start_keeps_every_run_inside_the_limits_on_the_2dof_arm():
     assert recs[0].max_torque_ratio < 1.0
     assert recs[0].duration_s > 2.0 * t_star  # slow: velocity at 25 % of the limits
     assert any(abs(r.duration_s / t_star - 1.0) <= 0.005 for r in recs[1:4])
+
+
+def test_the_smooth_scenario_turns_the_limit_on():
+    from topt_planner.planner_params import planner_settings_from_params
+
+    sc = load_scenario("ur5e_smooth")
+    settings = planner_settings_from_params(sc.params)
+    assert settings.rate_limits(sc.robot.dof).tolist() == [30000.0] * 6
+    default = planner_settings_from_params(load_scenario(None).params)
+    assert default.rate_limits(6) is None  # off by default

@@ -23,10 +23,16 @@ loop. Each further retry of the same iteration waits twice as long (up to 16x), 
 that lags behind the joint states on a loaded machine is not interrupted for good.
 With ``planner.max_iterations`` K > 0 the planner publishes iterations 0 .. K-1 only (the runner
 sets it to the experiment's iteration limit, so that no extra run starts while it stops).
+
+Re-plans run on a worker thread (a torque-rate-limited plan takes seconds): the executor keeps
+taking ``/clock`` meanwhile, so the start stamp is computed from the current time when the plan
+is published, not from the time the correction arrived. A correction that arrives while a
+re-plan is running is ignored with a warning.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
@@ -144,6 +150,11 @@ class PlannerNode(Node):
                                  IDENTIFIED_QOS)
         self.iteration = 0
         self.started = False  # True once the first reference went out
+        self._lock = threading.Lock()
+        self._worker: threading.Thread | None = None
+        #: (result or exception, plan time s, iteration, correction message)
+        self._done: tuple | None = None
+        self.create_timer(0.01, self._collect_plan)
         self._pending, self._pending_time = self._plan(None)
         self._pending_iteration = 0
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -286,11 +297,34 @@ class PlannerNode(Node):
             self.get_logger().info(f"correction {corr.iteration} received: iteration limit "
                                    f"planner.max_iterations = {self.max_iterations} reached")
             return
+        if self._worker is not None:
+            self.get_logger().warn(f"ignoring correction from iteration {corr.iteration}: "
+                                   f"iteration {iteration} is being planned")
+            return
+        self._worker = threading.Thread(target=self._plan_in_worker, args=(corr, msg, iteration),
+                                        name="topt_planner-replan", daemon=True)
+        self._worker.start()
+
+    def _plan_in_worker(self, corr, msg: Float64MultiArray, iteration: int) -> None:
+        t0 = time.perf_counter()
         try:
             result, plan_time = self._plan(corr)
         except Exception as e:  # never let a solver failure take the node down
-            self._error(f"iteration {iteration}: planning failed: {type(e).__name__}: {e}",
-                        iteration)
+            result, plan_time = e, time.perf_counter() - t0
+        with self._lock:
+            self._done = (result, plan_time, iteration, msg)
+
+    def _collect_plan(self) -> None:
+        """Timer: report and publish a finished re-plan (on the executor thread)."""
+        with self._lock:
+            done, self._done = self._done, None
+        if done is None:
+            return
+        self._worker = None
+        result, plan_time, iteration, msg = done
+        if isinstance(result, Exception):
+            self._error(f"iteration {iteration}: planning failed: {type(result).__name__}: "
+                        f"{result}", iteration)
             return
         self._report(result, iteration, plan_time)
         if result.ok:  # a failed solve does not consume the iteration: a retry is planned
