@@ -56,8 +56,10 @@ def correction(robot, iteration: int, value: float = 0.3, m: int = 11) -> Float6
 
 
 def planner_params(**extra) -> list[Parameter]:
+    # alpha mode: these tests hand the planner corrections only (no identification)
     out = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
-           Parameter("planner.recovery_wait", Parameter.Type.DOUBLE, 0.5)]
+           Parameter("planner.recovery_wait", Parameter.Type.DOUBLE, 0.5),
+           Parameter("learner.mode", Parameter.Type.STRING, "alpha")]
     for name, value in extra.items():
         kind = Parameter.Type.DOUBLE if isinstance(value, float) else Parameter.Type.STRING
         out.append(Parameter(name.replace("__", "."), kind, value))

@@ -54,7 +54,9 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
     monitor = h.add(Monitor(context=h.context))
     sim = h.add(SimNode(context=h.context))
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=overrides))
-    planner = h.add(PlannerNode(context=h.context, parameter_overrides=overrides))
+    # The planner stops one past the compared iterations (its last re-plan is checked below).
+    limit = [Parameter("planner.max_iterations", Parameter.Type.INTEGER, ITERATIONS + 1)]
+    planner = h.add(PlannerNode(context=h.context, parameter_overrides=overrides + limit))
 
     records = []
 
@@ -87,7 +89,7 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
             assert math.isclose(r.identified[k], b, rel_tol=RTOL, abs_tol=1e-9), \
                 f"iteration {r.iteration} identified {k}: ROS {r.identified[k]!r} vs {b!r}"
     if mode == "hybrid":
-        assert planner.identified and max(planner.identified) == ITERATIONS - 1
+        assert ITERATIONS - 1 in planner.identified  # the planner re-planned with it
         first, later = ros_recs[0], ros_recs[1:]
         t_star = off.summary.oracle.duration_s
         assert first.saturated_fraction > 0.1  # iteration 0: the nominal model

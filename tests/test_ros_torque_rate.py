@@ -42,7 +42,7 @@ def test_rate_limited_loop_over_dds_matches_offline(make_ros, smooth_file):
     h.add(SimNode(context=h.context))
     h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
-    assert planner.planner.rate_limit.tolist() == [LIMIT, LIMIT]
+    assert planner.planner.planner.rate_limit.tolist() == [LIMIT, LIMIT]
     records = []
 
     def collected() -> bool:

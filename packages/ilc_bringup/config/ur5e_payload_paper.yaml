@@ -1,8 +1,8 @@
-# The default scenario (ur5e_payload) with the paper's correction objective: eq. 7 with plain
-# 2-norms, solved as an SOCP (learner.objective: paper; docs/objective.md). Everything but the
-# name and the learner weights is the default scenario's (checked by a test). The weights differ
-# from the squared form's because the terms are norms, which switch a correction off rather than
-# shrink it: with g3 = 2, g2 = 0.9 already keeps alpha at 0 (iteration 0's alpha_prev is 0).
+# The default scenario (ur5e_payload) with the paper's method as written: alpha alone
+# (learner.mode: alpha) and eq. 7 with plain 2-norms, solved as an SOCP (learner.objective: paper;
+# docs/objective.md). Everything but the name and the learner settings is the default scenario's
+# (checked by a test). The weights differ from the squared form's because the terms are norms,
+# which switch a correction off rather than shrink it.
 # ROS 2 params file: `ilc-experiment --scenario ur5e_payload_paper`, or the nodes'
 # `--ros-args --params-file`.
 /**:
@@ -27,6 +27,12 @@
       frictionloss: [4.0, 4.0, 3.0, 0.8, 0.8, 0.8]       # N m
       armature: [0.3, 0.3, 0.2, 0.04, 0.04, 0.04]        # kg m^2
       mass_scale: 1.0
+      # beyond the hybrid learner's parametric model (alpha learns these):
+      link_mass_scale: [1.0, 1.04, 1.06, 1.0, 1.0, 1.0]  # upper arm +4 %, forearm +6 %
+      stribeck_static: [5.0, 5.0, 3.8, 1.0, 1.0, 1.0]    # N m, static friction (>= frictionloss)
+      stribeck_velocity: [0.05]                          # rad/s
+      ripple_amplitude: [1.5, 1.5, 1.0, 0.2, 0.2, 0.2]   # N m, position-dependent torque ripple
+      ripple_period: [0.7]                               # rad
     controller:
       rate_hz: 1000.0
       kp: [1000.0, 1000.0, 700.0, 150.0, 150.0, 100.0]   # N m/rad
@@ -37,15 +43,32 @@
       noise_tau_std: 0.1            # N m
       seed: 1
       settle_time: 0.2
+      # what the joint_states report (a real joint_state_broadcaster), see docs/robots.md
+      joint_states_rate_hz: 500.0   # Hz, below the 1 kHz controller
+      stamp_jitter_std: 2.0e-5      # s
+      drop_rate: 0.01               # 1 % of the joint_states lost
+      torque_delay: 0.002           # s, measured effort lags the applied torque
+      torque_scale_error: [0.003, -0.003, 0.003, -0.003, 0.003, -0.003]  # a calibrated sensor
+      torque_bias: [0.2, 0.2, 0.2, 0.05, 0.05, 0.05]    # N m
+      encoder_resolution: 2.0e-5    # rad
     planner:
       grid_intervals: 1000
       effort_scale: 0.95            # 5 % torque headroom for the PD feedback
+      start_delay: 1.5              # s: time for the 3000-point reference to reach the simulator
+                                    # (0.5 s was too short with the machine loaded)
     learner:
-      objective: paper              # eq. 7 as written: plain norms, an SOCP
+      mode: alpha                   # the paper's method: alpha alone
+      objective: paper              # eq. 7 with plain norms, an SOCP
       gamma1: 0.0
-      gamma2: 0.7                   # ||alpha - alpha_prev||: 0.9 would keep alpha at 0
-      gamma3: 2.0                   # ||D alpha||: smoothness along s
+      gamma2: 0.7                   # norms: switch the change off rather than shrink it
+      gamma3: 2.0
       cutoff_hz: 40.0
       grid_samples: 201
+      max_gap: 0.01                 # s: bridge lost joint_states up to 10 ms
+      period_tolerance: 0.25        # stamps within 1/4 period of the 2 ms grid: jitter, snapped
+      torque_delay: 0.002           # s, known from the drive's datasheet: compensated
     experiment:
       iterations: 6
+      safe_start: false             # true: slow first runs at a fraction of the limits
+      safe_start_effort: [0.5, 0.85]     # fraction of the torque limits, iterations 0, 1
+      safe_start_velocity: [0.2, 0.85]   # fraction of the velocity and acceleration limits

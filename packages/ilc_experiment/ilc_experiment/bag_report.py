@@ -94,9 +94,12 @@ def run_file(bag_dir: Path, iteration: int) -> Path | None:
     complete = []
     for path in tries:
         if path.is_file():
-            with BagReader(path) as bag:
-                if (bag.metadata_record() or {}).get("complete") == "true":
-                    complete.append(path)
+            try:
+                with BagReader(path) as bag:
+                    if (bag.metadata_record() or {}).get("complete") == "true":
+                        complete.append(path)
+            except BagError:  # unreadable: not the complete one (read_run says why)
+                continue
     if complete:
         return complete[-1]
     return first if first.is_file() else None

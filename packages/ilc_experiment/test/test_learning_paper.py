@@ -15,7 +15,8 @@ def test_paper_scenario_is_the_default_but_for_the_learner():
     assert paper.params["learner.objective"] == "paper"
     differ = {k for k in paper.params.keys() | default.params.keys()
               if paper.params.get(k) != default.params.get(k)}
-    assert differ == {"scenario.name", "learner.objective", "learner.gamma2"}, differ
+    assert differ == {"scenario.name", "learner.mode", "learner.objective", "learner.gamma2"}, \
+        differ
 
 
 def test_paper_objective_reaches_the_bar_on_the_default_scenario():

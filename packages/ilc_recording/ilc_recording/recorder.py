@@ -194,7 +194,7 @@ class RunRecorder(Node):
                                  f"{sorted(self._specs)}")
 
         self._lock = threading.Lock()
-        self._writers: dict[int, tuple[str, BagWriter]] = {}  # iteration -> (stem, file)
+        self._writers: dict[int, tuple[str, BagWriter]] = {}  # router file number -> (stem, file)
         self._subs = []
         for name, spec in self._specs.items():
             if name == self.trajectory_topic:  # references from volatile publishers too
@@ -279,10 +279,10 @@ class RunRecorder(Node):
         """Carry out the router's actions in order (call with the lock held)."""
         for action in actions:
             if isinstance(action, Write):
-                self._writers[action.iteration][1].write(*action.payload)
+                self._writers[action.file][1].write(*action.payload)
             elif isinstance(action, Open):
                 writer = self._open(action.stem, action.iteration)
-                self._writers[action.iteration] = (action.stem, writer)
+                self._writers[action.file] = (action.stem, writer)
                 if action.stem.startswith("run_"):
                     self.get_logger().info(f"run {action.iteration} started: {writer.path}")
             elif isinstance(action, Finish):
@@ -309,7 +309,7 @@ class RunRecorder(Node):
         return writer
 
     def _finish(self, action: Finish) -> None:
-        stem, writer = self._writers.pop(action.iteration)
+        stem, writer = self._writers.pop(action.file)
         writer.metadata.update(end_reason=str(action.reason),
                                complete=str(action.complete).lower(),
                                message_count=str(writer.message_count))

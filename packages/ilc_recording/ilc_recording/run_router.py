@@ -44,7 +44,7 @@ Times: ``now`` is a monotonic wall time in s (the grace is wall time); stamps ar
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum, StrEnum
 from typing import Generic, TypeVar
 
@@ -75,10 +75,12 @@ class EndReason(StrEnum):
 
 @dataclass(frozen=True)
 class Open:
-    """Open a file ``<stem>.mcap`` for ``iteration`` (later actions name it by iteration)."""
+    """Open a file ``<stem>.mcap`` for ``iteration``; later actions name it by ``file``, a
+    number unique to the file (a repeated run has the iteration of an open one)."""
 
     iteration: int
     stem: str
+    file: int = field(default=-1, compare=False)
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,7 @@ class Write(Generic[P]):
 
     iteration: int
     payload: P
+    file: int = field(default=-1, compare=False)
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,7 @@ class Finish:
     iteration: int
     reason: EndReason
     complete: bool
+    file: int = field(default=-1, compare=False)
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,7 @@ Action = Open | Write | Finish | Note
 class _Run:
     iteration: int
     start_ns: int | None
+    file: int = -1  #: the file's number in the actions
     corrected: bool = False
     joint_states: int = 0
     deadline: float | None = None  #: monotonic s; set when overtaken or corrected
@@ -136,6 +141,7 @@ class RunRouter(Generic[P]):
         self._runs: list[_Run] = []  # oldest first
         self._pending: list[tuple[MessageKind, int | None, P]] = []
         self._actions: list[Action] = []
+        self._files = 0  # files opened so far
         self._complete: set[int] = set()  # iterations whose file finished with its correction
         self._last_joint_state_ns = -1  # newest joint-state stamp routed to a run
 
@@ -169,7 +175,8 @@ class RunRouter(Generic[P]):
         self._expire(now)
         if kind is MessageKind.REFERENCE:
             self._start_run(key, now, tag)
-            self._emit(Write(self._runs[-1].iteration, payload))
+            run = self._runs[-1]
+            self._emit(Write(run.iteration, payload, file=run.file))
         elif kind is MessageKind.CORRECTION:
             self._on_correction(key, payload, now)
         else:
@@ -188,14 +195,19 @@ class RunRouter(Generic[P]):
             self._finish(run, EndReason.CORRECTION if run.corrected else EndReason.STOPPED)
         if self._pending:
             k = self._next_iteration
-            self._emit(Open(k, f"pending_{k:03d}"))
+            f = self._new_file()
+            self._emit(Open(k, f"pending_{k:03d}", file=f))
             for _kind, _key, payload in self._pending:
-                self._emit(Write(k, payload))
+                self._emit(Write(k, payload, file=f))
             self._pending.clear()
-            self._emit(Finish(k, EndReason.STOPPED, complete=False))
+            self._emit(Finish(k, EndReason.STOPPED, complete=False, file=f))
         return self._take()
 
     # -- rules ---------------------------------------------------------------------------------
+
+    def _new_file(self) -> int:
+        self._files += 1
+        return self._files
 
     def _emit(self, action: Action) -> None:
         self._actions.append(action)
@@ -230,7 +242,7 @@ class RunRouter(Generic[P]):
         if run is None:
             self._pending.append((kind, key, payload))
             return
-        self._emit(Write(run.iteration, payload))
+        self._emit(Write(run.iteration, payload, file=run.file))
         if run.deadline is not None:
             # Grace counts from the run's last own message: a recorder lagging the 1 kHz stream
             # (the simulator runs faster than real time) must not close a run mid-tail.
@@ -249,14 +261,14 @@ class RunRouter(Generic[P]):
             if target is None:
                 self._pending.append((MessageKind.CORRECTION, k, payload))
             else:
-                self._emit(Write(target.iteration, payload))
+                self._emit(Write(target.iteration, payload, file=target.file))
                 self._emit(Note("warning", f"model correction for iteration {k} during run "
                                            f"{target.iteration}, which stays open"))
         else:
             for older in [r for r in self._runs
                           if r.iteration < run.iteration and not r.corrected]:
                 self._finish(older, EndReason.SUPERSEDED)
-            self._emit(Write(run.iteration, payload))
+            self._emit(Write(run.iteration, payload, file=run.file))
             run.corrected = True
             if any(r.joint_states for r in self._runs if r.iteration > run.iteration):
                 self._finish(run, EndReason.CORRECTION)
@@ -275,8 +287,9 @@ class RunRouter(Generic[P]):
         iteration = self._next_iteration if tag is None else tag
         self._next_iteration = max(self._next_iteration, iteration + 1)
         self._iteration = iteration
-        self._emit(Open(iteration, f"run_{iteration:03d}"))
-        self._runs.append(_Run(iteration, start_ns or None))
+        f = self._new_file()
+        self._emit(Open(iteration, f"run_{iteration:03d}", file=f))
+        self._runs.append(_Run(iteration, start_ns or None, file=f))
         pending, self._pending = self._pending, []
         for kind, key, payload in pending:  # routed again: some may be a later run's
             self._route(kind, key, payload, now)
@@ -294,4 +307,5 @@ class RunRouter(Generic[P]):
         self._runs.remove(run)
         if reason is EndReason.CORRECTION:
             self._complete.add(run.iteration)
-        self._emit(Finish(run.iteration, reason, complete=reason is EndReason.CORRECTION))
+        self._emit(Finish(run.iteration, reason, complete=reason is EndReason.CORRECTION,
+                          file=run.file))

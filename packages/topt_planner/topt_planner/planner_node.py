@@ -129,6 +129,7 @@ class PlannerNode(Node):
         #: hybrid mode: identified parameters by iteration, and a correction waiting for them
         self.identified: dict[int, ParametricCorrection] = {}
         self._waiting = None
+        self._identified_msgs: dict[int, Float64MultiArray] = {}  # kept for the state file
         self.start_delay = float(self.params["planner.start_delay"])
         self.min_subscribers = int(self.params["planner.wait_for_subscribers"])
         self.max_iterations = int(self.params["planner.max_iterations"])
@@ -160,11 +161,15 @@ class PlannerNode(Node):
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.state_file = str(self.params["planner.state_file"])
         if self.state_file:
-            try:
+            try:  # hybrid: the identification the correction was planned with, first
+                held_id = (load_state(self._identified_file, Float64MultiArray) if self.hybrid
+                           else None)
                 held = load_state(self.state_file, Float64MultiArray)
             except StateFileError as e:
-                held = None
+                held_id = held = None
                 self._error(f"ignoring planner.state_file: {e}", 0)
+            if held_id is not None:
+                self._on_identified(held_id)
             if held is not None:
                 self._on_correction(held)
         self._initial_timer = self.create_timer(0.05, self._publish_initial)
@@ -282,6 +287,9 @@ class PlannerNode(Node):
             return
         self.identified = {k: v for k, v in self.identified.items() if k >= self.iteration - 1}
         self.identified[ident.iteration] = ident
+        self._identified_msgs = {k: v for k, v in self._identified_msgs.items()
+                                 if k in self.identified}
+        self._identified_msgs[ident.iteration] = msg
         waiting = self._waiting
         if waiting is not None and waiting[0].iteration == ident.iteration:
             self._waiting = None
@@ -334,10 +342,19 @@ class PlannerNode(Node):
         else:
             self._retry_deadline = None  # the correction came: repeating its run cannot help
 
+    @property
+    def _identified_file(self) -> str:
+        """Where the hybrid mode keeps the identification beside ``planner.state_file``."""
+        return self.state_file + ".identified"
+
     def _save(self, msg: Float64MultiArray) -> None:
+        """Persist the correction ``msg`` planned from (and, hybrid, its identification)."""
         if not self.state_file:
             return
         try:
+            ident = self._identified_msgs.get(int(msg.layout.data_offset))
+            if ident is not None:
+                save_state(self._identified_file, ident)
             save_state(self.state_file, msg)
         except OSError as e:
             self._error(f"cannot write planner.state_file {self.state_file}: {e}", self.iteration)
