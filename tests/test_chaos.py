@@ -30,7 +30,7 @@ from ilc_recording.bag_io import BagReader
 
 DOMAIN_ID = 93
 SEED = 12
-ITERATIONS = 8
+ITERATIONS = 12
 KILLS = ("robot_sim", "ilc_learner", "topt_planner") * 2
 PID_LINE = re.compile(r"(?:started|respawned) (\w+) \(pid (\d+)\)")
 ITER_LINE = re.compile(r"^iter +(\d+) ")
@@ -42,6 +42,9 @@ def chaos_scenario(tmp: Path) -> Path:
     data = yaml.safe_load(resolve_scenario("planar2_payload").read_text())
     params = data["/**"]["ros__parameters"]
     params["learner"]["gamma2"] = 0.5
+    # alpha mode: a restarted learner recovers alpha, not the hybrid identification's
+    # accumulated normal equations (docs/faults.md)
+    params["learner"]["mode"] = "alpha"
     params["scenario"]["name"] = "planar2_chaos"
     path = tmp / "planar2_chaos.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -104,7 +107,7 @@ def complete_runs(bag_dir: Path) -> dict[int, list[str]]:
     return out
 
 
-def test_experiment_survives_random_sigkills_of_every_node(ros_env, tmp_path):
+def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
     scenario = chaos_scenario(tmp_path)
     undisturbed = run_offline(load_scenario(str(scenario)), ITERATIONS,
                               with_oracle=False).summary.iterations[-1]
@@ -122,7 +125,7 @@ def test_experiment_survives_random_sigkills_of_every_node(ros_env, tmp_path):
             # random moment of the next (planning, running, learning or between).
             exp.wait_for(lambda k=k: exp.iterations_done() >= k + 1, 120.0,
                          f"no iteration {k} before kill {k}")
-            time.sleep(rng.uniform(0.0, 1.5))
+            time.sleep(rng.uniform(0.0, 0.4))  # an unpaced iteration takes ~0.6 s
             pid = exp.pids()[name]
             done = exp.iterations_done()
             assert done < ITERATIONS, f"the experiment ended before kill {k} ({name})"

@@ -129,7 +129,7 @@ def stop(procs: dict[str, subprocess.Popen]) -> None:
             time.sleep(0.05)
 
 
-def test_nodes_on_separate_hosts_record_every_run_through_a_link_cut(ros_env, tmp_path):
+def test_nodes_on_separate_hosts_record_every_run_through_a_link_cut(tmp_path):
     why = namespaces_available()
     if why is not None:
         pytest.skip(f"multi-host test needs Linux network namespaces: {why}")

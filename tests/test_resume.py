@@ -37,9 +37,12 @@ def experiment(out: Path, *args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=240, env=env)
 
 
-def test_resume_continues_a_stopped_experiment_from_its_recordings(ros_env, tmp_path):
+def test_resume_continues_a_stopped_experiment_from_its_recordings(tmp_path):
     data = yaml.safe_load(resolve_scenario("planar2_payload").read_text())
     data["/**"]["ros__parameters"]["learner"]["gamma2"] = 0.5
+    # alpha mode: the recordings give back alpha, not the hybrid identification's accumulated
+    # normal equations (docs/faults.md)
+    data["/**"]["ros__parameters"]["learner"]["mode"] = "alpha"
     scenario = tmp_path / "planar2_gamma2.yaml"
     scenario.write_text(yaml.safe_dump(data, sort_keys=False))
     uninterrupted = run_offline(load_scenario(str(scenario)), 3, with_oracle=False)

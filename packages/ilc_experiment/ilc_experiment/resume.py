@@ -16,7 +16,7 @@ from pathlib import Path
 from ilc_recording.bag_io import BagReader
 from ilc_ros_common.conversions import seconds_to_time
 from ilc_ros_common.state_file import save_state
-from ilc_ros_common.topics import CORRECTION_TOPIC, JOINT_STATES_TOPIC
+from ilc_ros_common.topics import CORRECTION_TOPIC, IDENTIFIED_TOPIC, JOINT_STATES_TOPIC
 from rosgraph_msgs.msg import Clock
 
 from ilc_experiment.bag_report import run_files, summary_from_bags
@@ -46,6 +46,7 @@ def resume_point(out_dir: Path, state_dir: Path) -> ResumePoint:
         raise ValueError(f"nothing to resume: no run_*.mcap in {bags}")
     records = summary_from_bags(bags).iterations
     newest = None  # (iteration, correction message) of the newest complete run
+    identified = {}  # iteration -> identified parameters (hybrid mode)
     sim_time = 0.0
     for path in files:
         with BagReader(path) as bag:
@@ -55,16 +56,20 @@ def resume_point(out_dir: Path, state_dir: Path) -> ResumePoint:
                 sim_time = max(sim_time, stamp.sec + stamp.nanosec * 1e-9)
             if meta.get("complete") != "true":
                 continue
+            for m in bag.messages([_absolute(IDENTIFIED_TOPIC)]):
+                identified[int(m.message.layout.data_offset)] = m.message
             for m in bag.messages([_absolute(CORRECTION_TOPIC)]):
                 k = int(m.message.layout.data_offset)
                 if k == int(meta.get("iteration", k)) and (newest is None or k > newest[0]):
                     newest = (k, m.message)
     state_dir.mkdir(parents=True, exist_ok=True)
-    for stale in state_dir.glob("*.state"):
+    for stale in [*state_dir.glob("*.state"), *state_dir.glob("*.state.identified")]:
         stale.unlink()
     if newest is not None:
         save_state(state_dir / "ilc_learner.state", newest[1])
         save_state(state_dir / "topt_planner.state", newest[1])
+        if newest[0] in identified:  # what the planner's hybrid mode plans with, beside it
+            save_state(state_dir / "topt_planner.state.identified", identified[newest[0]])
         records = [r for r in records if r.iteration <= newest[0]]
     else:
         records = []

@@ -194,17 +194,28 @@ class LearnerNode(Node):
     def _load_state(self) -> None:
         if self.state_file is None:
             return
-        try:
-            msg = load_state(self.state_file, Float64MultiArray)
-            if msg is not None:
-                self._adopt(msg_to_correction(msg), str(self.state_file))
+        try:  # the alpha the newest was learned with first: a repeated run needs it again
+            for path in (self._previous_file, self.state_file):
+                msg = load_state(path, Float64MultiArray)
+                if msg is not None:
+                    self._adopt(msg_to_correction(msg), str(path))
         except (StateFileError, CorrectionError) as e:  # a damaged file must not stop us
             self._error(f"ignoring learner.state_file: {e}", -1)
 
-    def _save_state(self, msg: Float64MultiArray) -> None:
+    @property
+    def _previous_file(self) -> Path:
+        """Beside ``learner.state_file``: the alpha the newest correction was learned with."""
+        return self.state_file.with_name(self.state_file.name + ".previous")
+
+    def _save_state(self, msg: Float64MultiArray, previous: PathCorrection | None) -> None:
+        """Persist the newest correction ``msg`` and the one it was learned with: a run that is
+        repeated after a restart (the planner resumed before it) is learned with the same
+        previous alpha as the first time."""
         if self.state_file is None:
             return
         try:
+            if previous is not None:
+                save_state(self._previous_file, correction_to_msg(previous))
             save_state(self.state_file, msg)
         except OSError as e:
             self._error(f"cannot write learner.state_file {self.state_file}: {e}", -1)
@@ -278,15 +289,16 @@ class LearnerNode(Node):
         w0 = time.perf_counter()
         rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt,
                                   self.learner.max_gap)
+        previous = self.previous_for(p.iteration)
         try:
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
-            result = self.learner.learn(run, p.ref, self.previous_for(p.iteration), p.iteration)
+            result = self.learner.learn(run, p.ref, previous, p.iteration)
         except (RunRejected, CorrectionError, ValueError) as e:
             self._refuse(p.iteration, str(e))
             return
         self._keep(result.correction)
         corr_msg = correction_to_msg(result.correction)
-        self._save_state(corr_msg)
+        self._save_state(corr_msg, previous)
         d = result.diagnostics
         values = {ITERATION_KEY: p.iteration, DTAU_NORM_KEY: result.dtau_norm,
                   ALPHA_NORM_KEY: result.alpha_norm, "samples_used": d.samples_used,
