@@ -97,9 +97,10 @@ def commands(scenario: Path, out: Path) -> dict[str, list[str]]:
     ros = ["--ros-args", "--params-file", str(scenario)]
     py = sys.executable
     return {
-        # The simulator's defaults: its clock runs at once, so only the planner's gate keeps the
-        # first runs from happening before the recorder (or the learner) listens.
-        "robot_sim": [py, "-m", "robot_sim.sim_node", *ros],
+        # The planner's gate keeps the first reference back until the simulator, the learner
+        # and the recorder subscribe to it; the unpaced simulator jumps through the start delay,
+        # so it also waits for its two joint_states subscribers (learner, recorder) across hosts.
+        "robot_sim": [py, "-m", "robot_sim.sim_node", *ros, "-p", "sim.wait_for_subscribers:=2"],
         "ilc_learner": [py, "-m", "ilc_learner.learner_node", *ros, "-p", "use_sim_time:=true"],
         "topt_planner": [py, "-m", "topt_planner.planner_node", *ros, "-p", "use_sim_time:=true",
                          "-p", "planner.wait_for_nodes:=robot_sim,ilc_learner,run_recorder",

@@ -37,6 +37,8 @@ class DiagnosticsCollector:
     warnings: list[str] = field(default_factory=list)
     #: The planner's repeated references: ``{"iteration", "retry", "reason"}`` each.
     retries: list[dict] = field(default_factory=list)
+    #: Iterations emitted without all reports (see :meth:`add`), one line each.
+    lost: list[str] = field(default_factory=list)
     _emitted: set[int] = field(default_factory=set)
 
     def add_status(self, status: DiagnosticStatus) -> None:
@@ -69,8 +71,22 @@ class DiagnosticsCollector:
         self.partial.setdefault(it, {}).update(figures)
         self.sources.setdefault(it, set()).add(name)
         if self.sources[it] == set(STATUS_FIGURES) and it not in self._emitted:
+            self._emit_lost_before(it)
             self._emitted.add(it)
             self.completed.append(IterationRecord(iteration=it, **self.partial[it]))
+
+    def _emit_lost_before(self, it: int) -> None:
+        """Iteration ``it`` is complete: one two or more before it that still misses a report
+        will not get it (the loop went on past it, e.g. a node died just after its run; the
+        iteration just before may still be on its way): emit it with NaN for the missing
+        figures and say which report was lost (:attr:`lost`)."""
+        for j in sorted(k for k in self.partial if k < it - 1 and k not in self._emitted):
+            missing = sorted(set(STATUS_FIGURES) - self.sources[j])
+            figures = {k: float("nan") for name in missing for k in STATUS_FIGURES[name]}
+            self._emitted.add(j)
+            self.completed.append(IterationRecord(iteration=j, **{**figures, **self.partial[j]}))
+            self.lost.append(f"iteration {j}: report lost ({', '.join(missing)}); its figures "
+                             "are NaN")
 
     def pop_completed(self) -> list[IterationRecord]:
         out, self.completed = self.completed, []

@@ -230,6 +230,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             if recorder is not None and oracle is not None:
                 recorder.update_metadata(recording_metadata(summary.scenario, oracle, rule))
             last_progress = time.monotonic()
+            lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
             while True:
                 session.spin_once()
                 col = monitor.collector
@@ -237,6 +238,11 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     summary.iterations.append(rec)
                     echo(progress_line(rec, oracle))
                     last_progress = time.monotonic()
+                summary.iterations.sort(key=lambda r: r.iteration)  # a lost report's, late
+                for line in col.lost[lost_seen:]:
+                    summary.faults.append(line)
+                    echo(f"fault: {line}")
+                lost_seen = len(col.lost)
                 for retry in col.retries[len(summary.retries):]:
                     summary.retries.append(retry)
                     echo(f"retry: {retry['reason']}")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS as LEARNER
 from ilc_ros_common.diagnostics_contract import PLANNER_STATUS as PLANNER
@@ -149,3 +151,33 @@ def test_unknown_names_are_ignored():
     _report(col, PLANNER, 1)
     _report(col, SIM, 1)
     assert col.pop_completed() == []  # the unknown report did not stand in for the learner
+
+
+def test_an_iteration_whose_report_was_lost_is_emitted_with_nan_once_a_later_one_completes():
+    """A node that dies just after a run never sends that run's report; once a later iteration
+    is complete, the earlier one comes out with NaN for the lost figures, named in ``lost``."""
+    from ilc_ros_common.diagnostics_contract import (
+        LEARNER_STATUS,
+        PLANNER_STATUS,
+        SIM_STATUS,
+        STATUS_FIGURES,
+    )
+
+    def report(name, it):
+        return {"iteration": str(it), **{k: "1.0" for k in STATUS_FIGURES[name]}}
+
+    c = DiagnosticsCollector()
+    for name in (PLANNER_STATUS, LEARNER_STATUS):  # iteration 0: the simulator's report lost
+        c.add(name, 0, "ok", report(name, 0))
+    assert c.pop_completed() == [] and c.lost == []
+    for name in (PLANNER_STATUS, SIM_STATUS, LEARNER_STATUS):
+        c.add(name, 0, "ok", report(name, 1))
+    assert [r.iteration for r in c.pop_completed()] == [1]  # 0's report may still come
+    assert c.lost == []
+    for name in (PLANNER_STATUS, SIM_STATUS, LEARNER_STATUS):
+        c.add(name, 0, "ok", report(name, 2))
+    first, third = c.pop_completed()
+    assert (first.iteration, third.iteration) == (0, 2)
+    assert math.isnan(first.rms_tracking_error_rad) and first.duration_s == 1.0
+    assert third.rms_tracking_error_rad == 1.0
+    assert c.lost == [f"iteration 0: report lost ({SIM_STATUS}); its figures are NaN"]

@@ -144,6 +144,10 @@ class LearnerNode(Node):
                                                IDENTIFIED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._load_state()
+        if self.previous is not None:
+            # Held again on the transient-local topic: a planner restarted while this learner
+            # was down resumes from it instead of repeating a run that was already learned.
+            self.pub_corr.publish(correction_to_msg(self.previous))
         # Raw: the reference is read with numpy (trajectory_cdr), from transient-local and
         # volatile publishers alike.
         create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,

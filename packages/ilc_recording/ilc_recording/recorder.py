@@ -187,6 +187,7 @@ class RunRecorder(Node):
             self._specs[resolved] = replace(spec, type_name=normalize_type_name(spec.type_name))
         self.trajectory_topic = self.resolve_topic_name(trajectory_topic)
         self.correction_topic = self.resolve_topic_name(correction_topic)
+        self._identified_topic = self.resolve_topic_name(IDENTIFIED_TOPIC)
         for role, name in (("trajectory", self.trajectory_topic),
                            ("correction", self.correction_topic)):
             if name not in self._specs:
@@ -259,6 +260,12 @@ class RunRecorder(Node):
         """The routing kind of a message on ``topic`` and its key (see :class:`MessageKind`)."""
         if topic == self.trajectory_topic:
             return MessageKind.REFERENCE, cdr_stamp_ns(data)
+        if topic == self._identified_topic:
+            try:
+                return (MessageKind.LEARNED,
+                        int(deserialize_message(data, Float64MultiArray).layout.data_offset))
+            except Exception:  # recorded anyway, where unkeyed messages go
+                return MessageKind.OTHER, None
         if topic == self.correction_topic:
             try:
                 return (MessageKind.CORRECTION,

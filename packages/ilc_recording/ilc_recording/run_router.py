@@ -60,6 +60,9 @@ class MessageKind(Enum):
     REFERENCE = "reference"  #: starts a run [start stamp, ns, or None]
     CORRECTION = "correction"  #: completes the run of its iteration [iteration or None]
     DIAGNOSTICS = "diagnostics"  #: goes to the run of its iteration [iteration or None]
+    #: learned with a run's correction (the hybrid mode's identified parameters): like
+    #: diagnostics, to the run of its iteration [iteration or None]
+    LEARNED = "learned"
     JOINT_STATE = "joint_state"  #: goes to the run started at or before its stamp [ns or None]
     CLOCK = "clock"  #: like a joint state, but does not finish older runs [ns or None]
     OTHER = "other"  #: goes to the newest run waiting for its correction [ignored]
@@ -232,7 +235,7 @@ class RunRouter(Generic[P]):
             run = next((r for r in reversed(self._runs)
                         if r.start_ns is None or key + self._tolerance_ns >= r.start_ns),
                        self._runs[0])
-        elif kind is MessageKind.DIAGNOSTICS and self._runs:
+        elif kind in (MessageKind.DIAGNOSTICS, MessageKind.LEARNED) and self._runs:
             run = self._by_iteration(key)
             if run is None and key is not None and key > self._runs[-1].iteration:
                 self._pending.append((kind, key, payload))  # a run not started yet

@@ -304,6 +304,7 @@ class PlannerNode(Node):
         if 0 < self.max_iterations <= iteration:
             self.get_logger().info(f"correction {corr.iteration} received: iteration limit "
                                    f"planner.max_iterations = {self.max_iterations} reached")
+            self._retry_deadline = None  # the last run was learned: nothing to repeat
             return
         if self._worker is not None:
             self.get_logger().warn(f"ignoring correction from iteration {corr.iteration}: "
