@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_learner.correction import CorrectionWeights, correction_matrix_bands
-from ilc_learner.correction_socp import PaperCorrectionSolver
+from ilc_learner.correction_socp import PaperCorrectionSolver, paper_objective
 from ilc_learner.learner_node import LearnerNode
 from ilc_learner.learner_params import LEARNER_PARAMS
 from ilc_recording.bag_io import BagReader
@@ -154,6 +154,11 @@ def test_replay_into_a_paper_objective_learner(make_ros, recorded_experiment):
         got = msg_to_correction(new)
         assert got.iteration == i
         scale = np.abs(dtau).max()
-        np.testing.assert_allclose(got.alpha, expected, rtol=0.0, atol=1e-6 * scale)
+        # Sums of plain norms are not strictly convex: the optimal value is unique, the
+        # minimizer need not be (the hybrid residual has flat stretches). Per joint, the
+        # replayed alpha is optimal for eq. 7 on this dtau and close to the reference solve.
+        best = paper_objective(expected, dtau, prev_paper, w)
+        assert np.all(paper_objective(got.alpha, dtau, prev_paper, w) <= best * (1 + 1e-7) + 1e-12)
+        np.testing.assert_allclose(got.alpha, expected, rtol=0.0, atol=1e-4 * scale)
         assert np.abs(got.alpha - sq).max() > 1e-3 * scale  # a different problem was solved
         prev_sq, prev_paper = sq, got.alpha
