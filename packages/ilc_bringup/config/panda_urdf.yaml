@@ -45,13 +45,15 @@
       stamp_jitter_std: 2.0e-5      # s
       drop_rate: 0.01               # 1 % of the joint_states lost
       torque_delay: 0.002           # s, measured effort lags the applied torque
-      torque_scale_error: [0.01, -0.01, 0.01, -0.01, 0.01, -0.01, 0.01]
+      torque_scale_error: [0.003, -0.003, 0.003, -0.003, 0.003, -0.003, 0.003]  # calibrated
       torque_bias: [0.2, 0.2, 0.2, 0.05, 0.05, 0.05, 0.05]    # N m
       encoder_resolution: 2.0e-5    # rad
     planner:
       grid_intervals: 1000
       effort_scale: 0.95
     learner:
+      mode: hybrid                  # identified payload/friction/armature + alpha (or: alpha)
+      payload_body: panda_hand_tcp       # the body the hybrid mode identifies a payload on
       gamma1: 0.0
       gamma2: 0.5
       gamma3: 2.0

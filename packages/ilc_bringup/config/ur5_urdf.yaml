@@ -41,13 +41,14 @@
       stamp_jitter_std: 2.0e-5      # s
       drop_rate: 0.01               # 1 % of the joint_states lost
       torque_delay: 0.002           # s, measured effort lags the applied torque
-      torque_scale_error: [0.01, -0.01, 0.01, -0.01, 0.01, -0.01]
+      torque_scale_error: [0.003, -0.003, 0.003, -0.003, 0.003, -0.003]  # calibrated
       torque_bias: [0.2, 0.2, 0.2, 0.05, 0.05, 0.05]    # N m
       encoder_resolution: 2.0e-5    # rad
     planner:
       grid_intervals: 1000
       effort_scale: 0.95            # 5 % torque headroom for the PD feedback
     learner:
+      mode: hybrid                  # identified payload/friction/armature + alpha (or: alpha)
       gamma1: 0.0
       gamma2: 0.5                   # damps the run-to-run oscillation of the time law
       gamma3: 2.0
