@@ -264,7 +264,15 @@ def test_ros_experiment_records_every_run(default_run):
     # The runner stops at the iteration limit with no extra run: one file per iteration, no more
     # (the planner plans experiment.iterations references and stops).
     names = sorted(p.name for p in (out / "bags").iterdir())
-    assert names == [f"run_{i:03d}.mcap" for i in range(len(its))], names
+    runs = [n for n in names if n.startswith("run_")]
+    assert runs == [f"run_{i:03d}.mcap" for i in range(len(its))], names
+    # Anything else is the pending file of late reports (docs/recordings.md), never a run.
+    for name in set(names) - set(runs):
+        assert name.startswith("pending_"), names
+        with BagReader(out / "bags" / name) as bag:
+            counts = {t: i.message_count for t, i in bag.topics.items()}
+        assert counts.get("/joint_trajectory_controller/joint_trajectory", 0) == 0, counts
+        assert counts.get("/joint_states", 0) == 0, counts
     sim_log = (out / "logs" / "robot_sim.log").read_text()
     assert f"run {len(its) - 1} done" in sim_log and f"run {len(its)} " not in sim_log, sim_log
     for it in its:
