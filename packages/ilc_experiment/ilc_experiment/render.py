@@ -37,6 +37,8 @@ NO_GL_EXIT = 3
 BACKENDS = ("egl", "osmesa")
 #: Part of the budget kept for writing the filmstrip and the files, s.
 ENCODE_RESERVE_S = 0.5
+#: Encoding time of one animation frame as a fraction of its render time (measured under load).
+ENCODE_SHARE = 0.6
 #: Wall time the render process may take beyond its budget to start (imports, GL context), s.
 STARTUP_ALLOWANCE_S = 30.0
 
@@ -256,34 +258,46 @@ def _render_job(job_dir: Path) -> dict:
             views.append(ViewState(c.label, renderer.render().copy(), tau[k], c.limits, sat[k]))
         return compose_frame(views, names, float(times[k]))
 
-    # Time budget: frames 1 and 2 are timed (frame 0 also warms the renderer up); every frame
-    # then counts twice that (render and compose, plus its share of the encoding, which took
-    # about as long under load), and ENCODE_RESERVE_S is kept for the filmstrip and the files.
-    # When the requested frame rate would overrun the deadline, the highest one that fits is used.
-    frames = [frame(0)]
-    fps = opt.fps
-    probe = min(len(times) - 1, 2)
-    if probe > 0:
-        t0 = time.monotonic()
-        frames += [frame(k) for k in range(1, probe + 1)]
-        per_frame = 2.0 * (time.monotonic() - t0) / probe
-        remaining = deadline - time.time() - ENCODE_RESERVE_S
-        if per_frame * (len(times) - 1) > remaining:
-            fit = max(int(remaining / per_frame), 1)
-            fps = max(min(opt.fps, fit / float(times[-1])), 0.5)
-            times = frame_times(clips, fps)
-            sampled = [sample_clip(c, times) for c in clips]
-            frames = frames[:1]
-    frames += [frame(k) for k in range(len(frames), len(times))]
+    # Time budget, coarse to fine: the frames of the requested rate are rendered in levels of
+    # halving stride (every 2^K-th frame first, then the ones in between, ...). A level is
+    # started only when its frames, and the encoding of everything rendered by then, fit
+    # before the deadline at the cost per frame measured so far (ENCODE_SHARE of it per frame
+    # for the encoding, ENCODE_RESERVE_S for the filmstrip and the files); the animation then
+    # has the finest complete stride, at ``fps / stride``.
+    n = len(times)
+    stride = 1
+    while (n - 1) // (2 * stride) >= 2:
+        stride *= 2
+    done: dict[int, object] = {}
+    cost: list[float] = []
+    level = stride
+    while level >= 1:
+        todo = [k for k in range(0, n, level) if k not in done]
+        if cost and level < stride:
+            c = float(np.median(cost))
+            total = len(range(0, n, level))
+            if time.time() + c * len(todo) + ENCODE_SHARE * c * total + ENCODE_RESERVE_S \
+                    > deadline:
+                break
+        for k in todo:
+            t0 = time.monotonic()
+            done[k] = frame(k)
+            if k > 0:  # frame 0 also warms the renderer up
+                cost.append(time.monotonic() - t0)
+        stride = level
+        level //= 2
+    frames = [done[k] for k in range(0, n, stride)]
+    fps = opt.fps / stride
+    times = times[::stride]
     renderer.close()
     anim = write_animation(frames, Path(job["out_dir"]) / f"motion.{animation_format()}", fps)
     strip = write_filmstrip(frames, Path(job["out_dir"]) / "filmstrip.png", opt.tiles)
     return {"animation": str(anim), "filmstrip": str(strip), "fps": fps, "frames": len(frames),
             "width": frames[0].width, "height": frames[0].height,
             "frame_times": times.tolist(),
-            "note": "" if fps == opt.fps else
-            f"frame rate lowered from {opt.fps:g} to {fps:.3g} frames/s to stay within the "
-            f"{opt.time_budget_s:g} s rendering budget"}
+            "note": "" if stride == 1 else
+            f"frame rate lowered from {opt.fps:g} to {fps:.3g} frames/s (one frame in {stride}) "
+            f"to stay within the {opt.time_budget_s:g} s rendering budget"}
 
 
 def main(argv: list[str] | None = None) -> int:
