@@ -374,7 +374,8 @@ def _launch(plant_xml: str, clips: list[MotionClip], out_dir: Path, options: Ren
                                         f"{STARTUP_ALLOWANCE_S:g} s start-up")
             if proc.returncode == 0 and (job_dir / "result.json").is_file():
                 r = json.loads((job_dir / "result.json").read_text())
-                return MotionVideo(animation=Path(r["animation"]), filmstrip=Path(r["filmstrip"]),
+                return MotionVideo(animation=out_dir / Path(r["animation"]).name,
+                                   filmstrip=out_dir / Path(r["filmstrip"]).name,
                                    note=r["note"], backend=backend, fps=r["fps"],
                                    frames=r["frames"], width=r["width"], height=r["height"],
                                    seconds=time.monotonic() - t_call,
