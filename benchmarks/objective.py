@@ -56,7 +56,11 @@ def panda_scenario() -> Scenario:
               "plant.payload_mass": case.payload_kg, "plant.payload_com": list(case.payload_pos),
               "plant.payload_inertia": list(case.payload_inertia), "plant.damping": [1.0],
               "plant.frictionloss": [1.5], "plant.armature": [0.1],
-              "controller.kp": [400.0], "controller.kd": [40.0]})
+              "controller.kp": [400.0], "controller.kd": [40.0],
+              # the default's per-joint (6-DOF) options, as one value for the 7 joints
+              "plant.link_mass_scale": [1.0], "plant.stribeck_static": [1.5],
+              "plant.ripple_amplitude": [0.0], "sim.torque_scale_error": [0.0],
+              "sim.torque_bias": [0.0]})
     robot = robot_from_params(p)
     return Scenario(base.file, p, robot, path_from_params(p, robot))
 
@@ -76,7 +80,8 @@ def learning_problems(scenario: Scenario, result: OfflineResult
     prev = None
     for i in sorted(result.runs):
         rd = result.runs[i]
-        learned = learner.learn(rd.run, rd.reference, prev, i)
+        measured = rd.run if rd.measured is None else rd.measured  # what the learner got
+        learned = learner.learn(measured, rd.reference, prev, i)
         np.testing.assert_allclose(learned.correction.alpha, rd.correction.alpha, atol=1e-9)
         out.append((learned.diagnostics.dtau_grid, None if prev is None else prev.alpha))
         prev = rd.correction
