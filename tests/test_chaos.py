@@ -26,7 +26,7 @@ import pytest
 import yaml
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.scenario import load_scenario, resolve_scenario
-from ilc_recording.bag_io import BagReader
+from ilc_recording.bag_io import complete_runs
 
 DOMAIN_ID = 93
 SEED = 12
@@ -95,16 +95,6 @@ class Experiment:
             except ProcessLookupError:
                 pass
 
-
-def complete_runs(bag_dir: Path) -> dict[int, list[str]]:
-    """iteration -> names of the files holding it as a complete run."""
-    out: dict[int, list[str]] = {}
-    for path in sorted(bag_dir.glob("*.mcap")):
-        with BagReader(path) as bag:
-            meta = bag.metadata_record() or {}
-        if meta.get("complete") == "true":
-            out.setdefault(int(meta["iteration"]), []).append(path.name)
-    return out
 
 
 def test_experiment_survives_random_sigkills_of_every_node(tmp_path):

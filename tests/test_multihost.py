@@ -27,7 +27,7 @@ from pathlib import Path
 
 import pytest
 from ilc_experiment.scenario import resolve_scenario
-from ilc_recording.bag_io import BagReader
+from ilc_recording.bag_io import BagReader, complete_runs
 
 DOMAIN_ID = 94
 SEED = 41  # planner first, recorder last (where an ungated start loses runs); cut: learner
@@ -109,15 +109,6 @@ def commands(scenario: Path, out: Path) -> dict[str, list[str]]:
                          "--scenario", "planar2_payload"],
     }
 
-
-def complete_runs(bag_dir: Path) -> dict[int, list[str]]:
-    out: dict[int, list[str]] = {}
-    for path in sorted(bag_dir.glob("*.mcap")):
-        with BagReader(path) as bag:
-            meta = bag.metadata_record() or {}
-        if meta.get("complete") == "true":
-            out.setdefault(int(meta["iteration"]), []).append(path.name)
-    return out
 
 
 def stop(procs: dict[str, subprocess.Popen]) -> None:

@@ -416,3 +416,15 @@ def read_metadata(path: str | os.PathLike) -> list[MetadataRecord]:
     """Metadata records of a bag."""
     with BagReader(path) as reader:
         return list(reader.metadata)
+
+
+def complete_runs(bag_dir: str | os.PathLike) -> dict[int, list[str]]:
+    """Iteration -> names of the files in ``bag_dir`` holding it as a complete run (``ilc_run``
+    metadata ``complete: true``), in name order; a repeated run can have several."""
+    out: dict[int, list[str]] = {}
+    for path in sorted(Path(bag_dir).glob("*.mcap")):
+        with BagReader(path) as bag:
+            meta = bag.metadata_record() or {}
+        if meta.get("complete") == "true":
+            out.setdefault(int(meta["iteration"]), []).append(path.name)
+    return out
