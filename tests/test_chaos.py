@@ -1,8 +1,9 @@
 """Chaos (issue 12 item 6a): SIGKILL the simulator, the learner and the planner at seeded random
 moments during one ``ilc-experiment``, twice each; the runner respawns them.
 
-The scenario is planar2 with ``learner.gamma2`` = 0.5, so every alpha depends on the previous one
-and a learner that lost its state would learn a different last alpha. The experiment must reach
+The scenario is planar2 (hybrid mode) with ``learner.gamma2`` = 0.5, so every alpha depends on the
+previous one and every identification on all runs before: a learner that lost its state would
+learn a different last alpha and identification. The experiment must reach
 its iteration limit, its last iteration's figures must equal those of an undisturbed run (the
 offline mode: same pure code, same seeds; the ROS mode reproduces it to ~1e-12 undisturbed) within
 a tolerance, each kill must be reported and repaired (respawn in summary.json), and every
@@ -42,9 +43,9 @@ def chaos_scenario(tmp: Path) -> Path:
     data = yaml.safe_load(resolve_scenario("planar2_payload").read_text())
     params = data["/**"]["ros__parameters"]
     params["learner"]["gamma2"] = 0.5
-    # alpha mode: a restarted learner recovers alpha, not the hybrid identification's
-    # accumulated normal equations (docs/faults.md)
-    params["learner"]["mode"] = "alpha"
+    # hybrid mode (the scenario's): a restarted learner recovers alpha and the identification's
+    # normal equations, a restarted planner both of their messages
+    assert params["learner"]["mode"] == "hybrid"
     params["scenario"]["name"] = "planar2_chaos"
     path = tmp / "planar2_chaos.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -144,6 +145,8 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
                 "max_torque_ratio", "saturated_fraction", "dtau_norm", "alpha_norm"):
         assert last[key] == pytest.approx(getattr(undisturbed, key), rel=RTOL, abs=1e-12), (
             key, last[key], getattr(undisturbed, key), text)
+    assert undisturbed.identified and last["identified"] == pytest.approx(
+        undisturbed.identified, rel=RTOL, abs=1e-9), (last["identified"], text)
     # Every completed run recorded exactly once.
     runs = complete_runs(out / "bags")
     assert set(range(ITERATIONS)) <= set(runs), (runs, text)

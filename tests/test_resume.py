@@ -1,10 +1,11 @@
 """``ilc-experiment --resume DIR`` (issue 12 item 3): a stopped experiment goes on from its
 recordings.
 
-planar2 with ``learner.gamma2`` = 0.5 (each alpha depends on the previous one) runs 1 iteration
-and stops; ``--resume`` with ``--iterations 3`` continues it to 3 in the same directory. The
-resumed iterations must equal an uninterrupted run's (the offline mode, same seeds) to 1e-6: the
-planner planned iteration 1 with the recorded alpha_0, the learner tied alpha_1 to it, and the
+planar2 (hybrid mode) with ``learner.gamma2`` = 0.5 (each alpha depends on the previous one) runs
+1 iteration and stops; ``--resume`` with ``--iterations 3`` continues it to 3 in the same
+directory. The resumed iterations must equal an uninterrupted run's (the offline mode, same seeds)
+to 1e-6, identified parameters included: the planner planned iteration 1 with the recorded alpha_0
+and identification, the learner tied alpha_1 to it and went on from its normal equations, and the
 simulator's clock went on. Every run is recorded as complete exactly once. Nothing to resume is
 one line on stderr and exit code 2.
 """
@@ -40,9 +41,9 @@ def experiment(out: Path, *args: str) -> subprocess.CompletedProcess:
 def test_resume_continues_a_stopped_experiment_from_its_recordings(tmp_path):
     data = yaml.safe_load(resolve_scenario("planar2_payload").read_text())
     data["/**"]["ros__parameters"]["learner"]["gamma2"] = 0.5
-    # alpha mode: the recordings give back alpha, not the hybrid identification's accumulated
-    # normal equations (docs/faults.md)
-    data["/**"]["ros__parameters"]["learner"]["mode"] = "alpha"
+    # hybrid mode (the scenario's): the learner goes on from the normal equations it kept in
+    # DIR/state, the planner from the recorded identification
+    assert data["/**"]["ros__parameters"]["learner"]["mode"] == "hybrid"
     scenario = tmp_path / "planar2_gamma2.yaml"
     scenario.write_text(yaml.safe_dump(data, sort_keys=False))
     uninterrupted = run_offline(load_scenario(str(scenario)), 3, with_oracle=False)
@@ -62,6 +63,8 @@ def test_resume_continues_a_stopped_experiment_from_its_recordings(tmp_path):
         for key in FIGURES:
             assert rec[key] == pytest.approx(getattr(ref, key), rel=1e-6, abs=1e-12), (
                 rec["iteration"], key, text)
+        assert ref.identified and rec["identified"] == pytest.approx(
+            ref.identified, rel=1e-6, abs=1e-9), (rec["iteration"], rec["identified"], text)
     for k in range(3):
         path = run_file(out / "bags", k)
         with BagReader(path) as bag:

@@ -20,7 +20,12 @@ accumulated (``A'A``, ``A'b``), and ``theta`` minimizes
     ||A theta - b||^2 + rho * mean(diag(A'A)) * ||theta||^2
 
 (``rho`` = ``learner.id_regularization``, dimensionless): parameters the runs do not excite
-(inertia about an axis that never turns, say) stay near 0, i.e. at the nominal model.
+(inertia about an axis that never turns, say) stay near 0, i.e. at the nominal model. The
+newest :data:`KEEP_RUNS` runs are kept apart, keyed by iteration, the older ones folded into one
+sum (in run order, so the sums are those of plain accumulation): a repeated run (a retry)
+replaces its first try instead of counting twice, and :meth:`ParametricIdentifier.state` /
+:meth:`~ParametricIdentifier.restore` carry everything to a restarted learner
+(:class:`~robot_path.parametric.NormalEquations`, constant size).
 
 **Physical consistency.** When the unconstrained minimizer has a pseudo-inertia that is not
 positive semidefinite or a negative friction/armature, the same quadratic is minimized under the
@@ -37,7 +42,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 from robot_path.parametric import (
+    NormalEquations,
     ParametricCorrection,
+    ParametricError,
     payload_joint,
     phi_to_pseudo,
     pseudo_to_phi,
@@ -52,6 +59,9 @@ _START = 1e-3
 #: of ~1e-5 rad/s) then carry no Coulomb torque of random sign, and the estimate does not jump
 #: when a near-zero velocity changes sign by rounding.
 COULOMB_VELOCITY = 1e-2
+#: Runs kept apart from the folded sum: the newest run can be repeated (a retry after a lost
+#: correction or a restart), and its repeat replaces its data instead of counting twice.
+KEEP_RUNS = 2
 
 
 class ParametricIdentifier:
@@ -78,9 +88,12 @@ class ParametricIdentifier:
         self.n_params = 10 + 3 * n
         self._weight = 1.0 / np.where(np.isfinite(robot.limits.effort) & (robot.limits.effort > 0),
                                       robot.limits.effort, 1.0)
-        self.ata = np.zeros((self.n_params, self.n_params))
-        self.atb = np.zeros(self.n_params)
-        self.rows = 0
+        p = self.n_params
+        #: every run folded together: (newest iteration or -1, samples, A'b, A'A)
+        self._base: tuple[int, int, np.ndarray, np.ndarray] = (-1, 0, np.zeros(p),
+                                                                np.zeros((p, p)))
+        #: the newest runs, apart: iteration -> (samples, A'b, A'A)
+        self._runs: dict[int, tuple[int, np.ndarray, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ regressor
     def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
@@ -99,43 +112,106 @@ class ParametricIdentifier:
         out[:, idx, 10 + 2 * n + idx] = qdd
         return out
 
-    def add(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, dtau: np.ndarray) -> None:
-        """Add one run's samples (``(K, n)`` each; ``dtau`` N m) to the normal equations."""
+    def add(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, dtau: np.ndarray,
+            iteration: int | None = None) -> None:
+        """Add the samples (``(K, n)`` each; ``dtau`` N m) of run ``iteration`` (None: the run
+        after the newest) to the normal equations. A run of an iteration already added (a
+        repeated run) replaces it; raises ValueError for one already folded into the base (only
+        the newest :data:`KEEP_RUNS` runs can be replaced) or for non-finite data."""
+        if iteration is None:
+            iteration = self.iteration + 1
+        if iteration <= self._base[0]:
+            raise ValueError(f"run {iteration} is folded into the identification already (runs "
+                             f"up to {self._base[0]}); only the newest {KEEP_RUNS} can be "
+                             "repeated")
         y = self.regressor(q, qd, qdd) * self._weight[None, :, None]
         b = np.asarray(dtau, float) * self._weight[None, :]
         if not (np.isfinite(y).all() and np.isfinite(b).all()):
             raise ValueError("identification data are not finite")
         a = y.reshape(-1, self.n_params)
-        self.ata += a.T @ a
-        self.atb += a.T @ b.ravel()
-        self.rows += a.shape[0]
+        self._runs[int(iteration)] = (a.shape[0], a.T @ b.ravel(), a.T @ a)
+        while len(self._runs) > KEEP_RUNS:  # fold the oldest: the sums are added in run order
+            k = min(self._runs)
+            rows, atb, ata = self._runs.pop(k)
+            _, rows0, atb0, ata0 = self._base
+            self._base = (k, rows0 + rows, atb0 + atb, ata0 + ata)
+
+    @property
+    def iteration(self) -> int:
+        """The newest run added (-1: none)."""
+        return max(self._runs, default=self._base[0])
+
+    def sums(self, through: int | None = None) -> tuple[int, np.ndarray, np.ndarray]:
+        """(samples, A'b, A'A) over the runs up to iteration ``through`` (None: all)."""
+        _, rows, atb, ata = self._base
+        for k in sorted(self._runs):
+            if through is None or k <= through:
+                r, b, a = self._runs[k]
+                rows, atb, ata = rows + r, atb + b, ata + a
+        return rows, atb, ata
+
+    @property
+    def rows(self) -> int:
+        """Weighted sample rows (K n) of every run added."""
+        return self.sums()[0]
+
+    def state(self) -> NormalEquations:
+        """The accumulated data, for a restarted learner (:meth:`restore`)."""
+        def row(k: int, rows: int, atb: np.ndarray, ata: np.ndarray) -> np.ndarray:
+            return np.concatenate([[k, rows], atb, ata.ravel()])
+
+        blocks = [row(*self._base)] + [row(k, *self._runs[k]) for k in sorted(self._runs)]
+        return NormalEquations(self.robot.joint_names, self.payload_body, np.array(blocks))
+
+    def restore(self, state: NormalEquations, through: int | None = None) -> None:
+        """Go on from ``state`` (of :meth:`state`), keeping its runs up to iteration
+        ``through`` (None: all); raises ParametricError when it does not fit this identifier
+        or its base holds a later run."""
+        if (tuple(state.joint_names) != self.robot.joint_names
+                or state.payload_body != self.payload_body):
+            raise ParametricError(f"normal equations of joints {list(state.joint_names)} and "
+                                  f"payload body '{state.payload_body}' do not fit joints "
+                                  f"{list(self.robot.joint_names)} and '{self.payload_body}'")
+        p = self.n_params
+
+        def split(row: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray]:
+            return int(row[0]), int(row[1]), row[2:2 + p].copy(), row[2 + p:].reshape(p, p)
+
+        base = split(state.blocks[0])
+        if through is not None and base[0] > through:
+            raise ParametricError(f"normal equations fold runs up to {base[0]}, after "
+                                  f"iteration {through}")
+        self._base = base
+        self._runs = {k: (r, b, a) for k, r, b, a in map(split, state.blocks[1:])
+                      if through is None or k <= through}
 
     # ------------------------------------------------------------------ solve
     def _split(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return theta[:10], theta[10:]
 
     def solve(self, iteration: int = -1) -> ParametricCorrection:
-        """The consistent regularized least-squares estimate from every run added so far."""
+        """The consistent regularized least-squares estimate from the runs up to
+        ``iteration`` (-1: every run added so far)."""
         n = self.robot.dof
-        if self.rows == 0:
+        rows, atb, ata = self.sums(None if iteration < 0 else iteration)
+        if rows == 0:
             return ParametricCorrection.zero(self.robot.joint_names, self.payload_body)
-        scale = float(np.mean(np.diag(self.ata))) or 1.0
-        h = self.ata + (self.regularization * scale + 1e-12 * scale) * np.eye(self.n_params)
-        theta = cho_solve(cho_factor(h), self.atb)
+        scale = float(np.mean(np.diag(ata))) or 1.0
+        h = ata + (self.regularization * scale + 1e-12 * scale) * np.eye(self.n_params)
+        theta = cho_solve(cho_factor(h), atb)
         phi, joint = self._split(theta)
         if np.linalg.eigvalsh(phi_to_pseudo(phi))[0] < 0 or (joint < 0).any():
-            theta = self._constrained(h, theta)
+            theta = self._constrained(h, atb, theta)
             phi, joint = self._split(theta)
         phi_body = transform_phi(phi, self._placement.inverse())
         return ParametricCorrection(self.robot.joint_names, self.payload_body, phi_body,
                                     joint[:n], joint[n:2 * n], joint[2 * n:], int(iteration))
 
-    def _constrained(self, h: np.ndarray, theta0: np.ndarray) -> np.ndarray:
-        """min 0.5 theta' h theta - atb' theta s.t. J(phi) PSD, joint parameters >= 0, by a
+    def _constrained(self, h: np.ndarray, g: np.ndarray, theta0: np.ndarray) -> np.ndarray:
+        """min 0.5 theta' h theta - g' theta (g = A'b) s.t. J(phi) PSD, joint parameters >= 0, by a
         small primal barrier method: Newton steps on the objective
         ``- mu (logdet J + sum log joint)`` for mu falling by 10 per stage (exact to ~1e-12 of
         the objective's scale; a few ms)."""
-        g = self.atb
         basis = np.array([phi_to_pseudo(e) for e in np.eye(10)])  # J = sum phi_k E_k
         nj = self.n_params - 10
         phi0, joint0 = self._split(theta0)

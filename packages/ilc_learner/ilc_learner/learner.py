@@ -335,7 +335,7 @@ class ModelCorrectionLearner:
         target = dtau
         if self.identifier is not None:
             qf, qdf, qddf = motion.q[use], motion.qd[use], motion.qdd[use]
-            self.identifier.add(qf, qdf, qddf, dtau)
+            self.identifier.add(qf, qdf, qddf, dtau, iteration=int(iteration))
             parametric = self.identifier.solve(int(iteration))
             target = dtau - self.identifier.predict(parametric, qf, qdf, qddf)
         binned = resample_on_grid(s, dtau, self.grid)

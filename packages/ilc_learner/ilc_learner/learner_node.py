@@ -23,9 +23,11 @@ else one more than the newest correction seen (:mod:`ilc_ros_common.run_identity
 taken from transient-local and volatile publishers alike. The previous alpha is the newest
 correction on ``ilc/model_correction`` (transient local: held by any live publisher) or in
 ``learner.state_file`` (written atomically after every correction), so a restarted learner goes on
-where it stopped. A new reference while a run is pending replaces it (a retry, or the planner
-moved on). Joint states that go back in time (a restarted simulator) drop the buffered samples at
-or after their stamp.
+where it stopped; in hybrid mode the identification's normal equations are kept beside it
+(``<state_file>.identification``, written first) and its newest identification is published
+again with the correction. A new reference while a run is pending replaces it (a retry, or the
+planner moved on). Joint states that go back in time (a restarted simulator) drop the buffered
+samples at or after their stamp.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
     msg_to_correction,
+    msg_to_normal_equations,
+    normal_equations_to_msg,
     parametric_to_msg,
     time_to_seconds,
 )
@@ -74,6 +78,7 @@ from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from robot_path.parametric import ParametricError
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
     ParamsError,
@@ -143,10 +148,14 @@ class LearnerNode(Node):
         self.pub_ident = self.create_publisher(Float64MultiArray, IDENTIFIED_TOPIC,
                                                IDENTIFIED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self._load_state()
+        restored = self._load_state()
         if self.previous is not None:
-            # Held again on the transient-local topic: a planner restarted while this learner
-            # was down resumes from it instead of repeating a run that was already learned.
+            # Held again on the transient-local topics: a planner restarted while this learner
+            # was down resumes from them instead of repeating a run that was already learned
+            # (hybrid: the identification of that run first, recomputed from its data).
+            if restored:
+                self.pub_ident.publish(parametric_to_msg(
+                    self.learner.identifier.solve(self.previous.iteration)))
             self.pub_corr.publish(correction_to_msg(self.previous))
         # Raw: the reference is read with numpy (trajectory_cdr), from transient-local and
         # volatile publishers alike.
@@ -195,9 +204,11 @@ class LearnerNode(Node):
             self.get_logger().info(f"resuming after iteration {corr.iteration} (correction "
                                    f"from {source})")
 
-    def _load_state(self) -> None:
+    def _load_state(self) -> bool:
+        """Adopt the persisted corrections and (hybrid) the identification's data up to the
+        newest of them; True if the identification was restored."""
         if self.state_file is None:
-            return
+            return False
         try:  # the alpha the newest was learned with first: a repeated run needs it again
             for path in (self._previous_file, self.state_file):
                 msg = load_state(path, Float64MultiArray)
@@ -205,6 +216,27 @@ class LearnerNode(Node):
                     self._adopt(msg_to_correction(msg), str(path))
         except (StateFileError, CorrectionError) as e:  # a damaged file must not stop us
             self._error(f"ignoring learner.state_file: {e}", -1)
+            return False
+        identifier = self.learner.identifier
+        if identifier is None or self.previous is None:
+            return False
+        path = self._identification_file
+        try:
+            msg = load_state(path, Float64MultiArray)
+            if msg is None:
+                raise StateFileError(f"{path} does not exist")
+            identifier.restore(msg_to_normal_equations(msg), through=self.previous.iteration)
+        except (StateFileError, ParametricError) as e:
+            self._error(f"hybrid identification starts over from the next run: {e}", -1)
+            return False
+        self.get_logger().info(f"resuming the identification after iteration "
+                               f"{identifier.iteration} ({identifier.rows} rows, from {path})")
+        return True
+
+    @property
+    def _identification_file(self) -> Path:
+        """Beside ``learner.state_file`` (hybrid): the identification's normal equations."""
+        return self.state_file.with_name(self.state_file.name + ".identification")
 
     @property
     def _previous_file(self) -> Path:
@@ -218,6 +250,9 @@ class LearnerNode(Node):
         if self.state_file is None:
             return
         try:
+            if self.learner.identifier is not None:  # first: a correction has its data on disk
+                save_state(self._identification_file,
+                           normal_equations_to_msg(self.learner.identifier.state()))
             if previous is not None:
                 save_state(self._previous_file, correction_to_msg(previous))
             save_state(self.state_file, msg)

@@ -11,6 +11,7 @@ from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.learner import ModelCorrectionLearner
 from robot_path.parametric import (
     ParametricCorrection,
+    ParametricError,
     consistency_problem,
     phi_to_pseudo,
     transform_phi,
@@ -86,9 +87,9 @@ def test_identified_parameters_stay_physically_consistent_under_noise(ur5e, synt
     motion_learner = hybrid_learner(robot, path, 1e-8)
     motion_learner.identifier = ident
     res = motion_learner.learn(syn.run, syn.reference, None, 0)
-    scale = float(np.mean(np.diag(ident.ata)))
-    plain = np.linalg.solve(ident.ata + (1e-8 + 1e-12) * scale * np.eye(ident.n_params),
-                            ident.atb)
+    _, atb, ata = ident.sums()
+    scale = float(np.mean(np.diag(ata)))
+    plain = np.linalg.solve(ata + (1e-8 + 1e-12) * scale * np.eye(ident.n_params), atb)
     inconsistent = (np.linalg.eigvalsh(phi_to_pseudo(plain[:10]))[0] < 0) or (plain[10:] < 0).any()
     assert inconsistent, "the test needs data whose plain estimate is inconsistent"
     p = res.parametric
@@ -97,8 +98,8 @@ def test_identified_parameters_stay_physically_consistent_under_noise(ur5e, synt
     assert (p.coulomb >= 0).all() and (p.viscous >= 0).all() and (p.armature >= 0).all()
 
     def cost(theta):
-        return 0.5 * theta @ (ident.ata + (1e-8 + 1e-12) * scale * np.eye(theta.size)) @ theta \
-            - ident.atb @ theta
+        return 0.5 * theta @ (ata + (1e-8 + 1e-12) * scale * np.eye(theta.size)) @ theta \
+            - atb @ theta
 
     theta = np.concatenate([transform_phi(p.payload, ident._placement), p.coulomb, p.viscous,
                             p.armature])
@@ -125,3 +126,41 @@ def test_identifier_refuses_an_unknown_payload_body(ur5e):
     robot, _ = ur5e
     with pytest.raises(ValueError, match="payload body 'gripper' is not a frame"):
         ParametricIdentifier(robot, "gripper")
+
+
+def test_a_restored_identifier_goes_on_exactly_and_a_repeated_run_replaces_its_first_try(
+        ur5e, synthesize_for):
+    robot, path = ur5e
+    plant = true_mismatch(robot).apply(robot)
+    runs = [synthesize_for(plant, path, scale=s, tau_noise=0.5, seed=k)
+            for k, s in enumerate((0.4, 0.7, 1.0, 0.85))]
+
+    def learn(lrn, k):
+        return lrn.learn(runs[k].run, runs[k].reference, None, k).parametric.vector()
+
+    straight = hybrid_learner(robot, path)
+    expected = [learn(straight, k) for k in range(4)]
+    # Restarted after run 2 (3 runs: one folded into the base, two apart), from its state only
+    first = hybrid_learner(robot, path)
+    for k in range(3):
+        learn(first, k)
+    state = first.identifier.state()
+    assert state.blocks.shape[0] == 1 + 2 and state.iteration == 2
+    again = hybrid_learner(robot, path)
+    again.identifier.restore(state)
+    np.testing.assert_array_equal(learn(again, 3), expected[3])  # bit-identical sums
+    # A restart whose correction on disk is older (run 2 not confirmed): run 2 is dropped
+    older = hybrid_learner(robot, path)
+    older.identifier.restore(state, through=1)
+    assert older.identifier.iteration == 1
+    np.testing.assert_array_equal(learn(older, 2), expected[2])
+    with pytest.raises(ParametricError, match="fold runs up to 0"):
+        hybrid_learner(robot, path).identifier.restore(state, through=-1)
+    # A repeated run 3 with other data replaces run 3's first try instead of adding to it
+    learn(straight, 3)
+    np.testing.assert_array_equal(straight.identifier.solve(3).vector(), expected[3])
+    replaced = straight.learn(runs[0].run, runs[0].reference, None, 3).parametric.vector()
+    assert not np.allclose(replaced, expected[3])
+    with pytest.raises(ValueError, match="folded into the identification already"):
+        straight.identifier.add(np.zeros((1, robot.dof)), np.zeros((1, robot.dof)),
+                                np.zeros((1, robot.dof)), np.zeros((1, robot.dof)), iteration=0)

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from robot_path.parametric import ParametricCorrection, ParametricError
+from robot_path.parametric import NormalEquations, ParametricCorrection, ParametricError
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference, ReferenceError
 from sensor_msgs.msg import JointState
@@ -172,6 +172,33 @@ def msg_to_parametric(msg: Float64MultiArray) -> ParametricCorrection:
         raise ParametricError(f"identified parameters hold {data.size} values, layout says "
                               f"{dims[0].size}")
     return ParametricCorrection.from_labels(labels, data, int(msg.layout.data_offset))
+
+
+def normal_equations_to_msg(state: NormalEquations) -> Float64MultiArray:
+    """Float64MultiArray of the hybrid identification's data (the learner's state file): 2-D,
+    dim 0 ``blocks`` (the base, then one per run), dim 1 labelled ``<body>;<joints>`` (see
+    :class:`~robot_path.parametric.NormalEquations`); ``data_offset`` = newest iteration."""
+    blocks = state.blocks
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label="blocks", size=blocks.shape[0], stride=blocks.size),
+        MultiArrayDimension(label=state.label(), size=blocks.shape[1], stride=blocks.shape[1])]
+    msg.layout.data_offset = max(state.iteration, 0)
+    msg.data = blocks.ravel().tolist()
+    return msg
+
+
+def msg_to_normal_equations(msg: Float64MultiArray) -> NormalEquations:
+    """Inverse of :func:`normal_equations_to_msg`; raises ParametricError on a bad layout."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].label != "blocks":
+        raise ParametricError("normal equations need a 2-D layout with dim 0 'blocks'")
+    data = np.asarray(msg.data, dtype=float)
+    if dims[0].size * dims[1].size != data.size:
+        raise ParametricError(f"normal equations hold {data.size} values, layout says "
+                              f"{dims[0].size} x {dims[1].size}")
+    return NormalEquations.from_label(dims[1].label,
+                                      data.reshape(dims[0].size, dims[1].size))
 
 
 LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,

@@ -203,3 +203,58 @@ def payload_joint(model: pin.Model, body: str) -> tuple[int, pin.SE3]:
         raise ParametricError(f"payload body '{body}' is not a frame of the model ({names})")
     frame = model.frames[model.getFrameId(body)]
     return int(frame.parentJoint), pin.SE3(frame.placement)
+
+
+@dataclass(frozen=True)
+class NormalEquations:
+    """The hybrid identification's accumulated data, per run: what a restarted learner needs
+    to go on identifying where it stopped (``ilc_learner.identification``).
+
+    Attributes:
+        joint_names, payload_body: the identification's joints and payload body.
+        blocks: ``(B, 2 + p + p^2)`` rows ``(iteration, samples, A'b (p,), A'A (p*p, row-major))``
+            with ``p`` = 10 + 3n parameters (weighted rows, see the identification). Row 0 is the
+            base: every run folded together, its iteration the newest of them (-1: none); rows
+            1.. are single runs, oldest first (kept apart so that a repeated run replaces its
+            first try's data).
+    """
+
+    joint_names: tuple[str, ...]
+    payload_body: str
+    blocks: np.ndarray
+
+    def __post_init__(self) -> None:
+        p = 10 + 3 * len(self.joint_names)
+        blocks = np.atleast_2d(np.asarray(self.blocks, float))
+        if blocks.ndim != 2 or blocks.shape[0] < 1 or blocks.shape[1] != 2 + p + p * p:
+            raise ParametricError(f"normal equations of {len(self.joint_names)} joints need rows "
+                                  f"of {2 + p + p * p} values, got shape {blocks.shape}")
+        if not np.isfinite(blocks).all():
+            raise ParametricError("normal equations hold non-finite values")
+        its = blocks[1:, 0]
+        if (np.diff(its) <= 0).any() or (its.size and its[0] <= blocks[0, 0]):
+            raise ParametricError(f"run iterations must rise after the base's "
+                                  f"{int(blocks[0, 0])}, got {its.astype(int).tolist()}")
+        object.__setattr__(self, "blocks", blocks)
+
+    @property
+    def n_params(self) -> int:
+        return 10 + 3 * len(self.joint_names)
+
+    @property
+    def iteration(self) -> int:
+        """The newest run's iteration (-1: none)."""
+        return int(self.blocks[-1, 0])
+
+    def label(self) -> str:
+        """Self-describing layout label: ``<body>;<joint>,<joint>,...``."""
+        return f"{self.payload_body};{','.join(self.joint_names)}"
+
+    @classmethod
+    def from_label(cls, label: str, blocks: np.ndarray) -> NormalEquations:
+        """Inverse of :meth:`label`; raises :class:`ParametricError`."""
+        body, sep, joints = label.partition(";")
+        if not sep or not body or not joints:
+            raise ParametricError(f"normal-equations label must be '<body>;<joints>', got "
+                                  f"'{label}'")
+        return cls(tuple(joints.split(",")), body, blocks)

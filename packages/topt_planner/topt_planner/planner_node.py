@@ -88,6 +88,9 @@ from topt_planner.iteration_planner import (
 )
 from topt_planner.planner_params import PLANNER_PARAMS, planner_settings_from_params
 
+#: wall time between two "waiting for" lines of the start gate, s
+WAIT_LOG_S = 5.0
+
 NODE_PARAMS = (
     ParamSpec("planner.start_delay", 0.5,
               "time from publishing a reference to its start (header.stamp), s"),
@@ -143,6 +146,8 @@ class PlannerNode(Node):
         self._last: tuple | None = None  # (result, iteration) of the last reference published
         self._retry_deadline: float | None = None
         self._gate_open_since: float | None = None
+        self._waiting_since: float | None = None  # monotonic s the start gate was first shut
+        self._waiting_logged = 0.0
         self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
@@ -197,11 +202,12 @@ class PlannerNode(Node):
     def _publish_initial(self) -> None:
         """Publish the first reference once the clock runs, the configured subscribers are
         matched and a held correction had ``planner.recovery_wait`` s to arrive."""
-        if self.missing_subscribers():
+        missing = self.missing_subscribers()
+        no_clock = self.get_parameter("use_sim_time").value and self._now_s() <= 0.0
+        if missing or no_clock:
             self._gate_open_since = None
+            self._say_waiting("subscribers " + ", ".join(missing) if missing else "/clock")
             return
-        if self.get_parameter("use_sim_time").value and self._now_s() <= 0.0:
-            return  # no /clock yet
         now = time.monotonic()
         if self._gate_open_since is None:
             self._gate_open_since = now
@@ -211,6 +217,16 @@ class PlannerNode(Node):
         self.started = True
         self._report(self._pending, self._pending_iteration, self._pending_time)
         self._publish(self._pending, self._pending_iteration)
+
+    def _say_waiting(self, what: str) -> None:
+        """Log every ``WAIT_LOG_S`` s (wall) what the first reference still waits for."""
+        now = time.monotonic()
+        if self._waiting_since is None:
+            self._waiting_since = self._waiting_logged = now
+        elif now - self._waiting_logged >= WAIT_LOG_S:
+            self._waiting_logged = now
+            self.get_logger().info(f"iteration {self._pending_iteration}: waiting "
+                                   f"{now - self._waiting_since:.0f} s for {what}")
 
     def _check_retry(self) -> None:
         """Publish the last reference again when its correction is overdue."""
