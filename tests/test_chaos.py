@@ -27,16 +27,24 @@ import pytest
 import yaml
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.scenario import load_scenario, resolve_scenario
-from ilc_recording.bag_io import complete_runs
+from ilc_recording.bag_io import BagReader, complete_runs
 
 DOMAIN_ID = 93
 SEED = 12
-ITERATIONS = 12
+#: Kills come after iterations 1..6; the rest is margin for a runner whose view lags.
+ITERATIONS = 16
 KILLS = ("robot_sim", "ilc_learner", "topt_planner") * 2
 PID_LINE = re.compile(r"(?:started|respawned) (\w+) \(pid (\d+)\)")
 ITER_LINE = re.compile(r"^iter +(\d+) ")
 #: Relative tolerance on the last iteration's figures (undisturbed ROS vs offline: ~1e-12).
 RTOL = 1e-6
+#: ... and on its identified parameters. A simulator killed in a run's post-roll cuts it short
+#: (the post-roll ends at the gap before the restarted simulator's first sample, docs/faults.md),
+#: so that run's filter edge differs (alpha by ~1e-7 relative); the identification keeps every
+#: run at full weight and its less determined figures (a COM component near 0, the split of
+#: Coulomb and viscous friction) amplify that to ~1e-5 (measured: 1.6e-5 at the run, 1e-5 at the
+#: end; the payload mass 4e-7).
+ID_RTOL = 1e-4
 
 
 def chaos_scenario(tmp: Path) -> Path:
@@ -50,6 +58,18 @@ def chaos_scenario(tmp: Path) -> Path:
     path = tmp / "planar2_chaos.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
+
+
+def bag_table(bag_dir: Path) -> str:
+    """One line per MCAP file: name, iteration, complete, end reason, message count."""
+    lines = []
+    for path in sorted(bag_dir.glob("*.mcap")):
+        with BagReader(path) as bag:
+            meta = bag.metadata_record() or {}
+        lines.append(f"  {path.name}: iteration {meta.get('iteration')} complete "
+                     f"{meta.get('complete')} ({meta.get('end_reason')}, "
+                     f"{meta.get('message_count')} messages)")
+    return "\n".join(lines)
 
 
 class Experiment:
@@ -145,11 +165,17 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
                 "max_torque_ratio", "saturated_fraction", "dtau_norm", "alpha_norm"):
         assert last[key] == pytest.approx(getattr(undisturbed, key), rel=RTOL, abs=1e-12), (
             key, last[key], getattr(undisturbed, key), text)
+    # The identification within ID_RTOL: see there.
     assert undisturbed.identified and last["identified"] == pytest.approx(
-        undisturbed.identified, rel=RTOL, abs=1e-9), (last["identified"], text)
+        undisturbed.identified, rel=ID_RTOL, abs=1e-9), (last["identified"], text)
     # Every completed run recorded exactly once.
     runs = complete_runs(out / "bags")
-    assert set(range(ITERATIONS)) <= set(runs), (runs, text)
+    missing = sorted(set(range(ITERATIONS)) - set(runs))
+    assert not missing, (f"iterations {missing} have no complete run file; files:\n"
+                         + bag_table(out / "bags") + "\nrecorder and planner:\n"
+                         + "\n".join(ln for ln in exp.lines
+                                      if re.search(r"run_recorder|retry|respawned", ln))
+                         + "\n\n" + text)
     assert all(len(files) == 1 for files in runs.values()), runs
     print("\n".join(ln for ln in exp.lines if re.search("respawned|retry|fault", ln)))
     print(f"chaos: {len(killed)} kills at iterations {[d for *_, d in killed]}, "

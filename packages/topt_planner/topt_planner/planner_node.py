@@ -150,8 +150,8 @@ class PlannerNode(Node):
         self._waiting_logged = 0.0
         self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
-                                 CORRECTION_QOS)
+        self._sub_corr = self.create_subscription(Float64MultiArray, CORRECTION_TOPIC,
+                                                  self._on_correction, CORRECTION_QOS)
         self.create_subscription(Float64MultiArray, IDENTIFIED_TOPIC, self._on_identified,
                                  IDENTIFIED_QOS)
         self.iteration = 0
@@ -201,12 +201,19 @@ class PlannerNode(Node):
 
     def _publish_initial(self) -> None:
         """Publish the first reference once the clock runs, the configured subscribers are
-        matched and a held correction had ``planner.recovery_wait`` s to arrive."""
+        matched (with ``planner.wait_for_nodes``, a model-correction publisher too) and a held
+        correction had ``planner.recovery_wait`` s to arrive."""
         missing = self.missing_subscribers()
-        no_clock = self.get_parameter("use_sim_time").value and self._now_s() <= 0.0
-        if missing or no_clock:
+        waiting = f"subscribers {', '.join(missing)}" if missing else ""
+        if not waiting and self.wait_for_nodes and self._sub_corr.get_publisher_count() == 0:
+            # A restarted planner resumes from the learner's held correction, which can only
+            # arrive once the learner's publisher is matched: recovery_wait counts from then.
+            waiting = f"a publisher of {self._sub_corr.topic_name}"
+        if not waiting and self.get_parameter("use_sim_time").value and self._now_s() <= 0.0:
+            waiting = "/clock"
+        if waiting:
             self._gate_open_since = None
-            self._say_waiting("subscribers " + ", ".join(missing) if missing else "/clock")
+            self._say_waiting(waiting)
             return
         now = time.monotonic()
         if self._gate_open_since is None:
