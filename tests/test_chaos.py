@@ -85,11 +85,13 @@ class Experiment:
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             start_new_session=True)
         self.lines: list[str] = []
+        self.read_at: list[float] = []  # wall time (time.time) each line was read
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
 
     def _read(self) -> None:
         for line in self.proc.stdout:
+            self.read_at.append(time.time())
             self.lines.append(line.rstrip("\n"))
 
     def pids(self) -> dict[str, int]:
@@ -105,6 +107,18 @@ class Experiment:
             if time.monotonic() > end or self.proc.poll() is not None:
                 pytest.fail(f"{what} (exit code {self.proc.poll()}):\n" + "\n".join(self.lines))
             time.sleep(0.05)
+
+    def view_lag(self, out: Path) -> str:
+        """How late the runner printed each iteration's line after the learner logged it."""
+        learned = {}
+        log = out / "logs" / "ilc_learner.log"
+        for ln in (log.read_text().splitlines() if log.exists() else []):
+            if m := re.search(r"\[(\d+\.\d+)\] \[ilc_learner\]: iteration (\d+): learned", ln):
+                learned[int(m.group(2))] = float(m.group(1))
+        lags = [f"{int(m.group(1))}: {t - learned[int(m.group(1))]:.2f} s"
+                for ln, t in zip(list(self.lines), list(self.read_at))
+                if (m := ITER_LINE.search(ln)) and int(m.group(1)) in learned]
+        return "runner's view lag per iteration: " + ", ".join(lags)
 
     def kill_all(self) -> None:
         if self.proc.poll() is None:
@@ -139,7 +153,8 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
             time.sleep(rng.uniform(0.0, 0.4))  # an unpaced iteration takes ~0.6 s
             pid = exp.pids()[name]
             done = exp.iterations_done()
-            assert done < ITERATIONS, f"the experiment ended before kill {k} ({name})"
+            assert done < ITERATIONS, (f"the experiment ended before kill {k} ({name}); "
+                                       f"{exp.view_lag(out)}")
             os.kill(pid, signal.SIGKILL)
             killed.append((name, pid, done))
             exp.wait_for(lambda name=name, pid=pid: exp.pids()[name] != pid, 60.0,
@@ -178,6 +193,7 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
                          + "\n\n" + text)
     assert all(len(files) == 1 for files in runs.values()), runs
     print("\n".join(ln for ln in exp.lines if re.search("respawned|retry|fault", ln)))
+    print(exp.view_lag(out))
     print(f"chaos: {len(killed)} kills at iterations {[d for *_, d in killed]}, "
           f"{len(summary['retries'])} retries, {len(summary['faults'])} faults, "
           f"{elapsed:.1f} s")

@@ -258,6 +258,12 @@ class ModelCorrectionLearner:
             raise RunRejected(f"run times not strictly increasing at sample {i + 1} "
                               f"({t[i]:.6f} s -> {t[i + 1]:.6f} s)")
         dt = float(np.median(step))
+        if self.cutoff_hz >= 0.5 / dt:
+            raise RunRejected(
+                f"joint_states come every {dt * 1e3:.4g} ms ({1 / dt:.4g} Hz): too slow for "
+                f"learner.cutoff_hz = {self.cutoff_hz:g} Hz (Nyquist {0.5 / dt:.4g} Hz); were "
+                "they a robot at rest (a simulator idles at sim.idle_rate_hz) instead of this "
+                "reference's run?")
         gap = step > max(1.5 * dt, self.max_gap)
         if gap.any():
             i = int(np.flatnonzero(gap)[0])

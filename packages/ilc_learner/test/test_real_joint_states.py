@@ -72,6 +72,10 @@ def test_lower_publish_rate(robot, path, clean, clean_alpha) -> None:
         res = learner(robot, path).learn(run, clean.reference, None, 0)
         assert res.diagnostics.sample_period_s == pytest.approx(m * 1e-3)
         assert _err(res.correction.alpha, clean_alpha) < 0.3  # N m (measured 0.08-0.22)
+    # 25 Hz (a Nyquist frequency below the 20 Hz cutoff) is too slow for the filter: refused
+    with pytest.raises(RunRejected, match=r"every 40 ms \(25 Hz\): too slow for "
+                                          r"learner.cutoff_hz = 20 Hz"):
+        learner(robot, path).learn(keep(clean.run, k % 40 == 0), clean.reference, None, 0)
 
 
 def test_drops_are_bridged_up_to_max_gap(robot, path, clean, clean_alpha) -> None:
