@@ -47,5 +47,7 @@
     experiment:
       iterations: 5
       safe_start: false
-      safe_start_effort: [0.8, 0.9]      # fraction of the torque limits, iterations 0, 1
-      safe_start_velocity: [0.25, 0.85]  # fraction of the velocity and acceleration limits
+      safe_start_effort: [0.8, 0.9]      # fraction of the torque limits, moving runs 0, 1 (alpha)
+      safe_start_velocity: [0.25, 0.85]  # velocity/acceleration-limit fraction, moving runs 0, 1
+      safe_start_hold: 2.0               # s, hybrid: iteration 0 holds the path start
+      safe_start_hold_effort: [0.9, 0.85] # torque-limit fraction after the hold, moving runs 0, 1

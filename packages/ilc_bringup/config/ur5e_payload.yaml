@@ -67,6 +67,8 @@
       torque_delay: 0.002           # s, known from the drive's datasheet: compensated
     experiment:
       iterations: 6
-      safe_start: false             # true: slow first runs at a fraction of the limits
-      safe_start_effort: [0.5, 0.85]     # fraction of the torque limits, iterations 0, 1
-      safe_start_velocity: [0.2, 0.85]   # fraction of the velocity and acceleration limits
+      safe_start: false             # true: a hold, then slow runs at a fraction of the limits
+      safe_start_effort: [0.5, 0.85]     # fraction of the torque limits, moving runs 0, 1 (alpha)
+      safe_start_velocity: [0.2, 0.85]   # velocity/acceleration-limit fraction, moving runs 0, 1
+      safe_start_hold: 2.0               # s, hybrid: iteration 0 holds the path start
+      safe_start_hold_effort: [0.9, 0.85] # torque-limit fraction after the hold, moving runs 0, 1

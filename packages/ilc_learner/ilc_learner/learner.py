@@ -35,6 +35,9 @@ Steps of :meth:`ModelCorrectionLearner.learn`:
    are added to the identification's normal equations (all runs so far), the physically
    consistent parameters are identified, and alpha is learned on the residual
    ``dtau - Y theta`` instead of ``dtau``.
+   A **hold** (a reference that stays at one path point, the safe start's iteration 0 in hybrid
+   mode) only adds to the identification: its samples all have the same s, so they say nothing
+   about alpha along the path, and alpha is carried over unchanged (zero after none).
 6. Bin-average ``dtau`` (or the residual) onto the learner's uniform grid of ``grid_samples``
    path points and solve the regularized problem with the previous correction re-gridded onto
    the same grid (:meth:`ModelCorrectionLearner.solve`): ``objective="squared"`` the closed form
@@ -73,6 +76,8 @@ from ilc_learner.stamp_resampling import uniform_run
 
 #: Correction objectives: squared norms (closed form) or the paper's plain norms (SOCP).
 OBJECTIVES = ("squared", "paper")
+#: A reference whose path coordinate spans at most this (dimensionless) is a hold.
+HOLD_SPAN = 1e-9
 
 
 class RunRejected(ValueError):  # noqa: N818 (the name says what happened to the run)
@@ -341,7 +346,10 @@ class ModelCorrectionLearner:
         binned = resample_on_grid(s, dtau, self.grid)
         residual = binned if target is dtau else resample_on_grid(s, target, self.grid)
         prev = None if previous is None else regrid_correction(previous, self.grid).alpha
-        alpha = self.solve(residual.values, prev)
+        if np.ptp(s_ref) <= HOLD_SPAN:  # a hold: identification only, alpha carried over
+            alpha = np.zeros_like(residual.values) if prev is None else prev.copy()
+        else:
+            alpha = self.solve(residual.values, prev)
         correction = PathCorrection(self.grid.copy(), alpha, self.joint_names, int(iteration))
         change = alpha if prev is None else alpha - prev
         diagnostics = LearnDiagnostics(

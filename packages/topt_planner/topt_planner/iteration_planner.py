@@ -5,12 +5,22 @@ with the correction alpha_(i-1) and (hybrid mode) the parameters identified afte
 identified parameters change the model (``ParametricCorrection.apply``), hence the path-dynamics
 coefficients; the reachability solver is unchanged.
 
-**Safe start** (``experiment.safe_start: true``): iteration i < len(schedule) plans with its
-limits scaled down, effort by ``experiment.safe_start_effort[i]`` and velocity and acceleration
-by ``experiment.safe_start_velocity[i]`` (fractions of ``planner.*_scale``); from then on the
-full limits. The first run is slow and uses a fraction of the torque, so a plant heavier and more
-frictional than the model (payload, friction, rotor inertia) still stays inside its limits and
-the PD controller tracks it; its data identify the mismatch (hybrid) before the limits rise.
+**Safe start** (``experiment.safe_start: true``): the k-th moving run, k < len(schedule), plans
+with its limits scaled down, effort by the k-th effort fraction and velocity and acceleration by
+``experiment.safe_start_velocity[k]`` (fractions of ``planner.*_scale``); from then on the full
+limits. A slow run keeps the dynamic torque small, so a plant heavier and more frictional than
+the model (payload, friction, rotor inertia) still stays inside its limits.
+
+A slow run does not remove the *static* error, though: an unknown payload's weight makes the arm
+sag by (gravity torque) / kp wherever the path holds it out. So in hybrid mode (the learner
+identifies) iteration 0 is a **hold**: the reference stays at the path start for
+``experiment.safe_start_hold`` seconds with the nominal model's holding torque as feed-forward.
+The arm sags there (at the start pose only), and the measured holding torques identify the
+payload's mass and the COM components that pose excites. The moving runs follow from iteration 1
+with the identified model, effort fractions ``experiment.safe_start_hold_effort`` (the model now
+holds the payload, so the slow run may use most of the torque) and the same velocity fractions.
+In alpha mode there is no hold (alpha is a function of the path coordinate; a hold teaches it
+nothing) and the moving runs use ``experiment.safe_start_effort`` from iteration 0.
 """
 
 from __future__ import annotations
@@ -18,11 +28,13 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from robot_path.parametric import ParametricCorrection
+import numpy as np
+from robot_path.parametric import MODE_PARAMS, ParametricCorrection
 from robot_path.params import ParamsError, ParamSpec, get
 from robot_path.path import JointPath
 from robot_path.path_correction import PathCorrection
 from robot_path.robot_model import RobotModel
+from robot_path.time_law import SampledTrajectory
 
 from topt_planner.planner import PlannerSettings, PlanResult, TimeOptimalPlanner
 
@@ -30,18 +42,27 @@ SAFE_START_PARAMS = (
     ParamSpec("experiment.safe_start", False,
               "plan the first runs with scaled-down limits (schedule below)"),
     ParamSpec("experiment.safe_start_effort", [0.8, 0.9],
-              "safe start: torque-limit fraction for iterations 0, 1, ... (1 after the list)"),
+              "safe start: torque-limit fraction of moving runs 0, 1, ... (1 after the list)"),
     ParamSpec("experiment.safe_start_velocity", [0.25, 0.85],
-              "safe start: velocity/acceleration-limit fraction for iterations 0, 1, ..."),
+              "safe start: velocity/acceleration-limit fraction of moving runs 0, 1, ..."),
+    ParamSpec("experiment.safe_start_hold", 2.0,
+              "safe start, hybrid: iteration 0 holds the path start this long, s (0: no hold)"),
+    ParamSpec("experiment.safe_start_hold_effort", [0.9, 0.85],
+              "safe start after a hold: torque-limit fraction of moving runs 0, 1, ..."),
 )
 
 
 @dataclass(frozen=True)
 class SafeStart:
-    """Limit fractions of the first iterations (dimensionless, in (0, 1])."""
+    """Limit fractions of the first moving runs (dimensionless, in (0, 1]) and the hold (s).
+
+    ``hold`` > 0: iteration 0 holds the path start for ``hold`` seconds and the moving runs
+    (whose fractions ``effort[k]``, ``velocity[k]`` are) start at iteration 1.
+    """
 
     effort: tuple[float, ...]
     velocity: tuple[float, ...]
+    hold: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("effort", "velocity"):
@@ -50,22 +71,37 @@ class SafeStart:
             if bad:
                 raise ValueError(f"safe-start {name} fractions must be in (0, 1], got {bad}")
             object.__setattr__(self, name, v)
+        hold = float(self.hold)
+        if not (np.isfinite(hold) and hold >= 0):
+            raise ValueError(f"safe-start hold must be finite and >= 0 s, got {self.hold}")
+        object.__setattr__(self, "hold", hold)
+
+    def holds(self, iteration: int) -> bool:
+        """Whether ``iteration`` is the hold at the path start."""
+        return self.hold > 0 and iteration == 0
 
     def scales(self, iteration: int) -> tuple[float, float]:
-        """(effort, velocity) fractions for ``iteration``."""
-        e = self.effort[iteration] if iteration < len(self.effort) else 1.0
-        v = self.velocity[iteration] if iteration < len(self.velocity) else 1.0
+        """(effort, velocity) fractions for ``iteration`` (those of the first moving run for
+        the hold, which does not plan)."""
+        k = max(0, iteration - (1 if self.hold > 0 else 0))
+        e = self.effort[k] if k < len(self.effort) else 1.0
+        v = self.velocity[k] if k < len(self.velocity) else 1.0
         return e, v
 
 
 def safe_start_from_params(params: dict[str, Any]) -> SafeStart | None:
-    """The scenario's :class:`SafeStart` (None when ``experiment.safe_start`` is false)."""
-    spec = {s.name: s for s in SAFE_START_PARAMS}
+    """The scenario's :class:`SafeStart` (None when ``experiment.safe_start`` is false); the
+    hold (and its effort schedule) only in hybrid mode (``learner.mode``)."""
+    spec = {s.name: s for s in (*SAFE_START_PARAMS, *MODE_PARAMS)}
     if not get(params, spec["experiment.safe_start"]):
         return None
+    hybrid = get(params, spec["learner.mode"]) == "hybrid"
+    hold = float(get(params, spec["experiment.safe_start_hold"])) if hybrid else 0.0
+    effort = spec["experiment.safe_start_hold_effort" if hold > 0
+                  else "experiment.safe_start_effort"]
     try:
-        return SafeStart(tuple(get(params, spec["experiment.safe_start_effort"])),
-                         tuple(get(params, spec["experiment.safe_start_velocity"])))
+        return SafeStart(tuple(get(params, effort)),
+                         tuple(get(params, spec["experiment.safe_start_velocity"])), hold)
     except ValueError as e:
         raise ParamsError(f"experiment.safe_start: {e}") from None
 
@@ -105,9 +141,29 @@ class IterationPlanner:
 
     def plan(self, iteration: int, correction: PathCorrection | None,
              parametric: ParametricCorrection | None = None) -> PlanResult:
-        """Plan ``iteration`` with ``correction`` (alpha) and ``parametric`` (None: nominal)."""
+        """Plan ``iteration`` with ``correction`` (alpha) and ``parametric`` (None: nominal);
+        the safe start's hold (:meth:`hold`) for its iteration 0."""
         try:
+            if self.safe_start is not None and self.safe_start.holds(iteration):
+                return self.hold(self.safe_start.hold, correction, parametric)
             planner = self.planner_for(iteration, parametric)
         except ValueError as e:
             return PlanResult(False, "invalid_input", f"rejected identified parameters: {e}")
         return planner.plan(correction)
+
+    def hold(self, duration: float, correction: PathCorrection | None = None,
+             parametric: ParametricCorrection | None = None) -> PlanResult:
+        """A reference that stays at the path start (s = 0) for ``duration`` s, sampled at the
+        sample period, with the model's holding torque (+ alpha(0)) as feed-forward, N m."""
+        robot = self.robot if parametric is None else parametric.apply(self.robot)
+        dt = self.settings.sample_period
+        t = np.minimum(np.arange(int(np.ceil(duration / dt - 1e-9)) + 1) * dt, duration)
+        s = np.zeros(t.size)
+        q = np.repeat(self.path.q(s[:1]), t.size, axis=0)
+        zero = np.zeros_like(q)
+        effort = robot.inverse_dynamics(q, zero, zero)
+        if correction is not None:
+            effort = effort + correction.at(s)
+        traj = SampledTrajectory(t=t, s=s, q=q, qd=zero, qdd=zero.copy(), effort=effort)
+        return PlanResult(True, "ok", f"safe start: hold at the path start for {duration:g} s",
+                          duration=float(t[-1]), trajectory=traj, extras={"hold": True})
