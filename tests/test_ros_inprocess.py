@@ -6,7 +6,8 @@ over real DDS; the runner's own monitor node collects the per-iteration figures 
 oracle T*) and every ROS figure equals the offline mode's on the same scenario and seed: the nodes
 (messages, stamps, joint-state assembly) add no error (issue 4, item 5), in both learner modes
 (``alpha``, the paper's, and ``hybrid``: identified parameters travel on
-``ilc/identified_parameters`` and the planner waits for them; the identified figures agree too).
+``ilc/identified_parameters`` and the planner waits for them; the identified figures agree too),
+and in hybrid mode with ``experiment.safe_start`` (iteration 0 a hold at the path start).
 Also: with ``sim.wait_for_subscribers`` the simulator's clock waits for its consumers (the runner
 uses it so that slow DDS discovery cannot make a node miss the first run).
 """
@@ -29,7 +30,7 @@ from robot_sim.sim_node import SimNode
 from sensor_msgs.msg import JointState
 from topt_planner.planner_node import PlannerNode
 
-DOMAIN_ID = {"alpha": 80, "hybrid": 81}
+DOMAIN_ID = {("alpha", False): 80, ("hybrid", False): 81, ("hybrid", True): 79}
 GATE_DOMAIN_ID = 83
 ITERATIONS = 4
 #: Figures compared with the offline mode (plan_time_s is wall time and differs).
@@ -40,22 +41,25 @@ FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "ma
 RTOL = 1e-6
 
 
-def offline(mode: str):
+def offline(mode: str, safe_start: bool = False):
     """The offline mode on the same scenario and learner mode (with the oracle T*)."""
     scenario = load_scenario("planar2_payload")
     scenario.params["learner.mode"] = mode
+    scenario.params["experiment.safe_start"] = safe_start
     return run_offline(scenario, ITERATIONS)
 
 
-@pytest.mark.parametrize("mode", ["alpha", "hybrid"])
-def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, planar2_file, mode):
-    h = make_ros(DOMAIN_ID[mode], planar2_file)
+@pytest.mark.parametrize(("mode", "safe_start"), list(DOMAIN_ID))
+def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, planar2_file, mode,
+                                                                 safe_start):
+    h = make_ros(DOMAIN_ID[mode, safe_start], planar2_file)
     overrides = [*h.sim_time_on(), Parameter("learner.mode", Parameter.Type.STRING, mode)]
     monitor = h.add(Monitor(context=h.context))
     sim = h.add(SimNode(context=h.context))
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=overrides))
     # The planner stops one past the compared iterations (its last re-plan is checked below).
-    limit = [Parameter("planner.max_iterations", Parameter.Type.INTEGER, ITERATIONS + 1)]
+    limit = [Parameter("planner.max_iterations", Parameter.Type.INTEGER, ITERATIONS + 1),
+             Parameter("experiment.safe_start", Parameter.Type.BOOL, safe_start)]
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=overrides + limit))
 
     records = []
@@ -75,7 +79,7 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
     assert not monitor.collector.warnings, monitor.collector.warnings
 
     ros_recs = records[:ITERATIONS]
-    off = offline(mode)
+    off = offline(mode, safe_start)
     off_recs = off.summary.iterations
     assert len(off_recs) == ITERATIONS
     for r, o in zip(ros_recs, off_recs):
@@ -88,10 +92,22 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
         for k, b in o.identified.items():
             assert math.isclose(r.identified[k], b, rel_tol=RTOL, abs_tol=1e-9), \
                 f"iteration {r.iteration} identified {k}: ROS {r.identified[k]!r} vs {b!r}"
+    t_star = off.summary.oracle.duration_s
+    if safe_start:  # iteration 0 holds the path start; no run saturates or lags; T* by 3
+        p = load_scenario("planar2_payload").params
+        assert ros_recs[0].duration_s == pytest.approx(p["experiment.safe_start_hold"], abs=1e-9)
+        # the hold's holding torques see the payload
+        assert ros_recs[0].identified["payload_mass_kg"] == pytest.approx(p["plant.payload_mass"],
+                                                                          rel=0.5)
+        for r in ros_recs:
+            assert r.saturated_fraction <= 0.01 and r.max_tracking_error_rad <= 0.05, r
+        last = ros_recs[ITERATIONS - 1]
+        assert last.rms_tracking_error_rad <= ros_recs[0].rms_tracking_error_rad / 10
+        assert abs(last.duration_s / t_star - 1.0) <= 0.005, (last.duration_s, t_star)
+        return
     if mode == "hybrid":
         assert ITERATIONS - 1 in planner.identified  # the planner re-planned with it
         first, later = ros_recs[0], ros_recs[1:]
-        t_star = off.summary.oracle.duration_s
         assert first.saturated_fraction > 0.1  # iteration 0: the nominal model
         for r in later:  # feasible from iteration 1, within 0.5 % of T*
             assert r.max_torque_ratio <= 1.0 and r.saturated_fraction == 0.0, r
@@ -102,7 +118,6 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
     # Convergence (thresholds from what the offline mode reaches on this scenario: error / 70,
     # torque ratio 4.5 -> 0.99, duration within 0.1 % of T*).
     first, last = ros_recs[0], ros_recs[-1]
-    t_star = off.summary.oracle.duration_s
     assert last.rms_tracking_error_rad < first.rms_tracking_error_rad / 20
     assert last.max_tracking_error_rad < first.max_tracking_error_rad / 20
     ratios = [r.max_torque_ratio for r in ros_recs]

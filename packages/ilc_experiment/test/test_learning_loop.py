@@ -214,19 +214,40 @@ def test_hybrid_is_feasible_from_iteration_1_and_within_half_a_percent_by_2(name
                                                                   rel=0.2)
 
 
-def test_safe_start_keeps_every_run_inside_the_limits_on_the_2dof_arm():
-    """``experiment.safe_start``: the slow first run at a fraction of the limits does not
-    saturate on the heavier, more frictional plant, and hybrid reaches T* within 0.5 % by
-    iteration 3 anyway."""
-    sc = load_scenario("planar2_payload")
+@pytest.mark.parametrize("name", ["planar2_payload", "ur5e_payload"])
+def test_safe_start_holds_then_keeps_every_run_inside_the_limits(name):
+    """``experiment.safe_start`` in hybrid mode (issue 11's goal): iteration 0 holds the path
+    start, whose holding torques identify the payload; no run saturates more than 1 % of its
+    samples or lags by more than 0.05 rad, and the target (RMS error <= 1/10 of iteration 0's,
+    within 0.5 % of T*) is reached by iteration 3."""
+    sc = load_scenario(name)
     sc.params["experiment.safe_start"] = True
+    assert sc.params["learner.mode"] == "hybrid"
     res = run_offline(sc, 4)
     recs, t_star = res.summary.iterations, res.summary.oracle.duration_s
+    hold = res.runs[0].reference
+    assert recs[0].duration_s == pytest.approx(sc.params["experiment.safe_start_hold"])
+    np.testing.assert_allclose(hold.positions, sc.path.q(np.zeros(hold.t.size)), atol=1e-12)
+    assert not res.runs[0].correction.alpha.any()  # a hold teaches alpha nothing
+    # the hold's torques alone identify the payload's mass
+    assert recs[0].identified["payload_mass_kg"] == pytest.approx(sc.params["plant.payload_mass"],
+                                                                  rel=0.35)
     for r in recs:
         assert r.saturated_fraction <= 0.01 and r.max_tracking_error_rad <= 0.05, r
-    assert recs[0].max_torque_ratio < 1.0
-    assert recs[0].duration_s > 2.0 * t_star  # slow: velocity at 25 % of the limits
-    assert any(abs(r.duration_s / t_star - 1.0) <= 0.005 for r in recs[1:4])
+    assert recs[1].duration_s > 2.0 * t_star  # the first moving run is slow
+    last = recs[3]
+    assert _feasible(last) and last.rms_tracking_error_rad <= recs[0].rms_tracking_error_rad / 10
+    assert abs(last.duration_s / t_star - 1.0) <= 0.005, (last.duration_s, t_star)
+
+
+def test_without_the_hold_the_slow_first_run_sags_beyond_0p05_rad():
+    """Why the hold: on ur5e a slow first run with the unknown 5 kg payload sags by its gravity
+    torque / kp where the path holds the arm out, beyond 0.05 rad, however slow."""
+    sc = load_scenario("ur5e_payload")
+    sc.params.update({"experiment.safe_start": True, "experiment.safe_start_hold": 0.0})
+    recs = run_offline(sc, 1).summary.iterations
+    assert recs[0].saturated_fraction == 0.0
+    assert recs[0].max_tracking_error_rad > 0.05
 
 
 def test_the_smooth_scenario_turns_the_limit_on():

@@ -9,6 +9,7 @@ import pytest
 from ilc_learner.correction import CorrectionWeights
 from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.learner import ModelCorrectionLearner
+from robot_path.measured_run import MeasuredRun
 from robot_path.parametric import (
     ParametricCorrection,
     consistency_problem,
@@ -16,6 +17,8 @@ from robot_path.parametric import (
     transform_phi,
 )
 from robot_path.path import JointPath
+from robot_path.path_correction import PathCorrection
+from robot_path.reference import JointReference
 from robot_path.robot_model import load_robot
 
 UR5E_WAYPOINTS = np.array([[-1.20, -2.20, 2.00, -1.50, -1.57, 0.00],
@@ -125,3 +128,33 @@ def test_identifier_refuses_an_unknown_payload_body(ur5e):
     robot, _ = ur5e
     with pytest.raises(ValueError, match="payload body 'gripper' is not a frame"):
         ParametricIdentifier(robot, "gripper")
+
+
+def test_a_hold_identifies_the_payloads_holding_torque_and_keeps_alpha(ur5e):
+    """The safe start's hold: a reference at rest at the path start. Its torques identify the
+    payload's gravity at that pose (no motion: nothing else is excited), and alpha is carried
+    over (a hold says nothing about alpha along the path)."""
+    robot, path = ur5e
+    truth = true_mismatch(robot)
+    plant = truth.apply(robot)
+    t = np.arange(1001) * 1e-3  # 1 s at rest at s = 0
+    q = np.repeat(path.q(np.zeros(1)), t.size, 0)
+    zero = np.zeros_like(q)
+    reference = JointReference(robot.joint_names, t, q, zero, zero,
+                               effort=robot.inverse_dynamics(q, zero, zero))
+    run = MeasuredRun(robot.joint_names, t, q, zero.copy(), plant.inverse_dynamics(q, zero, zero),
+                      q_ref=q)
+    grid = np.linspace(0.0, 1.0, 201)
+    previous = PathCorrection(grid, np.column_stack([np.sin(np.pi * grid)] * robot.dof),
+                              robot.joint_names, 3)
+    res = hybrid_learner(robot, path).learn(run, reference, previous, 4)
+    np.testing.assert_allclose(res.correction.alpha, previous.alpha, atol=1e-12)
+    assert res.correction.iteration == 4
+    holding = plant.inverse_dynamics(q[:1], zero[:1], zero[:1]) - robot.inverse_dynamics(
+        q[:1], zero[:1], zero[:1])  # the payload's gravity torque at the start pose, N m
+    predicted = res.parametric.apply(robot).inverse_dynamics(q[:1], zero[:1], zero[:1]) - \
+        robot.inverse_dynamics(q[:1], zero[:1], zero[:1])
+    assert np.abs(holding).max() > 5.0  # the payload weighs on the pose
+    np.testing.assert_allclose(predicted, holding, atol=0.01 * np.abs(holding).max())
+    assert res.parametric.payload_mass == pytest.approx(MASS, rel=0.1)
+    assert not consistency_problem(res.parametric.payload)
