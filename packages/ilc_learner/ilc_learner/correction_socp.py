@@ -24,7 +24,10 @@ weights mean the same for a 150 N m shoulder and a 5 N m wrist.
 
 **Failures** come back as :class:`CorrectionSolveError` (a ``ValueError``, like the learner's
 other refusals) naming the joint: after a failed joint solve every joint is solved alone to find
-which one fails.
+which one fails. A joint that fails alone is solved once more with the tolerances
+:data:`RELAXED` times looser before it is refused: when the optimum is alpha = 0 (the apex of the
+cones, e.g. a wrist whose mismatch the identification already explains, with a previous alpha of
+~1e-9 of its data), Clarabel can stall at 1e-10 (``InsufficientProgress``) and converge at 1e-8.
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ from ilc_learner.correction import CorrectionWeights, check_correction_inputs
 
 #: Solver statuses accepted as a solution (``AlmostSolved``: met Clarabel's reduced tolerances).
 ACCEPTED = ("Solved", "AlmostSolved")
+#: Factor on the tolerances of the second solve of a joint that failed alone.
+RELAXED = 100.0
 
 
 class CorrectionSolveError(ValueError):
@@ -148,18 +153,25 @@ class PaperCorrectionSolver:
         if int(max_iterations) < 1:
             raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
         self.weights = weights
-        self.settings = clarabel.DefaultSettings()
-        self.settings.verbose = False
-        self.settings.presolve_enable = False  # keeps the data updatable between solves
-        self.settings.max_iter = int(max_iterations)
-        for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
-            setattr(self.settings, name, float(tolerance))
-        self._problems: dict[tuple[int, int], _Problem] = {}
+        self.settings = self._settings(tolerance, max_iterations)
+        self.relaxed_settings = self._settings(min(tolerance * RELAXED, 1e-3), max_iterations)
+        self._problems: dict[tuple[int, int, bool], _Problem] = {}
 
-    def _problem(self, m: int, n: int) -> _Problem:
-        key = (m, n)
+    @staticmethod
+    def _settings(tolerance: float, max_iterations: int) -> clarabel.DefaultSettings:
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False  # keeps the data updatable between solves
+        settings.max_iter = int(max_iterations)
+        for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
+            setattr(settings, name, float(tolerance))
+        return settings
+
+    def _problem(self, m: int, n: int, relaxed: bool = False) -> _Problem:
+        key = (m, n, relaxed)
         if key not in self._problems:
-            self._problems[key] = _Problem(m, n, self.weights, self.settings)
+            settings = self.relaxed_settings if relaxed else self.settings
+            self._problems[key] = _Problem(m, n, self.weights, settings)
         return self._problems[key]
 
     def solve(self, dtau: np.ndarray, alpha_prev: np.ndarray | None,
@@ -190,6 +202,8 @@ class PaperCorrectionSolver:
             single = self._problem(m, 1)
             for j in range(n):
                 xj, sj = single.solve(ds[:, j:j + 1], ps[:, j:j + 1])
+                if sj not in ACCEPTED:
+                    xj, sj = self._problem(m, 1, True).solve(ds[:, j:j + 1], ps[:, j:j + 1])
                 if sj not in ACCEPTED:
                     raise CorrectionSolveError(
                         f"eq. 7 correction for joint '{names[j]}' not solved: conic solver "

@@ -3,6 +3,8 @@ cases where a norm switches a term off exactly, scale-freedom, and failures nami
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -134,6 +136,20 @@ def test_a_failed_solve_names_the_joint() -> None:
                                                    "status MaxIterations"):
         solver.solve(d2, None, ["shoulder", "elbow"])
     assert issubclass(CorrectionSolveError, ValueError)  # refused like any bad run
+
+
+def test_an_optimum_at_the_apex_is_solved_with_relaxed_tolerances() -> None:
+    """A wrist whose residual the identification explains: the optimum is alpha ~ 0, where
+    Clarabel stalls at the default 1e-10 (captured from the learning benchmark, ur5_urdf); the
+    relaxed second solve is still IPOPT's optimum on the dual to 1e-6 of the data scale."""
+    d, p = (c[:, None] for c in np.loadtxt(Path(__file__).parent / "data" /
+                                           "socp_apex_wrist.csv", delimiter=",", unpack=True))
+    w = CorrectionWeights(0.0, 0.5, 2.0)  # the shipped weights
+    alpha = PaperCorrectionSolver(w).solve(d, p, ["wrist_1_joint"])
+    ref, value = dual_by_ipopt(d, p, w)
+    scale = np.abs(d).max()
+    assert np.abs(alpha - ref).max() < 1e-6 * scale
+    assert paper_objective(alpha, d, p, w)[0] == pytest.approx(value[0], rel=1e-7)
 
 
 def test_rejects_bad_input() -> None:
