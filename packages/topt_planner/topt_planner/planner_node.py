@@ -4,8 +4,8 @@ Plans iteration 0 (alpha = 0) on start, then re-plans on every model correction 
 iteration it last published (``layout.data_offset``); older ones are ignored, newer ones
 rejected. In ``learner.mode: hybrid`` it plans with nominal + identified + alpha: it waits
 until the identified parameters of the same iteration (``ilc/identified_parameters``) are in
-as well. With ``experiment.safe_start`` the first iterations use scaled-down limits
-(:mod:`topt_planner.iteration_planner`). Publishes the
+as well. With ``experiment.safe_start`` the first iterations use scaled-down limits, after a
+hold at the path start in hybrid mode (:mod:`topt_planner.iteration_planner`). Publishes the
 reference on ``joint_trajectory_controller/joint_trajectory`` (reliable, transient local) with
 ``header.stamp`` = start time (now + ``planner.start_delay`` on the node clock, sim time under
 ``use_sim_time``), ``header.frame_id`` = ``ilc_iteration=<k>`` (:mod:`ilc_ros_common.run_identity`),
