@@ -22,7 +22,12 @@ Rules (several runs can be open at once):
   receipt of correction i, and it can overtake it). The older run then stays open while the new
   one records, until its correction arrives, a correction of a later iteration arrives (they
   come in order from one learner), or ``grace_s`` s pass without a message of its own
-  (:attr:`EndReason.SUPERSEDED`, not complete).
+  (:attr:`EndReason.SUPERSEDED`, not complete) *and* joint states stamped ``grace_s`` s after
+  the new run's start (or the newest stamp routed, if later) were routed, once any flow: a
+  recorder that lags the 1 kHz stream (wall time passing while it drains a backlog) does not
+  give up on a correction that waits in its queue behind the next reference. With no joint
+  states flowing (a simulator down), such a run stays open until a later correction or
+  :meth:`RunRouter.stop`.
 * Each other message goes to one run, by content where that is unambiguous:
 
   - :attr:`MessageKind.DIAGNOSTICS` keyed by the statuses' iteration: the open run of that
@@ -124,6 +129,9 @@ class _Run:
     corrected: bool = False
     joint_states: int = 0
     deadline: float | None = None  #: monotonic s; set when overtaken or corrected
+    #: overtaken before its correction: the joint-state stamp (ns) the routed stream must reach
+    #: as well before it gives up (None: no joint states seen yet, wall time alone)
+    deadline_ns: int | None = None
 
 
 class RunRouter(Generic[P]):
@@ -284,6 +292,9 @@ class RunRouter(Generic[P]):
         prev = self._runs[-1] if self._runs else None
         if prev is not None and not prev.corrected:
             prev.deadline = now + self.grace_s
+            if self._last_joint_state_ns >= 0:  # grace s of stamps into the new run
+                prev.deadline_ns = max(self._last_joint_state_ns, start_ns or 0) + \
+                    round(self.grace_s * 1e9)
             self._emit(Note("info", f"run {prev.iteration}: next reference before its model "
                                     f"correction; waiting up to {self.grace_s:g} s for it"))
         self._expire(now)
@@ -298,7 +309,9 @@ class RunRouter(Generic[P]):
             self._route(kind, key, payload, now)
 
     def _expire(self, now: float) -> None:
-        for run in [r for r in self._runs if r.deadline is not None and r.deadline <= now]:
+        for run in [r for r in self._runs if r.deadline is not None and r.deadline <= now
+                    and (r.corrected or r.deadline_ns is None
+                         or self._last_joint_state_ns >= r.deadline_ns)]:
             if run.corrected:
                 self._finish(run, EndReason.CORRECTION)
             else:

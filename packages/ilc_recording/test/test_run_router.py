@@ -205,3 +205,23 @@ def test_router_needs_no_ros_and_the_package_no_algorithm_package():
     for module in package.glob("*.py"):
         used = {m.split(".")[0] for m in _imported_modules(module)} & algorithms
         assert not used, f"{module.name} imports {sorted(used)}"
+
+
+def test_a_lagging_recorder_keeps_waiting_for_a_correction_behind_the_next_reference():
+    # The recorder drains a joint-state backlog: wall time passes, the stamps it routes do not.
+    f = Files()
+    f.send(REF, 10 * S, "ref0")
+    f.send(JS, 10 * S, "js0")
+    f.send(REF, 13 * S, "ref1")  # reference 1 taken before correction 0 (queued behind it)
+    f.send(JS, 13 * S, "js1@13")
+    f.wait(3 * GRACE)  # wall time alone does not give up on run 0 ...
+    f.send(JS, 13 * S + S, "js1@14")  # ... nor 1 s of stamps (< the 2 s grace)
+    f.wait(GRACE)
+    assert f.router.open_iterations == [0, 1]
+    f.send(CORR, 0, "corr0")
+    assert f.finished["run_000"] == (EndReason.CORRECTION, True, ["ref0", "js0", "corr0"])
+    # Once both the wall time and the stamps passed the grace, an overtaken run gives up.
+    f.send(REF, 16 * S, "ref2")
+    f.send(JS, 16 * S + GRACE * S + 1, "js2")
+    f.wait(GRACE + 0.01)
+    assert f.finished["run_001"][:2] == (EndReason.SUPERSEDED, False)
