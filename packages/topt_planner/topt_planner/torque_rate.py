@@ -54,8 +54,13 @@ from robot_path.path_dynamics import PathCoefficients
 
 from topt_planner.constraints import acceleration_rows, torque_rows
 
-RATE_SOLVERS = ("highs",)
+RATE_SOLVERS = ("highs", "highs_full")
 _B_FLOOR = 1e-9
+# row generation of the "highs" subproblems (scaled row excess, see RateSCP._scaled_excess)
+WORK_MARGIN = 0.02  # rows this close to active at the current iterate start in the working set
+ADD_MARGIN = 1e-3  # with the violated rows, add those this close to active
+ROW_TOLERANCE = 1e-9  # a row outside the working set counts as violated beyond this
+MAX_ROUNDS = 12  # then the full LP
 
 
 @dataclass(frozen=True)
@@ -118,6 +123,31 @@ def _take(coef: PathCoefficients, index) -> PathCoefficients:
     return PathCoefficients(**{k: getattr(coef, k)[index] for k in coef.__dataclass_fields__})
 
 
+class RowLabels:
+    """What each row of :meth:`RateSCP.rows` bounds: ``labels[code[r]]`` and ``joint[r]`` (-1 =
+    no joint). Indexing gives ``(label, joint)``; stored as arrays, built without a Python object
+    per row."""
+
+    def __init__(self, labels: list[str], code: np.ndarray, joint: np.ndarray) -> None:
+        self.labels = labels
+        self.code = code
+        self.joint = joint
+
+    def __len__(self) -> int:
+        return self.code.size
+
+    def __getitem__(self, r: int) -> tuple[str, int]:
+        return self.labels[int(self.code[r])], int(self.joint[r])
+
+    def __iter__(self):
+        return (self[r] for r in range(len(self)))
+
+    def is_(self, label: str) -> np.ndarray:
+        """Boolean mask of the rows with ``label``."""
+        return self.code == self.labels.index(label) if label in self.labels else \
+            np.zeros(self.code.size, bool)
+
+
 class _Rows:
     """Rows ``lo <= sum_v coef[:, v] x_(k, v) <= hi`` on the local variables of interval k."""
 
@@ -126,20 +156,26 @@ class _Rows:
         self.coef: list[np.ndarray] = []
         self.lo: list[np.ndarray] = []
         self.hi: list[np.ndarray] = []
-        self.what: list[list[tuple[str, int]]] = []
+        self.code: list[np.ndarray] = []
+        self.joint: list[np.ndarray] = []
+        self.labels: list[str] = []
 
     def add(self, k, coef, lo, hi, label: str, joints) -> None:
         k = np.asarray(k)
         shape = k.shape
+        if label not in self.labels:
+            self.labels.append(label)
         self.k.append(k.ravel())
         self.coef.append(np.asarray(coef, float).reshape(k.size, 4))
         self.lo.append(np.broadcast_to(np.asarray(lo, float), shape).ravel())
         self.hi.append(np.broadcast_to(np.asarray(hi, float), shape).ravel())
-        self.what.append([(label, int(j)) for j in np.broadcast_to(joints, shape).ravel()])
+        self.code.append(np.full(k.size, self.labels.index(label)))
+        self.joint.append(np.broadcast_to(np.asarray(joints, int), shape).ravel())
 
     def stack(self):
         return (np.concatenate(self.k), np.concatenate(self.coef), np.concatenate(self.lo),
-                np.concatenate(self.hi), [w for ws in self.what for w in ws])
+                np.concatenate(self.hi), RowLabels(self.labels, np.concatenate(self.code),
+                                                   np.concatenate(self.joint)))
 
 
 def _torque_affine(pts, alpha, ds, b_bar, names):
@@ -164,7 +200,8 @@ class RateSCP:
             raise ValueError(f"the torque-rate limit needs at least 4 grid intervals, got {self.N}")
         self.n = problem.effort.size
         self.W = {lam: point_weights(self.ds, lam) for lam in (0.0, 0.5, 1.0)}
-        self._solver = None
+        self._active: np.ndarray | None = None  # rows active at the last subproblem solution
+        self.lp_rows: list[int] = []  # rows of each LP solved (row generation rounds)
 
     # -- constraint rows at a linearization point ------------------------------------------
     def _points(self, b_bar):
@@ -341,14 +378,6 @@ class RateSCP:
         off[k] += ds[k] / (u ** 3 * x * y)
         return float(J), grad, dia, off
 
-    def _lp_solver(self, A_sp: ca.Sparsity):
-        if self._solver is None:
-            n = A_sp.size2()
-            self._solver = ca.conic("torque_rate_lp", self.solver_name,
-                                    {"h": ca.Sparsity(n, n), "a": A_sp},
-                                    {"highs": {"output_flag": False}})
-        return self._solver
-
     def _assemble(self, k, coef):
         """Sparse A (rows x 2(N-1)) from local rows; columns 2(j-1) (b_j) and 2(j-1)+1 (a_j)."""
         N = self.N
@@ -360,31 +389,44 @@ class RateSCP:
         rows = np.broadcast_to(np.arange(k.size)[:, None], coef.shape)
         return (rows[ok].astype(np.int64), col[ok].astype(np.int64), coef[ok])
 
-    def solve_lp(self, b_bar: np.ndarray, weights: np.ndarray):
-        """One subproblem: rows linearized at ``b_bar``, minimize ``weights . b`` (the gradient
-        of the duration at the current iterate). Returns ``(b, a)`` node arrays or None when the
-        LP is infeasible or fails."""
+    @staticmethod
+    def _scaled_excess(val, lo, hi):
+        """Per row ``max(lo - val, val - hi)`` relative to the row's range (>= 1): > 0 violated,
+        close to 0 active, the same measure as :meth:`violation`."""
+        scale = np.maximum(np.where(np.isfinite(hi - lo), np.abs(hi - lo), 1.0), 1.0)
+        with np.errstate(invalid="ignore"):
+            v = np.maximum(lo - val, val - hi) / scale
+        return np.where(np.isnan(v), -np.inf, v)
+
+    def _values(self, k, coef, b, a):
+        """Row values at node arrays (b, a)."""
+        return np.einsum("rv,rv->r", coef, self._local(b, a)[k])
+
+    def _lp(self, k, coef, lo, hi, b_bar, weights):
+        """HiGHS (``casadi.conic``) on the given rows: minimize ``weights . b``. ``(b, a)`` node
+        arrays, or None when the LP is infeasible or fails."""
         N = self.N
-        k, coef, lo, hi, _ = self.rows(b_bar)
-        ri, ci, vi = self._assemble(k, coef)
         nv = 2 * (N - 1)
-        A = ca.DM.triplet(ri.tolist(), ci.tolist(), vi.tolist(), k.size, nv)
         bi = 2 * (np.arange(1, N) - 1)
+        # columns scaled so that every variable is O(1): b by b_bar, a by b_bar / ds
+        sc = np.ones(nv)
+        sc[bi] = np.maximum(b_bar[1:N], _B_FLOOR)
+        sc[bi + 1] = sc[bi] / np.maximum(self.ds[1:], self.ds[:-1])
+        ri, ci, vi = self._assemble(k, coef)
+        order = np.lexsort((ri, ci))  # compressed-column order for the casadi sparsity
+        ri, ci, vi = ri[order], ci[order], vi[order] * sc[ci[order]]
+        colind = np.concatenate([[0], np.cumsum(np.bincount(ci, minlength=nv))])
+        sp = ca.Sparsity(k.size, nv, colind.tolist(), ri.tolist())
         g = np.zeros(nv)
         g[bi] = weights[1:N]
         lbx = np.full(nv, -np.inf)
         ubx = np.full(nv, np.inf)
         lbx[bi] = 0.0
         ubx[bi] = self.p.b_max[1:N]
-        # columns scaled so that every variable is O(1): b by b_bar, a by max |a| scale
-        sc = np.ones(nv)
-        sc[bi] = np.maximum(b_bar[1:N], _B_FLOOR)
-        sc[bi + 1] = np.maximum(b_bar[1:N], _B_FLOOR) / np.maximum(self.ds[1:], self.ds[:-1])
-        A = ca.mtimes(A, ca.DM(ca.Sparsity.diag(nv), sc))
-        solver = self._lp_solver(A.sparsity())
+        solver = ca.conic("torque_rate_lp", "highs", {"h": ca.Sparsity(nv, nv), "a": sp},
+                          {"highs": {"output_flag": False}, "error_on_fail": False})
         try:
-            sol = solver(h=ca.DM(nv, nv), g=g * sc, a=A, lba=lo, uba=hi, lbx=lbx / sc,
-                         ubx=ubx / sc)
+            sol = solver(g=g * sc, a=ca.DM(sp, vi), lba=lo, uba=hi, lbx=lbx / sc, ubx=ubx / sc)
         except RuntimeError:
             return None
         if not solver.stats().get("success", False):
@@ -395,6 +437,42 @@ class RateSCP:
         b[1:N] = np.maximum(w[0::2], 0.0)
         a[1:N] = w[1::2]
         return b, a
+
+    def solve_lp(self, b_bar: np.ndarray, weights: np.ndarray,
+                 near: tuple[np.ndarray, np.ndarray] | None = None):
+        """One subproblem: rows linearized at ``b_bar``, minimize ``weights . b`` (the gradient
+        of the duration at the current iterate). Returns ``(b, a)`` node arrays or None when the
+        LP is infeasible or fails.
+
+        ``highs_full`` passes every row to HiGHS. ``highs`` solves it by row generation: the LP
+        over a working set (the equalities, the rows active at the previous subproblem's
+        solution, and those within ``WORK_MARGIN`` of active at ``near``, the current iterate),
+        then adds every row the solution violates (and the rows within ``ADD_MARGIN`` of
+        active) and solves again, until the solution meets all rows: it then solves the full LP
+        (a relaxation whose optimum is feasible is optimal). An infeasible working-set LP means
+        the full LP is infeasible too (fewer rows).
+        """
+        k, coef, lo, hi, _ = self.rows(b_bar)
+        if self.solver_name == "highs_full":
+            return self._lp(k, coef, lo, hi, b_bar, weights)
+        work = lo == hi
+        if self._active is not None:
+            work |= self._active
+        if near is not None:
+            work |= self._scaled_excess(self._values(k, coef, *near), lo, hi) > -WORK_MARGIN
+        for _ in range(MAX_ROUNDS):
+            self.lp_rows.append(int(work.sum()))
+            out = self._lp(k[work], coef[work], lo[work], hi[work], b_bar, weights)
+            if out is None:
+                return None
+            v = self._scaled_excess(self._values(k, coef, *out), lo, hi)
+            missing = (v > ROW_TOLERANCE) & ~work
+            if not missing.any():
+                self._active = v > -ADD_MARGIN
+                return out
+            work |= missing | (v > -ADD_MARGIN)
+        self.lp_rows.append(k.size)
+        return self._lp(k, coef, lo, hi, b_bar, weights)
 
 
 def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations: int = 50,
@@ -410,7 +488,9 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
     for _ in range(7):  # first subproblem: shrink the linearization point until feasible
         it += 1
         bb = np.maximum(b_bar, _B_FLOOR)
-        out = scp.solve_lp(bb, scp._objective(bb)[1])
+        a_guess = 0.5 * np.gradient(b_bar, scp.s)  # sdd = (d sd^2 / ds) / 2
+        a_guess[[0, -1]] = 0.0
+        out = scp.solve_lp(bb, scp._objective(bb)[1], near=(b_bar, a_guess))
         if out is not None and np.all(out[0][1:-1] > 0):
             b, a = out
             break
@@ -426,7 +506,7 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
     durations.append(J)
     for _ in range(max_iterations - 1):
         it += 1
-        out = scp.solve_lp(b, grad)
+        out = scp.solve_lp(b, grad, near=(b, a))
         if out is None:
             break  # keep the last (feasible) iterate
         nb, na = out
@@ -451,7 +531,8 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
             converged = True
             break
     worst, (what, j), s_at = scp.violation(b, a)
-    info = {"solve_s": time.perf_counter() - t0, "max_violation": worst, "solver": solver}
+    info = {"solve_s": time.perf_counter() - t0, "max_violation": worst, "solver": solver,
+            "lp_rows": scp.lp_rows}
     if worst > 1e-6:
         joint = f" of joint '{problem.joint_names[j]}'" if j >= 0 else ""
         return RateResult(False, message=f"torque-rate SCP result violates the {what}{joint} "
