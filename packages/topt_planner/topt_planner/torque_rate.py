@@ -57,10 +57,11 @@ from topt_planner.constraints import acceleration_rows, torque_rows
 RATE_SOLVERS = ("highs", "highs_full")
 _B_FLOOR = 1e-9
 # row generation of the "highs" subproblems (scaled row excess, see RateSCP._scaled_excess)
-WORK_MARGIN = 0.02  # rows this close to active at the current iterate start in the working set
+WORK_MARGIN = 0.05  # rows this close to active at the current iterate start in the working set
 ADD_MARGIN = 1e-3  # with the violated rows, add those this close to active
 ROW_TOLERANCE = 1e-9  # a row outside the working set counts as violated beyond this
 MAX_ROUNDS = 12  # then the full LP
+SPREAD = 2  # with a violated row, add its group's rows this many intervals to either side
 
 
 @dataclass(frozen=True)
@@ -128,10 +129,12 @@ class RowLabels:
     no joint). Indexing gives ``(label, joint)``; stored as arrays, built without a Python object
     per row."""
 
-    def __init__(self, labels: list[str], code: np.ndarray, joint: np.ndarray) -> None:
+    def __init__(self, labels: list[str], code: np.ndarray, joint: np.ndarray,
+                 block: np.ndarray) -> None:
         self.labels = labels
         self.code = code
         self.joint = joint
+        self.block = block  # which group of rows (one kind, one expression, all intervals)
 
     def __len__(self) -> int:
         return self.code.size
@@ -158,6 +161,7 @@ class _Rows:
         self.hi: list[np.ndarray] = []
         self.code: list[np.ndarray] = []
         self.joint: list[np.ndarray] = []
+        self.block: list[np.ndarray] = []
         self.labels: list[str] = []
 
     def add(self, k, coef, lo, hi, label: str, joints) -> None:
@@ -171,11 +175,13 @@ class _Rows:
         self.hi.append(np.broadcast_to(np.asarray(hi, float), shape).ravel())
         self.code.append(np.full(k.size, self.labels.index(label)))
         self.joint.append(np.broadcast_to(np.asarray(joints, int), shape).ravel())
+        self.block.append(np.full(k.size, len(self.block)))
 
     def stack(self):
         return (np.concatenate(self.k), np.concatenate(self.coef), np.concatenate(self.lo),
                 np.concatenate(self.hi), RowLabels(self.labels, np.concatenate(self.code),
-                                                   np.concatenate(self.joint)))
+                                                   np.concatenate(self.joint),
+                                                   np.concatenate(self.block)))
 
 
 def _torque_affine(pts, alpha, ds, b_bar, names):
@@ -202,6 +208,8 @@ class RateSCP:
         self.W = {lam: point_weights(self.ds, lam) for lam in (0.0, 0.5, 1.0)}
         self._active: np.ndarray | None = None  # rows active at the last subproblem solution
         self.lp_rows: list[int] = []  # rows of each LP solved (row generation rounds)
+        self._nbr: np.ndarray | None = None
+        self._graded = self.ds < 0.75 * self.ds.max()  # the geometrically graded end intervals
 
     # -- constraint rows at a linearization point ------------------------------------------
     def _points(self, b_bar):
@@ -438,6 +446,25 @@ class RateSCP:
         a[1:N] = w[1::2]
         return b, a
 
+    def _neighbours(self, k, what: RowLabels) -> np.ndarray:
+        """``(R, 2 SPREAD + 1)`` indices of the rows of the same group and joint in the intervals
+        k - SPREAD .. k + SPREAD (the row itself where there is none). The row layout does not
+        depend on the linearization point, so this is computed once."""
+        if self._nbr is None:
+            order = np.lexsort((k, what.joint, what.block))
+            R = k.size
+            pos = np.empty(R, int)
+            pos[order] = np.arange(R)
+            nbr = np.empty((R, 2 * SPREAD + 1), int)
+            for i, d in enumerate(range(-SPREAD, SPREAD + 1)):
+                p = np.clip(pos + d, 0, R - 1)
+                cand = order[p]
+                same = (what.block[cand] == what.block) & (what.joint[cand] == what.joint) & \
+                    (k[cand] == k + d)
+                nbr[:, i] = np.where(same, cand, np.arange(R))
+            self._nbr = nbr
+        return self._nbr
+
     def solve_lp(self, b_bar: np.ndarray, weights: np.ndarray,
                  near: tuple[np.ndarray, np.ndarray] | None = None):
         """One subproblem: rows linearized at ``b_bar``, minimize ``weights . b`` (the gradient
@@ -452,14 +479,17 @@ class RateSCP:
         (a relaxation whose optimum is feasible is optimal). An infeasible working-set LP means
         the full LP is infeasible too (fewer rows).
         """
-        k, coef, lo, hi, _ = self.rows(b_bar)
+        k, coef, lo, hi, what = self.rows(b_bar)
         if self.solver_name == "highs_full":
             return self._lp(k, coef, lo, hi, b_bar, weights)
         work = lo == hi
         if self._active is not None:
             work |= self._active
+        else:  # first subproblem: from rest the rate limit binds along the graded end intervals
+            work |= what.is_("torque rate limit") & self._graded[k]
         if near is not None:
             work |= self._scaled_excess(self._values(k, coef, *near), lo, hi) > -WORK_MARGIN
+        nbr = self._neighbours(k, what)
         for _ in range(MAX_ROUNDS):
             self.lp_rows.append(int(work.sum()))
             out = self._lp(k[work], coef[work], lo[work], hi[work], b_bar, weights)
@@ -470,7 +500,8 @@ class RateSCP:
             if not missing.any():
                 self._active = v > -ADD_MARGIN
                 return out
-            work |= missing | (v > -ADD_MARGIN)
+            work |= v > -ADD_MARGIN
+            work[nbr[missing].ravel()] = True
         self.lp_rows.append(k.size)
         return self._lp(k, coef, lo, hi, b_bar, weights)
 
