@@ -123,3 +123,37 @@ def test_too_tight_a_limit_comes_back_as_a_status(planar2, planar2_path):
     assert "torque rate limit of joint 'joint" in res.message and " at s=" in res.message
     assert 0.0 <= res.failed_s <= 1.0
 
+
+
+@pytest.mark.parametrize("limit", [500.0, 100.0])
+def test_row_generation_agrees_with_the_full_lp(planar2, planar2_path, limit):
+    """The default solver (row generation) gives the all-rows solver's plan with fewer rows."""
+    plans = {}
+    for solver in ("highs", "highs_full"):
+        planner, res = _plan(planar2, planar2_path, (limit,), torque_rate_solver=solver)
+        assert res.ok, res.message
+        plans[solver] = (planner, res)
+    new, old = plans["highs"][1], plans["highs_full"][1]
+    assert new.duration == pytest.approx(old.duration, rel=1e-6)
+    info = new.extras["rate_info"]
+    assert info["solver"] == "highs" and max(info["lp_rows"]) < info["rows"]
+    assert plans["highs_full"][1].extras["rate_info"]["lp_rows"] == \
+        [info["rows"]] * len(plans["highs_full"][1].extras["rate_info"]["lp_rows"])
+    assert info["max_violation"] <= 1e-6  # the exact rows at the result, every row
+    khz, fine, dense = _rate_checks(*plans["highs"])
+    assert khz.ratio <= 1.001 and fine.ratio <= 1.001 and khz.ratio > 0.99
+    assert dense.torque <= 1.0006 and dense.acceleration <= 1.0006
+
+
+@pytest.mark.parametrize("solver", ["highs", "highs_full"])
+def test_an_infeasible_limit_names_joint_and_s_with_either_solver(planar2, planar2_path,
+                                                                  solver):
+    _, res = _plan(planar2, planar2_path, (0.5,), max_duration=5.0, torque_rate_solver=solver)
+    assert not res.ok and res.status == "infeasible" and res.trajectory is None
+    assert "torque rate limit of joint 'joint" in res.message and " at s=" in res.message
+    assert f"s={res.failed_s:.4f}" in res.message
+
+
+def test_an_unknown_rate_solver_is_refused():
+    with pytest.raises(ValueError, match="torque_rate_solver must be one of"):
+        PlannerSettings(torque_rate_limit=(100.0,), torque_rate_solver="hpipm").validate()

@@ -87,8 +87,11 @@ class PlannerSettings:
         torque_rate_limit: bound on |d tau_ff / dt| per joint, N m/s: one value for all joints
             or one per joint; 0 (or an empty tuple, the default) = no limit for that joint.
             Any positive entry switches the planner to the torque-rate SCP.
-        torque_rate_solver: casadi conic solver of its LPs (``highs``; the QP solvers osqp,
-            proxqp, daqp, qpOASES failed or took 10-20 s on these subproblems).
+        torque_rate_solver: how its LPs are solved, both by HiGHS (``casadi.conic``):
+            ``highs`` (default) by row generation over a working set of near-active rows,
+            ``highs_full`` with every row in every LP (the first implementation, 5-10x slower
+            at N = 1000; kept for comparison). The QP solvers osqp, proxqp, daqp, qpOASES
+            failed or took 10-20 s on these subproblems; HPIPM see docs/torque_rate.md.
         torque_rate_max_iterations / torque_rate_tolerance: its iteration limit and the
             relative duration change it stops at.
     """

@@ -207,8 +207,9 @@ class RateSCP:
         self.n = problem.effort.size
         self.W = {lam: point_weights(self.ds, lam) for lam in (0.0, 0.5, 1.0)}
         self._active: np.ndarray | None = None  # rows active at the last subproblem solution
-        self.lp_rows: list[int] = []  # rows of each LP solved (row generation rounds)
+        self.lp_log: list[tuple[int, int, float]] = []  # per LP: rows, simplex iterations, s
         self._nbr: np.ndarray | None = None
+        self.n_rows = 0  # rows of the full subproblem
         self._graded = self.ds < 0.75 * self.ds.max()  # the geometrically graded end intervals
 
     # -- constraint rows at a linearization point ------------------------------------------
@@ -274,7 +275,9 @@ class RateSCP:
         wa, wb = self.W[0.5]
         R.add(ks, wb, -np.inf, p.b_mid_max, "velocity limit", -1)
         self._rate_rows(R, tau, b_bar)
-        return R.stack()
+        out = R.stack()
+        self.n_rows = out[0].size
+        return out
 
     def _rate_terms(self, tau):
         """Two rate expressions per interval: local coefficients ``(N, n, 4)``, constants and
@@ -437,7 +440,10 @@ class RateSCP:
             sol = solver(g=g * sc, a=ca.DM(sp, vi), lba=lo, uba=hi, lbx=lbx / sc, ubx=ubx / sc)
         except RuntimeError:
             return None
-        if not solver.stats().get("success", False):
+        stats = solver.stats()
+        self.lp_log.append((k.size, int(stats.get("simplex_iteration_count", -1)),
+                            float(stats.get("t_wall_solver", float("nan")))))
+        if not stats.get("success", False):
             return None
         w = np.array(sol["x"]).ravel() * sc
         b = np.zeros(N + 1)
@@ -491,7 +497,6 @@ class RateSCP:
             work |= self._scaled_excess(self._values(k, coef, *near), lo, hi) > -WORK_MARGIN
         nbr = self._neighbours(k, what)
         for _ in range(MAX_ROUNDS):
-            self.lp_rows.append(int(work.sum()))
             out = self._lp(k[work], coef[work], lo[work], hi[work], b_bar, weights)
             if out is None:
                 return None
@@ -502,7 +507,6 @@ class RateSCP:
                 return out
             work |= v > -ADD_MARGIN
             work[nbr[missing].ravel()] = True
-        self.lp_rows.append(k.size)
         return self._lp(k, coef, lo, hi, b_bar, weights)
 
 
@@ -563,7 +567,9 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
             break
     worst, (what, j), s_at = scp.violation(b, a)
     info = {"solve_s": time.perf_counter() - t0, "max_violation": worst, "solver": solver,
-            "lp_rows": scp.lp_rows}
+            "lp_rows": [x[0] for x in scp.lp_log],
+            "lp_simplex_iterations": [x[1] for x in scp.lp_log],
+            "lp_solver_s": [x[2] for x in scp.lp_log], "rows": scp.n_rows}
     if worst > 1e-6:
         joint = f" of joint '{problem.joint_names[j]}'" if j >= 0 else ""
         return RateResult(False, message=f"torque-rate SCP result violates the {what}{joint} "
