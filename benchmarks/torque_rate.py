@@ -5,7 +5,9 @@ true plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg pa
 ``benchmarks/planner.py``. For a sweep of limits (off, then fractions of the bang-bang plan's
 largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over
 the unlimited plan at the same N, solve time (median of ``--runs``; reachability + SCP,
-coefficients excluded) and SCP iterations, the rate ratio (max |d tau_ff / dt| / limit) of the
+coefficients excluded) and SCP iterations, in the same run the solve time of the all-rows LP
+solver (``torque_rate_solver: highs_full``, the first implementation; one run) and its duration
+against the default (row generation), the rate ratio (max |d tau_ff / dt| / limit) of the
 1 kHz reference and of a 10 kHz resampling, and, at N = 1000, the RMS tracking error on the MuJoCo
 plant with the same PD gains. The plant is the planning model itself (no noise; the panda with
 kp = 400, kd = 40, the defaults) so that the error measures how well the motion can be tracked,
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -113,7 +116,9 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
         rms = tracking_rms(nominal, params, traj) if n == 1000 else float("nan")
         records.append({"case": name, "N": n, "limit_Nm_per_s": 0.0, "fraction": 0.0,
                         "duration_s": res.duration, "increase_pct": 0.0, "solve_s": t_solve,
-                        "scp_iterations": res.scp_iterations, "rate_ratio_1khz": float("nan"),
+                        "scp_iterations": res.scp_iterations, "lp_count": 0, "lp_rows_max": 0,
+                        "rows": 0, "full_lp_solve_s": float("nan"),
+                        "full_lp_duration_rel": float("nan"), "rate_ratio_1khz": float("nan"),
                         "rate_ratio_10khz": float("nan"), "rms_tracking_error_rad": rms,
                         "max_step_Nm": torque_rate_ratio(traj, np.ones(robot.dof),
                                                          robot.joint_names).max_step})
@@ -121,6 +126,7 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
             limit = frac * step_rate
             settings = replace(base, grid_intervals=n, torque_rate_limit=(limit,))
             planner, res, t_solve = plan(robot, path, settings, runs)
+            _, old, t_old = plan(robot, path, replace(settings, torque_rate_solver="highs_full"), 1)
             traj = planner.sample(res.law, None)
             lim = planner.rate_limit
             khz = torque_rate_ratio(traj, lim, robot.joint_names)
@@ -131,10 +137,15 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
                 "duration_s": res.duration,
                 "increase_pct": 100.0 * (res.duration / free_duration[n] - 1.0),
                 "solve_s": t_solve, "scp_iterations": res.scp_iterations,
+                "lp_count": len(res.extras["rate_info"]["lp_rows"]),
+                "lp_rows_max": max(res.extras["rate_info"]["lp_rows"]),
+                "rows": res.extras["rate_info"]["rows"],
+                "full_lp_solve_s": t_old, "full_lp_duration_rel": old.duration / res.duration - 1,
                 "rate_ratio_1khz": khz.ratio, "rate_ratio_10khz": fine.ratio,
                 "rms_tracking_error_rad": rms, "max_step_Nm": khz.max_step})
             print(f"  {name} N={n} limit={limit:.0f}: {res.duration:.5f} s, "
-                  f"{t_solve:.2f} s solve, {res.scp_iterations} it", flush=True)
+                  f"{t_solve:.3f} s solve ({t_old:.3f} s all rows), {res.scp_iterations} it",
+                  flush=True)
     return records, step_rate
 
 
@@ -150,7 +161,7 @@ def ipopt_reference(robot, path, settings, start: SmoothTimeLaw | None = None) -
     scp = RateSCP(planner.rate_problem(None))
     N = scp.N
     k, coef, lo, hi, what = scp.rows(b0)
-    keep = np.array([w[0] != "torque rate limit" for w in what])
+    keep = ~what.is_("torque rate limit")
     nv = 2 * (N - 1)
     ri, ci, vi = scp._assemble(k[keep], coef[keep])
     G = ca.DM.triplet(ri.tolist(), ci.tolist(), vi.tolist(), int(keep.sum()), nv)
@@ -208,14 +219,18 @@ def ipopt_reference(robot, path, settings, start: SmoothTimeLaw | None = None) -
 
 def print_table(records: list[dict], runs: int) -> None:
     print(f"torque-rate-limited plans: solve = median of {runs} (reachability + SCP, no "
-          f"coefficients); rate ratio = max |dtau/dt| / limit; RMS on the exact-model plant")
+          f"coefficients); all rows = the highs_full solver, 1 run; LPs = LPs solved (row "
+          f"generation rounds included); rate ratio = max |dtau/dt| / limit; RMS on the "
+          f"exact-model plant")
     head = (f"{'case':<14}{'N':>6}{'limit Nm/s':>12}{'T s':>10}{'+T %':>8}{'solve s':>9}"
-            f"{'SCP it':>7}{'rate 1kHz':>11}{'rate 10kHz':>11}{'max step Nm':>12}{'RMS e rad':>11}")
+            f"{'all rows s':>11}{'SCP it':>7}{'LPs':>5}{'rate 1kHz':>11}{'rate 10kHz':>11}"
+            f"{'max step Nm':>12}{'RMS e rad':>11}")
     print(head)
     print("-" * len(head))
     for r in records:
         print(f"{r['case']:<14}{r['N']:>6}{r['limit_Nm_per_s']:>12.0f}{r['duration_s']:>10.5f}"
-              f"{r['increase_pct']:>8.3f}{r['solve_s']:>9.3f}{r['scp_iterations']:>7}"
+              f"{r['increase_pct']:>8.3f}{r['solve_s']:>9.3f}{r['full_lp_solve_s']:>11.3f}"
+              f"{r['scp_iterations']:>7}{r['lp_count']:>5}"
               f"{r['rate_ratio_1khz']:>11.6f}{r['rate_ratio_10khz']:>11.6f}"
               f"{r['max_step_Nm']:>12.3f}{r['rms_tracking_error_rad']:>11.3e}")
 
@@ -260,13 +275,17 @@ def main() -> None:
     if args.runs < 1:
         parser.error("--runs must be >= 1")
     assert "panda" in CASES
+    load = {"start": os.getloadavg()}
     records = []
     steps = {}
     for case in (default_case(), panda_case()):
         recs, steps[case[0]] = sweep(case, args.runs)
         records += recs
+    load["after_sweep"] = os.getloadavg()
     print_table(records, args.runs)
-    out = {"records": records, "largest_rate_Nm_per_s": steps}
+    print(f"load average (1, 5, 15 min): start {load['start']}, after the sweep "
+          f"{load['after_sweep']}")
+    out = {"records": records, "largest_rate_Nm_per_s": steps, "load_average": load}
     if not args.no_ipopt:
         name, robot, path, base, _, _ = default_case()
         limit = 0.5 * steps[name]
