@@ -54,15 +54,20 @@ FRACTIONS = (1.0, 0.5, 0.25, 0.1)  # of the bang-bang plan's largest rate (loose
 
 
 def default_case():
-    """Default scenario: planning model = its true plant (payload, armature, viscous damping; the
-    oracle's model), Coulomb friction (frictionloss) and noise left out of the plant: its sign
-    step at a velocity reversal cannot be rate-limited. (The nominal model on a plant without
-    armature is no option: with these gains the wrists are unstable at 1 kHz without it.)"""
+    """Default scenario: planning model = its true plant (payload, armature, viscous damping, link
+    mass errors; the oracle's model). Left out of the plant: noise, Coulomb friction
+    (frictionloss: its sign step at a velocity reversal is not rate-limited) and the two
+    mismatches the planning model does not hold (Stribeck friction, torque ripple), so that the
+    tracking error measures smoothness, not model error (with them the RMS error is 5x larger
+    and the same for every limit). (The nominal model on a plant without armature is no option:
+    with these gains the wrists are unstable at 1 kHz without it.)"""
     sc = load_scenario(None)
     p = dict(sc.params)
     for key in ("sim.noise_q_std", "sim.noise_qd_std", "sim.noise_tau_std"):
         p[key] = 0.0
     p["plant.frictionloss"] = [0.0]
+    p["plant.stribeck_static"] = [0.0]
+    p["plant.ripple_amplitude"] = [0.0]
     model = true_plant_model(str(sc.robot.description), p.get("robot.limits") or None,
                              mismatch_from_params(p, sc.robot.dof))
     return "ur5e_payload", model, sc.path, planner_settings_from_params(sc.params), p, sc.robot
