@@ -62,6 +62,7 @@ ADD_MARGIN = 1e-3  # with the violated rows, add those this close to active
 ROW_TOLERANCE = 1e-9  # a row outside the working set counts as violated beyond this
 MAX_ROUNDS = 12  # then the full LP
 SPREAD = 2  # with a violated row, add its group's rows this many intervals to either side
+# (doubled every round: a rate-limited arc the working set misses is covered in log rounds)
 
 
 @dataclass(frozen=True)
@@ -208,7 +209,7 @@ class RateSCP:
         self.W = {lam: point_weights(self.ds, lam) for lam in (0.0, 0.5, 1.0)}
         self._active: np.ndarray | None = None  # rows active at the last subproblem solution
         self.lp_log: list[tuple[int, int, float]] = []  # per LP: rows, simplex iterations, s
-        self._nbr: np.ndarray | None = None
+        self._layout: tuple[np.ndarray, ...] | None = None  # rows sorted by group, joint, k
         self.n_rows = 0  # rows of the full subproblem
         self._graded = self.ds < 0.75 * self.ds.max()  # the geometrically graded end intervals
 
@@ -452,24 +453,26 @@ class RateSCP:
         a[1:N] = w[1::2]
         return b, a
 
-    def _neighbours(self, k, what: RowLabels) -> np.ndarray:
-        """``(R, 2 SPREAD + 1)`` indices of the rows of the same group and joint in the intervals
-        k - SPREAD .. k + SPREAD (the row itself where there is none). The row layout does not
-        depend on the linearization point, so this is computed once."""
-        if self._nbr is None:
+    def _neighbours(self, k, what: RowLabels, rows: np.ndarray, spread: int) -> np.ndarray:
+        """Indices of the rows of the same group and joint as ``rows`` in the intervals
+        k - spread .. k + spread. The row layout does not depend on the linearization point, so
+        the sorted layout is computed once."""
+        if self._layout is None:
             order = np.lexsort((k, what.joint, what.block))
-            R = k.size
-            pos = np.empty(R, int)
-            pos[order] = np.arange(R)
-            nbr = np.empty((R, 2 * SPREAD + 1), int)
-            for i, d in enumerate(range(-SPREAD, SPREAD + 1)):
-                p = np.clip(pos + d, 0, R - 1)
-                cand = order[p]
-                same = (what.block[cand] == what.block) & (what.joint[cand] == what.joint) & \
-                    (k[cand] == k + d)
-                nbr[:, i] = np.where(same, cand, np.arange(R))
-            self._nbr = nbr
-        return self._nbr
+            key = what.block[order] * (self.n + 1) + what.joint[order]
+            first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+            group = np.cumsum(np.r_[True, key[1:] != key[:-1]]) - 1
+            last = np.r_[first[1:], key.size] - 1
+            pos = np.empty(k.size, int)
+            pos[order] = np.arange(k.size)
+            self._layout = (order, pos, first[group[pos]], last[group[pos]])
+        order, pos, first, last = self._layout
+        lo = np.maximum(pos[rows] - spread, first[rows])
+        hi = np.minimum(pos[rows] + spread, last[rows])
+        mark = np.zeros(k.size + 1, int)
+        np.add.at(mark, lo, 1)
+        np.add.at(mark, hi + 1, -1)
+        return order[np.cumsum(mark[:-1]) > 0]
 
     def solve_lp(self, b_bar: np.ndarray, weights: np.ndarray,
                  near: tuple[np.ndarray, np.ndarray] | None = None):
@@ -495,8 +498,7 @@ class RateSCP:
             work |= what.is_("torque rate limit") & self._graded[k]
         if near is not None:
             work |= self._scaled_excess(self._values(k, coef, *near), lo, hi) > -WORK_MARGIN
-        nbr = self._neighbours(k, what)
-        for _ in range(MAX_ROUNDS):
+        for r in range(MAX_ROUNDS):
             out = self._lp(k[work], coef[work], lo[work], hi[work], b_bar, weights)
             if out is None:
                 return None
@@ -506,7 +508,7 @@ class RateSCP:
                 self._active = v > -ADD_MARGIN
                 return out
             work |= v > -ADD_MARGIN
-            work[nbr[missing].ravel()] = True
+            work[self._neighbours(k, what, np.flatnonzero(missing), SPREAD << r)] = True
         return self._lp(k, coef, lo, hi, b_bar, weights)
 
 
