@@ -7,7 +7,8 @@ With q = q(s), qd = q' sd, qdd = q' sdd + q'' sd^2, the rigid-body inverse dynam
     g(s) = G(q)                               = rnea(q, 0, 0)
 
 (pinocchio's ``rnea`` is quadratic in velocity, so ``rnea(q, q', q'')`` carries C(q, q') q').
-Friction along the path, for sd > 0: ``coulomb * sign(q') + viscous * q' * sd``.
+Friction along the path, for sd > 0: ``coulomb * sign(q') + viscous * q' * sd``. Torque-rate
+limited plans smooth the Coulomb sign along the path (:func:`smoothed_coulomb_sign`).
 """
 
 from __future__ import annotations
@@ -56,3 +57,29 @@ def path_coefficients(robot: RobotModel, path: JointPath, s: np.ndarray) -> Path
         coulomb=robot.coulomb * np.sign(dq),
         viscous=robot.viscous * dq,
     )
+
+
+#: Path length (in s) over which :func:`smoothed_coulomb_sign` ramps the Coulomb sign from 0.
+COULOMB_RAMP = 0.02
+_ZERO_SAMPLES = 20001  # q' is searched for sign changes on this many points
+
+
+def smoothed_coulomb_sign(path: JointPath, s: np.ndarray, ramp: float = COULOMB_RAMP) -> np.ndarray:
+    """``(K, n)`` Coulomb sign of torque-rate-limited plans: ``sign(q'_j(s)) h(d_j(s) / ramp)``
+    with ``d_j`` the distance in s to the nearest sign change of q'_j or path end (where the
+    joint velocity is 0) and ``h(x) = 3x^2 - 2x^3`` up to 1 (then 1). Continuously differentiable
+    in s and a function of s only (no sd), so in the planner it is an offset like gravity: the
+    exact sign steps by 2 coulomb at a reversal and by coulomb at the start and end of the
+    motion, which no torque-rate limit allows."""
+    s = np.asarray(s, dtype=float)
+    fine = np.linspace(0.0, 1.0, _ZERO_SAMPLES)
+    dq = path.dq(fine)
+    out = np.sign(path.dq(s))
+    for j in range(dq.shape[1]):
+        k = np.flatnonzero(np.sign(dq[:-1, j]) * np.sign(dq[1:, j]) < 0)
+        y0, y1 = dq[k, j], dq[k + 1, j]
+        zeros = np.concatenate([[0.0, 1.0], fine[k] + (fine[k + 1] - fine[k]) * y0 / (y0 - y1)])
+        d = np.min(np.abs(s[:, None] - zeros[None, :]), axis=1)
+        x = np.minimum(d / ramp, 1.0)
+        out[:, j] *= x * x * (3.0 - 2.0 * x)
+    return out

@@ -173,14 +173,18 @@ class RobotModel:
         tau = pin.rneaInParallel(1, self._pool, q.T, qd.T, qdd.T)
         return np.ascontiguousarray(np.reshape(tau, (n, q.shape[0])).T)  # 1 joint: squeezed
 
-    def friction(self, qd: np.ndarray) -> np.ndarray:
-        """Modelled joint friction torque, N m, for velocities ``qd`` (rad/s)."""
+    def friction(self, qd: np.ndarray, coulomb_sign: np.ndarray | None = None) -> np.ndarray:
+        """Modelled joint friction torque, N m, for velocities ``qd`` (rad/s); ``coulomb_sign``
+        (same shape) replaces ``sign(qd)`` when given (a smoothed sign)."""
         qd = np.asarray(qd, dtype=float)
-        return self.coulomb * np.sign(qd) + self.viscous * qd
+        sign = np.sign(qd) if coulomb_sign is None else coulomb_sign
+        return self.coulomb * sign + self.viscous * qd
 
-    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Model torque T(q, qd, qdd) = rnea + friction, N m (the learner's nominal T)."""
-        return self.rnea(q, qd, qdd) + self.friction(qd)
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                         coulomb_sign: np.ndarray | None = None) -> np.ndarray:
+        """Model torque T(q, qd, qdd) = rnea + friction, N m (the learner's nominal T);
+        ``coulomb_sign`` as in :meth:`friction`."""
+        return self.rnea(q, qd, qdd) + self.friction(qd, coulomb_sign)
 
     def with_friction(self, coulomb: np.ndarray, viscous: np.ndarray) -> RobotModel:
         """Copy of this model with other friction coefficients."""

@@ -17,6 +17,10 @@ the *nodes*, with a_0 = a_N = 0 (rest to rest without a torque step):
 
 Interval times are found by Newton's method on ``x(tau) = ds`` from the constant-acceleration
 guess, so sampling and grid times agree to round-off.
+
+Plans with this law model Coulomb friction with the sign smoothed along the path
+(:func:`feed_forward_coulomb_sign`): the exact sign steps at every velocity reversal and at the
+start and end of the motion, which the torque-rate limit this law exists for cannot allow.
 """
 
 from __future__ import annotations
@@ -24,6 +28,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from robot_path.path import JointPath
+from robot_path.path_dynamics import smoothed_coulomb_sign
 
 _SERIES = 1e-2  # |y| below this: Taylor series of C, S, cosh (error < 1e-16)
 
@@ -158,3 +165,10 @@ class SmoothTimeLaw:
         a = np.where(last, self.a[N - 1] * np.cbrt(mu), a)
         b = np.where(last, self.b[N - 1] * mu ** (4.0 / 3.0), b)
         return np.maximum(b, 0.0), a
+
+
+def feed_forward_coulomb_sign(law: object, path: JointPath, s: np.ndarray) -> np.ndarray | None:
+    """The Coulomb sign of the feed-forward torque along ``law`` at ``s``: the path-smoothed sign
+    (:func:`~robot_path.path_dynamics.smoothed_coulomb_sign`) for a :class:`SmoothTimeLaw`
+    (torque-rate-limited plans), None (the exact sign of qd) for the Verscheure law."""
+    return smoothed_coulomb_sign(path, s) if isinstance(law, SmoothTimeLaw) else None

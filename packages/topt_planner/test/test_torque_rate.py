@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from robot_path.params import ParamsError
 from robot_path.path_correction import PathCorrection
+from robot_path.path_dynamics import smoothed_coulomb_sign
 from robot_path.smooth_time_law import SmoothTimeLaw
 from topt_planner.planner import PlannerSettings, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
@@ -157,3 +158,36 @@ def test_an_infeasible_limit_names_joint_and_s_with_either_solver(planar2, plana
 def test_an_unknown_rate_solver_is_refused():
     with pytest.raises(ValueError, match="torque_rate_solver must be one of"):
         PlannerSettings(torque_rate_limit=(100.0,), torque_rate_solver="hpipm").validate()
+
+
+def test_coulomb_friction_is_smoothed_along_the_path_and_rate_limited(planar2, planar2_path):
+    """Joint 2 reverses at s ~ 0.49: with the exact sign its feed-forward would step by 2 N m
+    there and by 1-2 N m at start and end; the plan's smoothed sign keeps the limit."""
+    robot = planar2.with_friction(np.array([2.0, 1.0]), np.array([0.0, 0.0]))
+    planner, res = _plan(robot, planar2_path, (500.0,))
+    assert res.ok, res.message
+    khz, fine, dense = _rate_checks(planner, res)
+    assert khz.ratio <= 1.001 and fine.ratio <= 1.001 and khz.ratio > 0.99
+    assert dense.torque <= 1.0006
+    traj = res.trajectory
+    sign = smoothed_coulomb_sign(planar2_path, traj.s)
+    tau = robot.inverse_dynamics(traj.q, traj.qd, traj.qdd, sign)
+    assert np.allclose(tau, traj.effort, atol=1e-9)  # feed-forward = model, smoothed sign
+    # at rest the feed-forward is the holding torque: no Coulomb step at start and end
+    ends = traj.q[[0, -1]]
+    hold = robot.rnea(ends, 0 * ends, 0 * ends)
+    assert np.allclose(traj.effort[[0, -1]], hold, atol=1e-6)
+    exact = replace(traj, effort=robot.inverse_dynamics(traj.q, traj.qd, traj.qdd))
+    assert torque_rate_ratio(exact, planner.rate_limit, robot.joint_names).ratio > 2.0
+
+
+def test_the_smoothed_coulomb_sign(planar2_path):
+    s = np.linspace(0.0, 1.0, 100001)
+    sign = smoothed_coulomb_sign(planar2_path, s)
+    exact = np.sign(planar2_path.dq(s))
+    assert np.all(sign[[0, -1]] == 0.0)  # at rest
+    assert np.all(np.abs(np.diff(sign, axis=0)) < 1e-3)  # continuous (ramp 0.02 in s)
+    far = np.abs(sign) == 1.0
+    assert np.all(sign[far] == exact[far]) and far.mean() > 0.8
+    assert np.all(sign * exact >= 0)  # never of the wrong sign
+    assert np.any(np.diff(exact[:, 1]) != 0)  # joint 2 does reverse on this path

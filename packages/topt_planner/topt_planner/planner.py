@@ -25,9 +25,9 @@ from dataclasses import KW_ONLY, dataclass, field, fields, replace
 import numpy as np
 from robot_path.path import JointPath
 from robot_path.path_correction import CorrectionError, PathCorrection
-from robot_path.path_dynamics import PathCoefficients, path_coefficients
+from robot_path.path_dynamics import PathCoefficients, path_coefficients, smoothed_coulomb_sign
 from robot_path.robot_model import RobotModel
-from robot_path.smooth_time_law import SmoothTimeLaw
+from robot_path.smooth_time_law import SmoothTimeLaw, feed_forward_coulomb_sign
 from robot_path.time_law import SampledTrajectory, TimeLaw, sample_path_motion
 
 from topt_planner.constraints import (
@@ -239,8 +239,10 @@ class TimeOptimalPlanner:
             # its nodes and interval midpoints.
             self.rate_grid = graded_grid(self.grid, RATE_GRADING)
             r_mid = 0.5 * (self.rate_grid[1:] + self.rate_grid[:-1])
-            self._rate_nodes = path_coefficients(robot, path, self.rate_grid)
-            self._rate_mids = path_coefficients(robot, path, r_mid)
+            # Coulomb friction with the sign smoothed along the path (as sampled, see sample())
+            self._rate_nodes, self._rate_mids = (
+                replace(c, coulomb=robot.coulomb * smoothed_coulomb_sign(path, c.s))
+                for c in (path_coefficients(robot, path, x) for x in (self.rate_grid, r_mid)))
             self._rate_b_max = node_velocity_bounds(self._rate_nodes.dq, path.dq(r_mid), velocity)
             self._rate_b_mid_max = velocity_bounds(self._rate_mids.dq, velocity)
         self.coefficient_time_s = time.perf_counter() - t0
@@ -407,9 +409,11 @@ class TimeOptimalPlanner:
 
     def sample(self, law: TimeLaw | SmoothTimeLaw, correction: PathCorrection | None,
                period: float | None = None) -> SampledTrajectory:
-        """Sample a time law every ``period`` s (default: settings) with feed-forward torque."""
+        """Sample a time law every ``period`` s (default: settings) with feed-forward torque (for
+        a :class:`SmoothTimeLaw` with the path-smoothed Coulomb sign, as planned)."""
         t, s, q, qd, qdd = sample_path_motion(self.path, law, period or self.settings.sample_period)
-        effort = self.robot.inverse_dynamics(q, qd, qdd)
+        effort = self.robot.inverse_dynamics(q, qd, qdd,
+                                             feed_forward_coulomb_sign(law, self.path, s))
         if correction is not None:
             effort = effort + correction.at(s)
         return SampledTrajectory(t=t, s=s, q=q, qd=qd, qdd=qdd, effort=effort)

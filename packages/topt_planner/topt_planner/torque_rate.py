@@ -19,9 +19,10 @@ Constraints (per joint j, N m, rad/s, rad/s^2):
   with ``dtau/ds`` from the quadratic in s through tau at lam = 0, 1/2, 1 (linear in the node
   variables); on the end intervals (constant jerk, duration ``3 ds / sqrt(b_1)``) the exact
   rate at rest, ``m a_1 sqrt(b_1) / (3 ds)``, and at the node, with the coefficient derivatives
-  by central differences. Coulomb friction is left out of the
-  rate: its sign switch at a velocity reversal is a step of the friction model that no time law
-  can smooth.
+  by central differences. Coulomb friction enters both with the sign smoothed along the path
+  (:func:`robot_path.path_dynamics.smoothed_coulomb_sign`, set by the planner in the path
+  coefficients): an offset in s like gravity, so its rate is exact in these rows (the exact
+  sign would step at every velocity reversal and at rest, which no time law can smooth).
 
 Convexification: ``|D| sqrt(b) <= L`` is ``|D| <= L / sqrt(b)`` with D linear and ``L / sqrt(b)``
 convex; its tangent at the previous iterate ``b_bar`` lies below it everywhere, so
@@ -228,19 +229,18 @@ class RateSCP:
         return np.stack([b[:-1], a[:-1], b[1:], a[1:]], axis=1)
 
     def _torque(self, b_bar):
-        """Per lam: local coefficients ``(N, n, 4)`` and constants ``(N, n)`` of tau and of the
-        rate's tau (without Coulomb)."""
+        """Per lam: local coefficients ``(N, n, 4)`` and constants ``(N, n)`` of tau, twice (the
+        torque rows' and the rate rows': the same expression, Coulomb included)."""
         out = {}
         names = self.p.joint_names
         for lam, (pts, alpha, bb) in self._points(b_bar).items():
             P, Q, off = _torque_affine(pts, alpha, self.ds, bb, names)
             wa, wb = self.W[lam]
             coef = P[:, :, None] * wa[:, None, :] + Q[:, :, None] * wb[:, None, :]
-            out[lam] = (coef, off, off - pts.coulomb)
+            out[lam] = (coef, off, off)
         p = self.p
-        P, Q, off = _torque_affine(p.nodes, p.alpha_nodes, np.append(self.ds, self.ds[-1]),
-                                   np.maximum(b_bar, _B_FLOOR), names)
-        out["nodes"] = (P, Q, off - p.nodes.coulomb)
+        out["nodes"] = _torque_affine(p.nodes, p.alpha_nodes, np.append(self.ds, self.ds[-1]),
+                                      np.maximum(b_bar, _B_FLOOR), names)
         return out
 
     def rows(self, b_bar: np.ndarray):

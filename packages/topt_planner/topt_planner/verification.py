@@ -1,8 +1,8 @@
 """Independent check of a planned motion against every limit, densely along the path.
 
 The time law is evaluated at ``density`` times the grid resolution *in s*, and the torque is
-recomputed there with pinocchio's ``rnea`` (+ friction + alpha), so violations between the grid
-points the solver saw are caught.
+recomputed there with pinocchio's ``rnea`` (+ friction as the planner samples it, + alpha), so
+violations between the grid points the solver saw are caught.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 from robot_path.path import JointPath
 from robot_path.path_correction import PathCorrection
 from robot_path.robot_model import RobotModel
-from robot_path.smooth_time_law import SmoothTimeLaw
+from robot_path.smooth_time_law import SmoothTimeLaw, feed_forward_coulomb_sign
 from robot_path.time_law import SampledTrajectory, TimeLaw
 
 
@@ -38,7 +38,7 @@ def dense_limit_ratios(robot: RobotModel, path: JointPath, law: TimeLaw | Smooth
     q, dq, ddq = path.q(s), path.dq(s), path.ddq(s)
     qd = dq * sd[:, None]
     qdd = dq * a[:, None] + ddq * b[:, None]
-    tau = robot.inverse_dynamics(q, qd, qdd)
+    tau = robot.inverse_dynamics(q, qd, qdd, feed_forward_coulomb_sign(law, path, s))
     if correction is not None:
         tau = tau + correction.at(s)
     lim = robot.limits
