@@ -4,14 +4,14 @@ Cases: the default scenario (ur5e_payload: path, grid settings and PD gains; pla
 true plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg payload of
 ``benchmarks/planner.py``. For a sweep of limits (off, then fractions of the bang-bang plan's
 largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over
-the unlimited plan at the same N, solve time (median of ``--runs``; reachability + SCP,
-coefficients excluded) and SCP iterations, in the same run the solve time of the all-rows LP
-solver (``torque_rate_solver: highs_full``, the first implementation; one run) and its duration
-against the default (row generation), the rate ratio (max |d tau_ff / dt| / limit) of the
-1 kHz reference and of a 10 kHz resampling, and, at N = 1000, the RMS tracking error on the MuJoCo
-plant with the same PD gains. The plant is the planning model itself (no noise; the panda with
-kp = 400, kd = 40, the defaults) so that the error measures how well the motion can be tracked,
-not how wrong the model is.
+the unlimited plan at the same N; solve time (median of ``--runs``; reachability + SCP,
+coefficients excluded; wall and this process' CPU time) and SCP iterations; in the same run the
+solve time of the all-rows LP solver (``torque_rate_solver: highs_full``, the first
+implementation; one run) and its duration against the default (row generation); the rate ratio
+(max |d tau_ff / dt| / limit) of the 1 kHz reference and of a 10 kHz resampling; and, at
+N = 1000, the RMS tracking error on the MuJoCo plant with the same PD gains. The plant is the
+planning model itself (no noise; the panda with kp = 400, kd = 40, the defaults) so that the
+error measures how well the motion can be tracked, not how wrong the model is.
 
 Reference: the default scenario at the limit that halves the largest step, solved with IPOPT on
 the same discretization with a 4x finer grid, rate constraints exact (``|D| sqrt(b) <= L``),
@@ -92,16 +92,21 @@ def tracking_rms(robot, params, trajectory) -> float:
     return run_metrics(run, ref, robot.limits.effort)["rms_tracking_error_rad"]
 
 
-def plan(robot, path, settings, runs: int):
-    """(planner, result, median solve s) of ``runs`` plans (coefficients excluded)."""
+def plan(robot, path, settings, runs: int, cpu: list | None = None):
+    """(planner, result, median solve s) of ``runs`` plans (coefficients excluded); the median
+    CPU time of this process (s, less sensitive to other processes' load) is appended to
+    ``cpu``."""
     planner = TimeOptimalPlanner(robot, path, settings)
-    times, res = [], None
+    times, cpus, res = [], [], None
     for _ in range(runs):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         res = planner.plan(sample=False)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
     if not res.ok:
         raise SystemExit(f"{robot.name} N={settings.grid_intervals}: {res.message}")
+    if cpu is not None:
+        cpu.append(statistics.median(cpus))
     return planner, res, statistics.median(times)
 
 
@@ -121,6 +126,7 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
         rms = tracking_rms(nominal, params, traj) if n == 1000 else float("nan")
         records.append({"case": name, "N": n, "limit_Nm_per_s": 0.0, "fraction": 0.0,
                         "duration_s": res.duration, "increase_pct": 0.0, "solve_s": t_solve,
+                        "solve_cpu_s": float("nan"), "full_lp_solve_cpu_s": float("nan"),
                         "scp_iterations": res.scp_iterations, "lp_count": 0, "lp_rows_max": 0,
                         "rows": 0, "full_lp_solve_s": float("nan"),
                         "full_lp_duration_rel": float("nan"), "rate_ratio_1khz": float("nan"),
@@ -130,8 +136,10 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
         for frac in FRACTIONS:
             limit = frac * step_rate
             settings = replace(base, grid_intervals=n, torque_rate_limit=(limit,))
-            planner, res, t_solve = plan(robot, path, settings, runs)
-            _, old, t_old = plan(robot, path, replace(settings, torque_rate_solver="highs_full"), 1)
+            cpu: list[float] = []
+            planner, res, t_solve = plan(robot, path, settings, runs, cpu)
+            _, old, t_old = plan(robot, path, replace(settings, torque_rate_solver="highs_full"), 1,
+                                 cpu)
             traj = planner.sample(res.law, None)
             lim = planner.rate_limit
             khz = torque_rate_ratio(traj, lim, robot.joint_names)
@@ -141,7 +149,8 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
                 "case": name, "N": n, "limit_Nm_per_s": limit, "fraction": frac,
                 "duration_s": res.duration,
                 "increase_pct": 100.0 * (res.duration / free_duration[n] - 1.0),
-                "solve_s": t_solve, "scp_iterations": res.scp_iterations,
+                "solve_s": t_solve, "solve_cpu_s": cpu[0], "full_lp_solve_cpu_s": cpu[1],
+                "scp_iterations": res.scp_iterations,
                 "lp_count": len(res.extras["rate_info"]["lp_rows"]),
                 "lp_rows_max": max(res.extras["rate_info"]["lp_rows"]),
                 "rows": res.extras["rate_info"]["rows"],
@@ -149,8 +158,8 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
                 "rate_ratio_1khz": khz.ratio, "rate_ratio_10khz": fine.ratio,
                 "rms_tracking_error_rad": rms, "max_step_Nm": khz.max_step})
             print(f"  {name} N={n} limit={limit:.0f}: {res.duration:.5f} s, "
-                  f"{t_solve:.3f} s solve ({t_old:.3f} s all rows), {res.scp_iterations} it",
-                  flush=True)
+                  f"{t_solve:.3f} s solve, {cpu[0]:.3f} s CPU ({t_old:.3f} s, {cpu[1]:.3f} s CPU "
+                  f"all rows), {res.scp_iterations} it", flush=True)
     return records, step_rate
 
 
@@ -228,13 +237,14 @@ def print_table(records: list[dict], runs: int) -> None:
           f"generation rounds included); rate ratio = max |dtau/dt| / limit; RMS on the "
           f"exact-model plant")
     head = (f"{'case':<14}{'N':>6}{'limit Nm/s':>12}{'T s':>10}{'+T %':>8}{'solve s':>9}"
-            f"{'all rows s':>11}{'SCP it':>7}{'LPs':>5}{'rate 1kHz':>11}{'rate 10kHz':>11}"
-            f"{'max step Nm':>12}{'RMS e rad':>11}")
+            f"{'CPU s':>7}{'all rows s':>11}{'CPU s':>7}{'SCP it':>7}{'LPs':>5}{'rate 1kHz':>11}"
+            f"{'rate 10kHz':>11}{'max step Nm':>12}{'RMS e rad':>11}")
     print(head)
     print("-" * len(head))
     for r in records:
         print(f"{r['case']:<14}{r['N']:>6}{r['limit_Nm_per_s']:>12.0f}{r['duration_s']:>10.5f}"
-              f"{r['increase_pct']:>8.3f}{r['solve_s']:>9.3f}{r['full_lp_solve_s']:>11.3f}"
+              f"{r['increase_pct']:>8.3f}{r['solve_s']:>9.3f}{r['solve_cpu_s']:>7.3f}"
+              f"{r['full_lp_solve_s']:>11.3f}{r['full_lp_solve_cpu_s']:>7.3f}"
               f"{r['scp_iterations']:>7}{r['lp_count']:>5}"
               f"{r['rate_ratio_1khz']:>11.6f}{r['rate_ratio_10khz']:>11.6f}"
               f"{r['max_step_Nm']:>12.3f}{r['rms_tracking_error_rad']:>11.3e}")
