@@ -32,12 +32,14 @@ convex; its tangent at the previous iterate ``b_bar`` lies below it everywhere, 
 is an *inner* (conservative) linear approximation: every solution of the subproblem satisfies
 the true rate constraint, whatever b_bar is (it also bounds b < 3 b_bar, a natural trust region).
 The objective, the duration ``sum 2 ds / (sqrt(b_k) + sqrt(b_(k+1)))`` (``3 ds / sqrt(b)`` on the
-end intervals), is convex; each subproblem is the QP of its second-order model, solved by a casadi
-conic solver (HiGHS by default). From the second iterate on the previous iterate is feasible for
-the subproblem, so an Armijo line search on the exact duration along the segment (inside the
-convex subproblem set) makes the duration decrease monotonically. The first linearization point is
-the reachability (bang-bang) solution; if that subproblem is infeasible, b_bar is divided by 4 (a
-slower profile always meets the rate limit, see docs/torque_rate.md) up to 6 times. SCP stops
+end intervals), is convex; each subproblem minimizes its linearization (an LP, HiGHS through
+``casadi.conic``; by row generation over a working set of near-active rows, see
+:meth:`RateSCP.solve_lp`, the same solution as with all rows). From the second iterate on the
+previous iterate is feasible for the subproblem, so an Armijo line search on the exact duration
+along the segment (inside the convex subproblem set) makes the duration decrease monotonically.
+The first linearization point is the reachability (bang-bang) solution; if that subproblem is
+infeasible, b_bar is divided by 4 (a slower profile always meets the rate limit, see
+docs/torque_rate.md) up to 6 times. SCP stops
 when the relative duration change is below ``tolerance`` or after ``max_iterations`` (the last
 iterate is feasible either way). The final profile is re-checked with the exact (nonlinear)
 expressions; a violation or an infeasible subproblem comes back as a failure naming the joint and
