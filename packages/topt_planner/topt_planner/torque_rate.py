@@ -540,7 +540,8 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
         joint = f" of joint '{problem.joint_names[j]}'" if j >= 0 else ""
         return RateResult(False, message=f"no feasible torque-rate-limited profile: {what}"
                           f"{joint} at s={s_at:.4f} cannot be met", failed_s=s_at,
-                          iterations=it, info={"solve_s": time.perf_counter() - t0})
+                          iterations=it, info={"solve_s": time.perf_counter() - t0,
+                                               "lp_rows": [x[0] for x in scp.lp_log]})
     J, grad, _, _ = scp._objective(b)
     durations.append(J)
     for _ in range(max_iterations - 1):
