@@ -19,9 +19,10 @@ Constraints (per joint j, N m, rad/s, rad/s^2):
   with ``dtau/ds`` from the quadratic in s through tau at lam = 0, 1/2, 1 (linear in the node
   variables); on the end intervals (constant jerk, duration ``3 ds / sqrt(b_1)``) the exact
   rate at rest, ``m a_1 sqrt(b_1) / (3 ds)``, and at the node, with the coefficient derivatives
-  by central differences. Coulomb friction is left out of the
-  rate: its sign switch at a velocity reversal is a step of the friction model that no time law
-  can smooth.
+  by central differences. Coulomb friction enters both with the sign smoothed along the path
+  (:func:`robot_path.path_dynamics.smoothed_coulomb_sign`, set by the planner in the path
+  coefficients): an offset in s like gravity, so its rate is exact in these rows (the exact
+  sign would step at every velocity reversal and at rest, which no time law can smooth).
 
 Convexification: ``|D| sqrt(b) <= L`` is ``|D| <= L / sqrt(b)`` with D linear and ``L / sqrt(b)``
 convex; its tangent at the previous iterate ``b_bar`` lies below it everywhere, so
@@ -31,12 +32,14 @@ convex; its tangent at the previous iterate ``b_bar`` lies below it everywhere, 
 is an *inner* (conservative) linear approximation: every solution of the subproblem satisfies
 the true rate constraint, whatever b_bar is (it also bounds b < 3 b_bar, a natural trust region).
 The objective, the duration ``sum 2 ds / (sqrt(b_k) + sqrt(b_(k+1)))`` (``3 ds / sqrt(b)`` on the
-end intervals), is convex; each subproblem is the QP of its second-order model, solved by a casadi
-conic solver (HiGHS by default). From the second iterate on the previous iterate is feasible for
-the subproblem, so an Armijo line search on the exact duration along the segment (inside the
-convex subproblem set) makes the duration decrease monotonically. The first linearization point is
-the reachability (bang-bang) solution; if that subproblem is infeasible, b_bar is divided by 4 (a
-slower profile always meets the rate limit, see docs/torque_rate.md) up to 6 times. SCP stops
+end intervals), is convex; each subproblem minimizes its linearization (an LP, HiGHS through
+``casadi.conic``; by row generation over a working set of near-active rows, see
+:meth:`RateSCP.solve_lp`, the same solution as with all rows). From the second iterate on the
+previous iterate is feasible for the subproblem, so an Armijo line search on the exact duration
+along the segment (inside the convex subproblem set) makes the duration decrease monotonically.
+The first linearization point is the reachability (bang-bang) solution; if that subproblem is
+infeasible, b_bar is divided by 4 (a slower profile always meets the rate limit, see
+docs/torque_rate.md) up to 6 times. SCP stops
 when the relative duration change is below ``tolerance`` or after ``max_iterations`` (the last
 iterate is feasible either way). The final profile is re-checked with the exact (nonlinear)
 expressions; a violation or an infeasible subproblem comes back as a failure naming the joint and
@@ -54,8 +57,15 @@ from robot_path.path_dynamics import PathCoefficients
 
 from topt_planner.constraints import acceleration_rows, torque_rows
 
-RATE_SOLVERS = ("highs",)
+RATE_SOLVERS = ("highs", "highs_full")
 _B_FLOOR = 1e-9
+# row generation of the "highs" subproblems (scaled row excess, see RateSCP._scaled_excess)
+WORK_MARGIN = 0.05  # rows this close to active at the current iterate start in the working set
+ADD_MARGIN = 1e-3  # with the violated rows, add those this close to active
+ROW_TOLERANCE = 1e-9  # a row outside the working set counts as violated beyond this
+MAX_ROUNDS = 12  # then the full LP
+SPREAD = 2  # with a violated row, add its group's rows this many intervals to either side
+# (doubled every round: a rate-limited arc the working set misses is covered in log rounds)
 
 
 @dataclass(frozen=True)
@@ -118,6 +128,33 @@ def _take(coef: PathCoefficients, index) -> PathCoefficients:
     return PathCoefficients(**{k: getattr(coef, k)[index] for k in coef.__dataclass_fields__})
 
 
+class RowLabels:
+    """What each row of :meth:`RateSCP.rows` bounds: ``labels[code[r]]`` and ``joint[r]`` (-1 =
+    no joint). Indexing gives ``(label, joint)``; stored as arrays, built without a Python object
+    per row."""
+
+    def __init__(self, labels: list[str], code: np.ndarray, joint: np.ndarray,
+                 block: np.ndarray) -> None:
+        self.labels = labels
+        self.code = code
+        self.joint = joint
+        self.block = block  # which group of rows (one kind, one expression, all intervals)
+
+    def __len__(self) -> int:
+        return self.code.size
+
+    def __getitem__(self, r: int) -> tuple[str, int]:
+        return self.labels[int(self.code[r])], int(self.joint[r])
+
+    def __iter__(self):
+        return (self[r] for r in range(len(self)))
+
+    def is_(self, label: str) -> np.ndarray:
+        """Boolean mask of the rows with ``label``."""
+        return self.code == self.labels.index(label) if label in self.labels else \
+            np.zeros(self.code.size, bool)
+
+
 class _Rows:
     """Rows ``lo <= sum_v coef[:, v] x_(k, v) <= hi`` on the local variables of interval k."""
 
@@ -126,20 +163,29 @@ class _Rows:
         self.coef: list[np.ndarray] = []
         self.lo: list[np.ndarray] = []
         self.hi: list[np.ndarray] = []
-        self.what: list[list[tuple[str, int]]] = []
+        self.code: list[np.ndarray] = []
+        self.joint: list[np.ndarray] = []
+        self.block: list[np.ndarray] = []
+        self.labels: list[str] = []
 
     def add(self, k, coef, lo, hi, label: str, joints) -> None:
         k = np.asarray(k)
         shape = k.shape
+        if label not in self.labels:
+            self.labels.append(label)
         self.k.append(k.ravel())
         self.coef.append(np.asarray(coef, float).reshape(k.size, 4))
         self.lo.append(np.broadcast_to(np.asarray(lo, float), shape).ravel())
         self.hi.append(np.broadcast_to(np.asarray(hi, float), shape).ravel())
-        self.what.append([(label, int(j)) for j in np.broadcast_to(joints, shape).ravel()])
+        self.code.append(np.full(k.size, self.labels.index(label)))
+        self.joint.append(np.broadcast_to(np.asarray(joints, int), shape).ravel())
+        self.block.append(np.full(k.size, len(self.block)))
 
     def stack(self):
         return (np.concatenate(self.k), np.concatenate(self.coef), np.concatenate(self.lo),
-                np.concatenate(self.hi), [w for ws in self.what for w in ws])
+                np.concatenate(self.hi), RowLabels(self.labels, np.concatenate(self.code),
+                                                   np.concatenate(self.joint),
+                                                   np.concatenate(self.block)))
 
 
 def _torque_affine(pts, alpha, ds, b_bar, names):
@@ -164,7 +210,11 @@ class RateSCP:
             raise ValueError(f"the torque-rate limit needs at least 4 grid intervals, got {self.N}")
         self.n = problem.effort.size
         self.W = {lam: point_weights(self.ds, lam) for lam in (0.0, 0.5, 1.0)}
-        self._solver = None
+        self._active: np.ndarray | None = None  # rows active at the last subproblem solution
+        self.lp_log: list[tuple[int, int, float]] = []  # per LP: rows, simplex iterations, s
+        self._layout: tuple[np.ndarray, ...] | None = None  # rows sorted by group, joint, k
+        self.n_rows = 0  # rows of the full subproblem
+        self._graded = self.ds < 0.75 * self.ds.max()  # the geometrically graded end intervals
 
     # -- constraint rows at a linearization point ------------------------------------------
     def _points(self, b_bar):
@@ -181,19 +231,18 @@ class RateSCP:
         return np.stack([b[:-1], a[:-1], b[1:], a[1:]], axis=1)
 
     def _torque(self, b_bar):
-        """Per lam: local coefficients ``(N, n, 4)`` and constants ``(N, n)`` of tau and of the
-        rate's tau (without Coulomb)."""
+        """Per lam: local coefficients ``(N, n, 4)`` and constants ``(N, n)`` of tau, twice (the
+        torque rows' and the rate rows': the same expression, Coulomb included)."""
         out = {}
         names = self.p.joint_names
         for lam, (pts, alpha, bb) in self._points(b_bar).items():
             P, Q, off = _torque_affine(pts, alpha, self.ds, bb, names)
             wa, wb = self.W[lam]
             coef = P[:, :, None] * wa[:, None, :] + Q[:, :, None] * wb[:, None, :]
-            out[lam] = (coef, off, off - pts.coulomb)
+            out[lam] = (coef, off, off)
         p = self.p
-        P, Q, off = _torque_affine(p.nodes, p.alpha_nodes, np.append(self.ds, self.ds[-1]),
-                                   np.maximum(b_bar, _B_FLOOR), names)
-        out["nodes"] = (P, Q, off - p.nodes.coulomb)
+        out["nodes"] = _torque_affine(p.nodes, p.alpha_nodes, np.append(self.ds, self.ds[-1]),
+                                      np.maximum(b_bar, _B_FLOOR), names)
         return out
 
     def rows(self, b_bar: np.ndarray):
@@ -229,7 +278,9 @@ class RateSCP:
         wa, wb = self.W[0.5]
         R.add(ks, wb, -np.inf, p.b_mid_max, "velocity limit", -1)
         self._rate_rows(R, tau, b_bar)
-        return R.stack()
+        out = R.stack()
+        self.n_rows = out[0].size
+        return out
 
     def _rate_terms(self, tau):
         """Two rate expressions per interval: local coefficients ``(N, n, 4)``, constants and
@@ -341,14 +392,6 @@ class RateSCP:
         off[k] += ds[k] / (u ** 3 * x * y)
         return float(J), grad, dia, off
 
-    def _lp_solver(self, A_sp: ca.Sparsity):
-        if self._solver is None:
-            n = A_sp.size2()
-            self._solver = ca.conic("torque_rate_lp", self.solver_name,
-                                    {"h": ca.Sparsity(n, n), "a": A_sp},
-                                    {"highs": {"output_flag": False}})
-        return self._solver
-
     def _assemble(self, k, coef):
         """Sparse A (rows x 2(N-1)) from local rows; columns 2(j-1) (b_j) and 2(j-1)+1 (a_j)."""
         N = self.N
@@ -360,34 +403,50 @@ class RateSCP:
         rows = np.broadcast_to(np.arange(k.size)[:, None], coef.shape)
         return (rows[ok].astype(np.int64), col[ok].astype(np.int64), coef[ok])
 
-    def solve_lp(self, b_bar: np.ndarray, weights: np.ndarray):
-        """One subproblem: rows linearized at ``b_bar``, minimize ``weights . b`` (the gradient
-        of the duration at the current iterate). Returns ``(b, a)`` node arrays or None when the
-        LP is infeasible or fails."""
+    @staticmethod
+    def _scaled_excess(val, lo, hi):
+        """Per row ``max(lo - val, val - hi)`` relative to the row's range (>= 1): > 0 violated,
+        close to 0 active, the same measure as :meth:`violation`."""
+        scale = np.maximum(np.where(np.isfinite(hi - lo), np.abs(hi - lo), 1.0), 1.0)
+        with np.errstate(invalid="ignore"):
+            v = np.maximum(lo - val, val - hi) / scale
+        return np.where(np.isnan(v), -np.inf, v)
+
+    def _values(self, k, coef, b, a):
+        """Row values at node arrays (b, a)."""
+        return np.einsum("rv,rv->r", coef, self._local(b, a)[k])
+
+    def _lp(self, k, coef, lo, hi, b_bar, weights):
+        """HiGHS (``casadi.conic``) on the given rows: minimize ``weights . b``. ``(b, a)`` node
+        arrays, or None when the LP is infeasible or fails."""
         N = self.N
-        k, coef, lo, hi, _ = self.rows(b_bar)
-        ri, ci, vi = self._assemble(k, coef)
         nv = 2 * (N - 1)
-        A = ca.DM.triplet(ri.tolist(), ci.tolist(), vi.tolist(), k.size, nv)
         bi = 2 * (np.arange(1, N) - 1)
+        # columns scaled so that every variable is O(1): b by b_bar, a by b_bar / ds
+        sc = np.ones(nv)
+        sc[bi] = np.maximum(b_bar[1:N], _B_FLOOR)
+        sc[bi + 1] = sc[bi] / np.maximum(self.ds[1:], self.ds[:-1])
+        ri, ci, vi = self._assemble(k, coef)
+        order = np.lexsort((ri, ci))  # compressed-column order for the casadi sparsity
+        ri, ci, vi = ri[order], ci[order], vi[order] * sc[ci[order]]
+        colind = np.concatenate([[0], np.cumsum(np.bincount(ci, minlength=nv))])
+        sp = ca.Sparsity(k.size, nv, colind.tolist(), ri.tolist())
         g = np.zeros(nv)
         g[bi] = weights[1:N]
         lbx = np.full(nv, -np.inf)
         ubx = np.full(nv, np.inf)
         lbx[bi] = 0.0
         ubx[bi] = self.p.b_max[1:N]
-        # columns scaled so that every variable is O(1): b by b_bar, a by max |a| scale
-        sc = np.ones(nv)
-        sc[bi] = np.maximum(b_bar[1:N], _B_FLOOR)
-        sc[bi + 1] = np.maximum(b_bar[1:N], _B_FLOOR) / np.maximum(self.ds[1:], self.ds[:-1])
-        A = ca.mtimes(A, ca.DM(ca.Sparsity.diag(nv), sc))
-        solver = self._lp_solver(A.sparsity())
+        solver = ca.conic("torque_rate_lp", "highs", {"h": ca.Sparsity(nv, nv), "a": sp},
+                          {"highs": {"output_flag": False}, "error_on_fail": False})
         try:
-            sol = solver(h=ca.DM(nv, nv), g=g * sc, a=A, lba=lo, uba=hi, lbx=lbx / sc,
-                         ubx=ubx / sc)
+            sol = solver(g=g * sc, a=ca.DM(sp, vi), lba=lo, uba=hi, lbx=lbx / sc, ubx=ubx / sc)
         except RuntimeError:
             return None
-        if not solver.stats().get("success", False):
+        stats = solver.stats()
+        self.lp_log.append((k.size, int(stats.get("simplex_iteration_count", -1)),
+                            float(stats.get("t_wall_solver", float("nan")))))
+        if not stats.get("success", False):
             return None
         w = np.array(sol["x"]).ravel() * sc
         b = np.zeros(N + 1)
@@ -395,6 +454,64 @@ class RateSCP:
         b[1:N] = np.maximum(w[0::2], 0.0)
         a[1:N] = w[1::2]
         return b, a
+
+    def _neighbours(self, k, what: RowLabels, rows: np.ndarray, spread: int) -> np.ndarray:
+        """Indices of the rows of the same group and joint as ``rows`` in the intervals
+        k - spread .. k + spread. The row layout does not depend on the linearization point, so
+        the sorted layout is computed once."""
+        if self._layout is None:
+            order = np.lexsort((k, what.joint, what.block))
+            key = what.block[order] * (self.n + 1) + what.joint[order]
+            first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+            group = np.cumsum(np.r_[True, key[1:] != key[:-1]]) - 1
+            last = np.r_[first[1:], key.size] - 1
+            pos = np.empty(k.size, int)
+            pos[order] = np.arange(k.size)
+            self._layout = (order, pos, first[group[pos]], last[group[pos]])
+        order, pos, first, last = self._layout
+        lo = np.maximum(pos[rows] - spread, first[rows])
+        hi = np.minimum(pos[rows] + spread, last[rows])
+        mark = np.zeros(k.size + 1, int)
+        np.add.at(mark, lo, 1)
+        np.add.at(mark, hi + 1, -1)
+        return order[np.cumsum(mark[:-1]) > 0]
+
+    def solve_lp(self, b_bar: np.ndarray, weights: np.ndarray,
+                 near: tuple[np.ndarray, np.ndarray] | None = None):
+        """One subproblem: rows linearized at ``b_bar``, minimize ``weights . b`` (the gradient
+        of the duration at the current iterate). Returns ``(b, a)`` node arrays or None when the
+        LP is infeasible or fails.
+
+        ``highs_full`` passes every row to HiGHS. ``highs`` solves it by row generation: the LP
+        over a working set (the equalities, the rows active at the previous subproblem's
+        solution, and those within ``WORK_MARGIN`` of active at ``near``, the current iterate),
+        then adds every row the solution violates (and the rows within ``ADD_MARGIN`` of
+        active) and solves again, until the solution meets all rows: it then solves the full LP
+        (a relaxation whose optimum is feasible is optimal). An infeasible working-set LP means
+        the full LP is infeasible too (fewer rows).
+        """
+        k, coef, lo, hi, what = self.rows(b_bar)
+        if self.solver_name == "highs_full":
+            return self._lp(k, coef, lo, hi, b_bar, weights)
+        work = lo == hi
+        if self._active is not None:
+            work |= self._active
+        else:  # first subproblem: from rest the rate limit binds along the graded end intervals
+            work |= what.is_("torque rate limit") & self._graded[k]
+        if near is not None:
+            work |= self._scaled_excess(self._values(k, coef, *near), lo, hi) > -WORK_MARGIN
+        for r in range(MAX_ROUNDS):
+            out = self._lp(k[work], coef[work], lo[work], hi[work], b_bar, weights)
+            if out is None:
+                return None
+            v = self._scaled_excess(self._values(k, coef, *out), lo, hi)
+            missing = (v > ROW_TOLERANCE) & ~work
+            if not missing.any():
+                self._active = v > -ADD_MARGIN
+                return out
+            work |= v > -ADD_MARGIN
+            work[self._neighbours(k, what, np.flatnonzero(missing), SPREAD << r)] = True
+        return self._lp(k, coef, lo, hi, b_bar, weights)
 
 
 def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations: int = 50,
@@ -410,7 +527,9 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
     for _ in range(7):  # first subproblem: shrink the linearization point until feasible
         it += 1
         bb = np.maximum(b_bar, _B_FLOOR)
-        out = scp.solve_lp(bb, scp._objective(bb)[1])
+        a_guess = 0.5 * np.gradient(b_bar, scp.s)  # sdd = (d sd^2 / ds) / 2
+        a_guess[[0, -1]] = 0.0
+        out = scp.solve_lp(bb, scp._objective(bb)[1], near=(b_bar, a_guess))
         if out is not None and np.all(out[0][1:-1] > 0):
             b, a = out
             break
@@ -421,12 +540,13 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
         joint = f" of joint '{problem.joint_names[j]}'" if j >= 0 else ""
         return RateResult(False, message=f"no feasible torque-rate-limited profile: {what}"
                           f"{joint} at s={s_at:.4f} cannot be met", failed_s=s_at,
-                          iterations=it, info={"solve_s": time.perf_counter() - t0})
+                          iterations=it, info={"solve_s": time.perf_counter() - t0,
+                                               "lp_rows": [x[0] for x in scp.lp_log]})
     J, grad, _, _ = scp._objective(b)
     durations.append(J)
     for _ in range(max_iterations - 1):
         it += 1
-        out = scp.solve_lp(b, grad)
+        out = scp.solve_lp(b, grad, near=(b, a))
         if out is None:
             break  # keep the last (feasible) iterate
         nb, na = out
@@ -451,7 +571,10 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
             converged = True
             break
     worst, (what, j), s_at = scp.violation(b, a)
-    info = {"solve_s": time.perf_counter() - t0, "max_violation": worst, "solver": solver}
+    info = {"solve_s": time.perf_counter() - t0, "max_violation": worst, "solver": solver,
+            "lp_rows": [x[0] for x in scp.lp_log],
+            "lp_simplex_iterations": [x[1] for x in scp.lp_log],
+            "lp_solver_s": [x[2] for x in scp.lp_log], "rows": scp.n_rows}
     if worst > 1e-6:
         joint = f" of joint '{problem.joint_names[j]}'" if j >= 0 else ""
         return RateResult(False, message=f"torque-rate SCP result violates the {what}{joint} "
