@@ -52,7 +52,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_ros_common.cdr_header import cdr_frame_id
 from ilc_ros_common.conversions import (
     diagnostic_msg,
-    joint_state_msg,
     msg_to_correction,
     seconds_to_time,
     time_to_seconds,
@@ -69,6 +68,7 @@ from ilc_ros_common.diagnostics_contract import (
     WALL_STEP_KEY,
     WALL_WAIT_KEY,
 )
+from ilc_ros_common.joint_state_cdr import JointStateCdr, clock_cdr
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
@@ -162,6 +162,10 @@ class SimNode(Node):
         self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0, "setup": 0.0}
         self.clock_started = self.min_subscribers <= 0
         self.names = self.robot.joint_names
+        # Joint states and /clock go out as CDR bytes written with numpy, a tick's samples at
+        # once (ilc_ros_common.joint_state_cdr): one rclpy message object per sample cost more
+        # than the DDS write itself.
+        self.js_cdr = JointStateCdr(self.names)
         self.sim_time = 0.0
         self.q_hold = self.path.q(0.0)
         self.effort_hold = np.zeros(self.robot.dof)
@@ -323,8 +327,9 @@ class SimNode(Node):
             self._save_state(self.sim_time)
         if self.sim_time >= self._next_clock:
             self._publish_clock(self.sim_time)
-        self.pub_js.publish(joint_state_msg(self.names, self.sim_time, self.q_hold,
-                                            np.zeros_like(self.q_hold), self.effort_hold))
+        self.pub_js.publish(self.js_cdr.encode_one(self.sim_time, self.q_hold,
+                                                   np.zeros_like(self.q_hold),
+                                                   self.effort_hold))
         return False
 
     def _advance_run(self) -> None:
@@ -347,14 +352,15 @@ class SimNode(Node):
         last = ex.n_samples - 1
         published = set(self.stream.published(new).tolist())
         stamps, q, qd, tau = self.stream.rows(ex, new)
+        rows = self.js_cdr.encode(t0 + stamps, q, qd, tau)
         row = 0
+        publish = self.pub_js.publish
         for k in new:
             t = t0 + float(ex.t[k])
             if t >= self._next_clock or k == last:
                 self._publish_clock(t)
             if k in published:
-                self.pub_js.publish(joint_state_msg(self.names, t0 + stamps[row], q[row],
-                                                    qd[row], tau[row]))
+                publish(rows[row].tobytes())
                 row += 1
         self.sim_time = t0 + float(ex.t[new[-1]])
         self._wall["publish"] += time.perf_counter() - w1
@@ -387,7 +393,7 @@ class SimNode(Node):
 
     def _publish_clock(self, t: float) -> None:
         """Publish sim time ``t`` (s) on /clock and schedule the next one a clock period on."""
-        self.pub_clock.publish(Clock(clock=seconds_to_time(t)))
+        self.pub_clock.publish(clock_cdr(t))
         self._next_clock = t + self.clock_dt - 1e-9
 
     def _report(self, level: str, message: str, values: dict) -> None:
