@@ -52,6 +52,7 @@ from ilc_ros_common.diagnostics_contract import (
     LEARNER_STATUS,
     WALL_LEARN_KEY,
 )
+from ilc_ros_common.joint_state_cdr import JointStateCdr
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
@@ -74,6 +75,7 @@ from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
     ParamsError,
@@ -158,8 +160,11 @@ class LearnerNode(Node):
         # on a loaded machine (a 60 s run is 60,000 samples) loses none, within a known bound.
         reader_qos = copy.copy(JOINT_STATES_QOS)
         reader_qos.depth = max(JOINT_STATES_QOS.depth, n_buf)
-        subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state,
-                           reader_qos)
+        # Raw: the simulator's joint states are read from their CDR bytes at fixed offsets
+        # (ilc_ros_common.joint_state_cdr), anything else by rclpy.
+        self.js_cdr = JointStateCdr(self.names)
+        subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state_cdr,
+                           reader_qos, raw=True)
         # Wall-time deadline, checked on the steady clock: under use_sim_time a run whose
         # /clock stopped (simulator gone) must still be refused.
         self.create_timer(0.1, self._check_timeout,
@@ -256,6 +261,13 @@ class LearnerNode(Node):
                                    + self.post_roll + self.timeout)
         self._try_complete()
 
+    def _on_joint_state_cdr(self, data: bytes) -> None:
+        sample = self.js_cdr.decode(data)
+        if sample is None:  # another layout (names, frame, sizes): rclpy reads it
+            self._on_joint_state(deserialize_message(data, JointState))
+        else:
+            self._add_sample(*sample)
+
     def _on_joint_state(self, msg: JointState) -> None:
         if tuple(msg.name) != self.names:
             if not self._bad_names_reported:
@@ -263,12 +275,16 @@ class LearnerNode(Node):
                 self._error(f"joint_states names {list(msg.name)} do not match the model's "
                             f"{list(self.names)}; ignoring them", -1)
             return
-        t = time_to_seconds(msg.header.stamp)
+        self._add_sample(time_to_seconds(msg.header.stamp), msg.position, msg.velocity,
+                         msg.effort)
+
+    def _add_sample(self, t: float, position, velocity, effort) -> None:
+        """Buffer one joint state (stamp s; position rad, velocity rad/s, effort N m)."""
         if self.buffer and t < self.buffer[-1][0]:
             # The clock went back (a restarted simulator): what is buffered after t is stale.
             while self.buffer and self.buffer[-1][0] >= t:
                 self.buffer.pop()
-        self.buffer.append((t, msg.position, msg.velocity, msg.effort))
+        self.buffer.append((t, position, velocity, effort))
         if self.pending is not None and self.buffer[-1][0] >= self._post_end(self.pending):
             self._try_complete()
 
