@@ -3,7 +3,8 @@
 Each child runs in its own process group with stdout/stderr to ``<log_dir>/<name>.log``. Stop
 order: SIGINT (the nodes' own handler shuts rclpy down), then SIGTERM, then SIGKILL after
 timeouts. :meth:`ProcessGroup.dead` reports a child that exited on its own, with the tail of its
-log; :meth:`ProcessGroup.respawn` starts it again with the same command line (its log goes on).
+log; :meth:`ProcessGroup.respawn` starts it again with the same command line (its log goes on),
+without the arguments given for the first start only.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import os
 import signal
 import subprocess
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,16 +36,18 @@ class ProcessGroup:
     log_dir: Path
     children: list[Child] = field(default_factory=list)
 
-    def start(self, name: str, argv: list[str]) -> Child:
+    def start(self, name: str, argv: list[str], first_only: Sequence[str] = ()) -> Child:
+        """Start ``argv`` as child ``name``; ``first_only``: arguments appended to this start
+        and not to a respawn."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         child = Child(name, argv, self.log_dir / f"{name}.log")
         child.log_file = open(child.log_path, "w")
-        self._spawn(child)
+        self._spawn(child, [*argv, *first_only])
         self.children.append(child)
         return child
 
-    def _spawn(self, child: Child) -> None:
-        child.proc = subprocess.Popen(child.argv, env=self.env, stdout=child.log_file,
+    def _spawn(self, child: Child, argv: list[str] | None = None) -> None:
+        child.proc = subprocess.Popen(argv or child.argv, env=self.env, stdout=child.log_file,
                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                       start_new_session=True)
 

@@ -43,6 +43,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
+from ilc_experiment.dds_discovery import PROFILES_ENV, discovery_env
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.loop_profile import SIM, LoopProfile
 from ilc_experiment.process_group import ProcessGroup
@@ -127,13 +128,13 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
-                     until_s: float, timeout_s: float = 5.0) -> None:
+                     until_s: float, timeout_s: float = 5.0) -> bool:
     """Spin until the recorder holds run ``iteration``'s model correction and its joint states up
     to stamp ``until_s`` (s), at most ``timeout_s`` s, while the nodes still run: the runner sees
     the learner's report before the correction, and stopping the learner first lost it (the run
-    ended ``stopped``)."""
+    ended ``stopped``). True once it holds them."""
     until_ns = round(until_s * 1e9) if math.isfinite(until_s) else 0
-    session.spin_until(lambda: recorder.run_recorded(iteration, until_ns), timeout_s)
+    return session.spin_until(lambda: recorder.run_recorded(iteration, until_ns), timeout_s)
 
 
 def _spin(executor: SingleThreadedExecutor) -> None:
@@ -171,6 +172,11 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     env.setdefault("ROS_LOG_DIR", str(out_dir / "logs" / "ros"))
     env["PYTHONUNBUFFERED"] = "1"
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
+    # Participants announce every 0.25 s (not 3 s): the node processes, created seconds after
+    # this process's participant, match it at once (ilc_experiment.dds_discovery).
+    own_profile = discovery_env(env, out_dir / "logs")
+    if own_profile:  # for this process's participant too, created with the monitor node
+        os.environ[PROFILES_ENV] = env[PROFILES_ENV]
     group = ProcessGroup(env, out_dir / "logs")
     # One init/signal/shutdown path with the node processes (ilc_ros_common.node_main): a
     # signal sets session.signal and the loop below sees it. The recorder spins on its own
@@ -178,8 +184,11 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # the experiment), so it is stopped and destroyed here, before the session closes.
     with RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
         monitor = session.add(Monitor(profile, context=session.context))
+        if own_profile:  # read when the participant was created: the environment is restored
+            os.environ.pop(PROFILES_ENV, None)
         recorder = None
         rec_executor = rec_thread = None
+        recorded = False  # the last run is in the recorder: it stops before the nodes
         try:
             # Nothing is published before its consumers are matched (DDS discovery between two
             # processes can take seconds): the simulator's clock starts once the learner (and
@@ -204,8 +213,14 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 delay = max(float(scenario.params.get("planner.start_delay", 0.0)),
                             UNPACED_START_DELAY_S)
                 extra["topt_planner"] += ["-p", f"planner.start_delay:={delay}"]
+            # A fresh experiment has no correction held anywhere (nothing learned, no state
+            # files): the planner's first start skips its wait for one (planner.recovery_wait,
+            # 1 s of the start-up); a respawned planner waits as configured.
+            fresh = not done and not (states.is_dir() and any(states.iterdir()))
+            first_only = {"topt_planner": ["-p", "planner.recovery_wait:=0.0"]} if fresh else {}
             for name, module, sim_time in NODES:
-                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
+                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])),
+                            first_only.get(name, ()))
                 echo(f"started {name} (pid {group.children[-1].proc.pid})")
             if options.record:
                 from ilc_experiment.bag_report import recording_metadata
@@ -262,8 +277,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     if recorder is not None and summary.iterations:
                         last = summary.iterations[-1].iteration
                         sim_report = profile.reports.get((SIM, last), (0.0, {}))[1]
-                        finish_recording(session, recorder, last,
-                                         float(sim_report.get(END_TIME_KEY, "nan")))
+                        recorded = finish_recording(session, recorder, last,
+                                                    float(sim_report.get(END_TIME_KEY, "nan")))
                     break
                 dead = group.dead()
                 if dead and options.respawn and all(
@@ -296,14 +311,20 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     break
         finally:
             profile.peak_rss_mb.update(group.peak_rss_mb())
+            if recorded:
+                # The last run is recorded whole: stop taking messages before the nodes stop, so
+                # that their idle samples after it are not recorded (and the stop does not wait).
+                rec_executor.shutdown()
+                rec_thread.join(timeout=5)
             codes = group.stop()
             bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
             if bad:
                 echo(f"node exit codes: {codes}")
             if rec_thread is not None:
-                time.sleep(0.3)  # let the recorder take the last messages, then close its files
-                rec_executor.shutdown()
-                rec_thread.join(timeout=5)
+                if not recorded:
+                    time.sleep(0.3)  # let the recorder take the last messages
+                    rec_executor.shutdown()
+                    rec_thread.join(timeout=5)
                 recorder.stop()
                 recorder.destroy_node()
             profile.peak_rss_mb["runner"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
