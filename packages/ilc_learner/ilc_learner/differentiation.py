@@ -31,16 +31,33 @@ works; derivatives are in that unit per s and per s^2).
 
 from __future__ import annotations
 
+import threading
+from types import ModuleType
 from typing import Literal, NamedTuple
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 
 FILTER_ORDER = 4
 MIN_SAMPLES = 5
 PAD_CUTOFF_PERIODS = 6.0
 
 Padding = Literal["rest", "odd"]
+
+
+def _signal() -> ModuleType:
+    """``scipy.signal``, imported on first use: about 1 s (2 s under load) that a node's
+    start-up need not wait for (:func:`preload` imports it in the background)."""
+    import scipy.signal
+
+    return scipy.signal
+
+
+def preload() -> threading.Thread:
+    """Import ``scipy.signal`` on a daemon thread (e.g. while a node waits for its first run);
+    a filter call meanwhile waits for the import to finish."""
+    thread = threading.Thread(target=_signal, name="preload-scipy.signal", daemon=True)
+    thread.start()
+    return thread
 
 
 class FilteredMotion(NamedTuple):
@@ -86,7 +103,7 @@ def lowpass_sos(dt: float, cutoff_hz: float) -> np.ndarray:
     if not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < nyquist):
         raise ValueError(f"cutoff_hz must be in (0, {nyquist:g}) Hz (the Nyquist frequency at "
                          f"dt = {dt:g} s), got {cutoff_hz}")
-    return butter(FILTER_ORDER, cutoff_hz, btype="low", output="sos", fs=1.0 / dt)
+    return _signal().butter(FILTER_ORDER, cutoff_hz, btype="low", output="sos", fs=1.0 / dt)
 
 
 def _pad_length(dt: float, cutoff_hz: float) -> int:
@@ -137,7 +154,7 @@ def lowpass(t: np.ndarray, x: np.ndarray, cutoff_hz: float, padding: Padding = "
     dt = sample_period(t, tolerance)
     sos = lowpass_sos(dt, cutoff_hz)
     n_pad = _pad_length(dt, cutoff_hz)
-    y = sosfiltfilt(sos, _extend(x2, n_pad, padding), axis=0, padtype=None)
+    y = _signal().sosfiltfilt(sos, _extend(x2, n_pad, padding), axis=0, padtype=None)
     y = y[n_pad:n_pad + t.size]
     return y[:, 0] if squeeze else y
 
@@ -166,7 +183,7 @@ def differentiate(t: np.ndarray, q: np.ndarray, cutoff_hz: float, padding: Paddi
     dt = sample_period(t, tolerance)
     sos = lowpass_sos(dt, cutoff_hz)
     n_pad = _pad_length(dt, cutoff_hz)
-    y = sosfiltfilt(sos, _extend(x, n_pad, padding), axis=0, padtype=None)
+    y = _signal().sosfiltfilt(sos, _extend(x, n_pad, padding), axis=0, padtype=None)
     core = slice(n_pad, n_pad + t.size)
     lo = slice(n_pad - 1, n_pad - 1 + t.size)
     hi = slice(n_pad + 1, n_pad + 1 + t.size)

@@ -90,6 +90,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from ilc_learner.differentiation import preload as preload_filters
 from ilc_learner.learner import RunRejected
 from ilc_learner.learner_params import LEARNER_PARAMS, learner_from_params
 from ilc_learner.run_assembly import assemble_run, select_run_samples
@@ -172,6 +173,7 @@ class LearnerNode(Node):
         self.get_logger().info(f"learner ready: robot '{self.robot.name}', "
                                f"{self.learner.grid.size} path samples, objective "
                                f"{self.learner.objective}")
+        preload_filters()  # scipy.signal, off the start-up path (imported by the first run)
 
     @property
     def last_iteration(self) -> int | None:
