@@ -9,8 +9,8 @@ timeout or on Ctrl-C. A node that dies is started again with the same command li
 (``respawn``; without it the experiment stops, naming the node and why); the learner's and the
 simulator's error reports are faults the planner's retry repairs, listed in summary.json. Each
 node keeps its state in ``OUT/state/<node>.state``, so a respawned node goes on where it stopped.
-Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed while the
-node processes start up.
+Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed once the
+first reference is out, so that it does not compete with the node processes' start-up.
 """
 
 from __future__ import annotations
@@ -159,13 +159,16 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             done: list[IterationRecord] | None = None) -> ExperimentSummary:
     """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics).
 
-    ``oracle`` may be a function: it is then computed while the node processes start up.
+    ``oracle`` may be a function: it is then computed once the first reference is out (or the
+    experiment ended before), not on the start-up path.
     ``profile`` (optional) receives the runner's timing view and the processes' peak memory.
     ``done``: iterations of an earlier, resumed part (the nodes resume from ``state_dir``).
     """
     profile = profile if profile is not None else LoopProfile(time.monotonic())
+    pending_oracle = oracle if callable(oracle) else None
     summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros",
-                                iterations=list(done or []))
+                                iterations=list(done or []),
+                                oracle=None if callable(oracle) else oracle)
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(options.domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -225,8 +228,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             if options.record:
                 from ilc_experiment.bag_report import recording_metadata
 
-                # The recorder starts before the oracle, so that discovery runs meanwhile; the
-                # oracle goes into its metadata afterwards (the record is written when a file
+                # The recorder starts at once, so that discovery runs meanwhile; the oracle goes
+                # into its metadata afterwards (the record is written when a file
                 # is finished).
                 recorder = RunRecorder(out_dir / "bags", scenario=scenario.name,
                                        revision=revision(),
@@ -237,21 +240,31 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 rec_thread = threading.Thread(target=_spin, args=(rec_executor,), daemon=True,
                                               name="recorder")
                 rec_thread.start()
-            if callable(oracle):  # while the node processes import and discover each other
+
+            def take_oracle() -> None:
+                """Compute the oracle (a function) and put it into the recordings' metadata."""
+                nonlocal pending_oracle
                 t0 = time.monotonic()
-                oracle = oracle()
+                summary.oracle = pending_oracle()
+                pending_oracle = None
                 profile.oracle_s = time.monotonic() - t0
-            summary.oracle = oracle
-            if recorder is not None and oracle is not None:
-                recorder.update_metadata(recording_metadata(summary.scenario, oracle, rule))
+                if recorder is not None and summary.oracle is not None:
+                    recorder.update_metadata(recording_metadata(summary.scenario,
+                                                                summary.oracle, rule))
+
+            if recorder is not None and summary.oracle is not None:
+                recorder.update_metadata(recording_metadata(summary.scenario, summary.oracle,
+                                                            rule))
             last_progress = time.monotonic()
             lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
             while True:
                 session.spin_once()
+                if pending_oracle is not None and profile.references:
+                    take_oracle()  # the first reference is out: the nodes have started
                 col = monitor.collector
                 for rec in col.pop_completed():
                     summary.iterations.append(rec)
-                    echo(progress_line(rec, oracle))
+                    echo(progress_line(rec, summary.oracle))
                     last_progress = time.monotonic()
                 summary.iterations.sort(key=lambda r: r.iteration)  # a lost report's, late
                 for line in col.lost[lost_seen:]:
@@ -329,4 +342,6 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 recorder.destroy_node()
             profile.peak_rss_mb["runner"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
                                              / 1024)
+    if pending_oracle is not None:  # no reference came
+        summary.oracle = pending_oracle()
     return summary
