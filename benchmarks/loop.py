@@ -7,16 +7,19 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
 * wall time per iteration, median: ROS = reference i to reference i+1 at the runner; offline =
   one plan + run + learn (between consecutive iteration callbacks); the motion duration (median
   reference duration) and the ratios ROS/motion and ROS/offline;
-* ROS start-up: runner start (node processes, discovery, oracle) to the first reference;
+* ROS start-up: ``run_ros`` call (node processes, imports, discovery) to the first reference
+  (the oracle is computed after it);
 * peak RSS of each node process and of the runner (``VmHWM`` / ``ru_maxrss``), MB;
 * the median breakdown of a ROS iteration (``ilc_experiment.loop_profile``): simulation stepping,
   publishing, simulator set-up, learner, planner, waiting;
-* the largest relative difference of the ROS figures from the offline ones (same scenario, seed).
+* the largest relative difference of the ROS figures from the offline ones (same scenario, seed);
+* the 1-minute load average before and after the scenario (``os.getloadavg``): the machine may
+  be shared, and the figures are only comparable at similar load.
 
 Prints a table and writes ``--json PATH``: ``{"records": [{"scenario", "motion_s",
 "ros_wall_per_iteration_s", "offline_wall_per_iteration_s", "peak_rss_mb": {node: MB}, ...}]}``
 (plus ``ratio_to_motion``, ``ratio_to_offline``, ``startup_s``, ``breakdown_s``, ``iterations``,
-``max_figure_rel_diff``, and the ROS mode's per-iteration timings).
+``max_figure_rel_diff``, ``load_average``, and the ROS mode's per-iteration timings).
 
 ``--long-motion S`` adds ``planar2_payload`` slowed down (``planner.velocity_scale``) to a motion
 of about S s (e.g. 60): the memory check, with every node's peak RSS next to the short runs'.
@@ -113,6 +116,7 @@ def long_scenario(work: Path, motion_s: float) -> Path:
 
 def bench(scenario_name: str, iterations: int, work: Path) -> dict:
     label = Path(scenario_name).stem
+    load_before = os.getloadavg()[0]
     out = work / label
     result = work / f"{label}.json"
     cmd = [sys.executable, __file__, "--ros-child", scenario_name, "--iterations",
@@ -134,12 +138,13 @@ def bench(scenario_name: str, iterations: int, work: Path) -> dict:
             "runner_import_and_load_s": ros["import_and_load_s"],
             "peak_rss_mb": prof["peak_rss_mb"], "breakdown_s": {k: med[k] for k in PARTS},
             "max_figure_rel_diff": rel_diff(ros["iterations"], off_figs),
-            "ros_iterations": prof["iterations"], "stop_reason": ros["stop_reason"]}
+            "ros_iterations": prof["iterations"], "stop_reason": ros["stop_reason"],
+            "load_average": [load_before, os.getloadavg()[0]]}
 
 
 def table(records: list[dict]) -> str:
     head = (f"{'scenario':<16} {'motion s':>8} {'ROS s/it':>8} {'off s/it':>8} {'ROS/mot':>7} "
-            f"{'ROS/off':>7} {'start s':>7} {'rel diff':>8}  peak RSS MB")
+            f"{'ROS/off':>7} {'start s':>7} {'rel diff':>8} {'load':>9}  peak RSS MB")
     lines = [head, "-" * (len(head) + 40)]
     for r in records:
         rss = ", ".join(f"{k} {v:.0f}" for k, v in sorted(r["peak_rss_mb"].items()))
@@ -147,7 +152,8 @@ def table(records: list[dict]) -> str:
                      f"{r['ros_wall_per_iteration_s']:>8.3f} "
                      f"{r['offline_wall_per_iteration_s']:>8.3f} {r['ratio_to_motion']:>7.3f} "
                      f"{r['ratio_to_offline']:>7.2f} {r['startup_s']:>7.2f} "
-                     f"{r['max_figure_rel_diff']:>8.1e}  {rss}")
+                     f"{r['max_figure_rel_diff']:>8.1e} "
+                     f"{r['load_average'][0]:>4.1f}-{r['load_average'][1]:<4.1f}  {rss}")
     lines += ["", "median ROS iteration breakdown, s:",
               f"{'scenario':<16} " + " ".join(f"{p[:-2]:>11}" for p in PARTS)]
     for r in records:
