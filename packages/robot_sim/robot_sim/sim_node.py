@@ -43,6 +43,8 @@ whose start has passed is ignored (not run twice).
 
 from __future__ import annotations
 
+import copy
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -183,7 +185,14 @@ class SimNode(Node):
         self._last_idle_wall = time.monotonic()
         self._last_run_wall = time.monotonic()
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
-        self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
+        # The writer keeps a whole run: a sample lost on the way (a full transport queue while
+        # the unpaced simulator publishes tens of thousands per second) is repaired from the
+        # writer's history after the next heartbeat, seconds later; with 20,000 kept, a 60 s run
+        # lost samples for good. Acknowledged samples of this volatile writer are not kept.
+        js_qos = copy.copy(JOINT_STATES_QOS)
+        js_qos.depth = max(JOINT_STATES_QOS.depth,
+                           math.ceil((self.max_duration + self.settle) / self.plant.dt) + 1)
+        self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, js_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
         create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
