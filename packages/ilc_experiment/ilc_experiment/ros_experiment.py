@@ -9,8 +9,9 @@ timeout or on Ctrl-C. A node that dies is started again with the same command li
 (``respawn``; without it the experiment stops, naming the node and why); the learner's and the
 simulator's error reports are faults the planner's retry repairs, listed in summary.json. Each
 node keeps its state in ``OUT/state/<node>.state``, so a respawned node goes on where it stopped.
-Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed once the
-first reference is out, so that it does not compete with the node processes' start-up.
+Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed on a thread
+once the first reference is out, so that it does not compete with the node processes' start-up
+(progress lines show the gap to T* once it is known).
 """
 
 from __future__ import annotations
@@ -159,13 +160,14 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             done: list[IterationRecord] | None = None) -> ExperimentSummary:
     """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics).
 
-    ``oracle`` may be a function: it is then computed once the first reference is out (or the
-    experiment ended before), not on the start-up path.
+    ``oracle`` may be a function: it is then computed on a thread once the first reference is
+    out (or after the experiment if none came), not on the start-up path.
     ``profile`` (optional) receives the runner's timing view and the processes' peak memory.
     ``done``: iterations of an earlier, resumed part (the nodes resume from ``state_dir``).
     """
     profile = profile if profile is not None else LoopProfile(time.monotonic())
     pending_oracle = oracle if callable(oracle) else None
+    oracle_thread: threading.Thread | None = None
     summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros",
                                 iterations=list(done or []),
                                 oracle=None if callable(oracle) else oracle)
@@ -241,12 +243,11 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                               name="recorder")
                 rec_thread.start()
 
-            def take_oracle() -> None:
-                """Compute the oracle (a function) and put it into the recordings' metadata."""
-                nonlocal pending_oracle
+            def take_oracle(compute: Callable[[], OracleRecord | None]) -> None:
+                """Compute the oracle and put it into the recordings' metadata (on a thread:
+                the monitor's view of the experiment must not wait for it)."""
                 t0 = time.monotonic()
-                summary.oracle = pending_oracle()
-                pending_oracle = None
+                summary.oracle = compute()
                 profile.oracle_s = time.monotonic() - t0
                 if recorder is not None and summary.oracle is not None:
                     recorder.update_metadata(recording_metadata(summary.scenario,
@@ -260,7 +261,12 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             while True:
                 session.spin_once()
                 if pending_oracle is not None and profile.references:
-                    take_oracle()  # the first reference is out: the nodes have started
+                    # The first reference is out (the nodes have started): the oracle runs
+                    # beside the experiment from now on.
+                    oracle_thread = threading.Thread(target=take_oracle, args=(pending_oracle,),
+                                                     daemon=True, name="oracle")
+                    oracle_thread.start()
+                    pending_oracle = None
                 col = monitor.collector
                 for rec in col.pop_completed():
                     summary.iterations.append(rec)
@@ -333,6 +339,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
             if bad:
                 echo(f"node exit codes: {codes}")
+            if oracle_thread is not None:  # into the metadata of the files still open
+                oracle_thread.join()
             if rec_thread is not None:
                 if not recorded:
                     time.sleep(0.3)  # let the recorder take the last messages
