@@ -1,13 +1,18 @@
-"""Faster DDS discovery between the ROS runner and the node processes it starts (Fast DDS only).
+"""Faster DDS discovery and repair between the ROS runner and its node processes (Fast DDS only).
 
-After its first announcements, a Fast DDS participant announces itself every 3 s (the default
-``leaseAnnouncement``), and a participant created later was often matched only at the earlier
-one's next announcement: 1-2 s of the start-up on this machine (the runner's participant exists
-seconds before the node processes have imported theirs). :func:`discovery_env` gives the runner
-and its children a default participant profile that announces every
-:data:`ANNOUNCEMENT_PERIOD_S` instead: a few small packets per second on the discovery
-locators, nothing else changes (topics, QoS, discovery range). A profiles file or an RMW the
-user chose is left alone.
+Two Fast DDS defaults of 3 s cost seconds here, and :func:`discovery_env` gives the runner and
+its children a default profile with shorter ones (a few small packets per second more on the
+loopback; topics, QoS and discovery range unchanged). A profiles file or an RMW the user chose
+is left alone.
+
+* Participant announcements (``leaseAnnouncement``, :data:`ANNOUNCEMENT_PERIOD_S`): after its
+  first announcements a participant announces itself every 3 s, and one created later was often
+  matched only at the earlier one's next announcement: 1-2.5 s of the start-up (the runner's
+  participant exists seconds before the node processes have imported theirs).
+* Reliable writers' heartbeats (``heartbeatPeriod``, :data:`HEARTBEAT_PERIOD_S`): a joint state
+  lost on the way (a full transport queue while the unpaced simulator publishes tens of
+  thousands per second on a loaded machine) is sent again once the reader learns of it from a
+  heartbeat; the learner, which needs every sample of a run, waited up to 3 s for it.
 """
 
 from __future__ import annotations
@@ -21,10 +26,15 @@ USER_SETTINGS = (PROFILES_ENV, "FASTDDS_DEFAULT_PROFILES_FILE")
 FAST_DDS_RMWS = ("", "rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
 #: Participant announcement period, s (Fast DDS default 3 s; the lease stays 20 s).
 ANNOUNCEMENT_PERIOD_S = 0.25
+#: Reliable writers' heartbeat period, s (Fast DDS default 3 s): how soon a reader learns of a
+#: sample it missed and asks for it again.
+HEARTBEAT_PERIOD_S = 0.1
 
 PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
 <!-- Written by ilc-experiment (ilc_experiment/dds_discovery.py): participants announce every
-     {ANNOUNCEMENT_PERIOD_S} s, so that processes started seconds apart match at once. -->
+     {ANNOUNCEMENT_PERIOD_S} s, so that processes started seconds apart match at once, and
+     reliable writers send heartbeats every {HEARTBEAT_PERIOD_S} s, so that a lost sample is
+     repaired at once. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="ilc_experiment_discovery" is_default_profile="true">
     <rtps>
@@ -38,6 +48,14 @@ PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="ilc_experiment_writers" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>{round(HEARTBEAT_PERIOD_S * 1e9)}</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
 """
 

@@ -177,8 +177,9 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     env.setdefault("ROS_LOG_DIR", str(out_dir / "logs" / "ros"))
     env["PYTHONUNBUFFERED"] = "1"
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
-    # Participants announce every 0.25 s (not 3 s): the node processes, created seconds after
-    # this process's participant, match it at once (ilc_experiment.dds_discovery).
+    # Participants announce every 0.25 s and reliable writers send heartbeats every 0.1 s (not
+    # 3 s): the node processes, created seconds after this process's participant, match it at
+    # once, and a joint state lost on the way is sent again at once (ilc_experiment.dds_discovery).
     own_profile = discovery_env(env, out_dir / "logs")
     if own_profile:  # for this process's participant too, created with the monitor node
         os.environ[PROFILES_ENV] = env[PROFILES_ENV]

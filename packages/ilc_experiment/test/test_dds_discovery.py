@@ -10,7 +10,12 @@ import textwrap
 import xml.etree.ElementTree as ET
 
 import pytest
-from ilc_experiment.dds_discovery import ANNOUNCEMENT_PERIOD_S, PROFILES_ENV, discovery_env
+from ilc_experiment.dds_discovery import (
+    ANNOUNCEMENT_PERIOD_S,
+    HEARTBEAT_PERIOD_S,
+    PROFILES_ENV,
+    discovery_env,
+)
 
 DOMAIN_ID = 79
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
@@ -27,6 +32,11 @@ def test_profile_written_and_named(tmp_path):
     lease = part.find("f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement", NS)
     period = int(lease.find("f:sec", NS).text) + int(lease.find("f:nanosec", NS).text) * 1e-9
     assert period == pytest.approx(ANNOUNCEMENT_PERIOD_S) and period < 3.0
+    writer = root.find("f:data_writer", NS)
+    assert writer.get("is_default_profile") == "true"
+    beat = writer.find("f:times/f:heartbeatPeriod", NS)
+    period = int(beat.find("f:sec", NS).text) + int(beat.find("f:nanosec", NS).text) * 1e-9
+    assert period == pytest.approx(HEARTBEAT_PERIOD_S) and period < 3.0
 
 
 @pytest.mark.parametrize("env", [
@@ -57,7 +67,7 @@ PEER = textwrap.dedent("""
         print("up", flush=True)
         time.sleep(30)
     else:
-        pub = node.create_publisher(Empty, "ilc_discovery_probe", 10)
+        pub = node.create_publisher(Empty, "ilc_discovery_probe", 10)  # the writer profile
         t0 = time.monotonic()
         while pub.get_subscription_count() < 1 and time.monotonic() - t0 < 20:
             time.sleep(0.005)
