@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                           args.realtime_factor, respawn=not args.no_respawn,
                           retry_timeout_s=args.retry_timeout)
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
-        # The oracle is computed while the node processes start up.
+        # The oracle is computed on a thread once the first reference is out.
         summary = run_ros(scenario, rule, out, opts, oracle_now, echo, done=done)
         if summary.iterations:
             runs = first_and_last_runs(out / "bags", [r.iteration for r in summary.iterations])
