@@ -6,8 +6,11 @@ of sim time, independent of the joint-state rate, plus the last sample of every 
 ``joint_states`` (position rad, velocity rad/s, effort = measured torque N m) while a reference
 runs, as a real joint_state_broadcaster would (``robot_sim.sensing``: ``sim.joint_states_rate_hz``,
 stamp jitter, drops, torque delay, scale error, bias, encoder resolution; all off by default:
-every controller sample, exact, stamped with its sim time). A run ended by the protective stop
-(``controller.max_following_error``) is reported at level ERROR on ``/diagnostics``.
+every controller sample, exact, stamped with its sim time). Both go out as CDR bytes written
+from a template with numpy (:mod:`ilc_ros_common.joint_state_cdr`), a tick's samples at once, and
+the joint-state writer keeps up to a whole run for readers that lag. A run ended by the
+protective stop (``controller.max_following_error``) is reported at level ERROR on
+``/diagnostics``.
 Subscribes ``joint_trajectory_controller/joint_trajectory``; every reference is validated (joint
 names and order, sizes, finite values, strictly increasing time_from_start, last point at rest,
 positions in the limits, start time not in the past); a rejected one is logged, reported on
