@@ -190,8 +190,8 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         # The writer keeps a whole run: a sample lost on the way (a full transport queue while
         # the unpaced simulator publishes tens of thousands per second) is repaired from the
-        # writer's history after the next heartbeat, seconds later; with 20,000 kept, a 60 s run
-        # lost samples for good. Acknowledged samples of this volatile writer are not kept.
+        # writer's history after the next heartbeat (up to 3 s by default); with 20,000 kept, a
+        # 60 s run lost samples for good.
         js_qos = copy.copy(JOINT_STATES_QOS)
         js_qos.depth = max(JOINT_STATES_QOS.depth,
                            math.ceil((self.max_duration + self.settle) / self.plant.dt) + 1)
