@@ -9,8 +9,9 @@ timeout or on Ctrl-C. A node that dies is started again with the same command li
 (``respawn``; without it the experiment stops, naming the node and why); the learner's and the
 simulator's error reports are faults the planner's retry repairs, listed in summary.json. Each
 node keeps its state in ``OUT/state/<node>.state``, so a respawned node goes on where it stopped.
-Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed while the
-node processes start up.
+Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed on a thread
+once the first reference is out, so that it does not compete with the node processes' start-up
+(progress lines show the gap to T* once it is known).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
+from ilc_experiment.dds_discovery import PROFILES_ENV, discovery_env
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.loop_profile import SIM, LoopProfile
 from ilc_experiment.process_group import ProcessGroup
@@ -127,13 +129,13 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
-                     until_s: float, timeout_s: float = 5.0) -> None:
+                     until_s: float, timeout_s: float = 5.0) -> bool:
     """Spin until the recorder holds run ``iteration``'s model correction and its joint states up
     to stamp ``until_s`` (s), at most ``timeout_s`` s, while the nodes still run: the runner sees
     the learner's report before the correction, and stopping the learner first lost it (the run
-    ended ``stopped``)."""
+    ended ``stopped``). True once it holds them."""
     until_ns = round(until_s * 1e9) if math.isfinite(until_s) else 0
-    session.spin_until(lambda: recorder.run_recorded(iteration, until_ns), timeout_s)
+    return session.spin_until(lambda: recorder.run_recorded(iteration, until_ns), timeout_s)
 
 
 def _spin(executor: SingleThreadedExecutor) -> None:
@@ -158,19 +160,29 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             done: list[IterationRecord] | None = None) -> ExperimentSummary:
     """Run the experiment with ROS nodes; returns the summary (figures from /diagnostics).
 
-    ``oracle`` may be a function: it is then computed while the node processes start up.
+    ``oracle`` may be a function: it is then computed on a thread once the first reference is
+    out (or after the experiment if none came), not on the start-up path.
     ``profile`` (optional) receives the runner's timing view and the processes' peak memory.
     ``done``: iterations of an earlier, resumed part (the nodes resume from ``state_dir``).
     """
     profile = profile if profile is not None else LoopProfile(time.monotonic())
+    pending_oracle = oracle if callable(oracle) else None
+    oracle_thread: threading.Thread | None = None
     summary = ExperimentSummary(scenario=dict(scenario.params), mode="ros",
-                                iterations=list(done or []))
+                                iterations=list(done or []),
+                                oracle=None if callable(oracle) else oracle)
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(options.domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_LOG_DIR", str(out_dir / "logs" / "ros"))
     env["PYTHONUNBUFFERED"] = "1"
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
+    # Participants announce every 0.25 s and reliable writers send heartbeats every 0.1 s (not
+    # 3 s): the node processes, created seconds after this process's participant, match it at
+    # once, and a joint state lost on the way is sent again at once (ilc_experiment.dds_discovery).
+    own_profile = discovery_env(env, out_dir / "logs")
+    if own_profile:  # for this process's participant too, created with the monitor node
+        os.environ[PROFILES_ENV] = env[PROFILES_ENV]
     group = ProcessGroup(env, out_dir / "logs")
     # One init/signal/shutdown path with the node processes (ilc_ros_common.node_main): a
     # signal sets session.signal and the loop below sees it. The recorder spins on its own
@@ -178,8 +190,11 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # the experiment), so it is stopped and destroyed here, before the session closes.
     with RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
         monitor = session.add(Monitor(profile, context=session.context))
+        if own_profile:  # read when the participant was created: the environment is restored
+            os.environ.pop(PROFILES_ENV, None)
         recorder = None
         rec_executor = rec_thread = None
+        recorded = False  # the last run is in the recorder: it stops before the nodes
         try:
             # Nothing is published before its consumers are matched (DDS discovery between two
             # processes can take seconds): the simulator's clock starts once the learner (and
@@ -204,14 +219,20 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 delay = max(float(scenario.params.get("planner.start_delay", 0.0)),
                             UNPACED_START_DELAY_S)
                 extra["topt_planner"] += ["-p", f"planner.start_delay:={delay}"]
+            # A fresh experiment has no correction held anywhere (nothing learned, no state
+            # files): the planner's first start skips its wait for one (planner.recovery_wait,
+            # 1 s of the start-up); a respawned planner waits as configured.
+            fresh = not done and not (states.is_dir() and any(states.iterdir()))
+            first_only = {"topt_planner": ["-p", "planner.recovery_wait:=0.0"]} if fresh else {}
             for name, module, sim_time in NODES:
-                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])))
+                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])),
+                            first_only.get(name, ()))
                 echo(f"started {name} (pid {group.children[-1].proc.pid})")
             if options.record:
                 from ilc_experiment.bag_report import recording_metadata
 
-                # The recorder starts before the oracle, so that discovery runs meanwhile; the
-                # oracle goes into its metadata afterwards (the record is written when a file
+                # The recorder starts at once, so that discovery runs meanwhile; the oracle goes
+                # into its metadata afterwards (the record is written when a file
                 # is finished).
                 recorder = RunRecorder(out_dir / "bags", scenario=scenario.name,
                                        revision=revision(),
@@ -222,21 +243,35 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 rec_thread = threading.Thread(target=_spin, args=(rec_executor,), daemon=True,
                                               name="recorder")
                 rec_thread.start()
-            if callable(oracle):  # while the node processes import and discover each other
+
+            def take_oracle(compute: Callable[[], OracleRecord | None]) -> None:
+                """Compute the oracle and put it into the recordings' metadata (on a thread:
+                the monitor's view of the experiment must not wait for it)."""
                 t0 = time.monotonic()
-                oracle = oracle()
+                summary.oracle = compute()
                 profile.oracle_s = time.monotonic() - t0
-            summary.oracle = oracle
-            if recorder is not None and oracle is not None:
-                recorder.update_metadata(recording_metadata(summary.scenario, oracle, rule))
+                if recorder is not None and summary.oracle is not None:
+                    recorder.update_metadata(recording_metadata(summary.scenario,
+                                                                summary.oracle, rule))
+
+            if recorder is not None and summary.oracle is not None:
+                recorder.update_metadata(recording_metadata(summary.scenario, summary.oracle,
+                                                            rule))
             last_progress = time.monotonic()
             lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
             while True:
                 session.spin_once()
+                if pending_oracle is not None and profile.references:
+                    # The first reference is out (the nodes have started): the oracle runs
+                    # beside the experiment from now on.
+                    oracle_thread = threading.Thread(target=take_oracle, args=(pending_oracle,),
+                                                     daemon=True, name="oracle")
+                    oracle_thread.start()
+                    pending_oracle = None
                 col = monitor.collector
                 for rec in col.pop_completed():
                     summary.iterations.append(rec)
-                    echo(progress_line(rec, oracle))
+                    echo(progress_line(rec, summary.oracle))
                     last_progress = time.monotonic()
                 summary.iterations.sort(key=lambda r: r.iteration)  # a lost report's, late
                 for line in col.lost[lost_seen:]:
@@ -262,8 +297,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     if recorder is not None and summary.iterations:
                         last = summary.iterations[-1].iteration
                         sim_report = profile.reports.get((SIM, last), (0.0, {}))[1]
-                        finish_recording(session, recorder, last,
-                                         float(sim_report.get(END_TIME_KEY, "nan")))
+                        recorded = finish_recording(session, recorder, last,
+                                                    float(sim_report.get(END_TIME_KEY, "nan")))
                     break
                 dead = group.dead()
                 if dead and options.respawn and all(
@@ -296,16 +331,26 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     break
         finally:
             profile.peak_rss_mb.update(group.peak_rss_mb())
+            if recorded:
+                # The last run is recorded whole: stop taking messages before the nodes stop, so
+                # that their idle samples after it are not recorded (and the stop does not wait).
+                rec_executor.shutdown()
+                rec_thread.join(timeout=5)
             codes = group.stop()
             bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
             if bad:
                 echo(f"node exit codes: {codes}")
+            if oracle_thread is not None:  # into the metadata of the files still open
+                oracle_thread.join()
             if rec_thread is not None:
-                time.sleep(0.3)  # let the recorder take the last messages, then close its files
-                rec_executor.shutdown()
-                rec_thread.join(timeout=5)
+                if not recorded:
+                    time.sleep(0.3)  # let the recorder take the last messages
+                    rec_executor.shutdown()
+                    rec_thread.join(timeout=5)
                 recorder.stop()
                 recorder.destroy_node()
             profile.peak_rss_mb["runner"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
                                              / 1024)
+    if pending_oracle is not None:  # no reference came
+        summary.oracle = pending_oracle()
     return summary
