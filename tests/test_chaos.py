@@ -38,13 +38,9 @@ PID_LINE = re.compile(r"(?:started|respawned) (\w+) \(pid (\d+)\)")
 ITER_LINE = re.compile(r"^iter +(\d+) ")
 #: Relative tolerance on the last iteration's figures (undisturbed ROS vs offline: ~1e-12).
 RTOL = 1e-6
-#: ... and on its identified parameters. A simulator killed in a run's post-roll cuts it short
-#: (the post-roll ends at the gap before the restarted simulator's first sample, docs/faults.md),
-#: so that run's filter edge differs (alpha by ~1e-7 relative); the identification keeps every
-#: run at full weight and its less determined figures (a COM component near 0, the split of
-#: Coulomb and viscous friction) amplify that to ~1e-5 (measured: 1.6e-5 at the run, 1e-5 at the
-#: end; the payload mass 4e-7).
-ID_RTOL = 1e-4
+#: The identified parameters too: a simulator killed in a run's post-roll cuts it short, and the
+#: learner refuses that run (``ilc_learner.run_assembly``), so it is repeated whole instead of
+#: learned from a shorter post-roll (which moved the identification by 1e-5 relative for good).
 
 
 def chaos_scenario(tmp: Path) -> Path:
@@ -180,9 +176,8 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
                 "max_torque_ratio", "saturated_fraction", "dtau_norm", "alpha_norm"):
         assert last[key] == pytest.approx(getattr(undisturbed, key), rel=RTOL, abs=1e-12), (
             key, last[key], getattr(undisturbed, key), text)
-    # The identification within ID_RTOL: see there.
     assert undisturbed.identified and last["identified"] == pytest.approx(
-        undisturbed.identified, rel=ID_RTOL, abs=1e-9), (last["identified"], text)
+        undisturbed.identified, rel=RTOL, abs=1e-9), (last["identified"], text)
     # Every completed run recorded exactly once.
     runs = complete_runs(out / "bags")
     missing = sorted(set(range(ITERATIONS)) - set(runs))

@@ -5,8 +5,8 @@ Works from what a real robot publishes: the reference on
 ``joint_states`` (effort = applied torque). A run is the joint states stamped from the start
 time to the end of the reference, plus up to ``learner.post_roll`` s of the controller holding the
 last point (the zero-phase filter needs them to learn the end of the path; the offline mode uses
-the whole settle time; the post-roll ends at the first gap after the reference end). Joint states
-are kept in a rolling buffer, so a reference that arrives after its first samples still finds them
+the whole settle time; a post-roll cut short by a gap with samples after it is refused, see
+:mod:`ilc_learner.run_assembly`). Joint states are kept in a rolling buffer, so a reference that arrives after its first samples still finds them
 (e.g. when replaying a bag). A run with a gap, missing samples, wrong joints or non-finite values,
 or one that does not reach the reference end within ``learner.run_timeout`` (wall s after its
 expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned

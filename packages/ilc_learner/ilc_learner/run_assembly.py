@@ -4,10 +4,14 @@ A sample is ``(stamp, position, velocity, effort)``: stamp in s (the publisher's
 time in the simulator), joint arrays rad, rad/s, N m in the model's joint order. The run of a
 reference that starts at ``start`` (its ``header.stamp``) and lasts ``duration`` is every sample
 stamped in ``[start, start + duration]``, plus up to ``post_roll`` s after the end that the
-zero-phase filter uses at the path end; the post-roll stops at its first gap, a step longer than
-1.5 median steps and ``max_gap`` (a gap inside the run proper is left in, so that the learner
-refuses the run and says where). The median step is the joint_states period, which may be
-longer than the controller period.
+zero-phase filter uses at the path end. A gap is a step longer than 1.5 median steps and
+``max_gap``; the median step is the joint_states period, which may be longer than the controller
+period. The selection stops at the first gap after ``start + duration + post_roll`` (where a
+simulator's hold ends and its idle ticks begin). A gap inside the run proper is left in, so that
+the learner refuses the run and says where; a gap inside the post-roll with samples after it
+(samples lost, or a restarted publisher) refuses the run here: learned from a post-roll cut
+short, its end would differ from the same run's with the whole post-roll. Samples that simply
+stop inside the post-roll (the stream ended) are taken as they are.
 """
 
 from __future__ import annotations
@@ -26,17 +30,36 @@ def select_run_samples(samples: Iterable[JointSample], start: float, duration: f
                        post_roll: float, dt: float, max_gap: float = 0.0) -> list[JointSample]:
     """The samples of the run (see module docstring), in stamp order; ``dt`` the controller
     period, s; ``max_gap`` the longest gap bridged, s."""
+    samples = samples if isinstance(samples, Sequence) else list(samples)
     lo, hi = start - 0.5 * dt, start + duration + post_roll + 0.5 * dt
     rows = sorted((r for r in samples if lo <= r[0] <= hi), key=lambda r: r[0])
     if len(rows) < 2:
         return rows
     period = float(np.median(np.diff([r[0] for r in rows])))
-    end = start + duration + 0.5 * max(dt, period)
-    limit = max(1.5 * max(dt, period), max_gap)
+    step = max(dt, period)
+    end = start + duration + 0.5 * step
+    post_end = start + duration + post_roll - 0.5 * step
+    limit = max(1.5 * step, max_gap)
     for i in range(1, len(rows)):
         if rows[i][0] > end and rows[i][0] - rows[i - 1][0] > limit:
+            _check_post_roll(rows[i - 1][0], rows[i][0], post_end, start + duration, post_roll)
             return rows[:i]
+    last = rows[-1][0]
+    if last > end and last < post_end:  # the window ends early: did the stream go on?
+        after = min((r[0] for r in samples if r[0] > last), default=None)
+        if after is not None and after - last > limit:
+            _check_post_roll(last, after, post_end, start + duration, post_roll)
     return rows
+
+
+def _check_post_roll(before: float, after: float, post_end: float, end: float,
+                     post_roll: float) -> None:
+    """Raise :class:`RunRejected` if the gap from ``before`` to ``after`` (s) cuts the
+    post-roll, which lasts to ``post_end``, short."""
+    if before < post_end:
+        raise RunRejected(f"post-roll cut short: no joint_states from {before:.4f} s to "
+                          f"{after:.4f} s, within the {post_roll:g} s after the reference end at "
+                          f"{end:.4f} s (learner.post_roll)")
 
 
 def assemble_run(rows: Sequence[JointSample], joint_names: tuple[str, ...], start: float,

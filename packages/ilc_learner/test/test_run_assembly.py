@@ -21,16 +21,28 @@ def _samples(t0: float, t1: float, skip: tuple[float, float] | None = None):
     return out
 
 
-def test_selects_the_run_and_a_post_roll_cut_at_its_first_gap():
-    # stream 9.0 .. 11.5 s; run starts at 10 s, lasts 1 s; post-roll 0.2 s with a gap at 11.1 s
-    rows = _samples(9.0, 11.5, skip=(11.1, 11.15))
+def test_selects_the_run_and_its_post_roll_up_to_the_first_gap_after_it():
+    # stream 9.0 .. 11.5 s; run starts at 10 s, lasts 1 s; post-roll 0.2 s, a gap at 11.3 s
+    rows = _samples(9.0, 11.5, skip=(11.3, 11.35))
     sel = select_run_samples(reversed(rows), 10.0, 1.0, 0.2, DT)  # any input order
     t = np.array([r[0] for r in sel])
     assert t[0] == pytest.approx(10.0) and np.all(np.diff(t) > 0)
-    assert t[-1] == pytest.approx(11.099, abs=1e-9)  # post-roll stops before the gap
+    assert t[-1] == pytest.approx(11.2, abs=1e-9)  # the post-roll, not the samples after it
     run = assemble_run(sel, NAMES, 10.0, 1.0)
     assert run.t[0] == pytest.approx(0.0, abs=1e-12)
     np.testing.assert_allclose(run.q_m[:, 0], t)  # positions kept in stamp order
+
+
+def test_a_post_roll_cut_short_by_a_gap_is_refused_and_one_that_just_ends_is_taken():
+    # samples lost (or a restarted simulator) 0.1 s into the 0.2 s post-roll, samples after it
+    rows = _samples(9.0, 11.5, skip=(11.1, 11.25))
+    with pytest.raises(RunRejected, match=r"post-roll cut short: no joint_states from 11.0990 s "
+                                          r"to 11.2510 s, within the 0.2 s after the reference "
+                                          r"end at 11.0000 s"):
+        select_run_samples(rows, 10.0, 1.0, 0.2, DT)
+    # the stream ends 0.1 s into the post-roll (a bag that ends there): taken as it is
+    sel = select_run_samples(_samples(9.0, 11.1), 10.0, 1.0, 0.2, DT)
+    assert sel[-1][0] == pytest.approx(11.1)
 
 
 def test_a_gap_inside_the_run_is_kept_for_the_learner_to_refuse():
