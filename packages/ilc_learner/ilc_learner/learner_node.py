@@ -2,21 +2,21 @@
 
 Works from what a real robot publishes: the reference on
 ``joint_trajectory_controller/joint_trajectory`` (its ``header.stamp`` is the start time) and
-``joint_states`` (effort = applied torque). A run is the joint states stamped from the start
-time to the end of the reference, plus up to ``learner.post_roll`` s of the controller holding the
-last point (the zero-phase filter needs them to learn the end of the path; the offline mode uses
-the whole settle time; a post-roll cut short by a gap with samples after it is refused, see
-:mod:`ilc_learner.run_assembly`). Joint states are kept in a rolling buffer, so a reference that arrives after its first samples still finds them
-(e.g. when replaying a bag). A run with a gap, missing samples, wrong joints or non-finite values,
-or one that does not reach the reference end within ``learner.run_timeout`` (wall s after its
-expected end), is refused: logged, reported on ``/diagnostics``, nothing learned. A learned
-correction is published on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, see
-``ilc_ros_common.conversions``) tied to its run by ``layout.data_offset`` = iteration; its report
-carries ``wall_learn_s``, the wall time of assembling the run and learning from it, s. In
-``learner.mode: hybrid`` the identified parameters are published first on
-``ilc/identified_parameters`` (same ``data_offset``), and the diagnostics carry them (``id.*``).
-Joint states are taken in batches per executor wake-up (:mod:`ilc_ros_common.subscriptions`), so
-the learner keeps up with an unpaced simulator.
+``joint_states`` (effort = applied torque). A run is the joint states stamped from the start time
+to the end of the reference, plus up to ``learner.post_roll`` s of the controller holding the last
+point (the zero-phase filter needs them to learn the end of the path; the offline mode uses the
+whole settle time; a post-roll cut short by a gap with samples after it is refused, see
+:mod:`ilc_learner.run_assembly`). Joint states are kept in a rolling buffer, so a reference that
+arrives after its first samples still finds them (e.g. when replaying a bag). A run with a gap,
+missing samples, wrong joints or non-finite values, or one that does not reach the reference end
+within ``learner.run_timeout`` (wall s after its expected end), is refused: logged, reported on
+``/diagnostics``, nothing learned. A learned correction is published on ``ilc/model_correction``
+(``std_msgs/Float64MultiArray``, see ``ilc_ros_common.conversions``) tied to its run by
+``layout.data_offset`` = iteration; its report carries ``wall_learn_s``, the wall time of
+assembling the run and learning from it, s. In ``learner.mode: hybrid`` the identified parameters
+are published first on ``ilc/identified_parameters`` (same ``data_offset``), and the diagnostics
+carry them (``id.*``). Joint states are taken in batches per executor wake-up
+(:mod:`ilc_ros_common.subscriptions`), so the learner keeps up with an unpaced simulator.
 
 Run identity and state (docs/faults.md): a reference's iteration is its ``header.frame_id`` tag,
 else one more than the newest correction seen (:mod:`ilc_ros_common.run_identity`); references are
