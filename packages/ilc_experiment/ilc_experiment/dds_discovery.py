@@ -13,6 +13,14 @@ is left alone.
   lost on the way (a full transport queue while the unpaced simulator publishes tens of
   thousands per second on a loaded machine) is sent again once the reader learns of it from a
   heartbeat; the learner, which needs every sample of a run, waited up to 3 s for it.
+
+With it, Fast DDS stays off shared memory (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``, :data:`TRANSPORT`,
+unless the user set that): a node killed with SIGKILL leaves its shared-memory port behind, and a
+restarted node that took the same port number could stay deaf for good to writers that had the old
+one open. Seen in the chaos test: a respawned learner got no joint state for 100 s while a fresh
+subscriber got them (and, before, a respawned planner's start gate stayed shut for 120 s, probably
+for the same reason). The nodes' messages are small (a joint state is about 200 bytes); UDP on the
+loopback carries them.
 """
 
 from __future__ import annotations
@@ -24,6 +32,9 @@ from pathlib import Path
 PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 USER_SETTINGS = (PROFILES_ENV, "FASTDDS_DEFAULT_PROFILES_FILE")
 FAST_DDS_RMWS = ("", "rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
+#: Fast DDS's built-in transports for the runner and its children (its default adds shared memory).
+TRANSPORT_ENV = "FASTDDS_BUILTIN_TRANSPORTS"
+TRANSPORT = "UDPv4"
 #: Participant announcement period, s (Fast DDS default 3 s; the lease stays 20 s).
 ANNOUNCEMENT_PERIOD_S = 0.25
 #: Reliable writers' heartbeat period, s (Fast DDS default 3 s): how soon a reader learns of a
@@ -62,10 +73,12 @@ PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
 
 def discovery_env(env: MutableMapping[str, str], directory: Path) -> bool:
     """Point ``env`` at the profile (written into ``directory`` as ``fastdds_discovery.xml``)
-    unless it names a profiles file already or another RMW than Fast DDS; True if it did."""
+    unless it names a profiles file already or another RMW than Fast DDS; True if it did. Then
+    also :data:`TRANSPORT_ENV` = :data:`TRANSPORT`, unless ``env`` sets it."""
     if any(env.get(k) for k in USER_SETTINGS) or \
             env.get("RMW_IMPLEMENTATION", "") not in FAST_DDS_RMWS:
         return False
+    env.setdefault(TRANSPORT_ENV, TRANSPORT)
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / "fastdds_discovery.xml"
     path.write_text(PROFILE_XML)

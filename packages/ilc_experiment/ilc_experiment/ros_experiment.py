@@ -44,7 +44,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
-from ilc_experiment.dds_discovery import PROFILES_ENV, discovery_env
+from ilc_experiment.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.loop_profile import SIM, LoopProfile
 from ilc_experiment.process_group import ProcessGroup
@@ -183,6 +183,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     own_profile = discovery_env(env, out_dir / "logs")
     if own_profile:  # for this process's participant too, created with the monitor node
         os.environ[PROFILES_ENV] = env[PROFILES_ENV]
+    if TRANSPORT_ENV in env:  # the same transports as the nodes (kept: read at creation only)
+        os.environ.setdefault(TRANSPORT_ENV, env[TRANSPORT_ENV])
     group = ProcessGroup(env, out_dir / "logs")
     # One init/signal/shutdown path with the node processes (ilc_ros_common.node_main): a
     # signal sets session.signal and the loop below sees it. The recorder spins on its own

@@ -14,6 +14,7 @@ from ilc_experiment.dds_discovery import (
     ANNOUNCEMENT_PERIOD_S,
     HEARTBEAT_PERIOD_S,
     PROFILES_ENV,
+    TRANSPORT_ENV,
     discovery_env,
 )
 
@@ -26,6 +27,9 @@ def test_profile_written_and_named(tmp_path):
     assert discovery_env(env, tmp_path / "logs")
     path = tmp_path / "logs" / "fastdds_discovery.xml"
     assert env[PROFILES_ENV] == str(path)
+    assert env[TRANSPORT_ENV] == "UDPv4"  # no shared memory (its ports outlive a SIGKILL)
+    mine = {TRANSPORT_ENV: "SHM"}
+    assert discovery_env(mine, tmp_path / "other") and mine[TRANSPORT_ENV] == "SHM"
     root = ET.parse(path).getroot()
     part = root.find("f:participant", NS)
     assert part.get("is_default_profile") == "true"

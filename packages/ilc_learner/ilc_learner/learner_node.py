@@ -344,10 +344,10 @@ class LearnerNode(Node):
             return
         self.pending = None
         w0 = time.perf_counter()
-        rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll, self.dt,
-                                  self.learner.max_gap)
         previous = self.previous_for(p.iteration)
         try:
+            rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll,
+                                      self.dt, self.learner.max_gap)
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
             result = self.learner.learn(run, p.ref, previous, p.iteration)
         except (RunRejected, CorrectionError, ValueError) as e:
