@@ -42,21 +42,23 @@ def select_run_samples(samples: Iterable[JointSample], start: float, duration: f
     limit = max(1.5 * step, max_gap)
     for i in range(1, len(rows)):
         if rows[i][0] > end and rows[i][0] - rows[i - 1][0] > limit:
-            _check_post_roll(rows[i - 1][0], rows[i][0], post_end, start + duration, post_roll)
+            _check_post_roll(rows[i - 1][0], rows[i][0], post_end - limit, start + duration,
+                             post_roll)
             return rows[:i]
     last = rows[-1][0]
-    if last > end and last < post_end:  # the window ends early: did the stream go on?
+    if end < last < post_end - limit:  # the window ends early: did the stream go on?
         after = min((r[0] for r in samples if r[0] > last), default=None)
         if after is not None and after - last > limit:
-            _check_post_roll(last, after, post_end, start + duration, post_roll)
+            _check_post_roll(last, after, post_end - limit, start + duration, post_roll)
     return rows
 
 
-def _check_post_roll(before: float, after: float, post_end: float, end: float,
+def _check_post_roll(before: float, after: float, cut_before: float, end: float,
                      post_roll: float) -> None:
-    """Raise :class:`RunRejected` if the gap from ``before`` to ``after`` (s) cuts the
-    post-roll, which lasts to ``post_end``, short."""
-    if before < post_end:
+    """Raise :class:`RunRejected` if the gap from ``before`` to ``after`` (s) starts before
+    ``cut_before``: the post-roll's end less one gap, so that a post-roll whose last sample falls
+    a sample short of it (the reference end between two samples) still counts as whole."""
+    if before < cut_before:
         raise RunRejected(f"post-roll cut short: no joint_states from {before:.4f} s to "
                           f"{after:.4f} s, within the {post_roll:g} s after the reference end at "
                           f"{end:.4f} s (learner.post_roll)")

@@ -40,6 +40,10 @@ def test_a_post_roll_cut_short_by_a_gap_is_refused_and_one_that_just_ends_is_tak
                                           r"to 11.2510 s, within the 0.2 s after the reference "
                                           r"end at 11.0000 s"):
         select_run_samples(rows, 10.0, 1.0, 0.2, DT)
+    # a hold that ends one sample before the post-roll's end (the reference end between two
+    # samples), then idle ticks: the post-roll is whole
+    rows = _samples(9.0, 11.199) + [(11.219 + 0.02 * k, [0, 0], [0, 0], [0, 0]) for k in range(5)]
+    assert select_run_samples(rows, 10.0, 1.0 + 0.0003, 0.2, DT)[-1][0] == pytest.approx(11.199)
     # the stream ends 0.1 s into the post-roll (a bag that ends there): taken as it is
     sel = select_run_samples(_samples(9.0, 11.1), 10.0, 1.0, 0.2, DT)
     assert sel[-1][0] == pytest.approx(11.1)
