@@ -18,6 +18,9 @@ Rules (several runs can be open at once):
   after the correction without a message of its own, or at :meth:`RunRouter.stop`. A recorder
   may lag behind the learner on the 1 kHz joint states, so samples the learner used can arrive
   after its correction.
+* A correction supersedes every older run still waiting for one, an earlier try of its own
+  iteration (a retry's reference tagged with the same iteration) included: one run per
+  iteration is complete.
 * The next reference can arrive before the correction (the planner sends reference i+1 on
   receipt of correction i, and it can overtake it). The older run then stays open while the new
   one records, until its correction arrives, a correction of a later iteration arrives (they
@@ -276,8 +279,11 @@ class RunRouter(Generic[P]):
                 self._emit(Note("warning", f"model correction for iteration {k} during run "
                                            f"{target.iteration}, which stays open"))
         else:
-            for older in [r for r in self._runs
-                          if r.iteration < run.iteration and not r.corrected]:
+            # Earlier runs waiting for a correction are superseded, an earlier try of this same
+            # iteration included (the correction is the newest try's): one complete run per
+            # iteration, even when a restarted learner publishes its held correction again.
+            for older in [r for r in self._runs[:self._runs.index(run)]
+                          if r.iteration <= run.iteration and not r.corrected]:
                 self._finish(older, EndReason.SUPERSEDED)
             self._emit(Write(run.iteration, payload, file=run.file))
             run.corrected = True

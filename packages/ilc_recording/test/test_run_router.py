@@ -225,3 +225,28 @@ def test_a_lagging_recorder_keeps_waiting_for_a_correction_behind_the_next_refer
     f.send(JS, 16 * S + GRACE * S + 1, "js2")
     f.wait(GRACE + 0.01)
     assert f.finished["run_001"][:2] == (EndReason.SUPERSEDED, False)
+
+
+def test_a_retry_takes_the_correction_and_a_repeated_correction_completes_nothing_more():
+    # run 3, then the planner's retry of it (same tag): the correction belongs to the newest try
+    router: RunRouter[str] = RunRouter(grace_s=GRACE, first_iteration=3)
+    finished: dict[int, tuple[int, EndReason, bool]] = {}  # file -> (iteration, reason, complete)
+
+    def run(actions):
+        for a in actions:
+            if isinstance(a, Finish):
+                finished[a.file] = (a.iteration, a.reason, a.complete)
+
+    run(router.route(REF, 10 * S, "ref3", 0.0, tag=3))
+    run(router.route(JS, 10 * S, "js3", 0.1))
+    run(router.route(REF, 20 * S, "ref3-retry", 1.0, tag=3))
+    run(router.route(JS, 20 * S, "js3-retry", 1.1))
+    run(router.route(CORR, 3, "corr3", 1.5))
+    assert finished == {1: (3, EndReason.SUPERSEDED, False)}  # the first try, at once
+    run(router.route(REF, 25 * S, "ref4", 1.6, tag=4))
+    run(router.route(JS, 25 * S, "js4", 1.7))
+    assert finished[2] == (3, EndReason.CORRECTION, True)
+    # a restarted learner publishes its held correction 3 again: it completes no other run
+    run(router.route(CORR, 3, "corr3-again", 1.8))
+    run(router.stop())
+    assert [f for f, (k, _, complete) in finished.items() if k == 3 and complete] == [2]
