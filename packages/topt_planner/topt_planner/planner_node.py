@@ -152,8 +152,8 @@ class PlannerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._sub_corr = self.create_subscription(Float64MultiArray, CORRECTION_TOPIC,
                                                   self._on_correction, CORRECTION_QOS)
-        self.create_subscription(Float64MultiArray, IDENTIFIED_TOPIC, self._on_identified,
-                                 IDENTIFIED_QOS)
+        self._sub_ident = self.create_subscription(Float64MultiArray, IDENTIFIED_TOPIC,
+                                                   self._on_identified, IDENTIFIED_QOS)
         self.iteration = 0
         self.started = False  # True once the first reference went out
         self._lock = threading.Lock()
@@ -201,14 +201,19 @@ class PlannerNode(Node):
 
     def _publish_initial(self) -> None:
         """Publish the first reference once the clock runs, the configured subscribers are
-        matched (with ``planner.wait_for_nodes``, a model-correction publisher too) and a held
-        correction had ``planner.recovery_wait`` s to arrive."""
+        matched (with ``planner.wait_for_nodes``, a model-correction publisher too; hybrid: an
+        identification publisher) and a held correction had ``planner.recovery_wait`` s to
+        arrive."""
         missing = self.missing_subscribers()
         waiting = f"subscribers {', '.join(missing)}" if missing else ""
-        if not waiting and self.wait_for_nodes and self._sub_corr.get_publisher_count() == 0:
-            # A restarted planner resumes from the learner's held correction, which can only
-            # arrive once the learner's publisher is matched: recovery_wait counts from then.
-            waiting = f"a publisher of {self._sub_corr.topic_name}"
+        if not waiting and self.wait_for_nodes:
+            # A restarted planner resumes from the learner's held correction (hybrid: and its
+            # identification), which can only arrive once the learner's publishers are matched:
+            # recovery_wait counts from then.
+            subs = [self._sub_corr] + ([self._sub_ident] if self.hybrid else [])
+            unmatched = [sub.topic_name for sub in subs if sub.get_publisher_count() == 0]
+            if unmatched:
+                waiting = f"a publisher of {' and '.join(unmatched)}"
         if not waiting and self.get_parameter("use_sim_time").value and self._now_s() <= 0.0:
             waiting = "/clock"
         if waiting:
