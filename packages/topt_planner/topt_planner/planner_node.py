@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -257,14 +258,23 @@ class PlannerNode(Node):
                                              {ITERATION_KEY: iteration, RETRY_KEY: self.retries}))
         self._publish(result, iteration, retry=True)
 
-    def _on_correction(self, msg: Float64MultiArray) -> None:
+    def _decode(self, msg: Float64MultiArray, convert: Callable, error: type[ValueError],
+                what: str) -> Any:
+        """``convert(msg)`` if it decodes and is for the robot's joints; else None, reported as
+        a rejected ``what``."""
         try:
-            corr = msg_to_correction(msg)
-            if tuple(corr.joint_names) != self.robot.joint_names:
-                raise CorrectionError(f"joints {list(corr.joint_names)} do not match the robot's "
-                                      f"{list(self.robot.joint_names)}")
-        except CorrectionError as e:
-            self._error(f"rejected model correction: {e}", self.iteration)
+            value = convert(msg)
+            if tuple(value.joint_names) != self.robot.joint_names:
+                raise error(f"joints {list(value.joint_names)} do not match the robot's "
+                            f"{list(self.robot.joint_names)}")
+        except error as e:
+            self._error(f"rejected {what}: {e}", self.iteration)
+            return None
+        return value
+
+    def _on_correction(self, msg: Float64MultiArray) -> None:
+        corr = self._decode(msg, msg_to_correction, CorrectionError, "model correction")
+        if corr is None:
             return
         if not self.started and corr.iteration >= self.iteration:
             # Before the first reference: a correction held on the topic (or in the state file)
@@ -302,13 +312,8 @@ class PlannerNode(Node):
         self._replan(corr, msg)
 
     def _on_identified(self, msg: Float64MultiArray) -> None:
-        try:
-            ident = msg_to_parametric(msg)
-            if tuple(ident.joint_names) != self.robot.joint_names:
-                raise ParametricError(f"joints {list(ident.joint_names)} do not match the "
-                                      f"robot's {list(self.robot.joint_names)}")
-        except ParametricError as e:
-            self._error(f"rejected identified parameters: {e}", self.iteration)
+        ident = self._decode(msg, msg_to_parametric, ParametricError, "identified parameters")
+        if ident is None:
             return
         if not self.hybrid:
             self.get_logger().warn("ignoring identified parameters: learner.mode is not hybrid")
