@@ -38,14 +38,7 @@ def test_paper_objective_over_ros_learns_like_offline(make_ros, planar2_file, of
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on() + PAPER))
     h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     assert learner.learner.objective == "paper"
-    records = []
-
-    def collected() -> bool:
-        assert not monitor.collector.errors, f"error reports: {monitor.collector.errors}"
-        records.extend(monitor.collector.pop_completed())
-        return len(records) >= ITERATIONS
-
-    h.wait_for(collected, 120.0, f"{ITERATIONS} iterations on /diagnostics")
+    records = h.wait_for_records(monitor.collector, ITERATIONS, 120.0)
     h.assert_alive()
     off = offline_paper.summary.iterations
     for r, o in zip(records[:ITERATIONS], off):

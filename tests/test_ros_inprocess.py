@@ -62,14 +62,7 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
              Parameter("experiment.safe_start", Parameter.Type.BOOL, safe_start)]
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=overrides + limit))
 
-    records = []
-
-    def collected() -> bool:
-        assert not monitor.collector.errors, f"error reports: {monitor.collector.errors}"
-        records.extend(monitor.collector.pop_completed())
-        return len(records) >= ITERATIONS
-
-    h.wait_for(collected, 120.0, f"{ITERATIONS} iterations on /diagnostics")
+    records = h.wait_for_records(monitor.collector, ITERATIONS, 120.0)
     h.assert_alive()
     assert [r.iteration for r in records[:ITERATIONS]] == list(range(ITERATIONS))
     # The planner re-plans on the last correction just after the learner's report: wait for it.

@@ -43,14 +43,7 @@ def test_rate_limited_loop_over_dds_matches_offline(make_ros, smooth_file):
     h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     assert planner.planner.planner.rate_limit.tolist() == [LIMIT, LIMIT]
-    records = []
-
-    def collected() -> bool:
-        assert not monitor.collector.errors, f"error reports: {monitor.collector.errors}"
-        records.extend(monitor.collector.pop_completed())
-        return len(records) >= ITERATIONS
-
-    h.wait_for(collected, 240.0, f"{ITERATIONS} iterations on /diagnostics")
+    records = h.wait_for_records(monitor.collector, ITERATIONS, 240.0)
     h.assert_alive()
     for r, o in zip(records[:ITERATIONS], offline.summary.iterations):
         for f in FIGURES:

@@ -35,14 +35,7 @@ def test_ur5_urdf_learns_in_ros_mode_like_offline(make_ros, offline):
     h.add(SimNode(context=h.context))
     h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
-    records = []
-
-    def collected() -> bool:
-        assert not monitor.collector.errors, f"error reports: {monitor.collector.errors}"
-        records.extend(monitor.collector.pop_completed())
-        return len(records) >= ITERATIONS
-
-    h.wait_for(collected, 300.0, f"{ITERATIONS} iterations on /diagnostics")
+    records = h.wait_for_records(monitor.collector, ITERATIONS, 300.0)
     h.assert_alive()
     recs = records[:ITERATIONS]
     for r, o in zip(recs, offline.summary.iterations):

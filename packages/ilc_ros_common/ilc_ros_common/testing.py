@@ -189,6 +189,20 @@ class RosHarness:
         once if a node callback raised."""
         return wait_until(cond, timeout, what, self)
 
+    def wait_for_records(self, collector, count: int, timeout: float) -> list:
+        """The records of at least ``count`` iterations from ``collector`` (a diagnostics
+        collector: ``errors``, ``pop_completed()``), waiting up to ``timeout`` s; an error
+        report fails the test at once."""
+        records: list = []
+
+        def collected() -> bool:
+            assert not collector.errors, f"error reports: {collector.errors}"
+            records.extend(collector.pop_completed())
+            return len(records) >= count
+
+        self.wait_for(collected, timeout, f"{count} iterations on /diagnostics")
+        return records
+
     def assert_alive(self) -> None:
         """Fail if a node callback raised (the executor thread ended with an exception)."""
         if self.error is not None:
