@@ -98,7 +98,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ilc_learner.differentiation import preload as preload_filters
 from ilc_learner.learner import RunRejected
 from ilc_learner.learner_params import LEARNER_PARAMS, learner_from_params
-from ilc_learner.run_assembly import assemble_run, select_run_samples
+from ilc_learner.run_assembly import assemble_run, samples_since, select_run_samples
 
 NODE_PARAMS = (
     ParamSpec("learner.run_timeout", 10.0,
@@ -346,8 +346,10 @@ class LearnerNode(Node):
         w0 = time.perf_counter()
         previous = self.previous_for(p.iteration)
         try:
-            rows = select_run_samples(self.buffer, p.start, p.ref.duration, self.post_roll,
-                                      self.dt, self.learner.max_gap)
+            # The run is at the buffer's end: a long buffer is not scanned every run.
+            rows = select_run_samples(samples_since(self.buffer, p.start - self.dt), p.start,
+                                      p.ref.duration, self.post_roll, self.dt,
+                                      self.learner.max_gap)
             run = assemble_run(rows, self.names, p.start, p.ref.duration)
             result = self.learner.learn(run, p.ref, previous, p.iteration)
         except (RunRejected, CorrectionError, ValueError) as e:

@@ -16,6 +16,7 @@ stop inside the post-roll (the stream ended) are taken as they are.
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -24,6 +25,18 @@ from robot_path.measured_run import MeasuredRun
 from ilc_learner.learner import RunRejected
 
 JointSample = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
+
+
+def samples_since(samples: Sequence[JointSample], since: float) -> list[JointSample]:
+    """The samples stamped at or after ``since`` (s) of ``samples`` in stamp order (a rolling
+    buffer), oldest first: only the buffer's end is visited, however long the buffer is."""
+    out = []
+    for r in reversed(samples):
+        if r[0] < since:
+            break
+        out.append(r)
+    out.reverse()
+    return out
 
 
 def select_run_samples(samples: Iterable[JointSample], start: float, duration: float,
@@ -76,7 +89,13 @@ def assemble_run(rows: Sequence[JointSample], joint_names: tuple[str, ...], star
             raise RunRejected(f"joint_states sample {i} at {r[0]:.4f} s has position/"
                               f"velocity/effort sizes {len(r[1])}/{len(r[2])}/{len(r[3])}, "
                               f"expected {n}")
-    t = np.array([r[0] for r in rows]) - start
-    return MeasuredRun(tuple(joint_names), t, np.array([r[1] for r in rows], float),
-                       np.array([r[2] for r in rows], float),
-                       np.array([r[3] for r in rows], float))
+    # Joined into flat doubles first: numpy reads a list of array('d') (what rclpy and the CDR
+    # decoder give) element by element, ten times slower than this for a run of 2,000 samples.
+    cols = (array("d"), array("d"), array("d"))
+    for r in rows:
+        for col, values in zip(cols, r[1:]):
+            col.extend(values)
+    k = len(rows)
+    t = np.fromiter((r[0] for r in rows), float, k) - start
+    q, qd, tau = (np.frombuffer(col, dtype=float).reshape(k, n) for col in cols)
+    return MeasuredRun(tuple(joint_names), t, q, qd, tau)

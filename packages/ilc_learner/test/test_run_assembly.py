@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from array import array
+from collections import deque
+
 import numpy as np
 import pytest
 from ilc_learner.learner import RunRejected
-from ilc_learner.run_assembly import assemble_run, select_run_samples
+from ilc_learner.run_assembly import assemble_run, samples_since, select_run_samples
 
 DT = 1e-3
 NAMES = ("a", "b")
@@ -65,3 +68,19 @@ def test_wrong_sizes_and_empty_runs_are_rejected():
         assemble_run(rows, NAMES, 0.0, 0.01)
     with pytest.raises(RunRejected, match=r"no joint_states between 5.000 s and 6.000 s"):
         assemble_run(select_run_samples(rows, 5.0, 1.0, 0.2, DT), NAMES, 5.0, 1.0)
+
+
+def test_the_tail_of_a_rolling_buffer_gives_the_same_run_as_the_whole_buffer():
+    # the learner's buffer: stamp order, array('d') values as the CDR decoder and rclpy give
+    buffer = deque((t, array("d", p), array("d", v), array("d", e))
+                   for t, p, v, e in _samples(0.0, 11.5, skip=(11.3, 11.35)))
+    tail = samples_since(buffer, 10.0 - DT)
+    assert tail[0][0] == pytest.approx(10.0 - DT) and tail[-1][0] == pytest.approx(11.5)
+    assert samples_since(buffer, 12.0) == [] and len(samples_since(buffer, -1.0)) == len(buffer)
+    whole = assemble_run(select_run_samples(buffer, 10.0, 1.0, 0.2, DT), NAMES, 10.0, 1.0)
+    run = assemble_run(select_run_samples(tail, 10.0, 1.0, 0.2, DT), NAMES, 10.0, 1.0)
+    for a, b in ((whole.t, run.t), (whole.q_m, run.q_m), (whole.tau_m, run.tau_m)):
+        np.testing.assert_array_equal(a, b)
+    assert run.q_m.shape == (1201, 2) and run.q_m.dtype == float
+    np.testing.assert_allclose(run.q_m[:, 1], -(run.t + 10.0), atol=1e-12)  # row order kept
+    np.testing.assert_array_equal(run.qd_m, np.tile([1.0, 2.0], (1201, 1)))
