@@ -161,7 +161,9 @@ class PlannerNode(Node):
         self._worker: threading.Thread | None = None
         #: (result or exception, plan time s, iteration, correction message)
         self._done: tuple | None = None
-        self.create_timer(0.01, self._collect_plan)
+        # The worker wakes the executor when its plan is done (no polling timer: the reference
+        # goes out at once, and the executor does not wake 100 times a second meanwhile).
+        self._plan_done = self.create_guard_condition(self._collect_plan)
         self._pending, self._pending_time = self._plan(None)
         self._pending_iteration = 0
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -355,9 +357,11 @@ class PlannerNode(Node):
             result, plan_time = e, time.perf_counter() - t0
         with self._lock:
             self._done = (result, plan_time, iteration, msg)
+        self._plan_done.trigger()
 
     def _collect_plan(self) -> None:
-        """Timer: report and publish a finished re-plan (on the executor thread)."""
+        """Report and publish a finished re-plan (on the executor thread, woken by the
+        worker)."""
         with self._lock:
             done, self._done = self._done, None
         if done is None:
