@@ -4,7 +4,8 @@ real time; /clock has its own rate; joint states keep one message per sample wit
 * Unpaced (``sim.realtime_factor`` 0): a reference starting 20 s of sim time in the future runs
   within seconds of wall time; the idle ticks up to its start are still published (stamped every
   1/idle_rate s), the run's joint states are one per controller sample (stamps dt apart, the
-  first at the start), and /clock comes at ``sim.clock_rate_hz``, not with every sample.
+  first at the start), and /clock comes at ``sim.clock_rate_hz``, not with every sample; with
+  ``sim.clock_wall_rate_hz`` at most that many per wall second, the run's last sample included.
 * Paced at ``sim.realtime_factor`` 1: the start delay and the run take their real time.
 """
 
@@ -26,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 
 UNPACED_DOMAIN_ID = 93
 PACED_DOMAIN_ID = 94
+CAPPED_DOMAIN_ID = 78
 SIM_REPORT = "robot_sim: run"
 OK = DiagnosticStatus.OK
 DT = 1e-3
@@ -65,7 +67,8 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, p
     h = make_ros(UNPACED_DOMAIN_ID, planar2_file)
     probe = h.probe()
     clock, clock_lock = clock_recorder(h)
-    rate = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 50.0)]
+    rate = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 50.0),
+            Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, 0.0)]  # no wall limit
     sim = h.add(SimNode(context=h.context, parameter_overrides=rate))
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
                10.0, "the simulator's subscription and a running clock")
@@ -108,6 +111,38 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, p
     # 50 Hz of sim time over the run plus its last sample, not one per sample (n = 601).
     expected = (end - start) * 50.0
     assert expected - 2 <= during.size <= expected + 3, (during.size, expected, n)
+    assert abs(during[-1] - end) < 1e-9, "the run's last sample has no /clock"
+    assert np.all(np.diff(ticks) >= 0), "/clock went backwards"
+    h.assert_alive()
+
+
+def test_unpaced_clock_is_limited_in_wall_time_and_keeps_the_run_end(make_ros, planar2_file):
+    h = make_ros(CAPPED_DOMAIN_ID, planar2_file)
+    probe = h.probe()
+    clock, clock_lock = clock_recorder(h)
+    wall_rate = 20.0  # /clock per wall second at most; 1000 Hz of sim time asked for
+    rates = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 1000.0),
+             Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, wall_rate)]
+    sim = h.add(SimNode(context=h.context, parameter_overrides=rates))
+    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
+               10.0, "the simulator's subscription and a running clock")
+    msg = reference_to_msg(quintic_reference(planar2_file, duration=2.0))
+    start = round(sim.sim_time + 1.0, 3)
+    msg.header.stamp = seconds_to_time(start)
+    probe.pub_traj.publish(msg)
+    vals = probe.values(probe.wait_report(SIM_REPORT, OK, 0, 15.0, h))
+    end, wall_run = float(vals["end_time_s"]), float(vals["wall_run_s"])
+    def ticks() -> np.ndarray:
+        with clock_lock:
+            return np.array(clock)
+
+    h.wait_for(lambda: np.any(np.abs(ticks() - end) < 1e-9), 10.0,
+               "the /clock of the run's last sample")
+    ticks = ticks()
+    during = ticks[(ticks >= start - 1e-9) & (ticks <= end + 1e-9)]
+    # 2,200 samples at 1 kHz of sim time would be 2,200 /clock messages; the wall limit leaves
+    # one per 1/wall_rate s of the run's wall time, plus the last sample's
+    assert 1 <= during.size <= wall_run * wall_rate + 2, (during.size, wall_run)
     assert abs(during[-1] - end) < 1e-9, "the run's last sample has no /clock"
     assert np.all(np.diff(ticks) >= 0), "/clock went backwards"
     h.assert_alive()

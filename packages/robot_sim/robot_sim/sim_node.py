@@ -2,7 +2,9 @@
 
 Publishes ``/clock`` (the simulation is the time source: run the other nodes with
 ``use_sim_time:=true``; this node steps on the steady clock either way) at ``sim.clock_rate_hz``
-of sim time, independent of the joint-state rate, plus the last sample of every run, and
+of sim time, independent of the joint-state rate, plus the last sample of every run, but at most
+``sim.clock_wall_rate_hz`` per wall second (an unpaced run goes 20x real time and more: every
+sim-time node wakes per /clock message, and sim time then advances in larger steps), and
 ``joint_states`` (position rad, velocity rad/s, effort = measured torque N m) while a reference
 runs, as a real joint_state_broadcaster would (``robot_sim.sensing``: ``sim.joint_states_rate_hz``,
 stamp jitter, drops, torque delay, scale error, bias, encoder resolution; all off by default:
@@ -132,6 +134,8 @@ NODE_PARAMS = (
               "joint_states subscribers needed before the clock starts (0: start at once)"),
     ParamSpec("sim.clock_rate_hz", 100.0,
               "/clock rate in sim time, Hz, independent of joint_states (plus each run's end)"),
+    ParamSpec("sim.clock_wall_rate_hz", 200.0,
+              "most /clock messages per wall second (binds when unpaced; 0: no limit), Hz"),
     ParamSpec("sim.state_file", "",
               "file the simulated time is kept in and resumed from ('' = start at 0)"),
 )
@@ -163,7 +167,12 @@ class SimNode(Node):
         if not clock_rate > 0.0:
             raise ParamsError(f"sim.clock_rate_hz must be > 0, got {clock_rate:g}")
         self.clock_dt = 1.0 / clock_rate
+        wall_rate = float(self.params["sim.clock_wall_rate_hz"])
+        if not wall_rate >= 0.0:
+            raise ParamsError(f"sim.clock_wall_rate_hz must be >= 0, got {wall_rate:g}")
+        self.clock_wall_dt = 1.0 / wall_rate if wall_rate > 0 else 0.0
         self._next_clock = 0.0
+        self._next_clock_wall = 0.0  # monotonic s
         self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0, "setup": 0.0}
         self.clock_started = self.min_subscribers <= 0
         self.names = self.robot.joint_names
@@ -337,7 +346,7 @@ class SimNode(Node):
         if self.state_file is not None and \
                 time.monotonic() - self._last_save_wall >= STATE_SAVE_PERIOD_S:
             self._save_state(self.sim_time)
-        if self.sim_time >= self._next_clock:
+        if self.sim_time >= self._next_clock and time.monotonic() >= self._next_clock_wall:
             self._publish_clock(self.sim_time)
         self.pub_js.publish(self.js_cdr.encode_one(self.sim_time, self.q_hold,
                                                    np.zeros_like(self.q_hold),
@@ -369,7 +378,7 @@ class SimNode(Node):
         publish = self.pub_js.publish
         for k in new:
             t = t0 + float(ex.t[k])
-            if t >= self._next_clock or k == last:
+            if (t >= self._next_clock and time.monotonic() >= self._next_clock_wall) or k == last:
                 self._publish_clock(t)
             if k in published:
                 publish(rows[row].tobytes())
@@ -404,9 +413,11 @@ class SimNode(Node):
         self._last_idle_wall = time.monotonic()
 
     def _publish_clock(self, t: float) -> None:
-        """Publish sim time ``t`` (s) on /clock and schedule the next one a clock period on."""
+        """Publish sim time ``t`` (s) on /clock and schedule the next one a clock period on (in
+        sim time, and at most ``sim.clock_wall_rate_hz`` in wall time)."""
         self.pub_clock.publish(clock_cdr(t))
         self._next_clock = t + self.clock_dt - 1e-9
+        self._next_clock_wall = time.monotonic() + self.clock_wall_dt
 
     def _report(self, level: str, message: str, values: dict) -> None:
         if level == "error":
