@@ -62,8 +62,10 @@ from ilc_experiment.summary import (
 #: and planner's lag behind /clock on a loaded machine (0.5 s was too short under load here).
 UNPACED_START_DELAY_S = 2.0
 
+#: (name, module, use_sim_time). The learner reads no ROS clock (its runs are cut by the joint
+#: states' stamps, its deadline is steady time), so it does not take /clock either.
 NODES = (("robot_sim", "robot_sim.sim_node", False),
-         ("ilc_learner", "ilc_learner.learner_node", True),
+         ("ilc_learner", "ilc_learner.learner_node", False),
          ("topt_planner", "topt_planner.planner_node", True))
 
 

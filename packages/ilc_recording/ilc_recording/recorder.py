@@ -244,7 +244,7 @@ class RunRecorder(Node):
     def record(self, topic: str, data: bytes, log_time_ns: int | None = None) -> None:
         """Record the CDR bytes of one message on recorded ``topic`` (what each subscription
         calls; log time default: the node clock now) where the run rules say."""
-        stamp = self.get_clock().now().nanoseconds if log_time_ns is None else int(log_time_ns)
+        stamp = self._now_ns() if log_time_ns is None else int(log_time_ns)
         kind, key = self._classify(topic, data)
         with self._lock:
             try:
@@ -255,6 +255,12 @@ class RunRecorder(Node):
             except (OSError, BagError) as exc:  # e.g. disk full: report, keep the node alive
                 self.get_logger().error(f"recording {topic} into {self.output_dir} failed: "
                                         f"{exc}")
+
+    def _now_ns(self) -> int:
+        """The node clock now, ns: system time read directly unless sim time is active (the
+        same time, without rclpy's Time object: a few microseconds on every message)."""
+        clock = self.get_clock()
+        return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
 
     def _classify(self, topic: str, data: bytes) -> tuple[MessageKind, int | None]:
         """The routing kind of a message on ``topic`` and its key (see :class:`MessageKind`)."""
