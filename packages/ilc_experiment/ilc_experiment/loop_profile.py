@@ -7,7 +7,8 @@ arrives, and keeps the figures the nodes report about their own time (``robot_si
 runner (run, learn, re-plan), split into
 
 * ``stepping_s``: MuJoCo + controller in the simulator;
-* ``publishing_s``: building and publishing the joint states and /clock;
+* ``publishing_s``: building and publishing the joint states and /clock, as far as it does not
+  overlap the stepping (the simulator writes them on a thread of its own);
 * ``sim_setup_s``: the simulator converting and validating the reference and precomputing the run;
 * ``learner_s``: assembling the run and learning alpha (after the run's last sample is in);
 * ``planner_s``: from the learner's report to reference i+1 at the runner (correction delivery,

@@ -32,10 +32,11 @@ jumps to the start instead of waiting on the wall clock); with nothing to wait f
 and planner at work) the idle ticks stay at wall-clock pace.
 
 Each run's report (``robot_sim: run`` on ``/diagnostics``) carries its wall-time figures (s):
-``wall_step_s`` (MuJoCo + controller), ``wall_publish_s`` (building and publishing joint states
-and clock), ``wall_setup_s`` (reference conversion, validation and the run's precomputation),
-``wall_run_s`` (start to last sample) and ``wall_wait_s`` (reference accepted to start); and
-``end_time_s``, the stamp of its last sample.
+``wall_step_s`` (MuJoCo + controller), ``wall_publish_s`` (building the joint states and clock
+and handing them to the publish thread, plus the wait for it after the last step: the writes
+themselves overlap the stepping), ``wall_setup_s`` (reference conversion, validation and the
+run's precomputation), ``wall_run_s`` (start to last sample) and ``wall_wait_s`` (reference
+accepted to start); and ``end_time_s``, the stamp of its last sample.
 
 Faults (docs/faults.md): references are taken from transient-local and volatile publishers
 alike; a run's iteration (diagnostics ``iteration``, noise seed ``sim.seed + iteration``) is the
@@ -79,6 +80,7 @@ from ilc_ros_common.joint_state_cdr import JointStateCdr, clock_cdr
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.publish_thread import PublishThread
 from ilc_ros_common.run_identity import reference_iteration
 from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.topics import (
@@ -206,6 +208,10 @@ class SimNode(Node):
                            math.ceil((self.max_duration + self.settle) / self.plant.dt) + 1)
         self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, js_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        # A run's joint states and /clock are written by a thread of their own while the next
+        # steps are computed (ilc_ros_common.publish_thread), in order; idle ticks publish in
+        # line once it has drained.
+        self.out = PublishThread("robot_sim-publish")
         # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
         create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS, raw=True)
@@ -303,6 +309,8 @@ class SimNode(Node):
             self.runs += 1
 
     def _idle(self) -> None:
+        if self.out.pending:  # a run ended (done, preempted, aborted): its samples go first
+            self._drain()
         # Unpaced with a reference waiting for its start: nobody needs wall-clock pacing, so the
         # idle ticks up to the start go out at once (at most max_steps per timer tick).
         skip = self.rt_factor <= 0.0 and self.pending is not None and self.clock_started
@@ -375,17 +383,22 @@ class SimNode(Node):
         stamps, q, qd, tau = self.stream.rows(ex, new)
         rows = self.js_cdr.encode(t0 + stamps, q, qd, tau)
         row = 0
-        publish = self.pub_js.publish
+        publish_js, publish_clock = self.pub_js.publish, self.pub_clock.publish
+        items = []
         for k in new:
             t = t0 + float(ex.t[k])
             if (t >= self._next_clock and time.monotonic() >= self._next_clock_wall) or k == last:
-                self._publish_clock(t)
+                items.append((publish_clock, self._clock_message(t)))
             if k in published:
-                publish(rows[row].tobytes())
+                items.append((publish_js, rows[row].tobytes()))
                 row += 1
+        self.out.submit(items)
         self.sim_time = t0 + float(ex.t[new[-1]])
         self._wall["publish"] += time.perf_counter() - w1
         if ex.done:
+            w2 = time.perf_counter()
+            self._drain()  # the report follows the run's last sample
+            self._wall["publish"] += time.perf_counter() - w2
             self._finish_run(ex)
 
     def _finish_run(self, ex: Execution) -> None:
@@ -412,12 +425,28 @@ class SimNode(Node):
         self.runs += 1
         self._last_idle_wall = time.monotonic()
 
-    def _publish_clock(self, t: float) -> None:
-        """Publish sim time ``t`` (s) on /clock and schedule the next one a clock period on (in
-        sim time, and at most ``sim.clock_wall_rate_hz`` in wall time)."""
-        self.pub_clock.publish(clock_cdr(t))
+    def _clock_message(self, t: float) -> bytes:
+        """The /clock message of sim time ``t`` (s), scheduling the next one a clock period on
+        (in sim time, and at most ``sim.clock_wall_rate_hz`` in wall time)."""
         self._next_clock = t + self.clock_dt - 1e-9
         self._next_clock_wall = time.monotonic() + self.clock_wall_dt
+        return clock_cdr(t)
+
+    def _publish_clock(self, t: float) -> None:
+        """Publish sim time ``t`` (s) on /clock now (idle ticks)."""
+        self.pub_clock.publish(self._clock_message(t))
+
+    def _drain(self) -> None:
+        """Wait until the publish thread has written everything submitted (a run's samples)."""
+        self.out.drain()
+        if self.out.error is not None:
+            error, self.out.error = self.out.error, None
+            self.get_logger().error(f"publishing joint_states or /clock failed: "
+                                    f"{type(error).__name__}: {error}")
+
+    def destroy_node(self) -> None:
+        self.out.close()
+        super().destroy_node()
 
     def _report(self, level: str, message: str, values: dict) -> None:
         if level == "error":
