@@ -4,9 +4,13 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
 (``run_ros`` in a child process, so that its peak memory is its own) and then the offline mode
 (``run_offline`` in this process), both for ``--iterations`` runs. Figures:
 
-* wall time per iteration, median: ROS = reference i to reference i+1 at the runner; offline =
-  one plan + run + learn (between consecutive iteration callbacks); the motion duration (median
-  reference duration) and the ratios ROS/motion and ROS/offline;
+* wall time per iteration, median: ROS = reference i to reference i+1 at the runner (run i, learn
+  i, plan i+1); offline = one plan + run + learn (between consecutive iteration callbacks); both
+  without the first iteration, which holds each process's one-time warm-up (the learner's first
+  run imports and builds its filters; offline, the first plan builds the planner); the offline
+  mode runs once before and once after the ROS mode and its median is over both (the machine's
+  speed drifts by 10-30 % within minutes here); the motion duration (median reference
+  duration) and the ratios ROS/motion and ROS/offline;
 * ROS start-up: ``run_ros`` call (node processes, imports, discovery) to the first reference
   (the oracle is computed after it);
 * peak RSS of each node process and of the runner (``VmHWM`` / ``ru_maxrss``), MB;
@@ -19,12 +23,13 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
 Prints a table and writes ``--json PATH``: ``{"records": [{"scenario", "motion_s",
 "ros_wall_per_iteration_s", "offline_wall_per_iteration_s", "peak_rss_mb": {node: MB}, ...}]}``
 (plus ``ratio_to_motion``, ``ratio_to_offline``, ``startup_s``, ``breakdown_s``, ``iterations``,
-``max_figure_rel_diff``, ``load_average``, and the ROS mode's per-iteration timings).
+``max_figure_rel_diff``, ``load_average``, the ROS mode's per-iteration timings, ``ros_iterations``,
+the first included, and the offline ones, ``offline_iterations_s``).
 
 ``--long-motion S`` adds ``planar2_payload`` slowed down (``planner.velocity_scale``) to a motion
 of about S s (e.g. 60): the memory check, with every node's peak RSS next to the short runs'.
 
-Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 6]
+Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 12]
 [--long-motion 60]``. Run it inside a private network namespace or with a private
 ``ROS_DOMAIN_ID``.
 """
@@ -68,8 +73,8 @@ def ros_child(scenario_name: str, iterations: int, out: Path, result: Path) -> i
     return 0 if len(summary.iterations) == iterations else 1
 
 
-def offline(scenario_name: str, iterations: int) -> tuple[float, list[dict]]:
-    """Median wall time per offline iteration (s) and the per-iteration figures."""
+def offline(scenario_name: str, iterations: int) -> tuple[list[float], list[dict]]:
+    """Wall time of each offline iteration but the first (s) and the per-iteration figures."""
     from ilc_experiment.learning_loop import run_offline
     from ilc_experiment.scenario import load_scenario
 
@@ -80,7 +85,7 @@ def offline(scenario_name: str, iterations: int) -> tuple[float, list[dict]]:
                       on_record=lambda _r, _o: marks.append(time.perf_counter()))
     walls = [b - a for a, b in zip([t0, *marks[:-1]], marks)][1:]  # the first one builds too
     figures = [{k: getattr(r, k) for k in ("iteration", *FIGURES)} for r in res.summary.iterations]
-    return (statistics.median(walls) if walls else math.nan), figures
+    return walls, figures
 
 
 def rel_diff(ros: list[dict], off: list[dict]) -> float:
@@ -119,6 +124,7 @@ def bench(scenario_name: str, iterations: int, work: Path) -> dict:
     load_before = os.getloadavg()[0]
     out = work / label
     result = work / f"{label}.json"
+    off_before, _ = offline(scenario_name, iterations)
     cmd = [sys.executable, __file__, "--ros-child", scenario_name, "--iterations",
            str(iterations), "--out", str(out), "--result", str(result)]
     with open(work / f"{label}.log", "w") as log:
@@ -127,9 +133,13 @@ def bench(scenario_name: str, iterations: int, work: Path) -> dict:
         tail = (work / f"{label}.log").read_text()[-2000:]
         raise RuntimeError(f"ROS mode of {label} failed (exit {code}):\n{tail}")
     ros = json.loads(result.read_text())
-    off_wall, off_figs = offline(scenario_name, iterations)
+    off_after, off_figs = offline(scenario_name, iterations)
+    off_walls = off_before + off_after
+    off_wall = statistics.median(off_walls) if off_walls else math.nan
     prof = ros["profile"]
-    med = prof["median"]
+    steady = [it for it in prof["iterations"] if it["iteration"] > 0]  # as offline: no warm-up
+    med = {k: (statistics.median(it[k] for it in steady) if steady else math.nan)
+           for k in ("wall_s", *PARTS)}
     motion = statistics.median(r["duration_s"] for r in ros["iterations"])
     return {"scenario": label, "iterations": iterations, "motion_s": motion,
             "ros_wall_per_iteration_s": med["wall_s"], "offline_wall_per_iteration_s": off_wall,
@@ -138,7 +148,8 @@ def bench(scenario_name: str, iterations: int, work: Path) -> dict:
             "runner_import_and_load_s": ros["import_and_load_s"],
             "peak_rss_mb": prof["peak_rss_mb"], "breakdown_s": {k: med[k] for k in PARTS},
             "max_figure_rel_diff": rel_diff(ros["iterations"], off_figs),
-            "ros_iterations": prof["iterations"], "stop_reason": ros["stop_reason"],
+            "ros_iterations": prof["iterations"], "offline_iterations_s": off_walls,
+            "stop_reason": ros["stop_reason"],
             "load_average": [load_before, os.getloadavg()[0]]}
 
 
@@ -166,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", type=Path, default=None, help="write the records here")
     p.add_argument("--scenarios", nargs="+", default=["ur5e_payload", "planar2_payload"])
-    p.add_argument("--iterations", type=int, default=6)
+    p.add_argument("--iterations", type=int, default=12)
     p.add_argument("--long-motion", type=float, default=0.0, metavar="S",
                    help="also run planar2_payload slowed to a motion of about S s (3 iterations)")
     p.add_argument("--ros-child", default=None, help=argparse.SUPPRESS)
@@ -174,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--result", type=Path, default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.iterations < 3:
-        print("loop.py: --iterations must be at least 3 (timings need consecutive references)",
+        print("loop.py: --iterations must be at least 3 (timings need consecutive references "
+              "after the first iteration)",
               file=sys.stderr)
         return 2
     if args.ros_child:
