@@ -137,7 +137,7 @@ NODE_PARAMS = (
     ParamSpec("sim.clock_rate_hz", 100.0,
               "/clock rate in sim time, Hz, independent of joint_states (plus each run's end)"),
     ParamSpec("sim.clock_wall_rate_hz", 200.0,
-              "most /clock messages per wall second (binds when unpaced; 0: no limit), Hz"),
+              "most /clock messages per wall second, Hz (0: no limit; binds above real time)"),
     ParamSpec("sim.state_file", "",
               "file the simulated time is kept in and resumed from ('' = start at 0)"),
 )
