@@ -143,6 +143,9 @@ NODE_PARAMS = (
 )
 STATE_SAVE_PERIOD_S = 0.5
 TICK_S = 0.002
+#: Timer wakes per idle tick while nothing runs or waits to start (2 ms ticks then cost the
+#: executor 500 wake-ups a second, on the cores the learner and the planner work on).
+IDLE_WAKES = 2
 
 
 class SimNode(Node):
@@ -219,7 +222,8 @@ class SimNode(Node):
                                  CORRECTION_QOS)
         # The simulator is the time source: its stepping timer runs on the steady clock, so
         # use_sim_time (set for every node by the launch files) cannot stall it.
-        self.create_timer(TICK_S, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self._timer = self.create_timer(TICK_S, self._tick,
+                                        clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"simulator ready: robot '{self.robot.name}' ({self.robot.dof} joints), "
             f"controller {1.0 / self.plant.dt:.0f} Hz, realtime factor {self.rt_factor:g}")
@@ -288,6 +292,7 @@ class SimNode(Node):
             self.runs += 1
         self.pending = (ref, start)
         self.pending_iteration = iteration
+        self._set_tick(TICK_S)  # it starts (or its idle ticks go) on the next 2 ms tick
         self._wall["accepted"] = time.perf_counter()
         self._wall["setup"] = self._wall["accepted"] - w0
         self.get_logger().info(f"accepted trajectory: {ref.t.size} points, {ref.duration:.3f} s, "
@@ -307,6 +312,15 @@ class SimNode(Node):
             self.execution = None
             self.pending = None
             self.runs += 1
+        busy = self.execution is not None or self.pending is not None
+        self._set_tick(TICK_S if busy else self.idle_dt / IDLE_WAKES)
+
+    def _set_tick(self, period_s: float) -> None:
+        """Tick every ``period_s`` s of steady time from now on (no-op if it does already)."""
+        ns = round(period_s * 1e9)
+        if self._timer.timer_period_ns != ns:
+            self._timer.timer_period_ns = ns
+            self._timer.reset()
 
     def _idle(self) -> None:
         if self.out.pending:  # a run ended (done, preempted, aborted): its samples go first
@@ -318,7 +332,9 @@ class SimNode(Node):
             now = time.monotonic()
             if now - self._last_idle_wall < self.idle_dt:
                 return
-            self._last_idle_wall = now
+            # One idle tick per idle_dt on average (the timer wakes late by up to a period),
+            # without a burst after a stall.
+            self._last_idle_wall = max(self._last_idle_wall + self.idle_dt, now - self.idle_dt)
         if not self.clock_started:
             if self.pub_js.get_subscription_count() < self.min_subscribers:
                 return
