@@ -5,7 +5,8 @@
   logs, and no process left behind.
 * A node killed mid-run with ``--no-respawn``: the runner names it, exits non-zero and stops the
   other nodes (respawning is covered by ``tests/test_chaos.py``).
-* Ctrl-C (SIGINT) to the runner: everything stops cleanly and summary.json is still written.
+* Ctrl-C (SIGINT) to the runner: everything stops cleanly and summary.json is still written;
+  meanwhile the learner runs at the lower CPU priority ``--learner-nice`` gives it.
 
 The runner is started as ``python -m ilc_experiment.experiment`` with a private domain id and
 discovery on localhost; node pids come from its ``started <node> (pid N)`` lines.
@@ -334,6 +335,10 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
     r = runner(out, SIGINT_DOMAIN_ID, "--scenario", "planar2_payload", "--iterations", "50",
                "--no-oracle")
     r.wait_line(r"^iter +0 ", 90.0)
+    # the learner runs 10 steps of CPU priority below the others (--learner-nice default)
+    pids, base = r.pids(), os.getpriority(os.PRIO_PROCESS, r.proc.pid)
+    assert {n: os.getpriority(os.PRIO_PROCESS, pids[n]) for n in NODES} == \
+        {"robot_sim": base, "ilc_learner": min(base + 10, 19), "topt_planner": base}
     r.proc.send_signal(signal.SIGINT)
     code = r.wait(60.0)
     assert code == 130, f"exit code {code} (130 = interrupted, as a shell reports Ctrl-C)"

@@ -48,10 +48,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="stop when a node dies (default: start it again, same parameters)")
     p.add_argument("--retry-timeout", type=float, default=10.0, metavar="S",
                    help="wall s after a run's expected end before the planner repeats it")
+    p.add_argument("--learner-nice", type=int, default=10, metavar="N",
+                   help="run the learner N steps of CPU priority (nice) below the other nodes, "
+                        "so that its intake of joint states yields to the simulator (0: none)")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the stopped ROS experiment in DIR from its recordings")
     args = p.parse_args(argv)
     args.video = video_options(p, args)
+    if not 0 <= args.learner_nice <= 19:
+        p.error(f"--learner-nice must be in 0..19, got {args.learner_nice}")
     if not args.retry_timeout >= 0.0:
         p.error(f"--retry-timeout must be >= 0 s (0: never repeat a run), got {args.retry_timeout}")
     if args.resume is not None:
@@ -127,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
 
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
                           args.realtime_factor, respawn=not args.no_respawn,
-                          retry_timeout_s=args.retry_timeout)
+                          retry_timeout_s=args.retry_timeout, learner_nice=args.learner_nice)
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
         # The oracle is computed on a thread once the first reference is out.
         summary = run_ros(scenario, rule, out, opts, oracle_now, echo, done=done)

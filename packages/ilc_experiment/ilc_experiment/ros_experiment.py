@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import threading
@@ -80,6 +81,10 @@ class RosOptions:
     respawn: bool = True
     max_respawns: int = 10
     retry_timeout_s: float = 10.0
+    #: CPU priority of the learner below the others (``nice`` increment, 0: none). Its intake of
+    #: joint states is not urgent while a run goes (it learns after the run's end), and on two
+    #: cores it took CPU from the simulator's stepping: the stepping was 10-20 % slower.
+    learner_nice: int = 10
 
 
 def default_domain_id() -> int:
@@ -125,9 +130,14 @@ class Monitor(Node):
                 self.profile.add_report(st.name, int(values[ITERATION_KEY]), now, values)
 
 
-def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[str]) -> list[str]:
-    return [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file),
+def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[str],
+              nice: int = 0) -> list[str]:
+    """The command line of a node process; ``nice`` > 0 runs it at that lower CPU priority
+    (``nice -n``, the same process: it execs the interpreter)."""
+    argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file),
             "-p", f"use_sim_time:={'true' if use_sim_time else 'false'}", *extra]
+    tool = shutil.which("nice") if nice > 0 else None
+    return [tool, "-n", str(int(nice)), *argv] if tool else argv
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
@@ -228,8 +238,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # 1 s of the start-up); a respawned planner waits as configured.
             fresh = not done and not (states.is_dir() and any(states.iterdir()))
             first_only = {"topt_planner": ["-p", "planner.recovery_wait:=0.0"]} if fresh else {}
+            nice = {"ilc_learner": options.learner_nice}
             for name, module, sim_time in NODES:
-                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, [])),
+                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, []),
+                                            nice.get(name, 0)),
                             first_only.get(name, ()))
                 echo(f"started {name} (pid {group.children[-1].proc.pid})")
             if options.record:
