@@ -14,13 +14,19 @@ is left alone.
   thousands per second on a loaded machine) is sent again once the reader learns of it from a
   heartbeat; the learner, which needs every sample of a run, waited up to 3 s for it.
 
-With it, Fast DDS stays off shared memory (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``, :data:`TRANSPORT`,
-unless the user set that): a node killed with SIGKILL leaves its shared-memory port behind, and a
-restarted node that took the same port number could stay deaf for good to writers that had the old
-one open. Seen in the chaos test: a respawned learner got no joint state for 100 s while a fresh
-subscriber got them (and, before, a respawned planner's start gate stayed shut for 120 s, probably
-for the same reason). The nodes' messages are small (a joint state is about 200 bytes); UDP on the
-loopback carries them.
+* Shared-memory segment (:data:`SHM_SEGMENT_BYTES`, discovery range ``LOCALHOST`` only): with
+  that range rmw_fastrtps gives every participant Fast DDS's shared-memory transport with its
+  default 512 KB segment (and UDP on the loopback), whatever the environment says. A reference
+  of the default scenario is 627 KB: it did not fit, went out in fragments and reached the
+  simulator 12-20 ms after publication (60-200 KB messages: 1-2 ms). The profile adds a
+  shared-memory transport with a larger segment, which Fast DDS then uses: 1-3 ms.
+
+``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (:data:`TRANSPORT`, unless the user set it) keeps Fast DDS
+off shared memory where Fast DDS's built-in transports apply (discovery range ``SUBNET``). It was
+meant to keep the runner off shared memory altogether (a SIGKILLed node leaves its shared-memory
+port behind, and a respawned learner once stayed deaf to the simulator for 100 s on the same
+port number), but with the range ``LOCALHOST`` rmw_fastrtps replaces the built-in transports by
+its own shared memory + UDP, so it has no effect there (docs/faults.md).
 """
 
 from __future__ import annotations
@@ -40,16 +46,38 @@ ANNOUNCEMENT_PERIOD_S = 0.25
 #: Reliable writers' heartbeat period, s (Fast DDS default 3 s): how soon a reader learns of a
 #: sample it missed and asks for it again.
 HEARTBEAT_PERIOD_S = 0.1
+#: Shared-memory segment per participant, bytes (Fast DDS default 512 KB): a reference of about
+#: 18,000 points (18 s of motion at 1 kHz) fits whole.
+SHM_SEGMENT_BYTES = 4 * 1024 * 1024
+RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 
-PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
+_SHM_TRANSPORT = f"""  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>ilc_experiment_shm</transport_id>
+      <type>SHM</type>
+      <segment_size>{SHM_SEGMENT_BYTES}</segment_size>
+    </transport_descriptor>
+  </transport_descriptors>
+"""
+_SHM_USE = """      <userTransports><transport_id>ilc_experiment_shm</transport_id></userTransports>
+"""
+
+
+def profile_xml(localhost: bool = True) -> str:
+    """The profile; ``localhost``: with the larger shared-memory segment (discovery range
+    ``LOCALHOST``, where rmw_fastrtps uses shared memory anyway)."""
+    shm_note = (f"; shared memory with a {SHM_SEGMENT_BYTES // 1024 ** 2} MB segment, so that a "
+                "reference goes out whole" if localhost else "")
+    transports, use = (_SHM_TRANSPORT, _SHM_USE) if localhost else ("", "")
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
 <!-- Written by ilc-experiment (ilc_experiment/dds_discovery.py): participants announce every
      {ANNOUNCEMENT_PERIOD_S} s, so that processes started seconds apart match at once, and
      reliable writers send heartbeats every {HEARTBEAT_PERIOD_S} s, so that a lost sample is
-     repaired at once. -->
+     repaired at once{shm_note}. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="ilc_experiment_discovery" is_default_profile="true">
+{transports}  <participant profile_name="ilc_experiment_discovery" is_default_profile="true">
     <rtps>
-      <builtin>
+{use}      <builtin>
         <discovery_config>
           <leaseAnnouncement>
             <sec>0</sec>
@@ -71,16 +99,21 @@ PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
 """
 
 
+#: The profile as the runner writes it on one machine (``LOCALHOST``).
+PROFILE_XML = profile_xml()
+
+
 def discovery_env(env: MutableMapping[str, str], directory: Path) -> bool:
     """Point ``env`` at the profile (written into ``directory`` as ``fastdds_discovery.xml``)
     unless it names a profiles file already or another RMW than Fast DDS; True if it did. Then
-    also :data:`TRANSPORT_ENV` = :data:`TRANSPORT`, unless ``env`` sets it."""
+    also :data:`TRANSPORT_ENV` = :data:`TRANSPORT`, unless ``env`` sets it. The shared-memory
+    segment is set for the discovery range ``LOCALHOST`` (``env``'s, default ``LOCALHOST``)."""
     if any(env.get(k) for k in USER_SETTINGS) or \
             env.get("RMW_IMPLEMENTATION", "") not in FAST_DDS_RMWS:
         return False
     env.setdefault(TRANSPORT_ENV, TRANSPORT)
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / "fastdds_discovery.xml"
-    path.write_text(PROFILE_XML)
+    path.write_text(profile_xml(env.get(RANGE_ENV, "LOCALHOST") == "LOCALHOST"))
     env[PROFILES_ENV] = str(path)
     return True

@@ -14,6 +14,8 @@ from ilc_experiment.dds_discovery import (
     ANNOUNCEMENT_PERIOD_S,
     HEARTBEAT_PERIOD_S,
     PROFILES_ENV,
+    RANGE_ENV,
+    SHM_SEGMENT_BYTES,
     TRANSPORT_ENV,
     discovery_env,
 )
@@ -27,7 +29,7 @@ def test_profile_written_and_named(tmp_path):
     assert discovery_env(env, tmp_path / "logs")
     path = tmp_path / "logs" / "fastdds_discovery.xml"
     assert env[PROFILES_ENV] == str(path)
-    assert env[TRANSPORT_ENV] == "UDPv4"  # no shared memory (its ports outlive a SIGKILL)
+    assert env[TRANSPORT_ENV] == "UDPv4"  # where the built-in transports apply (SUBNET)
     mine = {TRANSPORT_ENV: "SHM"}
     assert discovery_env(mine, tmp_path / "other") and mine[TRANSPORT_ENV] == "SHM"
     root = ET.parse(path).getroot()
@@ -41,6 +43,21 @@ def test_profile_written_and_named(tmp_path):
     beat = writer.find("f:times/f:heartbeatPeriod", NS)
     period = int(beat.find("f:sec", NS).text) + int(beat.find("f:nanosec", NS).text) * 1e-9
     assert period == pytest.approx(HEARTBEAT_PERIOD_S) and period < 3.0
+    # LOCALHOST (the default): the participant's shared memory has a segment a reference fits in
+    shm = root.find("f:transport_descriptors/f:transport_descriptor", NS)
+    assert shm.find("f:type", NS).text == "SHM"
+    assert int(shm.find("f:segment_size", NS).text) == SHM_SEGMENT_BYTES >= 2 * 627_000
+    used = part.find("f:rtps/f:userTransports/f:transport_id", NS).text
+    assert used == shm.find("f:transport_id", NS).text
+
+
+def test_no_shared_memory_transport_beyond_localhost(tmp_path):
+    env = {RANGE_ENV: "SUBNET"}
+    assert discovery_env(env, tmp_path)
+    root = ET.parse(tmp_path / "fastdds_discovery.xml").getroot()
+    assert root.find("f:transport_descriptors", NS) is None
+    assert root.find("f:participant/f:rtps/f:userTransports", NS) is None
+    assert env[TRANSPORT_ENV] == "UDPv4"
 
 
 @pytest.mark.parametrize("env", [
