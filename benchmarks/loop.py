@@ -8,12 +8,14 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
   i, plan i+1); offline = one plan + run + learn (between consecutive iteration callbacks); both
   without the first iteration, which holds each process's one-time warm-up (the learner's first
   run imports and builds its filters; offline, the first plan builds the planner); the offline
-  mode runs once before and once after the ROS mode and its median is over both (the machine's
-  speed drifts by 10-30 % within minutes here); the motion duration (median reference
-  duration) and the ratios ROS/motion and ROS/offline;
+  mode runs before and after the ROS mode, and with ``--repeat R`` the two alternate (offline,
+  then R times ROS + offline); the medians are over all runs (the machine's speed drifts by
+  10-30 % within minutes here); the motion duration (median reference duration) and the ratios
+  ROS/motion and ROS/offline;
 * ROS start-up: ``run_ros`` call (node processes, imports, discovery) to the first reference
-  (the oracle is computed after it);
-* peak RSS of each node process and of the runner (``VmHWM`` / ``ru_maxrss``), MB;
+  (the oracle is computed after it), median over the ROS runs;
+* peak RSS of each node process and of the runner (``VmHWM`` / ``ru_maxrss``), MB, the largest
+  over the ROS runs;
 * the median breakdown of a ROS iteration (``ilc_experiment.loop_profile``): simulation stepping,
   publishing, simulator set-up, learner, planner, waiting;
 * the largest relative difference of the ROS figures from the offline ones (same scenario, seed);
@@ -23,13 +25,14 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
 Prints a table and writes ``--json PATH``: ``{"records": [{"scenario", "motion_s",
 "ros_wall_per_iteration_s", "offline_wall_per_iteration_s", "peak_rss_mb": {node: MB}, ...}]}``
 (plus ``ratio_to_motion``, ``ratio_to_offline``, ``startup_s``, ``breakdown_s``, ``iterations``,
-``max_figure_rel_diff``, ``load_average``, the ROS mode's per-iteration timings, ``ros_iterations``,
-the first included, and the offline ones, ``offline_iterations_s``).
+``max_figure_rel_diff``, ``load_average``, ``repeats``, the ROS mode's per-iteration timings but
+the first of each run, ``ros_iterations`` (with ``repeat``), and the offline ones,
+``offline_iterations_s``).
 
 ``--long-motion S`` adds ``planar2_payload`` slowed down (``planner.velocity_scale``) to a motion
 of about S s (e.g. 60): the memory check, with every node's peak RSS next to the short runs'.
 
-Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 12]
+Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 12] [--repeat 1]
 [--long-motion 60]``. Run it inside a private network namespace or with a private
 ``ROS_DOMAIN_ID``.
 """
@@ -119,12 +122,10 @@ def long_scenario(work: Path, motion_s: float) -> Path:
     return path
 
 
-def bench(scenario_name: str, iterations: int, work: Path) -> dict:
-    label = Path(scenario_name).stem
-    load_before = os.getloadavg()[0]
+def ros_run(scenario_name: str, iterations: int, work: Path, label: str) -> dict:
+    """One ROS-mode run in a child process (its own peak memory); its result JSON."""
     out = work / label
     result = work / f"{label}.json"
-    off_before, _ = offline(scenario_name, iterations)
     cmd = [sys.executable, __file__, "--ros-child", scenario_name, "--iterations",
            str(iterations), "--out", str(out), "--result", str(result)]
     with open(work / f"{label}.log", "w") as log:
@@ -132,24 +133,43 @@ def bench(scenario_name: str, iterations: int, work: Path) -> dict:
     if code != 0 or not result.exists():
         tail = (work / f"{label}.log").read_text()[-2000:]
         raise RuntimeError(f"ROS mode of {label} failed (exit {code}):\n{tail}")
-    ros = json.loads(result.read_text())
-    off_after, off_figs = offline(scenario_name, iterations)
-    off_walls = off_before + off_after
+    return json.loads(result.read_text())
+
+
+def bench(scenario_name: str, iterations: int, work: Path, repeats: int = 1) -> dict:
+    """Offline, then ``repeats`` times ROS + offline, alternately; medians over all the runs'
+    iterations but each run's first."""
+    label = Path(scenario_name).stem
+    load_before = os.getloadavg()[0]
+    off_walls, _ = offline(scenario_name, iterations)
+    runs, steady = [], []
+    for k in range(repeats):
+        ros = ros_run(scenario_name, iterations, work, label if k == 0 else f"{label}_{k}")
+        walls, off_figs = offline(scenario_name, iterations)
+        off_walls += walls
+        runs.append((ros, off_figs))
+        # as offline: no warm-up iteration
+        steady += [dict(it, repeat=k) for it in ros["profile"]["iterations"] if it["iteration"] > 0]
     off_wall = statistics.median(off_walls) if off_walls else math.nan
-    prof = ros["profile"]
-    steady = [it for it in prof["iterations"] if it["iteration"] > 0]  # as offline: no warm-up
-    med = {k: (statistics.median(it[k] for it in steady) if steady else math.nan)
-           for k in ("wall_s", *PARTS)}
-    motion = statistics.median(r["duration_s"] for r in ros["iterations"])
-    return {"scenario": label, "iterations": iterations, "motion_s": motion,
+    med = {key: (statistics.median(it[key] for it in steady) if steady else math.nan)
+           for key in ("wall_s", *PARTS)}
+    profs = [ros["profile"] for ros, _ in runs]
+    motion = statistics.median(r["duration_s"] for ros, _ in runs for r in ros["iterations"])
+    rss: dict[str, float] = {}
+    for prof in profs:
+        for node, mb in prof["peak_rss_mb"].items():
+            rss[node] = max(rss.get(node, 0.0), mb)
+    return {"scenario": label, "iterations": iterations, "repeats": repeats, "motion_s": motion,
             "ros_wall_per_iteration_s": med["wall_s"], "offline_wall_per_iteration_s": off_wall,
             "ratio_to_motion": med["wall_s"] / motion, "ratio_to_offline": med["wall_s"] / off_wall,
-            "startup_s": prof["startup_s"], "oracle_s": prof["oracle_s"],
-            "runner_import_and_load_s": ros["import_and_load_s"],
-            "peak_rss_mb": prof["peak_rss_mb"], "breakdown_s": {k: med[k] for k in PARTS},
-            "max_figure_rel_diff": rel_diff(ros["iterations"], off_figs),
-            "ros_iterations": prof["iterations"], "offline_iterations_s": off_walls,
-            "stop_reason": ros["stop_reason"],
+            "startup_s": statistics.median(p["startup_s"] for p in profs),
+            "oracle_s": statistics.median(p["oracle_s"] for p in profs),
+            "runner_import_and_load_s": statistics.median(ros["import_and_load_s"]
+                                                          for ros, _ in runs),
+            "peak_rss_mb": rss, "breakdown_s": {key: med[key] for key in PARTS},
+            "max_figure_rel_diff": max(rel_diff(ros["iterations"], figs) for ros, figs in runs),
+            "ros_iterations": steady, "offline_iterations_s": off_walls,
+            "stop_reason": runs[-1][0]["stop_reason"],
             "load_average": [load_before, os.getloadavg()[0]]}
 
 
@@ -178,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=None, help="write the records here")
     p.add_argument("--scenarios", nargs="+", default=["ur5e_payload", "planar2_payload"])
     p.add_argument("--iterations", type=int, default=12)
+    p.add_argument("--repeat", type=int, default=1, metavar="R",
+                   help="R ROS runs per scenario, each followed by an offline one (medians over "
+                        "all; the host's speed drifts between runs)")
     p.add_argument("--long-motion", type=float, default=0.0, metavar="S",
                    help="also run planar2_payload slowed to a motion of about S s (3 iterations)")
     p.add_argument("--ros-child", default=None, help=argparse.SUPPRESS)
@@ -193,13 +216,13 @@ def main(argv: list[str] | None = None) -> int:
         return ros_child(args.ros_child, args.iterations, args.out, args.result)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory(prefix="ilc-loop-bench-") as tmp:
-        runs = [(name, args.iterations) for name in args.scenarios]
+        runs = [(name, args.iterations, max(1, args.repeat)) for name in args.scenarios]
         if args.long_motion > 0:
-            runs.append((str(long_scenario(Path(tmp), args.long_motion)), 3))
+            runs.append((str(long_scenario(Path(tmp), args.long_motion)), 3, 1))
         records, failed = [], []
-        for name, iterations in runs:
+        for name, iterations, repeats in runs:
             try:
-                records.append(bench(name, iterations, Path(tmp)))
+                records.append(bench(name, iterations, Path(tmp), repeats))
             except RuntimeError as e:
                 print(f"loop.py: {e}", file=sys.stderr)
                 failed.append(name)

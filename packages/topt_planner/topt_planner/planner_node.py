@@ -357,7 +357,10 @@ class PlannerNode(Node):
             result, plan_time = e, time.perf_counter() - t0
         with self._lock:
             self._done = (result, plan_time, iteration, msg)
-        self._plan_done.trigger()
+        try:
+            self._plan_done.trigger()
+        except Exception:  # the node was destroyed while planning (shutdown): nothing to wake
+            pass
 
     def _collect_plan(self) -> None:
         """Report and publish a finished re-plan (on the executor thread, woken by the
