@@ -85,6 +85,10 @@ class RosOptions:
     #: joint states is not urgent while a run goes (it learns after the run's end), and on two
     #: cores it took CPU from the simulator's stepping: the stepping was 10-20 % slower.
     learner_nice: int = 10
+    #: The same for this process's threads but its main one (the recorder, the oracle, DDS's):
+    #: none is on the loop's critical path; the main thread (monitor, node start) keeps its
+    #: priority, and so do the nodes it starts.
+    helper_nice: int = 10
 
 
 def default_domain_id() -> int:
@@ -128,6 +132,28 @@ class Monitor(Node):
             if (self.profile is not None and diagnostic_level(st) == 0
                     and values.get(ITERATION_KEY, "").isdigit()):
                 self.profile.add_report(st.name, int(values[ITERATION_KEY]), now, values)
+
+
+def lower_thread_priority(nice: int, tids: list[int] | None = None) -> int:
+    """Raise the nice value of threads ``tids`` (default: this process's threads but the calling
+    one) by ``nice``; Linux keeps a nice value per thread. Returns how many changed (0 where
+    threads have no ``/proc/self/task`` entry)."""
+    if nice <= 0:
+        return 0
+    if tids is None:
+        tasks = Path("/proc/self/task")
+        me = threading.get_native_id()
+        tids = [int(t.name) for t in tasks.iterdir() if int(t.name) != me] \
+            if tasks.is_dir() else []
+    changed = 0
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid)
+                                                     + nice))
+            changed += 1
+        except OSError:  # the thread has ended
+            pass
+    return changed
 
 
 def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[str],
@@ -259,10 +285,13 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 rec_thread = threading.Thread(target=_spin, args=(rec_executor,), daemon=True,
                                               name="recorder")
                 rec_thread.start()
+            # The recorder's and DDS's threads yield to the nodes (the oracle's lowers itself).
+            lower_thread_priority(options.helper_nice)
 
             def take_oracle(compute: Callable[[], OracleRecord | None]) -> None:
                 """Compute the oracle and put it into the recordings' metadata (on a thread:
                 the monitor's view of the experiment must not wait for it)."""
+                lower_thread_priority(options.helper_nice, [threading.get_native_id()])
                 t0 = time.monotonic()
                 summary.oracle = compute()
                 profile.oracle_s = time.monotonic() - t0
