@@ -63,6 +63,15 @@ _SHM_USE = """      <userTransports><transport_id>ilc_experiment_shm</transport_
 """
 
 
+def _duration(tag: str, seconds: float, indent: int) -> str:
+    """A Fast DDS duration element ``<tag>`` of ``seconds`` s (whole seconds and nanoseconds),
+    indented by ``indent`` spaces."""
+    sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
+    pad = " " * indent
+    return (f"{pad}<{tag}>\n{pad}  <sec>{sec}</sec>\n{pad}  <nanosec>{nanosec}</nanosec>\n"
+            f"{pad}</{tag}>")
+
+
 def profile_xml(localhost: bool = True) -> str:
     """The profile; ``localhost``: with the larger shared-memory segment (discovery range
     ``LOCALHOST``, where rmw_fastrtps uses shared memory anyway)."""
@@ -79,20 +88,14 @@ def profile_xml(localhost: bool = True) -> str:
     <rtps>
 {use}      <builtin>
         <discovery_config>
-          <leaseAnnouncement>
-            <sec>0</sec>
-            <nanosec>{round(ANNOUNCEMENT_PERIOD_S * 1e9)}</nanosec>
-          </leaseAnnouncement>
+{_duration("leaseAnnouncement", ANNOUNCEMENT_PERIOD_S, 10)}
         </discovery_config>
       </builtin>
     </rtps>
   </participant>
   <data_writer profile_name="ilc_experiment_writers" is_default_profile="true">
     <times>
-      <heartbeatPeriod>
-        <sec>0</sec>
-        <nanosec>{round(HEARTBEAT_PERIOD_S * 1e9)}</nanosec>
-      </heartbeatPeriod>
+{_duration("heartbeatPeriod", HEARTBEAT_PERIOD_S, 6)}
     </times>
   </data_writer>
 </profiles>
