@@ -288,6 +288,12 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # The recorder's and DDS's threads yield to the nodes (the oracle's lowers itself).
             lower_thread_priority(options.helper_nice)
 
+            def oracle_into_recordings() -> None:
+                """The known oracle into the metadata of the recordings not finished yet."""
+                if recorder is not None and summary.oracle is not None:
+                    recorder.update_metadata(recording_metadata(summary.scenario,
+                                                                summary.oracle, rule))
+
             def take_oracle(compute: Callable[[], OracleRecord | None]) -> None:
                 """Compute the oracle and put it into the recordings' metadata (on a thread:
                 the monitor's view of the experiment must not wait for it)."""
@@ -295,13 +301,9 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 t0 = time.monotonic()
                 summary.oracle = compute()
                 profile.oracle_s = time.monotonic() - t0
-                if recorder is not None and summary.oracle is not None:
-                    recorder.update_metadata(recording_metadata(summary.scenario,
-                                                                summary.oracle, rule))
+                oracle_into_recordings()
 
-            if recorder is not None and summary.oracle is not None:
-                recorder.update_metadata(recording_metadata(summary.scenario, summary.oracle,
-                                                            rule))
+            oracle_into_recordings()  # an oracle given as a record
             last_progress = time.monotonic()
             lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
             while True:
