@@ -25,15 +25,15 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
 Prints a table and writes ``--json PATH``: ``{"records": [{"scenario", "motion_s",
 "ros_wall_per_iteration_s", "offline_wall_per_iteration_s", "peak_rss_mb": {node: MB}, ...}]}``
 (plus ``ratio_to_motion``, ``ratio_to_offline``, ``startup_s``, ``breakdown_s``, ``iterations``,
-``max_figure_rel_diff``, ``load_average``, ``repeats``, the ROS mode's per-iteration timings but
-the first of each run, ``ros_iterations`` (with ``repeat``), and the offline ones,
-``offline_iterations_s``).
+``max_figure_rel_diff``, ``load_average``, ``repeats``, ``pin_cpus``, the ROS mode's
+per-iteration timings but the first of each run, ``ros_iterations`` (with ``repeat``), and the
+offline ones, ``offline_iterations_s``).
 
 ``--long-motion S`` adds ``planar2_payload`` slowed down (``planner.velocity_scale``) to a motion
 of about S s (e.g. 60): the memory check, with every node's peak RSS next to the short runs'.
 
 Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iterations 12] [--repeat 1]
-[--long-motion 60]``. Run it inside a private network namespace or with a private
+[--long-motion 60] [--no-pin-cpus]``. Run it inside a private network namespace or with a private
 ``ROS_DOMAIN_ID``.
 """
 
@@ -55,7 +55,8 @@ FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "ma
 PARTS = ("stepping_s", "publishing_s", "sim_setup_s", "learner_s", "planner_s", "waiting_s")
 
 
-def ros_child(scenario_name: str, iterations: int, out: Path, result: Path) -> int:
+def ros_child(scenario_name: str, iterations: int, out: Path, result: Path,
+              pin_cpus: bool = True) -> int:
     """The ROS mode of one scenario (child process): writes the profile and figures as JSON."""
     t_start = time.monotonic()
     from ilc_experiment.learning_loop import compute_oracle
@@ -66,7 +67,7 @@ def ros_child(scenario_name: str, iterations: int, out: Path, result: Path) -> i
     scenario = load_scenario(scenario_name)
     rule = scenario.stop_rule(iterations)
     profile = LoopProfile(time.monotonic())
-    summary = run_ros(scenario, rule, out, RosOptions(default_domain_id()),
+    summary = run_ros(scenario, rule, out, RosOptions(default_domain_id(), pin_cpus=pin_cpus),
                       lambda: compute_oracle(scenario)[0], print, profile)
     data = {"profile": profile.to_json(), "stop_reason": summary.stop_reason,
             "import_and_load_s": profile.started - t_start,
@@ -122,12 +123,14 @@ def long_scenario(work: Path, motion_s: float) -> Path:
     return path
 
 
-def ros_run(scenario_name: str, iterations: int, work: Path, label: str) -> dict:
+def ros_run(scenario_name: str, iterations: int, work: Path, label: str,
+            pin_cpus: bool = True) -> dict:
     """One ROS-mode run in a child process (its own peak memory); its result JSON."""
     out = work / label
     result = work / f"{label}.json"
     cmd = [sys.executable, __file__, "--ros-child", scenario_name, "--iterations",
-           str(iterations), "--out", str(out), "--result", str(result)]
+           str(iterations), "--out", str(out), "--result", str(result),
+           *([] if pin_cpus else ["--no-pin-cpus"])]
     with open(work / f"{label}.log", "w") as log:
         code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=900).returncode
     if code != 0 or not result.exists():
@@ -136,7 +139,8 @@ def ros_run(scenario_name: str, iterations: int, work: Path, label: str) -> dict
     return json.loads(result.read_text())
 
 
-def bench(scenario_name: str, iterations: int, work: Path, repeats: int = 1) -> dict:
+def bench(scenario_name: str, iterations: int, work: Path, repeats: int = 1,
+          pin_cpus: bool = True) -> dict:
     """Offline, then ``repeats`` times ROS + offline, alternately; medians over all the runs'
     iterations but each run's first."""
     label = Path(scenario_name).stem
@@ -144,7 +148,8 @@ def bench(scenario_name: str, iterations: int, work: Path, repeats: int = 1) -> 
     off_walls, _ = offline(scenario_name, iterations)
     runs, steady = [], []
     for k in range(repeats):
-        ros = ros_run(scenario_name, iterations, work, label if k == 0 else f"{label}_{k}")
+        ros = ros_run(scenario_name, iterations, work, label if k == 0 else f"{label}_{k}",
+                      pin_cpus)
         walls, off_figs = offline(scenario_name, iterations)
         off_walls += walls
         runs.append((ros, off_figs))
@@ -159,7 +164,8 @@ def bench(scenario_name: str, iterations: int, work: Path, repeats: int = 1) -> 
     for prof in profs:
         for node, mb in prof["peak_rss_mb"].items():
             rss[node] = max(rss.get(node, 0.0), mb)
-    return {"scenario": label, "iterations": iterations, "repeats": repeats, "motion_s": motion,
+    return {"scenario": label, "iterations": iterations, "repeats": repeats, "pin_cpus": pin_cpus,
+            "motion_s": motion,
             "ros_wall_per_iteration_s": med["wall_s"], "offline_wall_per_iteration_s": off_wall,
             "ratio_to_motion": med["wall_s"] / motion, "ratio_to_offline": med["wall_s"] / off_wall,
             "startup_s": statistics.median(p["startup_s"] for p in profs),
@@ -203,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
                         "all; the host's speed drifts between runs)")
     p.add_argument("--long-motion", type=float, default=0.0, metavar="S",
                    help="also run planar2_payload slowed to a motion of about S s (3 iterations)")
+    p.add_argument("--no-pin-cpus", action="store_true",
+                   help="ROS mode: leave the processes to the scheduler (ilc-experiment's flag)")
     p.add_argument("--ros-child", default=None, help=argparse.SUPPRESS)
     p.add_argument("--out", type=Path, default=None, help=argparse.SUPPRESS)
     p.add_argument("--result", type=Path, default=None, help=argparse.SUPPRESS)
@@ -213,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     if args.ros_child:
-        return ros_child(args.ros_child, args.iterations, args.out, args.result)
+        return ros_child(args.ros_child, args.iterations, args.out, args.result,
+                         not args.no_pin_cpus)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory(prefix="ilc-loop-bench-") as tmp:
         runs = [(name, args.iterations, max(1, args.repeat)) for name in args.scenarios]
@@ -222,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
         records, failed = [], []
         for name, iterations, repeats in runs:
             try:
-                records.append(bench(name, iterations, Path(tmp), repeats))
+                records.append(bench(name, iterations, Path(tmp), repeats,
+                                     not args.no_pin_cpus))
             except RuntimeError as e:
                 print(f"loop.py: {e}", file=sys.stderr)
                 failed.append(name)

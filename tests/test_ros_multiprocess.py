@@ -6,7 +6,8 @@
 * A node killed mid-run with ``--no-respawn``: the runner names it, exits non-zero and stops the
   other nodes (respawning is covered by ``tests/test_chaos.py``).
 * Ctrl-C (SIGINT) to the runner: everything stops cleanly and summary.json is still written;
-  meanwhile the learner runs at the lower CPU priority ``--learner-nice`` gives it.
+  meanwhile the learner runs at the lower CPU priority ``--learner-nice`` gives it and, on two
+  CPUs or more, the simulator alone on the first CPU, every other thread on the others.
 
 The runner is started as ``python -m ilc_experiment.experiment`` with a private domain id and
 discovery on localhost; node pids come from its ``started <node> (pid N)`` lines.
@@ -29,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ilc_experiment.bag_report import read_run
+from ilc_experiment.cpu_placement import thread_ids
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.scenario import load_scenario
 from ilc_experiment.summary import ITERATION_KEYS
@@ -339,6 +341,13 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
     pids, base = r.pids(), os.getpriority(os.PRIO_PROCESS, r.proc.pid)
     assert {n: os.getpriority(os.PRIO_PROCESS, pids[n]) for n in NODES} == \
         {"robot_sim": base, "ilc_learner": min(base + 10, 19), "topt_planner": base}
+    cpus = sorted(os.sched_getaffinity(r.proc.pid))
+    if len(cpus) >= 2:  # placed from the first reference on (iteration 0 has ended)
+        want = {"robot_sim": {cpus[0]}, "ilc_learner": set(cpus[1:]),
+                "topt_planner": set(cpus[1:]), "runner": set(cpus[1:])}
+        got = {n: {frozenset(os.sched_getaffinity(t)) for t in thread_ids(pid)}
+               for n, pid in {**{n: pids[n] for n in NODES}, "runner": r.proc.pid}.items()}
+        assert got == {n: {frozenset(c)} for n, c in want.items()}, got
     r.proc.send_signal(signal.SIGINT)
     code = r.wait(60.0)
     assert code == 130, f"exit code {code} (130 = interrupted, as a shell reports Ctrl-C)"

@@ -51,6 +51,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--learner-nice", type=int, default=10, metavar="N",
                    help="run the learner N steps of CPU priority (nice) below the other nodes, "
                         "so that its intake of joint states yields to the simulator (0: none)")
+    p.add_argument("--no-pin-cpus", action="store_true",
+                   help="leave the processes to the scheduler (default, with 2 CPUs or more: "
+                        "the simulator alone on the first CPU, the rest on the others)")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the stopped ROS experiment in DIR from its recordings")
     args = p.parse_args(argv)
@@ -132,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
 
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
                           args.realtime_factor, respawn=not args.no_respawn,
-                          retry_timeout_s=args.retry_timeout, learner_nice=args.learner_nice)
+                          retry_timeout_s=args.retry_timeout, learner_nice=args.learner_nice,
+                          pin_cpus=not args.no_pin_cpus)
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
         # The oracle is computed on a thread once the first reference is out.
         summary = run_ros(scenario, rule, out, opts, oracle_now, echo, done=done)

@@ -45,6 +45,14 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
+from ilc_experiment.cpu_placement import (
+    CpuLayout,
+    affinity_restored,
+    cpu_layout,
+    lower_thread_priority,
+    pin_threads,
+    thread_ids,
+)
 from ilc_experiment.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.loop_profile import SIM, LoopProfile
@@ -89,6 +97,10 @@ class RosOptions:
     #: none is on the loop's critical path; the main thread (monitor, node start) keeps its
     #: priority, and so do the nodes it starts.
     helper_nice: int = 10
+    #: With two CPUs or more (of this process's affinity), the simulator runs alone on the first
+    #: and the other nodes and this process on the rest (ilc_experiment.cpu_placement): the
+    #: readers of its joint states then no longer take its core while it steps.
+    pin_cpus: bool = True
 
 
 def default_domain_id() -> int:
@@ -134,28 +146,6 @@ class Monitor(Node):
                 self.profile.add_report(st.name, int(values[ITERATION_KEY]), now, values)
 
 
-def lower_thread_priority(nice: int, tids: list[int] | None = None) -> int:
-    """Raise the nice value of threads ``tids`` (default: this process's threads but the calling
-    one) by ``nice``; Linux keeps a nice value per thread. Returns how many changed (0 where
-    threads have no ``/proc/self/task`` entry)."""
-    if nice <= 0:
-        return 0
-    if tids is None:
-        tasks = Path("/proc/self/task")
-        me = threading.get_native_id()
-        tids = [int(t.name) for t in tasks.iterdir() if int(t.name) != me] \
-            if tasks.is_dir() else []
-    changed = 0
-    for tid in tids:
-        try:
-            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid)
-                                                     + nice))
-            changed += 1
-        except OSError:  # the thread has ended
-            pass
-    return changed
-
-
 def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[str],
               nice: int = 0) -> list[str]:
     """The command line of a node process; ``nice`` > 0 runs it at that lower CPU priority
@@ -164,6 +154,14 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
             "-p", f"use_sim_time:={'true' if use_sim_time else 'false'}", *extra]
     tool = shutil.which("nice") if nice > 0 else None
     return [tool, "-n", str(int(nice)), *argv] if tool else argv
+
+
+def place_processes(layout: CpuLayout, pids: dict[str, int], foreign: set[int]) -> None:
+    """The simulator process (``pids["robot_sim"]``) on ``layout.simulator``; the other node
+    processes and this process's threads but ``foreign`` on ``layout.others``."""
+    for name, pid in pids.items():
+        pin_threads(layout.simulator if name == "robot_sim" else layout.others, pid)
+    pin_threads(layout.others, skip=foreign)
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
@@ -228,7 +226,12 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # signal sets session.signal and the loop below sees it. The recorder spins on its own
     # executor thread (draining its backlog of joint states must not delay the monitor's view of
     # the experiment), so it is stopped and destroyed here, before the session closes.
-    with RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
+    layout = cpu_layout(os.sched_getaffinity(0)) if options.pin_cpus else None
+    # Threads of this process from before the run (a test runner's) keep their CPUs; this one
+    # gets its own back at the end.
+    foreign = set(thread_ids()) - {threading.get_native_id()}
+    with affinity_restored(), \
+            RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
         monitor = session.add(Monitor(profile, context=session.context))
         if own_profile:  # read when the participant was created: the environment is restored
             os.environ.pop(PROFILES_ENV, None)
@@ -306,8 +309,16 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             oracle_into_recordings()  # an oracle given as a record
             last_progress = time.monotonic()
             lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
+            placed = 0  # references seen when the processes were last placed
             while True:
                 session.spin_once()
+                if layout is not None and len(profile.references) > placed:
+                    # From the first reference on (start-up, all imports, uses every core): the
+                    # simulator alone on its CPU, again after every reference (a respawned node,
+                    # threads started meanwhile).
+                    placed = len(profile.references)
+                    place_processes(layout, {c.name: c.proc.pid for c in group.children
+                                             if c.proc is not None}, foreign)
                 if pending_oracle is not None and profile.references:
                     # The first reference is out (the nodes have started): the oracle runs
                     # beside the experiment from now on.

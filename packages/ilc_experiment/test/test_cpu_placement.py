@@ -1,0 +1,118 @@
+"""Where the runner puts processes and threads (Linux): the layout of the CPUs, per-thread
+affinity of this and other processes (ended threads skipped), the caller's affinity restored;
+per-thread nice values for the helper threads, the calling (main) thread untouched."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+
+import pytest
+from ilc_experiment.cpu_placement import (
+    CpuLayout,
+    affinity_restored,
+    cpu_layout,
+    lower_thread_priority,
+    pin_threads,
+    thread_ids,
+)
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
+                                reason="per-thread CPU affinity and nice values are Linux's")
+CPUS = sorted(os.sched_getaffinity(0))
+two_cpus = pytest.mark.skipif(len(CPUS) < 2, reason="needs two CPUs")
+
+
+def test_the_simulator_gets_the_lowest_cpu_alone_and_one_cpu_is_left_alone():
+    assert cpu_layout([3, 1, 2]) == CpuLayout(frozenset({1}), frozenset({2, 3}))
+    assert cpu_layout([0, 1]) == CpuLayout(frozenset({0}), frozenset({1}))
+    assert cpu_layout([5]) is None and cpu_layout([]) is None
+
+
+@two_cpus
+def test_threads_of_this_process_are_pinned_but_the_skipped_and_the_caller_gets_its_cpus_back():
+    result: dict[str, object] = {}
+    started, stop = threading.Event(), threading.Event()
+
+    def helper() -> None:
+        result["helper"] = threading.get_native_id()
+        started.set()
+        stop.wait(10.0)
+
+    def caller() -> None:
+        me = threading.get_native_id()
+        t = threading.Thread(target=helper)
+        t.start()
+        started.wait(10.0)
+        others = set(thread_ids()) - {me, result["helper"]}
+        with affinity_restored():
+            result["changed"] = pin_threads({CPUS[-1]}, skip=others)
+            result["pinned"] = (os.sched_getaffinity(me), os.sched_getaffinity(result["helper"]))
+            result["untouched"] = {frozenset(os.sched_getaffinity(t)) for t in others}
+            result["again"] = pin_threads({CPUS[-1]}, skip=others)  # nothing left to change
+        result["caller_after"] = os.sched_getaffinity(me)
+        os.sched_setaffinity(result["helper"], set(CPUS))
+        stop.set()
+        t.join()
+
+    c = threading.Thread(target=caller)
+    c.start()
+    c.join(20.0)
+    assert result["changed"] == 2 and result["again"] == 0
+    assert result["pinned"] == ({CPUS[-1]}, {CPUS[-1]})
+    assert result["untouched"] <= {frozenset(CPUS)}  # the test process's own threads
+    assert result["caller_after"] == set(CPUS)
+
+
+@two_cpus
+def test_every_thread_of_another_process_is_pinned_and_an_ended_one_is_nothing():
+    child = subprocess.Popen([sys.executable, "-c",
+                              "import threading, time\n"
+                              "for _ in range(3): threading.Thread(target=time.sleep, "
+                              "args=(30,), daemon=True).start()\n"
+                              "print('ready', flush=True); time.sleep(30)"],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        tids = thread_ids(child.pid)
+        assert len(tids) >= 4
+        assert pin_threads({CPUS[0]}, child.pid) == len(tids)
+        assert {frozenset(os.sched_getaffinity(t)) for t in tids} == {frozenset({CPUS[0]})}
+    finally:
+        child.kill()
+        child.wait()
+    assert thread_ids(child.pid) == [] and pin_threads({CPUS[0]}, child.pid) == 0
+
+
+def test_other_threads_get_lower_priority_and_the_caller_keeps_its_own():
+    # in a thread of its own, so that the test process's main thread keeps its priority
+    result: dict[str, object] = {}
+    started, stop = threading.Event(), threading.Event()
+
+    def helper() -> None:
+        result["helper_tid"] = threading.get_native_id()
+        started.set()
+        stop.wait(10.0)
+
+    def caller() -> None:
+        me = threading.get_native_id()
+        base = os.getpriority(os.PRIO_PROCESS, me)
+        t = threading.Thread(target=helper)
+        t.start()
+        started.wait(10.0)
+        tid = result["helper_tid"]
+        before = os.getpriority(os.PRIO_PROCESS, tid)
+        result["changed"] = lower_thread_priority(3, [tid, 2 ** 22 + 12345])  # one has ended
+        result["helper"] = os.getpriority(os.PRIO_PROCESS, tid) - before
+        result["caller"] = os.getpriority(os.PRIO_PROCESS, me) - base
+        result["none"] = lower_thread_priority(0)
+        stop.set()
+        t.join()
+
+    c = threading.Thread(target=caller)
+    c.start()
+    c.join(20.0)
+    assert result["changed"] == 1 and result["helper"] == 3 and result["caller"] == 0
+    assert result["none"] == 0
