@@ -6,8 +6,9 @@
 * A node killed mid-run with ``--no-respawn``: the runner names it, exits non-zero and stops the
   other nodes (respawning is covered by ``tests/test_chaos.py``).
 * Ctrl-C (SIGINT) to the runner: everything stops cleanly and summary.json is still written;
-  meanwhile the learner runs at the lower CPU priority ``--learner-nice`` gives it and, on two
-  CPUs or more, the simulator alone on the first CPU, every other thread on the others.
+  meanwhile, on two CPUs or more, the simulator runs alone on the first CPU and the learner and
+  planner on the others while a run goes (on every CPU between runs), the runner on the others;
+  on one CPU the learner runs at the lower CPU priority ``--learner-nice`` gives it.
 
 The runner is started as ``python -m ilc_experiment.experiment`` with a private domain id and
 discovery on localhost; node pids come from its ``started <node> (pid N)`` lines.
@@ -337,17 +338,28 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
     r = runner(out, SIGINT_DOMAIN_ID, "--scenario", "planar2_payload", "--iterations", "50",
                "--no-oracle")
     r.wait_line(r"^iter +0 ", 90.0)
-    # the learner runs 10 steps of CPU priority below the others (--learner-nice default)
     pids, base = r.pids(), os.getpriority(os.PRIO_PROCESS, r.proc.pid)
-    assert {n: os.getpriority(os.PRIO_PROCESS, pids[n]) for n in NODES} == \
-        {"robot_sim": base, "ilc_learner": min(base + 10, 19), "topt_planner": base}
-    cpus = sorted(os.sched_getaffinity(r.proc.pid))
-    if len(cpus) >= 2:  # placed from the first reference on (iteration 0 has ended)
-        want = {"robot_sim": {cpus[0]}, "ilc_learner": set(cpus[1:]),
-                "topt_planner": set(cpus[1:]), "runner": set(cpus[1:])}
-        got = {n: {frozenset(os.sched_getaffinity(t)) for t in thread_ids(pid)}
-               for n, pid in {**{n: pids[n] for n in NODES}, "runner": r.proc.pid}.items()}
-        assert got == {n: {frozenset(c)} for n, c in want.items()}, got
+    cpus = sorted(os.sched_getaffinity(0))  # the runner inherits this process's CPUs
+    if len(cpus) >= 2:
+        # placed from the first reference on: the simulator alone on the first CPU; the learner
+        # and the planner on the others while a run goes and on every CPU between runs; the
+        # runner on the others; the learner at the others' priority (--learner-nice default)
+        assert {n: os.getpriority(os.PRIO_PROCESS, pids[n]) for n in NODES} == \
+            {n: base for n in NODES}
+        seen = {n: set() for n in (*NODES, "runner")}
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and len(seen["ilc_learner"]) < 2:
+            for n, pid in {**{n: pids[n] for n in NODES}, "runner": r.proc.pid}.items():
+                masks = {frozenset(os.sched_getaffinity(t)) for t in thread_ids(pid)}
+                if len(masks) == 1:  # not caught while being placed
+                    seen[n] |= masks
+            time.sleep(0.01)
+        rest, every = frozenset(cpus[1:]), frozenset(cpus)
+        assert seen == {"robot_sim": {frozenset(cpus[:1])}, "ilc_learner": {rest, every},
+                        "topt_planner": {rest, every}, "runner": {rest}}, seen
+    else:  # the learner 10 steps of CPU priority below the others (--learner-nice default)
+        assert {n: os.getpriority(os.PRIO_PROCESS, pids[n]) for n in NODES} == \
+            {"robot_sim": base, "ilc_learner": min(base + 10, 19), "topt_planner": base}
     r.proc.send_signal(signal.SIGINT)
     code = r.wait(60.0)
     assert code == 130, f"exit code {code} (130 = interrupted, as a shell reports Ctrl-C)"

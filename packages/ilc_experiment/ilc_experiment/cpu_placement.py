@@ -6,7 +6,8 @@ reading them. Left to the scheduler on two cores, the readers land on the simula
 the simulator moves between cores; its stepping took 0.10-0.12 s per run against 0.06 s offline.
 With the simulator alone on one core and everything else on the others, it took 0.07 s
 (docs/performance.md, "CPU placement"). ros2_control's controller manager pins its real-time
-loop the same way (its ``cpu_affinity`` parameter).
+loop the same way (its ``cpu_affinity`` parameter). Between runs the simulator only ticks, so the
+learner and the planner may use its CPU too (:func:`node_cpus`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,14 @@ def cpu_layout(cpus: Iterable[int]) -> CpuLayout | None:
     if len(ordered) < 2:
         return None
     return CpuLayout(frozenset(ordered[:1]), frozenset(ordered[1:]))
+
+
+def node_cpus(layout: CpuLayout, name: str, run_going: bool) -> frozenset[int]:
+    """CPUs of node process ``name``: the simulator (``robot_sim``) its own; the others the
+    other CPUs while a run goes, every CPU of the layout between runs."""
+    if name == "robot_sim":
+        return layout.simulator
+    return layout.others if run_going else layout.simulator | layout.others
 
 
 def lower_thread_priority(nice: int, tids: list[int] | None = None) -> int:
@@ -82,9 +91,15 @@ def pin_threads(cpus: Iterable[int], pid: int | None = None,
 
 @contextlib.contextmanager
 def affinity_restored() -> Iterator[None]:
-    """Restore the calling thread's CPU affinity on exit (whatever was pinned meanwhile)."""
-    previous = os.sched_getaffinity(0)
+    """On exit, give every thread of this process that existed on entry (and still runs) its
+    CPU affinity back, whatever was pinned meanwhile."""
+    previous = {}
+    for tid in thread_ids():
+        with contextlib.suppress(OSError):
+            previous[tid] = os.sched_getaffinity(tid)
     try:
         yield
     finally:
-        os.sched_setaffinity(0, previous)
+        for tid, cpus in previous.items():
+            with contextlib.suppress(OSError):  # the thread has ended
+                os.sched_setaffinity(tid, cpus)

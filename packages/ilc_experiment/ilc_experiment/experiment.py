@@ -48,17 +48,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="stop when a node dies (default: start it again, same parameters)")
     p.add_argument("--retry-timeout", type=float, default=10.0, metavar="S",
                    help="wall s after a run's expected end before the planner repeats it")
-    p.add_argument("--learner-nice", type=int, default=10, metavar="N",
+    p.add_argument("--learner-nice", type=int, default=None, metavar="N",
                    help="run the learner N steps of CPU priority (nice) below the other nodes, "
-                        "so that its intake of joint states yields to the simulator (0: none)")
+                        "so that its intake of joint states yields to the simulator (0: none; "
+                        "default 0, or 10 with --no-pin-cpus or one CPU)")
     p.add_argument("--no-pin-cpus", action="store_true",
                    help="leave the processes to the scheduler (default, with 2 CPUs or more: "
-                        "the simulator alone on the first CPU, the rest on the others)")
+                        "the simulator alone on the first CPU while a run goes)")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the stopped ROS experiment in DIR from its recordings")
     args = p.parse_args(argv)
     args.video = video_options(p, args)
-    if not 0 <= args.learner_nice <= 19:
+    if args.learner_nice is not None and not 0 <= args.learner_nice <= 19:
         p.error(f"--learner-nice must be in 0..19, got {args.learner_nice}")
     if not args.retry_timeout >= 0.0:
         p.error(f"--retry-timeout must be >= 0 s (0: never repeat a run), got {args.retry_timeout}")

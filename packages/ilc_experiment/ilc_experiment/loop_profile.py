@@ -62,6 +62,8 @@ class LoopProfile:
     reports: dict[tuple[str, int], tuple[float, dict[str, str]]] = field(default_factory=dict)
     peak_rss_mb: dict[str, float] = field(default_factory=dict)
     oracle_s: float = 0.0
+    #: Arrival of each node's newest OK report, whatever its iteration (monotonic s).
+    last_report: dict[str, float] = field(default_factory=dict)
 
     def add_reference(self, t: float) -> None:
         """Reference number ``len(references)`` arrived at wall time ``t``."""
@@ -70,6 +72,13 @@ class LoopProfile:
     def add_report(self, name: str, iteration: int, t: float, values: dict[str, str]) -> None:
         """A node's OK report for ``iteration`` arrived at ``t`` (the first one counts)."""
         self.reports.setdefault((name, iteration), (t, values))
+        self.last_report[name] = t
+
+    @property
+    def run_going(self) -> bool:
+        """True from a reference's arrival until the simulator's next run report (its run)."""
+        return bool(self.references) and \
+            self.last_report.get(SIM, -math.inf) < self.references[-1]
 
     @property
     def startup_s(self) -> float:

@@ -50,8 +50,8 @@ from ilc_experiment.cpu_placement import (
     affinity_restored,
     cpu_layout,
     lower_thread_priority,
+    node_cpus,
     pin_threads,
-    thread_ids,
 )
 from ilc_experiment.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
@@ -89,17 +89,20 @@ class RosOptions:
     respawn: bool = True
     max_respawns: int = 10
     retry_timeout_s: float = 10.0
-    #: CPU priority of the learner below the others (``nice`` increment, 0: none). Its intake of
-    #: joint states is not urgent while a run goes (it learns after the run's end), and on two
-    #: cores it took CPU from the simulator's stepping: the stepping was 10-20 % slower.
-    learner_nice: int = 10
+    #: CPU priority of the learner below the others (``nice`` increment, 0: none; None: 10 when
+    #: the processes are left to the scheduler, else 0). Its intake of joint states is not
+    #: urgent while a run goes (it learns after the run's end), and unplaced on two cores it took
+    #: CPU from the simulator's stepping (10-20 % slower); placed (``pin_cpus``) it is on other
+    #: CPUs than the simulator anyway, and at 0 it comes before the recorder's backlog.
+    learner_nice: int | None = None
     #: The same for this process's threads but its main one (the recorder, the oracle, DDS's):
     #: none is on the loop's critical path; the main thread (monitor, node start) keeps its
     #: priority, and so do the nodes it starts.
     helper_nice: int = 10
     #: With two CPUs or more (of this process's affinity), the simulator runs alone on the first
-    #: and the other nodes and this process on the rest (ilc_experiment.cpu_placement): the
-    #: readers of its joint states then no longer take its core while it steps.
+    #: while a run goes, the other nodes and this process on the rest (the nodes on every CPU
+    #: between runs; ilc_experiment.cpu_placement): the readers of its joint states then no
+    #: longer take its core while it steps.
     pin_cpus: bool = True
 
 
@@ -156,12 +159,12 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
     return [tool, "-n", str(int(nice)), *argv] if tool else argv
 
 
-def place_processes(layout: CpuLayout, pids: dict[str, int], foreign: set[int]) -> None:
-    """The simulator process (``pids["robot_sim"]``) on ``layout.simulator``; the other node
-    processes and this process's threads but ``foreign`` on ``layout.others``."""
+def place_processes(layout: CpuLayout, pids: dict[str, int], run_going: bool) -> None:
+    """Each node process (``pids`` by name) on its :func:`~ilc_experiment.cpu_placement.node_cpus`,
+    this process's threads on ``layout.others``."""
     for name, pid in pids.items():
-        pin_threads(layout.simulator if name == "robot_sim" else layout.others, pid)
-    pin_threads(layout.others, skip=foreign)
+        pin_threads(node_cpus(layout, name, run_going), pid)
+    pin_threads(layout.others)
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
@@ -227,9 +230,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # executor thread (draining its backlog of joint states must not delay the monitor's view of
     # the experiment), so it is stopped and destroyed here, before the session closes.
     layout = cpu_layout(os.sched_getaffinity(0)) if options.pin_cpus else None
-    # Threads of this process from before the run (a test runner's) keep their CPUs; this one
-    # gets its own back at the end.
-    foreign = set(thread_ids()) - {threading.get_native_id()}
+    # This process's threads get their CPUs back at the end (run_ros may be called in-process).
     with affinity_restored(), \
             RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
         monitor = session.add(Monitor(profile, context=session.context))
@@ -267,7 +268,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # 1 s of the start-up); a respawned planner waits as configured.
             fresh = not done and not (states.is_dir() and any(states.iterdir()))
             first_only = {"topt_planner": ["-p", "planner.recovery_wait:=0.0"]} if fresh else {}
-            nice = {"ilc_learner": options.learner_nice}
+            learner_nice = options.learner_nice
+            if learner_nice is None:
+                learner_nice = 10 if layout is None else 0
+            nice = {"ilc_learner": learner_nice}
             for name, module, sim_time in NODES:
                 group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, []),
                                             nice.get(name, 0)),
@@ -309,16 +313,18 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             oracle_into_recordings()  # an oracle given as a record
             last_progress = time.monotonic()
             lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
-            placed = 0  # references seen when the processes were last placed
+            placed: tuple[int, bool] | None = None  # (references, run going) when last placed
             while True:
                 session.spin_once()
-                if layout is not None and len(profile.references) > placed:
+                going = profile.run_going
+                if layout is not None and profile.references and \
+                        placed != (len(profile.references), going):
                     # From the first reference on (start-up, all imports, uses every core): the
-                    # simulator alone on its CPU, again after every reference (a respawned node,
-                    # threads started meanwhile).
-                    placed = len(profile.references)
+                    # simulator alone on its CPU while a run goes, again for every reference (a
+                    # respawned node, threads started meanwhile) and every run's end.
+                    placed = (len(profile.references), going)
                     place_processes(layout, {c.name: c.proc.pid for c in group.children
-                                             if c.proc is not None}, foreign)
+                                             if c.proc is not None}, going)
                 if pending_oracle is not None and profile.references:
                     # The first reference is out (the nodes have started): the oracle runs
                     # beside the experiment from now on.

@@ -15,6 +15,7 @@ from ilc_experiment.cpu_placement import (
     affinity_restored,
     cpu_layout,
     lower_thread_priority,
+    node_cpus,
     pin_threads,
     thread_ids,
 )
@@ -31,8 +32,15 @@ def test_the_simulator_gets_the_lowest_cpu_alone_and_one_cpu_is_left_alone():
     assert cpu_layout([5]) is None and cpu_layout([]) is None
 
 
+def test_the_other_nodes_share_the_simulators_cpu_between_runs_only():
+    layout = cpu_layout([0, 1, 2])
+    assert node_cpus(layout, "robot_sim", True) == node_cpus(layout, "robot_sim", False) == {0}
+    assert node_cpus(layout, "ilc_learner", True) == {1, 2}
+    assert node_cpus(layout, "topt_planner", False) == {0, 1, 2}
+
+
 @two_cpus
-def test_threads_of_this_process_are_pinned_but_the_skipped_and_the_caller_gets_its_cpus_back():
+def test_threads_of_this_process_are_pinned_but_the_skipped_and_all_get_their_cpus_back():
     result: dict[str, object] = {}
     started, stop = threading.Event(), threading.Event()
 
@@ -41,29 +49,27 @@ def test_threads_of_this_process_are_pinned_but_the_skipped_and_the_caller_gets_
         started.set()
         stop.wait(10.0)
 
-    def caller() -> None:
-        me = threading.get_native_id()
-        t = threading.Thread(target=helper)
-        t.start()
-        started.wait(10.0)
-        others = set(thread_ids()) - {me, result["helper"]}
+    t = threading.Thread(target=helper)
+    t.start()
+    started.wait(10.0)
+    me, helper_tid = threading.get_native_id(), result["helper"]
+    skipped = set(thread_ids()) - {me, helper_tid}
+    before = {tid: os.sched_getaffinity(tid) for tid in thread_ids()}
+    try:
         with affinity_restored():
-            result["changed"] = pin_threads({CPUS[-1]}, skip=others)
-            result["pinned"] = (os.sched_getaffinity(me), os.sched_getaffinity(result["helper"]))
-            result["untouched"] = {frozenset(os.sched_getaffinity(t)) for t in others}
-            result["again"] = pin_threads({CPUS[-1]}, skip=others)  # nothing left to change
-        result["caller_after"] = os.sched_getaffinity(me)
-        os.sched_setaffinity(result["helper"], set(CPUS))
+            changed = pin_threads({CPUS[-1]}, skip=skipped)
+            pinned = (os.sched_getaffinity(me), os.sched_getaffinity(helper_tid))
+            untouched = {tid: os.sched_getaffinity(tid) for tid in skipped}
+            again = pin_threads({CPUS[-1]}, skip=skipped)  # nothing left to change
+        after = {tid: os.sched_getaffinity(tid) for tid in thread_ids()}
+    finally:
         stop.set()
         t.join()
-
-    c = threading.Thread(target=caller)
-    c.start()
-    c.join(20.0)
-    assert result["changed"] == 2 and result["again"] == 0
-    assert result["pinned"] == ({CPUS[-1]}, {CPUS[-1]})
-    assert result["untouched"] <= {frozenset(CPUS)}  # the test process's own threads
-    assert result["caller_after"] == set(CPUS)
+    assert changed == 2 and again == 0
+    assert pinned == ({CPUS[-1]}, {CPUS[-1]})
+    assert untouched == {tid: before[tid] for tid in skipped}
+    assert after == before
+    assert before[me] == set(CPUS)
 
 
 @two_cpus

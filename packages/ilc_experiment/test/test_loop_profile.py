@@ -48,3 +48,18 @@ def test_first_report_counts_and_missing_reports_give_no_timing():
     assert empty.iterations() == []
     assert math.isnan(empty.median()["wall_s"])
     assert math.isnan(LoopProfile(started=0.0).startup_s)
+
+
+def test_a_run_goes_from_its_reference_to_the_simulators_next_report():
+    prof = LoopProfile(started=0.0)
+    assert not prof.run_going  # start-up: no reference yet
+    prof.add_reference(1.0)
+    assert prof.run_going
+    prof.add_report(LEARNER, 0, 1.2, {})  # not the simulator's
+    assert prof.run_going
+    prof.add_report(SIM, 0, 1.3, {})
+    assert not prof.run_going
+    prof.add_reference(1.6)  # a repeated run of the same iteration counts as well
+    assert prof.run_going
+    prof.add_report(SIM, 0, 1.9, {})
+    assert not prof.run_going and prof.reports[(SIM, 0)][0] == 1.3  # the first report counts
