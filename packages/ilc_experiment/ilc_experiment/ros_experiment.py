@@ -287,6 +287,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                        revision=revision(),
                                        metadata=recording_metadata(summary.scenario, None, rule),
                                        node_name=RECORDER_NODE, context=session.context)
+                if pending_oracle is not None:
+                    # The oracle is computed later: runs that end before it keep their files
+                    # open, so that its figures reach every recording.
+                    recorder.hold_files()
                 rec_executor = SingleThreadedExecutor(context=session.context)
                 rec_executor.add_node(recorder)
                 rec_thread = threading.Thread(target=_spin, args=(rec_executor,), daemon=True,
@@ -306,9 +310,13 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 the monitor's view of the experiment must not wait for it)."""
                 lower_thread_priority(options.helper_nice, [threading.get_native_id()])
                 t0 = time.monotonic()
-                summary.oracle = compute()
-                profile.oracle_s = time.monotonic() - t0
-                oracle_into_recordings()
+                try:
+                    summary.oracle = compute()
+                    profile.oracle_s = time.monotonic() - t0
+                    oracle_into_recordings()
+                finally:
+                    if recorder is not None:  # held for the oracle until now
+                        recorder.release_files()
 
             oracle_into_recordings()  # an oracle given as a record
             last_progress = time.monotonic()

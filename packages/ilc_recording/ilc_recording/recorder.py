@@ -18,7 +18,9 @@ the same iteration (a restarted learner) is written as ``run_<iteration:03d>_<k>
 
 Files are written as ``.mcap.part`` and renamed when finished, so killing the recorder (even
 with SIGKILL) loses at most the runs still open (the one in progress, and the previous one until
-its last messages are in); finished runs stay readable.
+its last messages are in); finished runs stay readable. :meth:`RunRecorder.hold_files` keeps
+the files of ended runs open until :meth:`RunRecorder.release_files`, for metadata still to
+come (the runner's oracle).
 
 Log time of each message = the node clock at receipt (ns; system time unless use_sim_time).
 Messages are recorded as the serialized bytes of raw subscriptions (never re-serialized); the
@@ -196,6 +198,7 @@ class RunRecorder(Node):
 
         self._lock = threading.Lock()
         self._writers: dict[int, tuple[str, BagWriter]] = {}  # router file number -> (stem, file)
+        self._held: list[Finish] | None = None  # finishes deferred by hold_files
         self._subs = []
         for name, spec in self._specs.items():
             if name == self.trajectory_topic:  # references from volatile publishers too
@@ -224,6 +227,24 @@ class RunRecorder(Node):
             self.extra_metadata.update(extra)
             for _stem, writer in self._writers.values():
                 writer.metadata.update(extra)
+
+    def hold_files(self) -> None:
+        """Keep the files of ended runs open (not finished, ``.mcap.part``) until
+        :meth:`release_files` or :meth:`stop`: metadata still to come (:meth:`update_metadata`)
+        then reaches every run, also in an experiment shorter than its computation."""
+        with self._lock:
+            if self._held is None:
+                self._held = []
+
+    def release_files(self) -> None:
+        """Finish the files held since :meth:`hold_files` and finish ended runs at once again."""
+        with self._lock:
+            self._release()
+
+    def _release(self) -> None:
+        held, self._held = self._held or [], None
+        for action in held:
+            self._finish(action)
 
     def run_recorded(self, iteration: int, until_ns: int) -> bool:
         """True once run ``iteration`` has its model correction and the joint states up to stamp
@@ -299,7 +320,10 @@ class RunRecorder(Node):
                 if action.stem.startswith("run_"):
                     self.get_logger().info(f"run {action.iteration} started: {writer.path}")
             elif isinstance(action, Finish):
-                self._finish(action)
+                if self._held is not None:
+                    self._held.append(action)
+                else:
+                    self._finish(action)
             elif action.level == "warning":
                 self.get_logger().warning(action.text)
             else:
@@ -335,8 +359,9 @@ class RunRecorder(Node):
             self.on_run_finished(path, dict(writer.metadata))
 
     def stop(self) -> None:
-        """Finish the open runs and write the kept messages; idempotent."""
+        """Finish the held files and the open runs and write the kept messages; idempotent."""
         with self._lock:
+            self._release()
             self._apply(self.router.stop())
 
     def destroy_node(self) -> None:

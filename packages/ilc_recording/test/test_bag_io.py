@@ -639,3 +639,26 @@ def test_sigint_finishes_the_open_run(ros, tmp_path):
         assert br.metadata_record()["complete"] == "false"
         assert br.topics[JS].message_count == 10
         assert list(br.messages([JS]))[-1].message == js_msg
+
+
+def test_held_files_stay_open_for_late_metadata_until_released(ros, tmp_path):
+    """An oracle computed after run 0 ended still reaches its file: hold_files defers the
+    finish, update_metadata reaches the held file, release_files finishes it."""
+    finished = []
+    rec = ros.add(RunRecorder(tmp_path, context=ros.context, node_name="held",
+                              on_run_finished=lambda p, m: finished.append((p.name, m))))
+    rec.hold_files()
+    feed(rec, [(TRAJ, stamped_reference(0.0, 100.0)), (JS, js_at(100.0, 0.0)),
+               (CORR, correction(0)), (TRAJ, stamped_reference(1.0, 101.0)),
+               (JS, js_at(101.0, 1.0))])
+    assert rec.open_iterations == [1]  # run 0 ended, for the router
+    assert finished == [] and (tmp_path / "run_000.mcap.part").is_file()
+    rec.update_metadata({"oracle_duration_s": 1.25})
+    rec.release_files()
+    assert [(name, meta["oracle_duration_s"], meta["complete"]) for name, meta in finished] == \
+        [("run_000.mcap", "1.25", "true")]
+    assert not (tmp_path / "run_000.mcap.part").exists()
+    feed(rec, [(JS, js_at(101.001, 1.0)), (CORR, correction(1)),
+               (TRAJ, stamped_reference(2.0, 102.0)), (JS, js_at(102.0, 2.0))])
+    assert [name for name, _ in finished] == ["run_000.mcap", "run_001.mcap"]  # at once again
+    rec.stop()
