@@ -71,15 +71,11 @@ def thread_ids(pid: int | None = None) -> list[int]:
         return []
 
 
-def pin_threads(cpus: Iterable[int], pid: int | None = None,
-                skip: Iterable[int] = ()) -> int:
-    """Run every thread of process ``pid`` (default: this one) but those in ``skip`` on ``cpus``
-    only; the threads they start inherit it. Returns how many changed (ended threads are
-    skipped)."""
-    cpus, skip, changed = set(cpus), set(skip), 0
+def pin_threads(cpus: Iterable[int], pid: int | None = None) -> int:
+    """Run every thread of process ``pid`` (default: this one) on ``cpus`` only; the threads
+    they start inherit it. Returns how many changed (ended threads are skipped)."""
+    cpus, changed = set(cpus), 0
     for tid in thread_ids(pid):
-        if tid in skip:
-            continue
         try:
             if os.sched_getaffinity(tid) != cpus:
                 os.sched_setaffinity(tid, cpus)

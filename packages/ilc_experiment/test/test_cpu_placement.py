@@ -1,13 +1,15 @@
 """Where the runner puts processes and threads (Linux): the layout of the CPUs, per-thread
-affinity of this and other processes (ended threads skipped), the caller's affinity restored;
+affinity of this and other processes (ended threads skipped), every thread's affinity restored;
 per-thread nice values for the helper threads, the calling (main) thread untouched."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
 import threading
+from collections.abc import Iterator
 
 import pytest
 from ilc_experiment.cpu_placement import (
@@ -26,6 +28,27 @@ CPUS = sorted(os.sched_getaffinity(0))
 two_cpus = pytest.mark.skipif(len(CPUS) < 2, reason="needs two CPUs")
 
 
+@contextlib.contextmanager
+def helper_thread() -> Iterator[int]:
+    """A thread that waits until the block ends; its native id."""
+    tid: list[int] = []
+    started, stop = threading.Event(), threading.Event()
+
+    def helper() -> None:
+        tid.append(threading.get_native_id())
+        started.set()
+        stop.wait(10.0)
+
+    t = threading.Thread(target=helper)
+    t.start()
+    started.wait(10.0)
+    try:
+        yield tid[0]
+    finally:
+        stop.set()
+        t.join()
+
+
 def test_the_simulator_gets_the_lowest_cpu_alone_and_one_cpu_is_left_alone():
     assert cpu_layout([3, 1, 2]) == CpuLayout(frozenset({1}), frozenset({2, 3}))
     assert cpu_layout([0, 1]) == CpuLayout(frozenset({0}), frozenset({1}))
@@ -40,36 +63,20 @@ def test_the_other_nodes_share_the_simulators_cpu_between_runs_only():
 
 
 @two_cpus
-def test_threads_of_this_process_are_pinned_but_the_skipped_and_all_get_their_cpus_back():
-    result: dict[str, object] = {}
-    started, stop = threading.Event(), threading.Event()
-
-    def helper() -> None:
-        result["helper"] = threading.get_native_id()
-        started.set()
-        stop.wait(10.0)
-
-    t = threading.Thread(target=helper)
-    t.start()
-    started.wait(10.0)
-    me, helper_tid = threading.get_native_id(), result["helper"]
-    skipped = set(thread_ids()) - {me, helper_tid}
-    before = {tid: os.sched_getaffinity(tid) for tid in thread_ids()}
-    try:
+def test_every_thread_of_this_process_is_pinned_and_gets_its_cpus_back():
+    me = threading.get_native_id()
+    with helper_thread() as helper_tid:
+        before = {tid: os.sched_getaffinity(tid) for tid in thread_ids()}
         with affinity_restored():
-            changed = pin_threads({CPUS[-1]}, skip=skipped)
-            pinned = (os.sched_getaffinity(me), os.sched_getaffinity(helper_tid))
-            untouched = {tid: os.sched_getaffinity(tid) for tid in skipped}
-            again = pin_threads({CPUS[-1]}, skip=skipped)  # nothing left to change
+            changed = pin_threads({CPUS[-1]})
+            pinned = {tid: os.sched_getaffinity(tid) for tid in thread_ids()}
+            again = pin_threads({CPUS[-1]})  # nothing left to change
         after = {tid: os.sched_getaffinity(tid) for tid in thread_ids()}
-    finally:
-        stop.set()
-        t.join()
-    assert changed == 2 and again == 0
-    assert pinned == ({CPUS[-1]}, {CPUS[-1]})
-    assert untouched == {tid: before[tid] for tid in skipped}
+    assert {me, helper_tid} <= set(before)
+    assert changed == sum(cpus != {CPUS[-1]} for cpus in before.values()) >= 2 and again == 0
+    assert pinned == {tid: {CPUS[-1]} for tid in before}
     assert after == before
-    assert before[me] == set(CPUS)
+    assert before[me] == before[helper_tid] == set(CPUS)
 
 
 @two_cpus
@@ -95,27 +102,16 @@ def test_every_thread_of_another_process_is_pinned_and_an_ended_one_is_nothing()
 def test_other_threads_get_lower_priority_and_the_caller_keeps_its_own():
     # in a thread of its own, so that the test process's main thread keeps its priority
     result: dict[str, object] = {}
-    started, stop = threading.Event(), threading.Event()
-
-    def helper() -> None:
-        result["helper_tid"] = threading.get_native_id()
-        started.set()
-        stop.wait(10.0)
 
     def caller() -> None:
         me = threading.get_native_id()
         base = os.getpriority(os.PRIO_PROCESS, me)
-        t = threading.Thread(target=helper)
-        t.start()
-        started.wait(10.0)
-        tid = result["helper_tid"]
-        before = os.getpriority(os.PRIO_PROCESS, tid)
-        result["changed"] = lower_thread_priority(3, [tid, 2 ** 22 + 12345])  # one has ended
-        result["helper"] = os.getpriority(os.PRIO_PROCESS, tid) - before
-        result["caller"] = os.getpriority(os.PRIO_PROCESS, me) - base
-        result["none"] = lower_thread_priority(0)
-        stop.set()
-        t.join()
+        with helper_thread() as tid:
+            before = os.getpriority(os.PRIO_PROCESS, tid)
+            result["changed"] = lower_thread_priority(3, [tid, 2 ** 22 + 12345])  # one has ended
+            result["helper"] = os.getpriority(os.PRIO_PROCESS, tid) - before
+            result["caller"] = os.getpriority(os.PRIO_PROCESS, me) - base
+            result["none"] = lower_thread_priority(0)
 
     c = threading.Thread(target=caller)
     c.start()
