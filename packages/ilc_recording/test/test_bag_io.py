@@ -193,6 +193,12 @@ def test_offered_qos_reads_jazzy_and_v8_forms_and_round_trips():
     assert q.deadline_ns == INFINITE_NS
     assert parse_offered_qos(dump_offered_qos(jazzy)) == jazzy
     assert dump_offered_qos([q]) == JAZZY_QOS_YAML
+    # Memoized per tuple of profiles (every run file dumps the same ones again), by value.
+    volatile = TopicQos(depth=1000)
+    two = dump_offered_qos([q, volatile])
+    assert dump_offered_qos((q, volatile)) is two
+    assert parse_offered_qos(two) == [q, volatile]
+    assert dump_offered_qos([volatile, q]) != two and dump_offered_qos([]) == ""
     profile = q.to_profile()
     assert profile.durability == DurabilityPolicy.TRANSIENT_LOCAL and profile.depth == 1
     graph = TopicQos(history="unknown", depth=0, durability="transient_local")
