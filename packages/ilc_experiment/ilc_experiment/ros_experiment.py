@@ -31,6 +31,7 @@ from pathlib import Path
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
+from ilc_ros_common.blas_threads import limit_blas_threads
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
 from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
@@ -230,8 +231,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # executor thread (draining its backlog of joint states must not delay the monitor's view of
     # the experiment), so it is stopped and destroyed here, before the session closes.
     layout = cpu_layout(os.sched_getaffinity(0)) if options.pin_cpus else None
-    # This process's threads get their CPUs back at the end (run_ros may be called in-process).
-    with affinity_restored(), \
+    # This process's threads get their CPUs back at the end (run_ros may be called in-process),
+    # and its BLAS its threads (one while the loop runs, as in the nodes: the recorder and the
+    # oracle share the CPUs with them).
+    with affinity_restored(), limit_blas_threads(), \
             RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
         monitor = session.add(Monitor(profile, context=session.context))
         if own_profile:  # read when the participant was created: the environment is restored

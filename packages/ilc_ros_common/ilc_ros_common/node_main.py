@@ -6,7 +6,8 @@ flag, the spin loop sees it and the process shuts down in its own ``finally`` (e
 context, in that order), restoring the previous handlers.
 
 * :func:`run_node`: a node process (simulator, learner, planner, ``ilc-record``,
-  ``ilc-replay``): create the node, spin until a signal (or until its ``body`` returns).
+  ``ilc-replay``): create the node, spin until a signal (or until its ``body`` returns). Its
+  BLAS runs on one thread (:mod:`ilc_ros_common.blas_threads`).
 * :class:`RosSession`: the same init/signal/shutdown path for a process that spins several
   nodes in its own loop (the ROS runner of ``ilc-experiment``).
 """
@@ -27,6 +28,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from robot_path.input_errors import INPUT_ERRORS, report_input_error
+
+from ilc_ros_common.blas_threads import limit_blas_threads
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_PERIOD_S = 0.05
@@ -111,6 +114,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     start otherwise (one line ``<prog>:`` or ``[fatal] <exception type>:`` and the reason).
     """
     name = prog or Path(sys.argv[0]).name
+    with limit_blas_threads():  # while the node lives, from before it builds its models
+        return _run_session(name, factory, args, prog, body)
+
+
+def _run_session(name: str, factory: Callable[[], Node], args: Sequence[str] | None,
+                 prog: str | None, body: Callable[[Node, RosSession], int] | None) -> int:
     try:
         session = RosSession(args)
     except Exception as e:  # rcl refuses the arguments, e.g. an unparsable --params-file

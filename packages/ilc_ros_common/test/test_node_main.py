@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -9,7 +10,9 @@ import sys
 import textwrap
 import time
 
+import pytest
 import rclpy
+from ilc_ros_common.blas_threads import THREAD_ENV, blas_threads_from_env, limit_blas_threads
 from ilc_ros_common.node_main import RosSession, run_node
 from rclpy.context import Context
 
@@ -97,3 +100,50 @@ def test_run_node_returns_what_the_body_returns(monkeypatch):
     code = run_node(lambda: rclpy.create_node("body_test"), ["test"], body=body)
     assert code == 7 and with_body == [("body_test", True)]
     assert not rclpy.ok()  # the default context is shut down again
+
+
+def _blas_threads() -> list[int]:
+    import scipy.linalg  # noqa: F401 (loads scipy's OpenBLAS beside numpy's)
+    from threadpoolctl import threadpool_info
+    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+
+def test_a_node_runs_its_blas_on_one_thread_and_gives_the_threads_back():
+    # In a process of its own: rclpy's default context cannot be initialized twice in one.
+    for name in THREAD_ENV:
+        assert not os.environ.get(name), f"the test needs {name} unset"
+    proc = _run("""
+        import json
+        import sys
+        import rclpy
+        import scipy.linalg
+        from threadpoolctl import threadpool_info
+        from ilc_ros_common.node_main import run_node
+        def blas():
+            return json.dumps([i["num_threads"] for i in threadpool_info()
+                               if i["user_api"] == "blas"])
+        def body(node, session):
+            print("in", blas(), flush=True)
+            return 0
+        print("before", blas(), flush=True)
+        code = run_node(lambda: rclpy.create_node("blas_test"), sys.argv, body=body)
+        print("after", blas(), flush=True)
+        sys.exit(code)
+    """)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    seen = {k: json.loads(v) for k, v in (line.split(" ", 1) for line in out.splitlines())}
+    assert len(seen["before"]) == 2  # numpy's and scipy's OpenBLAS
+    assert seen["in"] == [1, 1] and seen["after"] == seen["before"]
+
+
+def test_blas_threads_sized_by_the_environment_are_left_alone(monkeypatch):
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    assert blas_threads_from_env() == "OPENBLAS_NUM_THREADS"
+    before = _blas_threads()
+    with limit_blas_threads():
+        assert _blas_threads() == before
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", " ")  # empty: not a size
+    assert blas_threads_from_env() is None
+    with pytest.raises(ValueError, match=">= 1"):
+        limit_blas_threads(0)

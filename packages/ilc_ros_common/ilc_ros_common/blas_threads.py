@@ -1,0 +1,46 @@
+"""One BLAS thread in each process of the ROS loop (no ROS import).
+
+numpy and scipy each load an OpenBLAS with a thread pool of one thread per CPU. The loop's
+linear algebra is small: the learner's normal equations (28 x 28 from about 20,000 rows in the
+default scenario: 0.79 ms with one thread, 0.93 ms with two), banded solves on a 201-point grid,
+the planner's per-point 6 x 6 systems. The extra pool threads only wait for work, spinning, on
+the CPUs the other nodes need. Measured on this project's 2-CPU machine, default scenario:
+
+* the learner's pool thread used 82 ms of CPU per iteration (about 0 with one thread);
+* start-up to the first reference took 2.29 s with one thread, 2.59 s without (medians of six
+  alternating runs of ``benchmarks/loop.py``; the iteration's wall time did not change
+  measurably: 0.327 s against 0.335 s).
+
+An environment that sizes the pools itself (``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``,
+``MKL_NUM_THREADS``) is left as it is. The limit applies to the libraries loaded when it is set
+(the nodes load numpy and scipy at import, before their node is built).
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import AbstractContextManager, nullcontext
+
+from threadpoolctl import threadpool_limits
+
+#: Environment variables by which a user sizes the BLAS thread pools (they take precedence).
+THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def blas_threads_from_env() -> str | None:
+    """The first of :data:`THREAD_ENV` set (non-empty) in the environment, else None."""
+    return next((name for name in THREAD_ENV if os.environ.get(name, "").strip()), None)
+
+
+def limit_blas_threads(threads: int = 1) -> AbstractContextManager:
+    """Limit the BLAS thread pools of this process to ``threads`` threads, unless the
+    environment sizes them (:data:`THREAD_ENV`).
+
+    Returns a context manager that restores the previous sizes on exit; a caller that keeps the
+    limit for the process's life just drops it.
+    """
+    if threads < 1:
+        raise ValueError(f"BLAS threads must be >= 1, got {threads}")
+    if blas_threads_from_env() is not None:
+        return nullcontext()
+    return threadpool_limits(limits=int(threads), user_api="blas")
