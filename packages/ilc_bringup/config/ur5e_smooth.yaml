@@ -1,6 +1,11 @@
-# Smooth variant of the default scenario (ur5e_payload): the same arm, payload, friction, path and
-# gains, with the feed-forward torque rate of every joint bounded by planner.torque_rate_limit
-# (see docs/torque_rate.md). Plans are smooth instead of bang-bang; the learning loop is the same.
+# Smooth variant of the UR5e scenario: the arm, 5 kg payload, friction, armature, path and gains of
+# the default scenario (ur5e_payload), with the feed-forward torque rate of every joint bounded by
+# planner.torque_rate_limit (see docs/torque_rate.md). Plans are smooth instead of bang-bang.
+# It is the default scenario as it was before that one gained its learner.mode hybrid, the
+# mismatch beyond the parametric model (link masses, Stribeck friction, torque ripple) and the
+# joint_states sensor model (500 Hz, jitter, drops, torque delay): here the learner is the paper's
+# alpha alone and the joint_states are every controller sample. The figures of docs/torque_rate.md
+# and docs/hybrid.md were measured on this file as it is.
 # ROS 2 params file: `ilc-experiment --scenario ur5e_smooth` or any node's --params-file.
 /**:
   ros__parameters:
