@@ -96,7 +96,7 @@ NODE_PARAMS = (
     ParamSpec("planner.start_delay", 0.5,
               "time from publishing a reference to its start (header.stamp), s"),
     ParamSpec("planner.wait_for_subscribers", 1,
-              "subscribers the reference topic needs before iteration 0 is published"),
+              "subscriber nodes the reference topic needs before iteration 0 is published"),
     ParamSpec("planner.max_iterations", 0,
               "iterations planned and published at most (0: no limit)"),
     ParamSpec("planner.wait_for_nodes", "",
@@ -192,12 +192,16 @@ class PlannerNode(Node):
 
     def missing_subscribers(self) -> list[str]:
         """Nodes of ``planner.wait_for_nodes`` without a matched reference subscription (and
-        ``['<k> more']`` while fewer than ``planner.wait_for_subscribers`` are matched)."""
+        ``['<k> more']`` while fewer than ``planner.wait_for_subscribers`` subscriber nodes are
+        matched). A node counts once: the project's nodes subscribe twice (transient local and
+        volatile, ``ilc_ros_common.open_subscription``) and this publisher matches both."""
         topic = self.pub_traj.topic_name
-        present = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+        infos = self.get_subscriptions_info_by_topic(topic)
+        present = {i.node_name for i in infos}
         missing = [n for n in self.wait_for_nodes if n not in present]
+        nodes = len({(i.node_namespace, i.node_name) for i in infos})
         short = max(self.min_subscribers, len(self.wait_for_nodes)) - \
-            self.pub_traj.get_subscription_count()
+            min(nodes, self.pub_traj.get_subscription_count())
         if short > 0 and not missing:
             missing.append(f"{short} more")
         return missing
