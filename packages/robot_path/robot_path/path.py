@@ -11,9 +11,14 @@ share one coordinate.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.spatial import cKDTree
+
+from robot_path.cubic_spline import NaturalCubicSpline
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 
 class PathError(ValueError):
@@ -42,9 +47,7 @@ class JointPath:
         self.waypoints = wp
         self.knots = knots
         self.joint_names = joint_names
-        self._spline = CubicSpline(knots, wp, bc_type="natural", axis=0)
-        self._d1 = self._spline.derivative(1)
-        self._d2 = self._spline.derivative(2)
+        self._spline = NaturalCubicSpline(knots, wp)
         self._table_s = np.linspace(0.0, 1.0, 4001)
         self._table_q = self._spline(self._table_s)
         self._tree: cKDTree | None = None  # built on first use
@@ -59,11 +62,11 @@ class JointPath:
 
     def dq(self, s: np.ndarray | float) -> np.ndarray:
         """First derivative q'(s), rad per unit s."""
-        return self._d1(np.clip(s, 0.0, 1.0))
+        return self._spline(np.clip(s, 0.0, 1.0), 1)
 
     def ddq(self, s: np.ndarray | float) -> np.ndarray:
         """Second derivative q''(s), rad per unit s^2."""
-        return self._d2(np.clip(s, 0.0, 1.0))
+        return self._spline(np.clip(s, 0.0, 1.0), 2)
 
     def progress(self, q: np.ndarray, newton_steps: int = 4) -> np.ndarray:
         """Path coordinate s of the points of ``q`` (shape ``(K, n)``) by projection onto the path.
@@ -76,7 +79,8 @@ class JointPath:
             raise PathError(f"configuration has {q.shape[1]} joints, path has {self.dof}")
         if not np.isfinite(q).all():
             raise PathError("configuration contains non-finite values")
-        if self._tree is None:
+        if self._tree is None:  # scipy.spatial on first use: the planner never projects
+            from scipy.spatial import cKDTree
             self._tree = cKDTree(self._table_q)
         s = self._table_s[self._tree.query(q)[1]]
         for _ in range(newton_steps):
