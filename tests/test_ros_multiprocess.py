@@ -339,6 +339,11 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
                "--no-oracle")
     r.wait_line(r"^iter +0 ", 90.0)
     pids, base = r.pids(), os.getpriority(os.PRIO_PROCESS, r.proc.pid)
+    # What the nodes load at start-up, after a whole iteration: no GL library in the simulator
+    # (MUJOCO_GL=disable), no scipy in the simulator and the planner (robot_path.cubic_spline).
+    maps = {n: Path(f"/proc/{pids[n]}/maps").read_text() for n in NODES}
+    assert "glfw" not in maps["robot_sim"]
+    assert [n for n in NODES if "/scipy/" in maps[n]] == ["ilc_learner"]
     cpus = sorted(os.sched_getaffinity(0))  # the runner inherits this process's CPUs
     if len(cpus) >= 2:
         # placed from the first reference on: the simulator alone on the first CPU; the learner
