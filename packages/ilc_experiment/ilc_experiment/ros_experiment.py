@@ -235,8 +235,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # the experiment), so it is stopped and destroyed here, before the session closes.
     layout = cpu_layout(os.sched_getaffinity(0)) if options.pin_cpus else None
     # This process's threads get their CPUs back at the end (run_ros may be called in-process),
-    # and its BLAS its threads (one while the loop runs, as in the nodes: the recorder and the
-    # oracle share the CPUs with them).
+    # and its BLAS pools their sizes (one thread while the loop runs, as in the nodes: the
+    # recorder and the oracle share the CPUs with them).
     with affinity_restored(), limit_blas_threads(), \
             RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
         monitor = session.add(Monitor(profile, context=session.context))

@@ -2,9 +2,9 @@
 
 numpy and scipy each load an OpenBLAS with a thread pool of one thread per CPU. The loop's
 linear algebra is small: the learner's normal equations (28 x 28 from about 20,000 rows in the
-default scenario: 0.79 ms with one thread, 0.93 ms with two), banded solves on a 201-point grid,
-the planner's per-point 6 x 6 systems. The extra pool threads only wait for work, spinning, on
-the CPUs the other nodes need. Measured on this project's 2-CPU machine, default scenario:
+default scenario: 0.79 ms with one thread, 0.93 ms with two), the correction's banded solves on
+a 201-point grid. The extra pool threads only wait for work, spinning, on the CPUs the other
+nodes need. Measured on this project's 2-CPU machine, default scenario:
 
 * the learner's pool thread used 82 ms of CPU per iteration (about 0 with one thread);
 * start-up to the first reference took 2.29 s with one thread, 2.59 s without (medians of six
