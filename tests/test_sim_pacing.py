@@ -87,7 +87,8 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, p
     n = int(vals["samples"])
     end = float(vals["end_time_s"])
     assert abs(end - (start + (n - 1) * DT)) < 1e-6
-    for key in ("wall_step_s", "wall_publish_s", "wall_setup_s", "wall_run_s"):
+    for key in ("wall_step_s", "wall_publish_s", "wall_setup_s", "wall_run_s",
+                "wall_publish_thread_s"):
         assert 0.0 < float(vals[key]) < wall, (key, vals[key])
 
     # The probe takes one message per executor wake-up, next to the simulator's ticks: on a

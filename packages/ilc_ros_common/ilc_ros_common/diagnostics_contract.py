@@ -35,6 +35,8 @@ END_TIME_KEY = "end_time_s"  #: sim time of the run's last sample, s (simulator)
 # Wall-time figures of the nodes' own work (read by ilc_experiment.loop_profile), s.
 WALL_STEP_KEY = "wall_step_s"  #: simulator: MuJoCo + controller stepping
 WALL_PUBLISH_KEY = "wall_publish_s"  #: simulator: publishing joint states, /clock (not overlapped)
+#: simulator: its publish thread's writes of the run's messages (overlapping the stepping)
+WALL_PUBLISH_THREAD_KEY = "wall_publish_thread_s"
 WALL_SETUP_KEY = "wall_setup_s"  #: simulator: converting, validating, precomputing the reference
 WALL_RUN_KEY = "wall_run_s"  #: simulator: the whole run
 WALL_WAIT_KEY = "wall_wait_s"  #: simulator: from accepting the reference to the run's start

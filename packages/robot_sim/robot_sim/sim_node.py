@@ -71,6 +71,7 @@ from ilc_ros_common.diagnostics_contract import (
     SIM_STATUS,
     START_TIME_KEY,
     WALL_PUBLISH_KEY,
+    WALL_PUBLISH_THREAD_KEY,
     WALL_RUN_KEY,
     WALL_SETUP_KEY,
     WALL_STEP_KEY,
@@ -178,7 +179,8 @@ class SimNode(Node):
         self.clock_wall_dt = 1.0 / wall_rate if wall_rate > 0 else 0.0
         self._next_clock = 0.0
         self._next_clock_wall = 0.0  # monotonic s
-        self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0, "setup": 0.0}
+        self._wall = {"step": 0.0, "publish": 0.0, "accepted": 0.0, "start": 0.0, "setup": 0.0,
+                      "thread": 0.0}
         self.clock_started = self.min_subscribers <= 0
         self.names = self.robot.joint_names
         # Joint states and /clock go out as CDR bytes written with numpy, a tick's samples at
@@ -364,7 +366,7 @@ class SimNode(Node):
             self._save_state(start + ref.duration + self.settle)
             self._last_run_wall = time.monotonic()
             w1 = time.perf_counter()
-            self._wall.update(step=0.0, publish=0.0, start=w1,
+            self._wall.update(step=0.0, publish=0.0, start=w1, thread=self.out.busy_s,
                               setup=self._wall["setup"] + w1 - w0)
             return True  # the run's first sample is the state at its start time
         if self.state_file is not None and \
@@ -426,6 +428,7 @@ class SimNode(Node):
         values = {"run": self.runs, ITERATION_KEY: self.iteration, START_TIME_KEY: self.run_start,
                   SAMPLES_KEY: run.t.size, **metrics, WALL_STEP_KEY: w["step"],
                   WALL_PUBLISH_KEY: w["publish"], WALL_RUN_KEY: time.perf_counter() - w["start"],
+                  WALL_PUBLISH_THREAD_KEY: self.out.busy_s - w["thread"],
                   WALL_WAIT_KEY: w["start"] - w["accepted"], WALL_SETUP_KEY: w["setup"],
                   END_TIME_KEY: self.sim_time}
         if ex.aborted:
