@@ -40,9 +40,11 @@ Usage: ``python benchmarks/loop.py [--json PATH] [--scenarios S ...] [--iteratio
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import math
 import os
+import signal
 import statistics
 import subprocess
 import sys
@@ -123,6 +125,16 @@ def long_scenario(work: Path, motion_s: float) -> Path:
     return path
 
 
+def _die_with_parent() -> None:
+    """In the ROS child, before it runs: SIGTERM when this benchmark dies (Linux
+    ``prctl(PR_SET_PDEATHSIG)``), so that a killed benchmark leaves no runner and no nodes
+    behind (the runner stops its nodes on SIGTERM)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the 900 s timeout still bounds the child
+        pass
+
+
 def ros_run(scenario_name: str, iterations: int, work: Path, label: str,
             pin_cpus: bool = True) -> dict:
     """One ROS-mode run in a child process (its own peak memory); its result JSON."""
@@ -132,7 +144,8 @@ def ros_run(scenario_name: str, iterations: int, work: Path, label: str,
            str(iterations), "--out", str(out), "--result", str(result),
            *([] if pin_cpus else ["--no-pin-cpus"])]
     with open(work / f"{label}.log", "w") as log:
-        code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=900).returncode
+        code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=900,
+                              preexec_fn=_die_with_parent).returncode
     if code != 0 or not result.exists():
         tail = (work / f"{label}.log").read_text()[-2000:]
         raise RuntimeError(f"ROS mode of {label} failed (exit {code}):\n{tail}")
