@@ -4,9 +4,9 @@ The path is a C2 cubic spline through the waypoints (natural end conditions) wit
 normalized cumulative chord length of the waypoints, so s is close to normalized joint-space arc
 length. ``q'(s)`` and ``q''(s)`` are the spline's exact derivatives (rad per unit s).
 
-Path progress is recoverable from positions alone (:meth:`JointPath.progress`): every node maps a
-joint configuration to s by projection onto the path, so data of runs with different durations
-share one coordinate.
+Path progress is recoverable from positions alone (:meth:`JointPath.progress`): a joint
+configuration maps to s by projection onto the path (the learner projects the references), so
+data of runs with different durations share one coordinate.
 """
 
 from __future__ import annotations
@@ -84,9 +84,8 @@ class JointPath:
             self._tree = cKDTree(self._table_q)
         s = self._table_s[self._tree.query(q)[1]]
         for _ in range(newton_steps):
-            e = self.q(s) - q
-            d1 = self.dq(s)
-            d2 = self.ddq(s)
+            qs, d1, d2 = self._spline.orders(s)  # s stays in [0, 1]
+            e = qs - q
             grad = np.einsum("kn,kn->k", e, d1)
             hess = np.einsum("kn,kn->k", d1, d1) + np.einsum("kn,kn->k", e, d2)
             step = np.where(hess > 1e-12, grad / np.where(hess > 1e-12, hess, 1.0), 0.0)

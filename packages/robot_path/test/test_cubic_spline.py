@@ -24,7 +24,17 @@ def test_equals_scipys_natural_spline_and_its_derivatives(k):
         np.testing.assert_allclose(ours(s, nu), want, rtol=0, atol=1e-13 * (1 + abs(want).max()))
     np.testing.assert_allclose(ours(x), y, rtol=0, atol=1e-12)  # through the points
     np.testing.assert_allclose(ours(x[[0, -1]], 2), 0.0, atol=1e-12)  # natural ends
-    assert ours(0.3).shape == (6,) and ours(np.array([[0.1, 0.2]])).shape == (1, 2, 6)
+    # unsorted, 2-D and scalar points, outside [x_0, x_(K-1)] too (the end pieces extend),
+    # and all three orders at once
+    odd = rng.uniform(-0.3, 1.3, size=(7, 5))
+    for nu in (0, 1, 2):
+        want = ref(odd, nu)
+        np.testing.assert_allclose(ours(odd, nu), want, rtol=0, atol=1e-12 * (1 + abs(want).max()))
+    np.testing.assert_allclose(ours(0.3), ref(0.3), rtol=0, atol=1e-13)
+    assert ours(0.3).shape == (6,)
+    for got, nu in zip(ours.orders(odd), (0, 1, 2)):
+        np.testing.assert_array_equal(got, ours(odd, nu))
+    assert np.isnan(ours(np.array([0.2, np.nan, 0.1]))[1]).all()
 
 
 def test_bad_input_is_refused():
