@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 from ilc_ros_common.open_subscription import create_open_subscription
+from ilc_ros_common.testing import RosHarness
 from ilc_ros_common.topics import TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -19,7 +20,7 @@ from trajectory_msgs.msg import JointTrajectory
 DOMAIN_ID = 69
 
 
-def _subscriber(h, name: str, got: list) -> Node:
+def _subscriber(h: RosHarness, name: str, got: list) -> Node:
     node = h.add(Node(name, context=h.context))
     create_open_subscription(node, JointTrajectory, TRAJECTORY_TOPIC, got.append, TRAJECTORY_QOS)
     return node
@@ -28,8 +29,10 @@ def _subscriber(h, name: str, got: list) -> Node:
 def test_the_gate_of_two_waits_for_a_second_node_not_a_second_subscription(make_ros,
                                                                            planar2_file):
     h = make_ros(DOMAIN_ID, planar2_file)
+    # no recovery wait: once the gate opens the reference goes out within a start-timer tick
     gate = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
             Parameter("learner.mode", Parameter.Type.STRING, "alpha"),
+            Parameter("planner.recovery_wait", Parameter.Type.DOUBLE, 0.0),
             Parameter("planner.wait_for_subscribers", Parameter.Type.INTEGER, 2)]
     first: list = []
     _subscriber(h, "first_subscriber", first)

@@ -50,6 +50,7 @@ from ilc_ros_common.diagnostics_contract import (
     PLANNER_STATUS,
     RETRY_KEY,
 )
+from ilc_ros_common.graph import matched_subscriber_nodes
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.run_identity import iteration_tag
@@ -193,15 +194,12 @@ class PlannerNode(Node):
     def missing_subscribers(self) -> list[str]:
         """Nodes of ``planner.wait_for_nodes`` without a matched reference subscription (and
         ``['<k> more']`` while fewer than ``planner.wait_for_subscribers`` subscriber nodes are
-        matched). A node counts once: the project's nodes subscribe twice (transient local and
-        volatile, ``ilc_ros_common.open_subscription``) and this publisher matches both."""
+        surely matched, ``ilc_ros_common.graph``: the project's nodes subscribe twice)."""
         topic = self.pub_traj.topic_name
-        infos = self.get_subscriptions_info_by_topic(topic)
-        present = {i.node_name for i in infos}
+        present = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
         missing = [n for n in self.wait_for_nodes if n not in present]
-        nodes = len({(i.node_namespace, i.node_name) for i in infos})
         short = max(self.min_subscribers, len(self.wait_for_nodes)) - \
-            min(nodes, self.pub_traj.get_subscription_count())
+            matched_subscriber_nodes(self, self.pub_traj)
         if short > 0 and not missing:
             missing.append(f"{short} more")
         return missing
