@@ -50,11 +50,17 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
 PARTS = ("stepping_s", "publishing_s", "sim_setup_s", "learner_s", "planner_s", "waiting_s")
+PR_SET_PDEATHSIG = 1
+try:  # resolved here, not in the forked child (no dlopen between fork and exec)
+    _PRCTL = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux
+    _PRCTL = None
 
 
 def ros_child(scenario_name: str, iterations: int, out: Path, result: Path,
@@ -125,27 +131,39 @@ def long_scenario(work: Path, motion_s: float) -> Path:
     return path
 
 
-def _die_with_parent() -> None:
-    """In the ROS child, before it runs: SIGTERM when this benchmark dies (Linux
-    ``prctl(PR_SET_PDEATHSIG)``), so that a killed benchmark leaves no runner and no nodes
-    behind (the runner stops its nodes on SIGTERM)."""
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # 1: PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the 900 s timeout still bounds the child
-        pass
+def _die_with_parent(parent: int) -> Callable[[], None]:
+    """``preexec_fn`` for the ROS child: SIGTERM when this benchmark dies (Linux
+    ``prctl(PR_SET_PDEATHSIG)``; the runner stops its nodes on SIGTERM), so that a killed
+    benchmark leaves no runner and no nodes behind."""
+    def arm() -> None:
+        if _PRCTL is not None and _PRCTL(PR_SET_PDEATHSIG, int(signal.SIGTERM)) != 0:
+            raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+        if os.getppid() != parent:  # the benchmark died before the signal was armed
+            raise OSError("the benchmark exited while its ROS child started")
+    return arm
 
 
 def ros_run(scenario_name: str, iterations: int, work: Path, label: str,
-            pin_cpus: bool = True) -> dict:
-    """One ROS-mode run in a child process (its own peak memory); its result JSON."""
+            pin_cpus: bool = True, timeout_s: float = 900.0) -> dict:
+    """One ROS-mode run in a child process (its own peak memory); its result JSON. After
+    ``timeout_s`` the child gets SIGTERM (it stops its nodes), 30 s later SIGKILL."""
     out = work / label
     result = work / f"{label}.json"
     cmd = [sys.executable, __file__, "--ros-child", scenario_name, "--iterations",
            str(iterations), "--out", str(out), "--result", str(result),
            *([] if pin_cpus else ["--no-pin-cpus"])]
-    with open(work / f"{label}.log", "w") as log:
-        code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=900,
-                              preexec_fn=_die_with_parent).returncode
+    with open(work / f"{label}.log", "w") as log, \
+            subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                             preexec_fn=_die_with_parent(os.getpid())) as proc:
+        try:
+            code = proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.terminate()
+            try:
+                proc.wait(30.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            raise
     if code != 0 or not result.exists():
         tail = (work / f"{label}.log").read_text()[-2000:]
         raise RuntimeError(f"ROS mode of {label} failed (exit {code}):\n{tail}")
