@@ -17,6 +17,7 @@ discovery on localhost; node pids come from its ``started <node> (pid N)`` lines
 from __future__ import annotations
 
 import fcntl
+import importlib.util
 import json
 import math
 import os
@@ -342,6 +343,7 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
     # What the nodes load at start-up, after a whole iteration: no GL library in the simulator
     # (MUJOCO_GL=disable), no scipy in the simulator and the planner (robot_path.cubic_spline).
     maps = {n: Path(f"/proc/{pids[n]}/maps").read_text() for n in NODES}
+    assert importlib.util.find_spec("glfw") is not None  # installed (with mujoco), not loaded
     assert "glfw" not in maps["robot_sim"]
     assert [n for n in NODES if "/scipy/" in maps[n]] == ["ilc_learner"]
     cpus = sorted(os.sched_getaffinity(0))  # the runner inherits this process's CPUs

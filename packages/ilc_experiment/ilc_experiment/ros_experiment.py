@@ -216,8 +216,9 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_LOG_DIR", str(out_dir / "logs" / "ros"))
     env["PYTHONUNBUFFERED"] = "1"
-    # No node renders (the report's video is rendered here, with a GL backend of its own):
-    # without GL, `import mujoco` skips glfw, 60-150 ms of the simulator's start-up.
+    # No node renders (the report's video is rendered by a child process of this one, with a
+    # GL backend of its own): without GL, `import mujoco` skips glfw, 60-150 ms of the
+    # simulator's start-up. Set whatever MUJOCO_GL says here: the nodes never need one.
     env["MUJOCO_GL"] = "disable"
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
     # Participants announce every 0.25 s and reliable writers send heartbeats every 0.1 s (not

@@ -1,19 +1,23 @@
 """One BLAS thread in each process of the ROS loop (no ROS import).
 
-numpy and scipy each load an OpenBLAS with a thread pool of one thread per CPU. The loop's
+numpy (and scipy, in the learner and the runner) load an OpenBLAS each, with a thread pool of
+one thread per CPU. The loop's
 linear algebra is small: the learner's normal equations (28 x 28 from about 20,000 rows in the
 default scenario: 0.79 ms with one thread, 0.93 ms with two), the correction's banded solves on
 a 201-point grid. The extra pool threads only wait for work, spinning, on the CPUs the other
 nodes need. Measured on this project's 2-CPU machine, default scenario:
 
 * the learner's pool thread used 82 ms of CPU per iteration (about 0 with one thread);
-* start-up to the first reference took 2.29 s with one thread, 2.59 s without (medians of six
+* with ``OPENBLAS_NUM_THREADS=1`` in the nodes' environment (pools of one thread from the
+  start), start-up to the first reference took 2.29 s against 2.59 s (medians of six
   alternating runs of ``benchmarks/loop.py``; the iteration's wall time did not change
-  measurably: 0.327 s against 0.335 s).
+  measurably: 0.327 s against 0.335 s). This module sets the size after the imports; its own
+  effect on start-up is in docs/performance.md.
 
 An environment that sizes the pools itself (``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``,
 ``MKL_NUM_THREADS``) is left as it is. The limit applies to the libraries loaded when it is set
-(the nodes load numpy and scipy at import, before their node is built).
+(the nodes load theirs at import, before their node is built); a BLAS loaded later keeps its
+own size.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ def blas_threads_from_env() -> str | None:
     return next((name for name in THREAD_ENV if os.environ.get(name, "").strip()), None)
 
 
-def limit_blas_threads(threads: int = 1) -> AbstractContextManager:
+def limit_blas_threads(threads: int = 1) -> AbstractContextManager[object]:
     """Limit the BLAS thread pools of this process to ``threads`` threads, unless the
     environment sizes them (:data:`THREAD_ENV`).
 

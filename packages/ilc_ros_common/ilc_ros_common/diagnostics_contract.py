@@ -35,7 +35,8 @@ END_TIME_KEY = "end_time_s"  #: sim time of the run's last sample, s (simulator)
 # Wall-time figures of the nodes' own work (read by ilc_experiment.loop_profile), s.
 WALL_STEP_KEY = "wall_step_s"  #: simulator: MuJoCo + controller stepping
 WALL_PUBLISH_KEY = "wall_publish_s"  #: simulator: publishing joint states, /clock (not overlapped)
-#: simulator: its publish thread's writes of the run's messages (overlapping the stepping)
+#: simulator: its publish thread's writes of the run's messages (overlapping the stepping and
+#: the final drain in wall_publish_s; reported, not part of loop_profile's breakdown)
 WALL_PUBLISH_THREAD_KEY = "wall_publish_thread_s"
 WALL_SETUP_KEY = "wall_setup_s"  #: simulator: converting, validating, precomputing the reference
 WALL_RUN_KEY = "wall_run_s"  #: simulator: the whole run

@@ -120,6 +120,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
 
 def _run_session(name: str, factory: Callable[[], Node], args: Sequence[str] | None,
                  prog: str | None, body: Callable[[Node, RosSession], int] | None) -> int:
+    """:func:`run_node` inside its BLAS limit (``name``: the command for error lines)."""
     try:
         session = RosSession(args)
     except Exception as e:  # rcl refuses the arguments, e.g. an unparsable --params-file

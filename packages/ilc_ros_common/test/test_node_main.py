@@ -103,21 +103,22 @@ def test_run_node_returns_what_the_body_returns(monkeypatch):
 
 
 def _blas_threads() -> list[int]:
-    import scipy.linalg  # noqa: F401 (loads scipy's OpenBLAS beside numpy's)
+    import scipy.linalg  # noqa: F401 (loads scipy's BLAS, with pip's wheels beside numpy's)
     from threadpoolctl import threadpool_info
     return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
 
 
 def test_a_node_runs_its_blas_on_one_thread_and_gives_the_threads_back():
-    # In a process of its own: rclpy's default context cannot be initialized twice in one.
-    for name in THREAD_ENV:
-        assert not os.environ.get(name), f"the test needs {name} unset"
-    proc = _run("""
+    # In a process of its own (rclpy's default context cannot be initialized twice in one),
+    # without the environment that would size the pools, which start at two threads each.
+    env = {k: v for k, v in os.environ.items() if k not in THREAD_ENV}
+    env["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent("""
         import json
         import sys
         import rclpy
         import scipy.linalg
-        from threadpoolctl import threadpool_info
+        from threadpoolctl import threadpool_info, threadpool_limits
         from ilc_ros_common.node_main import run_node
         def blas():
             return json.dumps([i["num_threads"] for i in threadpool_info()
@@ -125,24 +126,28 @@ def test_a_node_runs_its_blas_on_one_thread_and_gives_the_threads_back():
         def body(node, session):
             print("in", blas(), flush=True)
             return 0
+        threadpool_limits(2, user_api="blas")  # two threads each, also on a one-CPU machine
         print("before", blas(), flush=True)
         code = run_node(lambda: rclpy.create_node("blas_test"), sys.argv, body=body)
         print("after", blas(), flush=True)
         sys.exit(code)
-    """)
+    """)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     seen = {k: json.loads(v) for k, v in (line.split(" ", 1) for line in out.splitlines())}
-    assert len(seen["before"]) == 2  # numpy's and scipy's OpenBLAS
-    assert seen["in"] == [1, 1] and seen["after"] == seen["before"]
+    assert seen["before"] and set(seen["before"]) == {2}
+    assert seen["in"] == [1] * len(seen["before"]) and seen["after"] == seen["before"]
 
 
 def test_blas_threads_sized_by_the_environment_are_left_alone(monkeypatch):
+    from threadpoolctl import threadpool_limits
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
     assert blas_threads_from_env() == "OPENBLAS_NUM_THREADS"
-    before = _blas_threads()
-    with limit_blas_threads():
-        assert _blas_threads() == before
+    with threadpool_limits(2, user_api="blas"):  # two threads, also on a one-CPU machine
+        before = _blas_threads()
+        assert set(before) == {2}
+        with limit_blas_threads():
+            assert _blas_threads() == before
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", " ")  # empty: not a size
     assert blas_threads_from_env() is None
     with pytest.raises(ValueError, match=">= 1"):
