@@ -4,8 +4,9 @@
 # It is the default scenario as it was before that one gained its learner.mode hybrid, the
 # mismatch beyond the parametric model (link masses, Stribeck friction, torque ripple) and the
 # joint_states sensor model (500 Hz, jitter, drops, torque delay): here the learner is the paper's
-# alpha alone and the joint_states are every controller sample. The figures of docs/torque_rate.md
-# and docs/hybrid.md were measured on this file as it is.
+# alpha alone, the joint_states are every controller sample, and planner.start_delay is the
+# node default (0.5 s; the default scenario has 1.5 s). The figures of docs/torque_rate.md were
+# measured on this file as it is, those of docs/hybrid.md on it with their own overrides.
 # ROS 2 params file: `ilc-experiment --scenario ur5e_smooth` or any node's --params-file.
 /**:
   ros__parameters:

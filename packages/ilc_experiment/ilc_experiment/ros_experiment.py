@@ -31,7 +31,7 @@ from pathlib import Path
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
-from ilc_ros_common.blas_threads import limit_blas_threads
+from ilc_ros_common.blas_threads import limit_blas_threads, single_threaded_env
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
 from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
@@ -220,6 +220,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # GL backend of its own): without GL, `import mujoco` skips glfw, 60-150 ms of the
     # simulator's start-up. Set whatever MUJOCO_GL says here: the nodes never need one.
     env["MUJOCO_GL"] = "disable"
+    single_threaded_env(env)  # BLAS pools of one thread from their start (blas_threads)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
     # Participants announce every 0.25 s and reliable writers send heartbeats every 0.1 s (not
     # 3 s): the node processes, created seconds after this process's participant, match it at

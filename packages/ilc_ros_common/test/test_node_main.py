@@ -12,7 +12,12 @@ import time
 
 import pytest
 import rclpy
-from ilc_ros_common.blas_threads import THREAD_ENV, blas_threads_from_env, limit_blas_threads
+from ilc_ros_common.blas_threads import (
+    THREAD_ENV,
+    blas_threads_from_env,
+    limit_blas_threads,
+    single_threaded_env,
+)
 from ilc_ros_common.node_main import RosSession, run_node
 from rclpy.context import Context
 
@@ -152,3 +157,18 @@ def test_blas_threads_sized_by_the_environment_are_left_alone(monkeypatch):
     assert blas_threads_from_env() is None
     with pytest.raises(ValueError, match=">= 1"):
         limit_blas_threads(0)
+
+
+def test_processes_to_start_get_one_blas_thread_unless_their_environment_says():
+    env = {"PATH": "/usr/bin"}
+    single_threaded_env(env)
+    assert env == {"PATH": "/usr/bin", "OPENBLAS_NUM_THREADS": "1"}
+    sized = {"OMP_NUM_THREADS": "4"}
+    single_threaded_env(sized)
+    assert sized == {"OMP_NUM_THREADS": "4"} and blas_threads_from_env(sized) == "OMP_NUM_THREADS"
+    code = "import numpy, threadpoolctl; print(threadpoolctl.threadpool_info()[0]['num_threads'])"
+    child = {k: v for k, v in os.environ.items() if k not in THREAD_ENV}
+    single_threaded_env(child)
+    out = subprocess.run([sys.executable, "-c", code], env=child, capture_output=True,
+                         text=True, check=True)
+    assert out.stdout.strip() == "1"  # numpy's OpenBLAS loaded with one thread
