@@ -13,9 +13,9 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Iterable
 
-from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 
 def fewest_nodes(subscriptions_per_node: Iterable[int], matched: int) -> int:
@@ -44,12 +44,11 @@ def can_match(offered: QoSProfile, requested: QoSProfile) -> bool:
                 and offered.durability == DurabilityPolicy.VOLATILE)
 
 
-def matched_subscriber_nodes(node: Node, publisher: Publisher) -> int:
+def matched_subscriber_nodes(publisher: Publisher,
+                             subscriptions: Iterable[TopicEndpointInfo]) -> int:
     """Subscriber nodes ``publisher`` surely reaches: its matched subscriptions spread over as
-    few of the graph's nodes with a subscription it can match (:func:`can_match`) as they can
-    be."""
-    per_node = Counter(
-        (info.node_namespace, info.node_name)
-        for info in node.get_subscriptions_info_by_topic(publisher.topic_name)
-        if can_match(publisher.qos_profile, info.qos_profile))
+    few of the nodes of ``subscriptions`` (the graph's, ``get_subscriptions_info_by_topic`` of
+    its topic) with a subscription it can match (:func:`can_match`) as they can be."""
+    per_node = Counter((info.node_namespace, info.node_name) for info in subscriptions
+                       if can_match(publisher.qos_profile, info.qos_profile))
     return fewest_nodes(per_node.values(), publisher.get_subscription_count())

@@ -195,11 +195,11 @@ class PlannerNode(Node):
         """Nodes of ``planner.wait_for_nodes`` without a matched reference subscription (and
         ``['<k> more']`` while fewer than ``planner.wait_for_subscribers`` subscriber nodes are
         surely matched, ``ilc_ros_common.graph``: the project's nodes subscribe twice)."""
-        topic = self.pub_traj.topic_name
-        present = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+        subscriptions = self.get_subscriptions_info_by_topic(self.pub_traj.topic_name)
+        present = {i.node_name for i in subscriptions}
         missing = [n for n in self.wait_for_nodes if n not in present]
         short = max(self.min_subscribers, len(self.wait_for_nodes)) - \
-            matched_subscriber_nodes(self, self.pub_traj)
+            matched_subscriber_nodes(self.pub_traj, subscriptions)
         if short > 0 and not missing:
             missing.append(f"{short} more")
         return missing
