@@ -180,13 +180,17 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
         undisturbed.identified, rel=RTOL, abs=1e-9), (last["identified"], text)
     # Every completed run recorded exactly once.
     runs = complete_runs(out / "bags")
+
+    def bags_and_log() -> str:
+        return ("files:\n" + bag_table(out / "bags") + "\nrecorder, retries, respawns:\n"
+                + "\n".join(ln for ln in exp.lines
+                             if re.search(r"run_recorder|retry|respawned", ln))
+                + "\n\n" + text)
+
     missing = sorted(set(range(ITERATIONS)) - set(runs))
-    assert not missing, (f"iterations {missing} have no complete run file; files:\n"
-                         + bag_table(out / "bags") + "\nrecorder and planner:\n"
-                         + "\n".join(ln for ln in exp.lines
-                                      if re.search(r"run_recorder|retry|respawned", ln))
-                         + "\n\n" + text)
-    assert all(len(files) == 1 for files in runs.values()), runs
+    assert not missing, f"iterations {missing} have no complete run file; {bags_and_log()}"
+    twice = {k: files for k, files in runs.items() if len(files) != 1}
+    assert not twice, f"iterations recorded complete more than once: {twice}; {bags_and_log()}"
     print("\n".join(ln for ln in exp.lines if re.search("respawned|retry|fault", ln)))
     print(exp.view_lag(out))
     print(f"chaos: {len(killed)} kills at iterations {[d for *_, d in killed]}, "
