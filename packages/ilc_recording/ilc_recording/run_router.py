@@ -13,14 +13,20 @@ Rules (several runs can be open at once):
   run's iteration plus one if that is larger.
 * A run is complete when its correction (a :attr:`MessageKind.CORRECTION` keyed by the run's
   iteration) arrives (:attr:`EndReason.CORRECTION`, complete). Its file is finished once its
-  last joint states are in too: when a joint state is routed to a newer run (joint states
-  arrive in stamp order, so none of its own is still on the way), else once ``grace_s`` s pass
+  last joint states are in too: when a joint state is routed to a newer run or a later try of
+  its iteration (joint states arrive in stamp order, so none of its own is still on the way),
+  else once ``grace_s`` s pass
   after the correction without a message of its own, or at :meth:`RunRouter.stop`. A recorder
   may lag behind the learner on the 1 kHz joint states, so samples the learner used can arrive
   after its correction.
 * A correction supersedes every older run still waiting for one, an earlier try of its own
-  iteration (a retry's reference tagged with the same iteration) included: one run per
-  iteration is complete.
+  iteration (a retry's reference tagged with the same iteration) included. Once a try of an
+  iteration has its correction, that iteration's correction again (a restarted learner's held
+  one, or one learned from a try the planner sent as the first correction crossed it in
+  flight) completes no other try: it goes to that try's file while open, else to the newest
+  run waiting for a correction (a warning). The first correction is the one the planner
+  planned the next iteration from (it ignores later ones), so one run per iteration is
+  complete.
 * The next reference can arrive before the correction (the planner sends reference i+1 on
   receipt of correction i, and it can overtake it). The older run then stays open while the new
   one records, until its correction arrives, a correction of a later iteration arrives (they
@@ -265,12 +271,17 @@ class RunRouter(Generic[P]):
             run.joint_states += 1
             if key is not None:
                 self._last_joint_state_ns = max(self._last_joint_state_ns, key)
-            for older in [r for r in self._runs if r.corrected and r.iteration < run.iteration]:
+            at = self._runs.index(run)
+            for older in [r for i, r in enumerate(self._runs) if r.corrected and (
+                    r.iteration < run.iteration or (r.iteration == run.iteration and i < at))]:
                 self._finish(older, EndReason.CORRECTION)  # its samples are in
 
     def _on_correction(self, k: int | None, payload: P, now: float) -> None:
         run = self._by_iteration(k)
-        if run is None:
+        learned = next((r for r in self._runs if r.iteration == k and r.corrected), None)
+        if learned is not None or (k is not None and k in self._complete):
+            self._repeated_correction(k, learned, payload, now)
+        elif run is None:
             target = self._uncorrected()
             if target is None:
                 self._pending.append((MessageKind.CORRECTION, k, payload))
@@ -293,6 +304,26 @@ class RunRouter(Generic[P]):
                 run.deadline = now + self.grace_s
         if k is not None:
             self._next_iteration = max(self._next_iteration, k + 1)
+
+    def _repeated_correction(self, k: int, learned: _Run | None, payload: P, now: float) -> None:
+        """Correction ``k`` again, once a try of ``k`` has its correction (``learned``, still
+        open) or was finished complete: it completes no other try. It goes to ``learned``'s
+        file, else to the newest run waiting for a correction (which stays open), else it is
+        kept for the next run."""
+        target = learned if learned is not None else self._uncorrected()
+        if target is None:
+            self._pending.append((MessageKind.CORRECTION, k, payload))
+            return
+        self._emit(Write(target.iteration, payload, file=target.file))
+        if target is learned:
+            if learned.deadline is not None:
+                learned.deadline = now + self.grace_s
+            self._emit(Note("info", f"model correction for iteration {k} again; run {k} "
+                                    "already has it"))
+        else:
+            self._emit(Note("warning", f"model correction for iteration {k} again: run {k} is "
+                                       f"recorded complete already; written to run "
+                                       f"{target.iteration}, which stays open"))
 
     def _start_run(self, start_ns: int | None, now: float, tag: int | None = None) -> None:
         prev = self._runs[-1] if self._runs else None

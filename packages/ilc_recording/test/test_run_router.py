@@ -250,3 +250,67 @@ def test_a_retry_takes_the_correction_and_a_repeated_correction_completes_nothin
     run(router.route(CORR, 3, "corr3-again", 1.8))
     run(router.stop())
     assert [f for f, (k, _, complete) in finished.items() if k == 3 and complete] == [2]
+
+
+
+class Tries:
+    """Carries out actions by file number (several tries of one iteration can be open)."""
+
+    def __init__(self, first_iteration: int) -> None:
+        self.router: RunRouter[str] = RunRouter(grace_s=GRACE, first_iteration=first_iteration)
+        self.finished: dict[int, tuple[int, EndReason, bool]] = {}  # file -> (k, reason, complete)
+        self.written: dict[int, list[str]] = {}
+        self.notes: list[str] = []
+
+    def apply(self, actions) -> None:
+        for a in actions:
+            if isinstance(a, Finish):
+                self.finished[a.file] = (a.iteration, a.reason, a.complete)
+            elif isinstance(a, Write):
+                self.written.setdefault(a.file, []).append(a.payload)
+            elif isinstance(a, Note):
+                self.notes.append(a.text)
+
+    def send(self, kind: MessageKind, key: int | None, payload: str, now: float,
+             tag: int | None = None) -> None:
+        self.apply(self.router.route(kind, key, payload, now, tag=tag))
+
+    def complete(self, iteration: int) -> list[int]:
+        """Files finished complete for ``iteration``."""
+        return [f for f, (k, _, done) in self.finished.items() if k == iteration and done]
+
+
+def test_a_correction_already_recorded_completes_no_later_try_of_its_iteration():
+    # Run 3 learned (its correction in), then a try of 3 the planner sent before that correction
+    # reached it (a retry, or a restarted planner's resume, crossing the correction in flight),
+    # then correction 3 again (a restarted learner holding it, or a learner that learned the
+    # second try): the first correction is the one the planner planned run 4 from.
+    t = Tries(first_iteration=3)
+    t.send(REF, 10 * S, "ref3", 0.0, tag=3)
+    t.send(JS, 10 * S, "js3", 0.1)
+    t.send(CORR, 3, "corr3", 0.5)
+    t.send(REF, 20 * S, "ref3-again", 1.0, tag=3)
+    t.send(JS, 20 * S, "js3-again", 1.1)
+    # the first try's file ends with a sample of the second: its own samples are all in
+    assert t.finished == {1: (3, EndReason.CORRECTION, True)}, t.finished
+    t.send(CORR, 3, "corr3-again", 1.5)
+    t.apply(t.router.expire(1.5 + GRACE + 0.1))
+    t.send(REF, 30 * S, "ref4", 4.0, tag=4)
+    t.send(JS, 30 * S, "js4", 4.1)
+    t.apply(t.router.stop())
+    assert t.complete(3) == [1], t.finished
+    assert t.finished[2][2] is False and "corr3-again" in t.written[2], (t.finished, t.written)
+    assert any("iteration 3 again: run 3 is recorded complete" in n for n in t.notes), t.notes
+
+
+def test_a_repeated_correction_joins_its_own_open_run_not_a_newer_try():
+    t = Tries(first_iteration=3)
+    t.send(REF, 10 * S, "ref3", 0.0, tag=3)
+    t.send(JS, 10 * S, "js3", 0.1)
+    t.send(CORR, 3, "corr3", 0.2)
+    t.send(REF, 20 * S, "ref3-again", 0.3, tag=3)  # no sample of it yet: run 3 stays open
+    t.send(CORR, 3, "corr3-again", 0.4)
+    assert t.written[1] == ["ref3", "js3", "corr3", "corr3-again"], t.written
+    t.apply(t.router.stop())
+    assert t.complete(3) == [1], t.finished
+    assert t.finished[2] == (3, EndReason.STOPPED, False), t.finished
