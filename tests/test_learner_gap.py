@@ -25,6 +25,7 @@ from ilc_ros_common.conversions import (
     seconds_to_time,
 )
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
+from ilc_ros_common.run_identity import iteration_tag
 from rclpy.parameter import Parameter
 from robot_path.measured_run import MeasuredRun
 from robot_path.params import load_params_file, path_from_params, robot_from_params
@@ -36,7 +37,9 @@ from topt_planner.planner_params import planner_settings_from_params
 GAP_DOMAIN_ID = 84
 INCOMPLETE_DOMAIN_ID = 85
 BAD_STATES_DOMAIN_ID = 86
+REPEAT_DOMAIN_ID = 87
 ERROR = DiagnosticStatus.ERROR
+WARN = DiagnosticStatus.WARN
 OK = DiagnosticStatus.OK
 REPORT = LEARNER_STATUS
 TIMEOUT_S = 0.5
@@ -86,13 +89,17 @@ def start_learner(make_ros, domain_id: int, planar2_file):
     return h, probe, learner
 
 
-def publish_run(probe, data: RunData, start: float, keep=None, edit=None) -> None:
+def publish_run(probe, data: RunData, start: float, keep=None, edit=None,
+                tag: int | None = None) -> None:
     """Reference stamped ``start`` and the run's joint states stamped ``start + t``.
 
-    ``keep(k, t)`` selects samples; ``edit(k, msg)`` may change a JointState before publishing.
+    ``keep(k, t)`` selects samples; ``edit(k, msg)`` may change a JointState before publishing;
+    ``tag``: the reference's iteration tag (None: untagged, the planner's is always tagged).
     """
     msg = reference_to_msg(data.reference)
     msg.header.stamp = seconds_to_time(start)
+    if tag is not None:
+        msg.header.frame_id = iteration_tag(tag)
     probe.pub_traj.publish(msg)
     run = data.run
     for k in range(run.t.size):
@@ -196,4 +203,45 @@ def test_learner_survives_nan_and_wrong_size_joint_states(make_ros, planar2_file
     assert not probe.snapshot(probe.corrections) and learner.previous is None
     h.assert_alive()
     expect_learned(h, probe, run_data, 30.0, 0, run_data.offline_alpha(iteration=0))
+    h.assert_alive()
+
+
+def test_learner_does_not_learn_a_run_again_whose_correction_it_published(make_ros, planar2_file,
+                                                                          run_data):
+    # Run 0 learned; then a second try of 0 (the planner's retry, or a restarted planner's
+    # resume, sent as correction 0 was in flight to it), whole and clean: learning it again
+    # would give a second correction 0 unlike the one the planner planned run 1 from. The
+    # learner publishes its correction 0 again instead, in case the planner lost it.
+    h, probe, learner = start_learner(make_ros, REPEAT_DOMAIN_ID, planar2_file)
+    alpha0 = run_data.offline_alpha(iteration=0)
+    expect_learned(h, probe, run_data, 10.0, 0, alpha0)
+    since = len(probe.snapshot(probe.statuses))
+    publish_run(probe, run_data, 20.0, tag=0)
+    st = probe.wait_report(REPORT, WARN, since, 10.0, h)
+    assert st.message == ("iteration 0: repeated run not learned: the correction of iteration "
+                          "0 is published already (published again)"), st.message
+    assert probe.values(st)["iteration"] == "0"
+    h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 2, 5.0, "correction 0 again")
+    again = msg_to_correction(probe.snapshot(probe.corrections)[-1])
+    assert again.iteration == 0
+    np.testing.assert_array_equal(again.alpha, learner.previous.alpha)
+    time.sleep(0.5)  # the second try's samples and post-roll are in: nothing learned from them
+    assert not probe.reports(REPORT, OK, since) and not probe.reports(REPORT, ERROR, since)
+    assert len(probe.snapshot(probe.corrections)) == 2 and learner.pending is None
+    # The next iteration is learned; a try of an older one afterwards is not, and nothing is
+    # published for it (the planner is past it).
+    since = len(probe.snapshot(probe.statuses))
+    publish_run(probe, run_data, 30.0, tag=1)
+    st = probe.wait_report(REPORT, OK, since, 15.0, h)
+    assert probe.values(st)["iteration"] == "1"
+    h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 3, 5.0, "correction 1")
+    assert msg_to_correction(probe.snapshot(probe.corrections)[-1]).iteration == 1
+    since = len(probe.snapshot(probe.statuses))
+    publish_run(probe, run_data, 40.0, tag=0)
+    st = probe.wait_report(REPORT, WARN, since, 10.0, h)
+    assert st.message == ("iteration 0: repeated run not learned: the correction of iteration "
+                          "1 is published already"), st.message
+    time.sleep(0.5)
+    assert len(probe.snapshot(probe.corrections)) == 3
+    assert not probe.reports(REPORT, OK, since) and learner.previous.iteration == 1
     h.assert_alive()

@@ -26,8 +26,12 @@ correction on ``ilc/model_correction`` (transient local: held by any live publis
 where it stopped; in hybrid mode the identification's normal equations are kept beside it
 (``<state_file>.identification``, written first) and its newest identification is published
 again with the correction. A new reference while a run is pending replaces it (a retry, or the
-planner moved on). Joint states that go back in time (a restarted simulator) drop the buffered
-samples at or after their stamp.
+planner moved on). A reference of an iteration at or before the newest correction is not learned
+(WARN on ``/diagnostics``): each iteration is learned once, so the correction the planner planned
+the next run from stays the previous alpha of that run; a try of the newest iteration (a retry or
+a restarted planner's resume that crossed its correction in flight) gets that correction
+published again instead. Joint states that go back in time (a restarted simulator) drop the
+buffered samples at or after their stamp.
 """
 
 from __future__ import annotations
@@ -152,14 +156,15 @@ class LearnerNode(Node):
                                                IDENTIFIED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         restored = self._load_state()
+        #: what was last published on ilc/identified_parameters and ilc/model_correction
+        self._held: tuple[Float64MultiArray | None, Float64MultiArray] | None = None
         if self.previous is not None:
             # Held again on the transient-local topics: a planner restarted while this learner
             # was down resumes from them instead of repeating a run that was already learned
             # (hybrid: the identification of that run first, recomputed from its data).
-            if restored:
-                self.pub_ident.publish(parametric_to_msg(
-                    self.learner.identifier.solve(self.previous.iteration)))
-            self.pub_corr.publish(correction_to_msg(self.previous))
+            ident = parametric_to_msg(self.learner.identifier.solve(self.previous.iteration)) \
+                if restored else None
+            self._publish(ident, correction_to_msg(self.previous))
         # Raw: the reference is read with numpy (trajectory_cdr), from transient-local and
         # volatile publishers alike.
         create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
@@ -276,6 +281,9 @@ class LearnerNode(Node):
 
     def _on_trajectory(self, data: bytes) -> None:
         iteration = reference_iteration(cdr_frame_id(data), self.last_iteration)
+        if self.last_iteration is not None and iteration <= self.last_iteration:
+            self._repeated_run(iteration)  # a pending run stays: the robot may still run it
+            return
         if self.pending is not None:
             self.get_logger().warn(f"iteration {self.pending.iteration}: run replaced by a new "
                                    f"reference (iteration {iteration}) before it completed")
@@ -369,12 +377,38 @@ class LearnerNode(Node):
             values.update({f"id.{k}": v for k, v in result.parametric.figures().items()})
         self.pub_diag.publish(diagnostic_msg(p.start + p.ref.duration, LEARNER_STATUS,
                                              self.robot.name, "ok", "learned", values))
-        if result.parametric is not None:  # before alpha: the planner re-plans on both
-            self.pub_ident.publish(parametric_to_msg(result.parametric))
-        self.pub_corr.publish(corr_msg)
+        self._publish(None if result.parametric is None else parametric_to_msg(result.parametric),
+                      corr_msg)
         self.get_logger().info(f"iteration {p.iteration}: learned alpha from {d.samples_used} "
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "
                                f"{result.alpha_norm:.3f} N m")
+
+    def _publish(self, ident: Float64MultiArray | None, corr: Float64MultiArray) -> None:
+        """Publish (hybrid: the identified parameters first, the planner re-plans on both) and
+        hold them for :meth:`_repeated_run`."""
+        if ident is not None:
+            self.pub_ident.publish(ident)
+        self.pub_corr.publish(corr)
+        self._held = (ident, corr)
+
+    def _repeated_run(self, iteration: int) -> None:
+        """A reference of an iteration at or before the newest correction: not learned. A
+        second correction of iteration k would differ from the one the planner planned k+1 from
+        (it ignores later ones) while becoming the learner's previous alpha for k+1; and one
+        before it would change nothing the loop uses. A try of the newest iteration means the
+        planner has not got its correction yet (a retry or a resume that crossed it in flight):
+        it is published again, so the loop goes on even if the first was lost."""
+        newest = self.last_iteration
+        message = (f"iteration {iteration}: repeated run not learned: the correction of "
+                   f"iteration {newest} is published already")
+        if iteration == newest and self._held is not None \
+                and int(self._held[1].layout.data_offset) == newest:
+            self._publish(*self._held)
+            message += " (published again)"
+        self.get_logger().warn(message)
+        stamp = self.buffer[-1][0] if self.buffer else 0.0
+        self.pub_diag.publish(diagnostic_msg(stamp, LEARNER_STATUS, self.robot.name, "warn",
+                                             message, {ITERATION_KEY: iteration}))
 
     def _check_timeout(self) -> None:
         p = self.pending
