@@ -221,11 +221,10 @@ class LearnerNode(Node):
         newest of them; True if the identification was restored."""
         if self.state_file is None:
             return False
-        try:  # the alpha the newest was learned with first: a repeated run needs it again
-            for path in (self._previous_file, self.state_file):
-                msg = load_state(path, Float64MultiArray)
-                if msg is not None:
-                    self._adopt(msg_to_correction(msg), str(path))
+        try:
+            msg = load_state(self.state_file, Float64MultiArray)
+            if msg is not None:
+                self._adopt(msg_to_correction(msg), str(self.state_file))
         except (StateFileError, CorrectionError) as e:  # a damaged file must not stop us
             self._error(f"ignoring learner.state_file: {e}", -1)
             return False
@@ -250,23 +249,15 @@ class LearnerNode(Node):
         """Beside ``learner.state_file`` (hybrid): the identification's normal equations."""
         return self.state_file.with_name(self.state_file.name + ".identification")
 
-    @property
-    def _previous_file(self) -> Path:
-        """Beside ``learner.state_file``: the alpha the newest correction was learned with."""
-        return self.state_file.with_name(self.state_file.name + ".previous")
-
-    def _save_state(self, msg: Float64MultiArray, previous: PathCorrection | None) -> None:
-        """Persist the newest correction ``msg`` and the one it was learned with: a run that is
-        repeated after a restart (the planner resumed before it) is learned with the same
-        previous alpha as the first time."""
+    def _save_state(self, msg: Float64MultiArray) -> None:
+        """Persist the newest correction ``msg`` (hybrid: the identification's data first). The
+        alpha it was learned with is not needed again: no iteration is learned twice."""
         if self.state_file is None:
             return
         try:
             if self.learner.identifier is not None:  # first: a correction has its data on disk
                 save_state(self._identification_file,
                            normal_equations_to_msg(self.learner.identifier.state()))
-            if previous is not None:
-                save_state(self._previous_file, correction_to_msg(previous))
             save_state(self.state_file, msg)
         except OSError as e:
             self._error(f"cannot write learner.state_file {self.state_file}: {e}", -1)
@@ -365,7 +356,7 @@ class LearnerNode(Node):
             return
         self._keep(result.correction)
         corr_msg = correction_to_msg(result.correction)
-        self._save_state(corr_msg, previous)
+        self._save_state(corr_msg)
         d = result.diagnostics
         values = {ITERATION_KEY: p.iteration, DTAU_NORM_KEY: result.dtau_norm,
                   ALPHA_NORM_KEY: result.alpha_norm, "samples_used": d.samples_used,

@@ -15,10 +15,9 @@ Rules (several runs can be open at once):
   iteration) arrives (:attr:`EndReason.CORRECTION`, complete). Its file is finished once its
   last joint states are in too: when a joint state is routed to a newer run or a later try of
   its iteration (joint states arrive in stamp order, so none of its own is still on the way),
-  else once ``grace_s`` s pass
-  after the correction without a message of its own, or at :meth:`RunRouter.stop`. A recorder
-  may lag behind the learner on the 1 kHz joint states, so samples the learner used can arrive
-  after its correction.
+  else once ``grace_s`` s pass after the correction without a message of its own, or at
+  :meth:`RunRouter.stop`. A recorder may lag behind the learner on the 1 kHz joint states, so
+  samples the learner used can arrive after its correction.
 * A correction supersedes every older run still waiting for one, an earlier try of its own
   iteration (a retry's reference tagged with the same iteration) included. Once a try of an
   iteration has its correction, that iteration's correction again (a restarted learner's held
