@@ -13,10 +13,11 @@ Rules (several runs can be open at once):
   run's iteration plus one if that is larger.
 * A run is complete when its correction (a :attr:`MessageKind.CORRECTION` keyed by the run's
   iteration) arrives (:attr:`EndReason.CORRECTION`, complete). Its file is finished once its
-  last joint states are in too: when a joint state is routed to a newer run or a later try of
-  its iteration (joint states arrive in stamp order, so none of its own is still on the way),
-  else once ``grace_s`` s pass after the correction without a message of its own, or at
-  :meth:`RunRouter.stop`. A recorder may lag behind the learner on the 1 kHz joint states, so
+  last joint states are in too: when a joint state is routed to a run of a later iteration
+  (joint states arrive in stamp order, so none of its own is still on the way), else once
+  ``grace_s`` s pass after the correction without a message of its own (a later try of its own
+  iteration does not end it: the learner's report and identification for it can still come),
+  or at :meth:`RunRouter.stop`. A recorder may lag behind the learner on the 1 kHz joint states, so
   samples the learner used can arrive after its correction.
 * A correction supersedes every older run still waiting for one, an earlier try of its own
   iteration (a retry's reference tagged with the same iteration) included. Once a try of an
@@ -25,7 +26,9 @@ Rules (several runs can be open at once):
   flight) completes no other try: it goes to that try's file while open, else to the newest
   run waiting for a correction (a warning). The first correction is the one the planner
   planned the next iteration from (it ignores later ones), so one run per iteration is
-  complete.
+  complete. Which try that is, when the retry's reference came first, the recorder cannot
+  tell: the newest takes it (the learner learned it, unless it had finished the first try
+  just before the retry came).
 * The next reference can arrive before the correction (the planner sends reference i+1 on
   receipt of correction i, and it can overtake it). The older run then stays open while the new
   one records, until its correction arrives, a correction of a later iteration arrives (they
@@ -182,10 +185,9 @@ class RunRouter(Generic[P]):
     def run_recorded(self, iteration: int, until_ns: int) -> bool:
         """True once run ``iteration`` has its model correction and joint states stamped up to
         ``until_ns`` (ns) were routed, or its file finished complete."""
-        run = self._by_iteration(iteration)
-        if run is None:
-            return iteration in self._complete
-        return run.corrected and self._last_joint_state_ns >= until_ns
+        if self._learned(iteration) is not None:
+            return self._last_joint_state_ns >= until_ns
+        return iteration in self._complete
 
     def route(self, kind: MessageKind, key: int | None, payload: P, now: float, *,
               tag: int | None = None) -> list[Action]:
@@ -239,6 +241,10 @@ class RunRouter(Generic[P]):
         """The newest open run of iteration ``k`` (a repeated run is newer than its first try)."""
         return next((r for r in reversed(self._runs) if r.iteration == k), None)
 
+    def _learned(self, k: int | None) -> _Run | None:
+        """The open run of iteration ``k`` that has its correction (one at most)."""
+        return next((r for r in self._runs if r.iteration == k and r.corrected), None)
+
     def _uncorrected(self) -> _Run | None:
         """Newest open run still waiting for its correction (None: kept for the next run)."""
         return next((r for r in reversed(self._runs) if not r.corrected), None)
@@ -252,7 +258,9 @@ class RunRouter(Generic[P]):
                         if r.start_ns is None or key + self._tolerance_ns >= r.start_ns),
                        self._runs[0])
         elif kind in (MessageKind.DIAGNOSTICS, MessageKind.LEARNED) and self._runs:
-            run = self._by_iteration(key)
+            # the try that has its correction, if one does: the learner's report and
+            # identification go with it, however late they come behind a later try's reference
+            run = self._learned(key) or self._by_iteration(key)
             if run is None and key is not None and key > self._runs[-1].iteration:
                 self._pending.append((kind, key, payload))  # a run not started yet
                 return
@@ -270,14 +278,12 @@ class RunRouter(Generic[P]):
             run.joint_states += 1
             if key is not None:
                 self._last_joint_state_ns = max(self._last_joint_state_ns, key)
-            at = self._runs.index(run)
-            for older in [r for i, r in enumerate(self._runs) if r.corrected and (
-                    r.iteration < run.iteration or (r.iteration == run.iteration and i < at))]:
+            for older in [r for r in self._runs if r.corrected and r.iteration < run.iteration]:
                 self._finish(older, EndReason.CORRECTION)  # its samples are in
 
     def _on_correction(self, k: int | None, payload: P, now: float) -> None:
         run = self._by_iteration(k)
-        learned = next((r for r in self._runs if r.iteration == k and r.corrected), None)
+        learned = self._learned(k)
         if learned is not None or (k is not None and k in self._complete):
             self._repeated_correction(k, learned, payload, now)
         elif run is None:
@@ -290,8 +296,9 @@ class RunRouter(Generic[P]):
                                            f"{target.iteration}, which stays open"))
         else:
             # Earlier runs waiting for a correction are superseded, an earlier try of this same
-            # iteration included (the correction is the newest try's): one complete run per
-            # iteration, even when a restarted learner publishes its held correction again.
+            # iteration included: the newest try open takes the correction (the learner drops a
+            # pending try for a newer reference; the first try only if the learner learned it
+            # just before the retry's reference came, which the recorder cannot tell).
             for older in [r for r in self._runs[:self._runs.index(run)]
                           if r.iteration <= run.iteration and not r.corrected]:
                 self._finish(older, EndReason.SUPERSEDED)
