@@ -90,17 +90,21 @@ def start_learner(make_ros, domain_id: int, planar2_file):
 
 
 def publish_run(probe, data: RunData, start: float, keep=None, edit=None,
-                tag: int | None = None) -> None:
+                tag: int | None = None, reference: bool = True, states: bool = True) -> None:
     """Reference stamped ``start`` and the run's joint states stamped ``start + t``.
 
     ``keep(k, t)`` selects samples; ``edit(k, msg)`` may change a JointState before publishing;
-    ``tag``: the reference's iteration tag (None: untagged, the planner's is always tagged).
+    ``tag``: the reference's iteration tag (None: untagged, the planner's is always tagged);
+    ``reference`` / ``states``: publish that part.
     """
     msg = reference_to_msg(data.reference)
     msg.header.stamp = seconds_to_time(start)
     if tag is not None:
         msg.header.frame_id = iteration_tag(tag)
-    probe.pub_traj.publish(msg)
+    if reference:
+        probe.pub_traj.publish(msg)
+    if not states:
+        return
     run = data.run
     for k in range(run.t.size):
         if keep is not None and not keep(k, run.t[k]):
@@ -211,37 +215,38 @@ def test_learner_does_not_learn_a_run_again_whose_correction_it_published(make_r
     # Run 0 learned; then a second try of 0 (the planner's retry, or a restarted planner's
     # resume, sent as correction 0 was in flight to it), whole and clean: learning it again
     # would give a second correction 0 unlike the one the planner planned run 1 from. The
-    # learner publishes its correction 0 again instead, in case the planner lost it.
+    # learner publishes its correction 0 again instead, in case the planner lost it, and keeps
+    # the run of iteration 1 it waits for.
     h, probe, learner = start_learner(make_ros, REPEAT_DOMAIN_ID, planar2_file)
-    alpha0 = run_data.offline_alpha(iteration=0)
-    expect_learned(h, probe, run_data, 10.0, 0, alpha0)
+    expect_learned(h, probe, run_data, 10.0, 0, run_data.offline_alpha(iteration=0))
+    first = probe.snapshot(probe.corrections)[-1]
+    publish_run(probe, run_data, 30.0, tag=1, states=False)  # run 1 pending, no samples yet
+    h.wait_for(lambda: learner.pending is not None and learner.pending.iteration == 1, 5.0,
+               "run 1 pending")
     since = len(probe.snapshot(probe.statuses))
-    publish_run(probe, run_data, 20.0, tag=0)
+    publish_run(probe, run_data, 20.0, tag=0)  # the second try of 0, whole
     st = probe.wait_report(REPORT, WARN, since, 10.0, h)
-    assert st.message == ("iteration 0: repeated run not learned: the correction of iteration "
-                          "0 is published already (published again)"), st.message
+    assert st.message == ("iteration 0: repeated run not learned: iteration 0 was learned "
+                          "already; its correction is published again"), st.message
     assert probe.values(st)["iteration"] == "0"
     h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 2, 5.0, "correction 0 again")
-    again = msg_to_correction(probe.snapshot(probe.corrections)[-1])
-    assert again.iteration == 0
-    np.testing.assert_array_equal(again.alpha, learner.previous.alpha)
+    assert probe.snapshot(probe.corrections)[-1] == first  # the same message, not a new one
     time.sleep(0.5)  # the second try's samples and post-roll are in: nothing learned from them
     assert not probe.reports(REPORT, OK, since) and not probe.reports(REPORT, ERROR, since)
-    assert len(probe.snapshot(probe.corrections)) == 2 and learner.pending is None
-    # The next iteration is learned; a try of an older one afterwards is not, and nothing is
-    # published for it (the planner is past it).
+    assert len(probe.snapshot(probe.corrections)) == 2
+    assert learner.pending is not None and learner.pending.iteration == 1
+    # Run 1's samples: learned as iteration 1, from alpha 0.
     since = len(probe.snapshot(probe.statuses))
-    publish_run(probe, run_data, 30.0, tag=1)
+    publish_run(probe, run_data, 30.0, reference=False)
     st = probe.wait_report(REPORT, OK, since, 15.0, h)
     assert probe.values(st)["iteration"] == "1"
     h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 3, 5.0, "correction 1")
     assert msg_to_correction(probe.snapshot(probe.corrections)[-1]).iteration == 1
+    # A try of an older iteration comes only from a planner that went back (restarted without
+    # its state): it is learned, or that loop could not go on; the newest alpha stays.
     since = len(probe.snapshot(probe.statuses))
     publish_run(probe, run_data, 40.0, tag=0)
-    st = probe.wait_report(REPORT, WARN, since, 10.0, h)
-    assert st.message == ("iteration 0: repeated run not learned: the correction of iteration "
-                          "1 is published already"), st.message
-    time.sleep(0.5)
-    assert len(probe.snapshot(probe.corrections)) == 3
-    assert not probe.reports(REPORT, OK, since) and learner.previous.iteration == 1
+    st = probe.wait_report(REPORT, OK, since, 15.0, h)
+    assert probe.values(st)["iteration"] == "0"
+    assert not probe.reports(REPORT, WARN, since) and learner.previous.iteration == 1
     h.assert_alive()

@@ -26,12 +26,11 @@ correction on ``ilc/model_correction`` (transient local: held by any live publis
 where it stopped; in hybrid mode the identification's normal equations are kept beside it
 (``<state_file>.identification``, written first) and its newest identification is published
 again with the correction. A new reference while a run is pending replaces it (a retry, or the
-planner moved on). A reference of an iteration at or before the newest correction is not learned
-(WARN on ``/diagnostics``): each iteration is learned once, so the correction the planner planned
-the next run from stays the previous alpha of that run; a try of the newest iteration (a retry or
-a restarted planner's resume that crossed its correction in flight) gets that correction
-published again instead. Joint states that go back in time (a restarted simulator) drop the
-buffered samples at or after their stamp.
+planner moved on). A try of the iteration this learner last learned (a retry, or a restarted
+planner's resume, that crossed its correction in flight) is not learned again (WARN on
+``/diagnostics``): its correction (hybrid: and identification) is published again instead, so the
+correction the planner planned the next run from stays that run's previous alpha. Joint states
+that go back in time (a restarted simulator) drop the buffered samples at or after their stamp.
 """
 
 from __future__ import annotations
@@ -272,7 +271,7 @@ class LearnerNode(Node):
 
     def _on_trajectory(self, data: bytes) -> None:
         iteration = reference_iteration(cdr_frame_id(data), self.last_iteration)
-        if self.last_iteration is not None and iteration <= self.last_iteration:
+        if self._holds_all_for(iteration):
             self._repeated_run(iteration)  # a pending run stays: the robot may still run it
             return
         if self.pending is not None:
@@ -382,20 +381,25 @@ class LearnerNode(Node):
         self.pub_corr.publish(corr)
         self._held = (ident, corr)
 
+    def _holds_all_for(self, iteration: int) -> bool:
+        """True if ``iteration`` is the newest correction's and this learner published it (and,
+        hybrid, its identification): it can publish again all the planner needs for it."""
+        if self._held is None or iteration != self.last_iteration:
+            return False
+        ident, corr = self._held
+        return int(corr.layout.data_offset) == iteration and (
+            self.learner.identifier is None or ident is not None)
+
     def _repeated_run(self, iteration: int) -> None:
-        """A reference of an iteration at or before the newest correction: not learned. A
-        second correction of iteration k would differ from the one the planner planned k+1 from
-        (it ignores later ones) while becoming the learner's previous alpha for k+1; and one
-        before it would change nothing the loop uses. A try of the newest iteration means the
-        planner has not got its correction yet (a retry or a resume that crossed it in flight):
-        it is published again, so the loop goes on even if the first was lost."""
-        newest = self.last_iteration
-        message = (f"iteration {iteration}: repeated run not learned: the correction of "
-                   f"iteration {newest} is published already")
-        if iteration == newest and self._held is not None \
-                and int(self._held[1].layout.data_offset) == newest:
-            self._publish(*self._held)
-            message += " (published again)"
+        """A try of the iteration this learner last learned (a retry, or a restarted planner's
+        resume, that crossed its correction in flight): not learned again. A second correction
+        would differ from the one the planner planned the next iteration from (it ignores later
+        ones), yet become the previous alpha of that next run. What the planner needs is
+        published again instead, so the loop goes on even if it lost the first. (A try of an
+        older iteration, from a planner that went back, is learned: it cannot go on else.)"""
+        message = (f"iteration {iteration}: repeated run not learned: iteration {iteration} "
+                   "was learned already; its correction is published again")
+        self._publish(*self._held)
         self.get_logger().warn(message)
         stamp = self.buffer[-1][0] if self.buffer else 0.0
         self.pub_diag.publish(diagnostic_msg(stamp, LEARNER_STATUS, self.robot.name, "warn",

@@ -19,8 +19,9 @@ topic: a restarted planner resumes from it (its iteration and model) instead of 
 A reference whose correction has not arrived ``planner.retry_timeout`` s (wall) after its
 expected end is published again with a new start time (a retry, reported at WARN with
 ``retry`` = count), so a refused, incomplete or lost run, or a lost correction, never stalls the
-loop. Each further retry of the same iteration waits twice as long (up to 16x), so a learner
-that lags behind the joint states on a loaded machine is not interrupted for good.
+loop; the deadline is dropped once the correction comes (a retry during the re-plan would cross
+the next reference). Each further retry of the same iteration waits twice as long (up to 16x),
+so a learner that lags behind the joint states on a loaded machine is not interrupted for good.
 With ``planner.max_iterations`` K > 0 the planner publishes iterations 0 .. K-1 only (the runner
 sets it to the experiment's iteration limit, so that no extra run starts while it stops).
 
@@ -347,6 +348,9 @@ class PlannerNode(Node):
             self.get_logger().warn(f"ignoring correction from iteration {corr.iteration}: "
                                    f"iteration {iteration} is being planned")
             return
+        # The correction came: a retry of its run while the next one is planned would only
+        # cross the next reference (and make the simulator run the old one again).
+        self._retry_deadline = None
         self._worker = threading.Thread(target=self._plan_in_worker, args=(corr, msg, iteration),
                                         name="topt_planner-replan", daemon=True)
         self._worker.start()
@@ -382,8 +386,6 @@ class PlannerNode(Node):
             self._save(msg)  # persisted before anything acts on the new iteration
             self.iteration = iteration
             self._publish(result, iteration)
-        else:
-            self._retry_deadline = None  # the correction came: repeating its run cannot help
 
     @property
     def _identified_file(self) -> str:
