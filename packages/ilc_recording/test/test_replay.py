@@ -184,10 +184,11 @@ def test_clock_published_instead_of_recorded_clock(ros, bag):
     assert ros.wait_for(lambda: len(sink.of(JS)) == 16, 3.0)
     stamps = np.array([c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in sink.of(CLOCK)])
     assert not any(1000 <= c.clock.sec < 1007 for c in sink.of(CLOCK))  # not the recorded one
-    assert np.all(np.diff(stamps) > 0)
-    assert T0 <= stamps[0] < T0 + 25 * MS
-    assert T0 + 600 * MS <= stamps[-1] <= T0 + 640 * MS  # ticks stop with the last message
-    assert 28 <= stamps.size <= 34  # 620 ms at 50 Hz: 32 ticks
+    ticks = f"/clock ticks, ms after the bag start: {((stamps - T0) / MS).round(1).tolist()}"
+    assert np.all(np.diff(stamps) > 0), ticks
+    assert T0 <= stamps[0] < T0 + 25 * MS, ticks
+    assert T0 + 600 * MS <= stamps[-1] <= T0 + 640 * MS, ticks  # they stop with the last message
+    assert 28 <= stamps.size <= 34, ticks  # 620 ms at 50 Hz: 32 ticks
 
 
 def test_loop_from_start_offset(ros, bag):
