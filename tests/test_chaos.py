@@ -7,7 +7,7 @@ learn a different last alpha and identification. The experiment must reach
 its iteration limit, its last iteration's figures must equal those of an undisturbed run (the
 offline mode: same pure code, same seeds; the ROS mode reproduces it to ~1e-12 undisturbed) within
 a tolerance, each kill must be reported and repaired (respawn in summary.json), and every
-completed run must be in the MCAP files exactly once.
+completed run must be in the MCAP files exactly once, and no iteration learned twice.
 """
 
 from __future__ import annotations
@@ -191,6 +191,11 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
     assert not missing, f"iterations {missing} have no complete run file; {bags_and_log()}"
     twice = {k: files for k, files in runs.items() if len(files) != 1}
     assert not twice, f"iterations recorded complete more than once: {twice}; {bags_and_log()}"
+    # ... and learned once (the learner's log goes on across its respawns)
+    learned = re.findall(r"\[ilc_learner\]: iteration (\d+): learned alpha",
+                         (out / "logs" / "ilc_learner.log").read_text())
+    relearned = sorted({int(k) for k in learned if learned.count(k) > 1})
+    assert not relearned, f"iterations learned more than once: {relearned}; {bags_and_log()}"
     print("\n".join(ln for ln in exp.lines if re.search("respawned|retry|fault", ln)))
     print(exp.view_lag(out))
     print(f"chaos: {len(killed)} kills at iterations {[d for *_, d in killed]}, "
