@@ -196,3 +196,17 @@ def test_experiment_planner_waits_for_the_recorder_it_launches():
     gate = next(v for d in keyword(planner, "parameters").elts if isinstance(d, ast.Dict)
                 for k, v in zip(d.keys, d.values) if literal(k, "") == "planner.wait_for_nodes")
     assert set(literal(gate, "wait_for_nodes").split(",")) == names - {"topt_planner"}
+
+
+@pytest.mark.parametrize("name", ["robot_sim.launch.py", "ilc_experiment.launch.py"])
+def test_simulator_loads_no_gl(name):
+    # as ilc-experiment starts it (ilc_experiment/ros_experiment.py): MuJoCo picks its GL
+    # backend at import, and the simulator node renders nothing
+    sims = [c for c in calls(parse(LAUNCH_DIR / name), "Node")
+            if literal(keyword(c, "executable"), "") == "robot_sim_node"]
+    assert len(sims) == 1, f"{name} starts {len(sims)} simulators"
+    env = keyword(sims[0], "additional_env")
+    assert isinstance(env, ast.Dict), f"{name}: robot_sim has no additional_env"
+    pairs = {literal(k, "env name"): literal(v, "env value")
+             for k, v in zip(env.keys, env.values, strict=True)}
+    assert pairs.get("MUJOCO_GL") == "disable", pairs

@@ -44,6 +44,8 @@ def generate_launch_description() -> LaunchDescription:
         ),
         Node(
             package="robot_sim", executable="robot_sim_node", name="robot_sim",
+            # MuJoCo loads no GL library (60-150 ms of start-up): the simulator renders nothing
+            additional_env={"MUJOCO_GL": "disable"},
             parameters=[params_file, {"use_sim_time": use_sim_time,
                                       "sim.state_file": state_file("robot_sim")}],
             output="screen",
