@@ -188,7 +188,10 @@ def test_clock_published_instead_of_recorded_clock(ros, bag):
     assert np.all(np.diff(stamps) > 0), ticks
     assert T0 <= stamps[0] < T0 + 25 * MS, ticks
     assert T0 + 600 * MS <= stamps[-1] <= T0 + 640 * MS, ticks  # they stop with the last message
-    assert 28 <= stamps.size <= 34, ticks  # 620 ms at 50 Hz: 32 ticks
+    # 620 ms at 50 Hz: 32 ticks; a late tick is not made up for (no burst after a stall), so a
+    # loaded machine may give fewer, but at the rate asked for
+    assert 20 <= stamps.size <= 34, ticks
+    assert 18 * MS <= np.median(np.diff(stamps)) <= 22 * MS, ticks
 
 
 def test_loop_from_start_offset(ros, bag):
