@@ -7,6 +7,7 @@ real time; /clock has its own rate; joint states keep one message per sample wit
   first at the start), and /clock comes at ``sim.clock_rate_hz``, not with every sample; with
   ``sim.clock_wall_rate_hz`` at most that many per wall second, the run's last sample included.
 * Paced at ``sim.realtime_factor`` 1: the start delay and the run take their real time.
+* Idle: the held state at ``sim.idle_rate_hz`` of wall time (one timer wake-up per tick).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from rosgraph_msgs.msg import Clock
 UNPACED_DOMAIN_ID = 93
 PACED_DOMAIN_ID = 94
 CAPPED_DOMAIN_ID = 78
+IDLE_DOMAIN_ID = 77
 SIM_REPORT = "robot_sim: run"
 OK = DiagnosticStatus.OK
 DT = 1e-3
@@ -170,4 +172,23 @@ def test_simulator_at_realtime_factor_one_keeps_real_time(make_ros, planar2_file
     assert wall >= 0.95 * (delay + motion), (wall, delay, motion)
     assert float(vals["wall_run_s"]) >= 0.95 * motion, vals["wall_run_s"]
     assert float(vals["wall_wait_s"]) >= 0.9 * delay, vals["wall_wait_s"]
+    h.assert_alive()
+
+
+def test_idle_ticks_keep_their_rate_in_wall_time(make_ros, planar2_file):
+    # With nothing to run the simulator publishes the held state at sim.idle_rate_hz (50 Hz) of
+    # wall time, as a robot's joint_state_broadcaster does, from one timer wake-up per tick.
+    h = make_ros(IDLE_DOMAIN_ID, planar2_file)
+    probe = h.probe()
+    sim = h.add(SimNode(context=h.context))
+    h.wait_for(lambda: sim.clock_started and len(probe.snapshot(probe.joint_states)) > 5, 10.0,
+               "the idle joint states")
+    n0, t0 = len(probe.snapshot(probe.joint_states)), time.monotonic()
+    time.sleep(3.0)
+    n1, t1 = len(probe.snapshot(probe.joint_states)), time.monotonic()
+    rate = (n1 - n0) / (t1 - t0)
+    assert 45.0 <= rate <= 52.0, f"{rate:.1f} idle joint states per wall second, 50 expected"
+    states = probe.snapshot(probe.joint_states)[n0:n1]
+    stamps = np.array([time_to_seconds(m.header.stamp) for m in states])
+    assert np.allclose(np.diff(stamps), 0.02, atol=1e-6), "idle ticks are not 1/idle_rate apart"
     h.assert_alive()

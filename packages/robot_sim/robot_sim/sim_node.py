@@ -144,9 +144,10 @@ NODE_PARAMS = (
 )
 STATE_SAVE_PERIOD_S = 0.5
 TICK_S = 0.002
-#: Timer wakes per idle tick while nothing runs or waits to start (2 ms ticks then cost the
-#: executor 500 wake-ups a second, on the cores the learner and the planner work on).
-IDLE_WAKES = 2
+#: Timer wakes per idle tick while nothing runs or waits to start: one. Every executor wake-up
+#: costs 0.3-0.7 ms of CPU here (docs/performance.md), on the cores the learner and the planner
+#: work on: 2 ms ticks made 500 a second, two per idle tick 100 (124-146 ms of CPU a second).
+IDLE_WAKES = 1
 
 
 class SimNode(Node):
