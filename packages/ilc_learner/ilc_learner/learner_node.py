@@ -400,10 +400,7 @@ class LearnerNode(Node):
         message = (f"iteration {iteration}: repeated run not learned: iteration {iteration} "
                    "was learned already; its correction is published again")
         self._publish(*self._held)
-        self.get_logger().warn(message)
-        stamp = self.buffer[-1][0] if self.buffer else 0.0
-        self.pub_diag.publish(diagnostic_msg(stamp, LEARNER_STATUS, self.robot.name, "warn",
-                                             message, {ITERATION_KEY: iteration}))
+        self._status("warn", message, iteration)
 
     def _check_timeout(self) -> None:
         p = self.pending
@@ -420,10 +417,15 @@ class LearnerNode(Node):
         self._error(f"iteration {iteration}: refusing to learn: {why}", iteration)
 
     def _error(self, message: str, iteration: int) -> None:
-        self.get_logger().error(message)
+        self._status("error", message, iteration)
+
+    def _status(self, level: str, message: str, iteration: int) -> None:
+        """Log ``message`` at ``level`` ("warn" or "error") and report it on /diagnostics,
+        stamped with the newest joint state's time."""
+        (self.get_logger().error if level == "error" else self.get_logger().warn)(message)
         stamp = self.buffer[-1][0] if self.buffer else 0.0
         self.pub_diag.publish(diagnostic_msg(stamp, LEARNER_STATUS, self.robot.name,
-                                             "error", message, {ITERATION_KEY: iteration}))
+                                             level, message, {ITERATION_KEY: iteration}))
 
 
 def main(args: list[str] | None = None) -> None:
