@@ -422,7 +422,11 @@ class LearnerNode(Node):
     def _status(self, level: str, message: str, iteration: int) -> None:
         """Log ``message`` at ``level`` ("warn" or "error") and report it on /diagnostics,
         stamped with the newest joint state's time."""
-        (self.get_logger().error if level == "error" else self.get_logger().warn)(message)
+        # one call site per severity: rclpy refuses a second severity from the same line
+        if level == "error":
+            self.get_logger().error(message)
+        else:
+            self.get_logger().warn(message)
         stamp = self.buffer[-1][0] if self.buffer else 0.0
         self.pub_diag.publish(diagnostic_msg(stamp, LEARNER_STATUS, self.robot.name,
                                              level, message, {ITERATION_KEY: iteration}))
