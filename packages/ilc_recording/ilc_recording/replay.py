@@ -1,7 +1,8 @@
 """Bag player node and ``ilc-replay`` command: publish recorded topics as ``ros2 bag play`` does.
 
 ``ilc-replay BAG [--rate F] [--topics T ...] [--remap OLD:=NEW ...] [--loop] [--clock [HZ]]
-[--start-offset S] [--delay S] [--wait-for-subscribers [S]] [--qos-profile-overrides-path FILE]``
+[--start-offset S] [--delay S] [--wait-for-subscribers [S]] [--wait-for-all-acked S]
+[--qos-profile-overrides-path FILE]``
 
 * BAG: an MCAP file, a rosbag2 directory (``metadata.yaml`` + ``.mcap``/``.db3``, e.g. written
   by ``rosbags``) or a ``.db3`` file (:class:`ilc_recording.bag_io.BagReader`).
@@ -19,6 +20,12 @@
 * ``--clock [HZ]`` publishes the bag time on ``/clock`` at HZ (default 40) while playing; the
   recorded ``/clock`` topic is then not played (one time source).
 * ``--loop`` plays the bag again and again until stopped.
+* At the end the command waits up to ``--wait-for-all-acked S`` (default 5 s; 0: do not
+  wait) until every subscriber of a reliable topic acknowledged all messages, as ``ros2 bag
+  play --wait-for-all-acked`` does: a reliable writer resends what a subscriber missed only
+  while it exists, so a process that exits right after its last write can lose the last
+  messages. Subscribers acknowledge when the writer asks (Fast DDS: every 3 s by default), so
+  this adds about 3 to 5 s at the end.
 
 Publishing runs in a thread of the node (:meth:`BagPlayer.play`); the messages are the recorded
 CDR bytes, published without deserializing.
@@ -35,6 +42,7 @@ from pathlib import Path
 
 from ilc_ros_common.node_main import RosSession, run_node
 from ilc_ros_common.topics import CLOCK_TOPIC
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -148,6 +156,17 @@ class BagPlayer(Node):
                 return False
         return all(p.get_subscription_count() > 0 for p in pubs)
 
+    def wait_for_acked(self, timeout: float) -> list[str]:
+        """Wait up to ``timeout`` s until the subscribers of each reliable topic acknowledged
+        every message published on it; returns the (output) topics still unacknowledged."""
+        deadline = time.monotonic() + max(0.0, timeout)
+        late = []
+        for topic, pub in self.publishers_by_topic.items():
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9))):
+                late.append(self.output_names[topic])
+        return late
+
     def play(self) -> None:
         """Start playback in a thread (returns at once; see :meth:`wait`)."""
         if self._thread is not None:
@@ -240,6 +259,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="wait S seconds before playing (discovery)")
     p.add_argument("--wait-for-subscribers", type=float, nargs="?", const=10.0, default=None,
                    metavar="S", help="wait up to S s (default 10) for a subscriber per topic")
+    p.add_argument("--wait-for-all-acked", type=float, default=5.0, metavar="S",
+                   help="at the end, wait up to S s (default 5; 0: do not) until the "
+                        "subscribers of reliable topics acknowledged every message")
     p.add_argument("--qos-profile-overrides-path", type=Path, default=None, metavar="FILE",
                    help="YAML of topic -> QoS policies, as for ros2 bag play")
     return p
@@ -255,6 +277,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         remap = parse_remap(args.remap)
     except ValueError as exc:
         print(f"ilc-replay: {exc}", file=sys.stderr)
+        return 2
+    if not args.wait_for_all_acked >= 0.0:
+        print(f"ilc-replay: --wait-for-all-acked {args.wait_for_all_acked:g} must be >= 0 s",
+              file=sys.stderr)
         return 2
     overrides = None
     if args.qos_profile_overrides_path is not None:
@@ -273,7 +299,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         node.play()
         session.spin_until(lambda: node.done)
-        return 1 if node.error is not None else 0
+        if node.error is not None:
+            return 1
+        if not session.stopped and args.wait_for_all_acked > 0.0:
+            late = node.wait_for_acked(args.wait_for_all_acked)
+            if late:
+                node.get_logger().warn(f"topics {late}: not every message was acknowledged "
+                                       f"within {args.wait_for_all_acked:g} s "
+                                       "(--wait-for-all-acked); a subscriber may miss the last")
+        return 0
 
     return run_node(lambda: BagPlayer(args.bag, rate=args.rate, topics=args.topics, remap=remap,
                                       loop=args.loop, clock_hz=args.clock,

@@ -118,6 +118,7 @@ def test_replay_keeps_order_and_timing_scaled_by_rate(ros, bag, rate):
     time.sleep(0.2)  # the sink's readers match the player's writers too
     player.play()
     assert player.wait(5.0) and player.error is None
+    assert player.wait_for_acked(3.0) == []  # the reliable topics: all acknowledged
     sent = bag_messages()
     assert ros.wait_for(lambda: len(sink.got) == len(sent), 3.0), len(sink.got)
     assert [(t, m) for t, _, m in sink.got] == [(t, m) for t, m, _ in sent]
@@ -259,8 +260,15 @@ def test_cli_plays_with_remap_and_reports_bad_topics(ros, bag):
          "--remap", "/joint_states:=/cli/joint_states", "--wait-for-subscribers", "5",
          "--delay", "0.2"], env=env, capture_output=True, text=True, timeout=30)
     assert proc.returncode == 0, proc.stderr
-    assert ros.wait_for(lambda: len(sink.of("/cli/joint_states")) == 16, 3.0)
+    # It waited for the acknowledgements (--wait-for-all-acked, default 5 s) before exiting.
+    assert "not every message was acknowledged" not in proc.stderr, proc.stderr
+    assert ros.wait_for(lambda: len(sink.of("/cli/joint_states")) == 16, 3.0), (
+        len(sink.of("/cli/joint_states")), proc.stderr)
     assert sink.of("/cli/joint_states") == [js(k) for k in range(16)]
     bad = subprocess.run([sys.executable, "-c", CLI, str(bag), "--topics", "/nope"], env=env,
                          capture_output=True, text=True, timeout=30)
     assert bad.returncode == 2 and "topics ['/nope'] are not in" in bad.stderr
+    neg = subprocess.run([sys.executable, "-c", CLI, str(bag), "--wait-for-all-acked", "-1"],
+                         env=env, capture_output=True, text=True, timeout=30)
+    assert neg.returncode == 2 and neg.stderr == (
+        "ilc-replay: --wait-for-all-acked -1 must be >= 0 s\n"), neg.stderr
