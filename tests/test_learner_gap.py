@@ -37,7 +37,7 @@ from topt_planner.planner_params import planner_settings_from_params
 GAP_DOMAIN_ID = 84
 INCOMPLETE_DOMAIN_ID = 85
 BAD_STATES_DOMAIN_ID = 86
-REPEAT_DOMAIN_ID = 87
+REPEAT_DOMAIN_ID = 98
 ERROR = DiagnosticStatus.ERROR
 WARN = DiagnosticStatus.WARN
 OK = DiagnosticStatus.OK
@@ -76,12 +76,12 @@ def run_data() -> RunData:
     return RunData(params, ref, plant.run(ref, settle_time(params)))
 
 
-def start_learner(make_ros, domain_id: int, planar2_file):
+def start_learner(make_ros, domain_id: int, planar2_file, run_timeout: float = TIMEOUT_S):
     """The learner as in the experiment (``use_sim_time``; no /clock here: it must not need one),
-    with a short ``learner.run_timeout``."""
+    with a short ``learner.run_timeout`` (s)."""
     h = make_ros(domain_id, planar2_file)
     probe = h.probe()
-    timeout = [Parameter("learner.run_timeout", Parameter.Type.DOUBLE, TIMEOUT_S)]
+    timeout = [Parameter("learner.run_timeout", Parameter.Type.DOUBLE, run_timeout)]
     learner = h.add(LearnerNode(context=h.context,
                                 parameter_overrides=h.sim_time_on() + timeout))
     h.wait_for(lambda: probe.pub_js.get_subscription_count() >= 1
@@ -217,7 +217,9 @@ def test_learner_does_not_learn_a_run_again_whose_correction_it_published(make_r
     # would give a second correction 0 unlike the one the planner planned run 1 from. The
     # learner publishes its correction 0 again instead, in case the planner lost it, and keeps
     # the run of iteration 1 it waits for.
-    h, probe, learner = start_learner(make_ros, REPEAT_DOMAIN_ID, planar2_file)
+    # Run 1 stays pending from its reference, through the second try of 0, to its samples: a
+    # run timeout that this cannot outlast on a slow machine (CI took longer than 0.5 s).
+    h, probe, learner = start_learner(make_ros, REPEAT_DOMAIN_ID, planar2_file, 60.0)
     expect_learned(h, probe, run_data, 10.0, 0, run_data.offline_alpha(iteration=0))
     first = probe.snapshot(probe.corrections)[-1]
     publish_run(probe, run_data, 30.0, tag=1, states=False)  # run 1 pending, no samples yet
