@@ -31,6 +31,7 @@ works; derivatives are in that unit per s and per s^2).
 
 from __future__ import annotations
 
+import functools
 import threading
 from types import ModuleType
 from typing import Literal, NamedTuple
@@ -96,7 +97,13 @@ def sample_period(t: np.ndarray, tolerance: float = 0.01) -> float:
 
 
 def lowpass_sos(dt: float, cutoff_hz: float) -> np.ndarray:
-    """Second-order sections of the order-4 Butterworth low-pass at ``cutoff_hz``, period ``dt``."""
+    """Second-order sections of the order-4 Butterworth low-pass at ``cutoff_hz``, period ``dt``
+    (designed once per pair: every run of a learner has the same; a copy is returned)."""
+    return _lowpass_sos(float(dt), float(cutoff_hz)).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _lowpass_sos(dt: float, cutoff_hz: float) -> np.ndarray:
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"sample period must be a positive number of seconds, got {dt}")
     nyquist = 0.5 / dt

@@ -113,18 +113,19 @@ class ParametricIdentifier:
         return out
 
     def add(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, dtau: np.ndarray,
-            iteration: int | None = None) -> None:
+            iteration: int | None = None, regressor: np.ndarray | None = None) -> None:
         """Add the samples (``(K, n)`` each; ``dtau`` N m) of run ``iteration`` (None: the run
-        after the newest) to the normal equations. A run of an iteration already added (a
-        repeated run) replaces it; raises ValueError for one already folded into the base (only
-        the newest :data:`KEEP_RUNS` runs can be replaced) or for non-finite data."""
+        after the newest) to the normal equations. ``regressor``: :meth:`regressor` of these
+        samples if the caller has it (it is the costly part). A run of an iteration already
+        added (a repeated run) replaces it; raises ValueError for one already folded into the
+        base (only the newest :data:`KEEP_RUNS` runs can be replaced) or for non-finite data."""
         if iteration is None:
             iteration = self.iteration + 1
         if iteration <= self._base[0]:
             raise ValueError(f"run {iteration} is folded into the identification already (runs "
                              f"up to {self._base[0]}); only the newest {KEEP_RUNS} can be "
                              "repeated")
-        y = self.regressor(q, qd, qdd) * self._weight[None, :, None]
+        y = self._regressor_of(q, qd, qdd, regressor) * self._weight[None, :, None]
         b = np.asarray(dtau, float) * self._weight[None, :]
         if not (np.isfinite(y).all() and np.isfinite(b).all()):
             raise ValueError("identification data are not finite")
@@ -265,10 +266,22 @@ class ParametricIdentifier:
         return theta
 
     def predict(self, correction: ParametricCorrection, q: np.ndarray, qd: np.ndarray,
-                qdd: np.ndarray) -> np.ndarray:
-        """Torque ``(K, n)`` (N m) of ``correction`` at the samples: ``Y theta``."""
+                qdd: np.ndarray, regressor: np.ndarray | None = None) -> np.ndarray:
+        """Torque ``(K, n)`` (N m) of ``correction`` at the samples: ``Y theta`` (``regressor``:
+        ``Y``, :meth:`regressor` of these samples, if the caller has it)."""
         phi_joint = transform_phi(correction.payload, self._placement)
         theta = np.concatenate([phi_joint, correction.coulomb, correction.viscous,
                                 correction.armature])
-        return self.regressor(q, qd, qdd) @ theta
+        return self._regressor_of(q, qd, qdd, regressor) @ theta
+
+    def _regressor_of(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                      regressor: np.ndarray | None) -> np.ndarray:
+        """``regressor`` after checking its shape against the samples, else computed."""
+        if regressor is None:
+            return self.regressor(q, qd, qdd)
+        expected = (np.atleast_2d(q).shape[0], self.robot.dof, self.n_params)
+        if np.shape(regressor) != expected:
+            raise ValueError(f"regressor has shape {np.shape(regressor)}, expected {expected} "
+                             "for these samples")
+        return np.asarray(regressor, float)
 

@@ -346,9 +346,10 @@ class ModelCorrectionLearner:
         target = dtau
         if self.identifier is not None:
             qf, qdf, qddf = motion.q[use], motion.qd[use], motion.qdd[use]
-            self.identifier.add(qf, qdf, qddf, dtau, iteration=int(iteration))
+            y = self.identifier.regressor(qf, qdf, qddf)  # once: a pinocchio call per sample
+            self.identifier.add(qf, qdf, qddf, dtau, iteration=int(iteration), regressor=y)
             parametric = self.identifier.solve(int(iteration))
-            target = dtau - self.identifier.predict(parametric, qf, qdf, qddf)
+            target = dtau - self.identifier.predict(parametric, qf, qdf, qddf, regressor=y)
         binned = resample_on_grid(s, dtau, self.grid)
         residual = binned if target is dtau else resample_on_grid(s, target, self.grid)
         prev = None if previous is None else regrid_correction(previous, self.grid).alpha

@@ -125,6 +125,25 @@ def test_apply_adds_exactly_what_predict_says(ur5e):
     np.testing.assert_allclose(got[fast], expected[fast], atol=1e-6)
 
 
+def test_a_given_regressor_gives_what_the_samples_give(ur5e):
+    # The learner computes the regressor once per run and hands it to add and predict.
+    robot, _ = ur5e
+    truth = true_mismatch(robot)
+    rng = np.random.default_rng(1)
+    q, qd, qdd = (rng.uniform(-1, 1, (40, robot.dof)) for _ in range(3))
+    dtau = rng.normal(size=(40, robot.dof))
+    own, given = ParametricIdentifier(robot, "tool0"), ParametricIdentifier(robot, "tool0")
+    y = given.regressor(q, qd, qdd)
+    own.add(q, qd, qdd, dtau, iteration=0)
+    given.add(q, qd, qdd, dtau, iteration=0, regressor=y)
+    np.testing.assert_array_equal(own.solve(0).vector(), given.solve(0).vector())
+    np.testing.assert_array_equal(own.predict(truth, q, qd, qdd),
+                                  given.predict(truth, q, qd, qdd, regressor=y))
+    with pytest.raises(ValueError, match=r"regressor has shape \(39, 6, 28\), expected "
+                                         r"\(40, 6, 28\)"):
+        given.add(q, qd, qdd, dtau, iteration=1, regressor=y[1:])
+
+
 def test_identifier_refuses_an_unknown_payload_body(ur5e):
     robot, _ = ur5e
     with pytest.raises(ValueError, match="payload body 'gripper' is not a frame"):
