@@ -25,7 +25,7 @@
   play --wait-for-all-acked`` does: a reliable writer resends what a subscriber missed only
   while it exists, so a process that exits right after its last write can lose the last
   messages. Subscribers acknowledge when the writer asks (Fast DDS: every 3 s by default), so
-  this adds about 3 to 5 s at the end.
+  this adds about 3 to 5 s at the end; a stop signal ends the wait.
 
 Publishing runs in a thread of the node (:meth:`BagPlayer.play`); the messages are the recorded
 CDR bytes, published without deserializing.
@@ -37,7 +37,7 @@ import argparse
 import sys
 import threading
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 from ilc_ros_common.node_main import RosSession, run_node
@@ -54,6 +54,8 @@ from ilc_recording.recorder import DEFAULT_TOPICS
 from ilc_recording.ros_cli import split_ros_args
 
 DEFAULT_CLOCK_HZ = 40.0
+#: Longest single wait for acknowledgements, s (:meth:`BagPlayer.wait_for_acked`).
+ACK_SLICE_S = 0.1
 #: The project's topics (absolute names, as recorded) and the QoS their publishers offer.
 PROJECT_QOS: dict[str, TopicQos] = {
     (t.name if t.name.startswith("/") else "/" + t.name): t.qos for t in DEFAULT_TOPICS}
@@ -156,16 +158,22 @@ class BagPlayer(Node):
                 return False
         return all(p.get_subscription_count() > 0 for p in pubs)
 
-    def wait_for_acked(self, timeout: float) -> list[str]:
+    def wait_for_acked(self, timeout: float, stop: Callable[[], bool] | None = None
+                       ) -> list[str]:
         """Wait up to ``timeout`` s until the subscribers of each reliable topic acknowledged
-        every message published on it; returns the (output) topics still unacknowledged."""
+        every message published on it, in slices of at most :data:`ACK_SLICE_S` (``stop()``
+        true ends the wait early: a signal is handled between them); returns the (output)
+        topics still unacknowledged."""
         deadline = time.monotonic() + max(0.0, timeout)
-        late = []
-        for topic, pub in self.publishers_by_topic.items():
-            left = max(0.0, deadline - time.monotonic())
-            if not pub.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9))):
-                late.append(self.output_names[topic])
-        return late
+        late = list(self.publishers_by_topic)
+        while True:
+            for topic in list(late):
+                left = min(ACK_SLICE_S, max(0.0, deadline - time.monotonic()))
+                if self.publishers_by_topic[topic].wait_for_all_acked(
+                        Duration(nanoseconds=round(left * 1e9))):
+                    late.remove(topic)
+            if not late or time.monotonic() >= deadline or (stop is not None and stop()):
+                return [self.output_names[t] for t in late]
 
     def play(self) -> None:
         """Start playback in a thread (returns at once; see :meth:`wait`)."""
@@ -302,8 +310,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if node.error is not None:
             return 1
         if not session.stopped and args.wait_for_all_acked > 0.0:
-            late = node.wait_for_acked(args.wait_for_all_acked)
-            if late:
+            late = node.wait_for_acked(args.wait_for_all_acked, lambda: session.stopped)
+            if late and not session.stopped:  # a signal ends the wait: no warning then
                 node.get_logger().warn(f"topics {late}: not every message was acknowledged "
                                        f"within {args.wait_for_all_acked:g} s "
                                        "(--wait-for-all-acked); a subscriber may miss the last")

@@ -6,6 +6,7 @@ by bag_io's writer or by the independent ``rosbags`` rosbag2 writer.
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import threading
@@ -247,6 +248,46 @@ def test_rosbags_written_bag_plays(ros, tmp_path, storage):
     late = Sink(ros, {TRAJ: (JointTrajectory, LATCHED_SUB)}, "late")  # QoS restored
     assert ros.wait_for(lambda: len(late.of(TRAJ)) == 1, 3.0)
     assert list(late.of(TRAJ)[0].joint_names) == list(JOINTS)
+
+
+#: A reliable keep-all joint-state subscriber in its own process; prints "ready".
+SUBSCRIBER = """import sys, rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node("paused_sink")
+node.create_subscription(JointState, sys.argv[1], lambda m: None, QoSProfile(
+    history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+print("ready", flush=True)
+rclpy.spin(node)
+"""
+
+
+def test_wait_for_acked_names_unacknowledged_topics_and_ends_when_stopped(ros, bag):
+    # A subscriber stopped with SIGSTOP cannot acknowledge: the player names its topic, a stop
+    # request ends the wait after one slice, and once it runs again everything is acknowledged.
+    out = "/acked/joint_states"
+    player = ros.add(BagPlayer(bag, rate=10.0, topics=[JS], remap={JS: out},
+                               context=ros.context))
+    sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, out], env=ros.env(),
+                           stdout=subprocess.PIPE, text=True)
+    try:
+        assert sub.stdout.readline().strip() == "ready"
+        assert player.wait_for_subscribers(10.0)
+        time.sleep(0.5)  # its reader matches the player's writer too
+        sub.send_signal(signal.SIGSTOP)
+        player.play()
+        assert player.wait(5.0) and player.error is None
+        assert player.wait_for_acked(0.3) == [out]
+        t0 = time.monotonic()
+        assert player.wait_for_acked(60.0, stop=lambda: True) == [out]
+        assert time.monotonic() - t0 < 10.0  # one slice of 0.1 s, not the 60 s
+        sub.send_signal(signal.SIGCONT)
+        assert player.wait_for_acked(15.0) == []
+    finally:
+        sub.send_signal(signal.SIGCONT)
+        sub.kill()
+        sub.wait()
 
 
 CLI = "import sys; from ilc_recording.replay import main; sys.exit(main(sys.argv[1:]))"
