@@ -33,6 +33,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
 from ilc_ros_common.blas_threads import limit_blas_threads, single_threaded_env
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
+from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
 from ilc_ros_common.topics import (
@@ -54,7 +55,6 @@ from ilc_experiment.cpu_placement import (
     node_cpus,
     pin_threads,
 )
-from ilc_experiment.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.loop_profile import SIM, LoopProfile
 from ilc_experiment.process_group import ProcessGroup
@@ -224,7 +224,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
     # Participants announce every 0.25 s and reliable writers send heartbeats every 0.1 s (not
     # 3 s): the node processes, created seconds after this process's participant, match it at
-    # once, and a joint state lost on the way is sent again at once (ilc_experiment.dds_discovery).
+    # once, and a joint state lost on the way is sent again at once (ilc_ros_common.dds_discovery).
     own_profile = discovery_env(env, out_dir / "logs")
     if own_profile:  # for this process's participant too, created with the monitor node
         os.environ[PROFILES_ENV] = env[PROFILES_ENV]

@@ -24,8 +24,9 @@
   wait) until every subscriber of a reliable topic acknowledged all messages, as ``ros2 bag
   play --wait-for-all-acked`` does: a reliable writer resends what a subscriber missed only
   while it exists, so a process that exits right after its last write can lose the last
-  messages. Subscribers acknowledge when the writer asks (Fast DDS: every 3 s by default), so
-  this adds about 3 to 5 s at the end; a stop signal ends the wait.
+  messages. Subscribers acknowledge when the writer asks: Fast DDS's default is every 3 s, and
+  the command runs with the profile of :mod:`ilc_ros_common.dds_discovery` (every 0.1 s, unless
+  a profiles file or another RMW is set), so the wait is short. A stop signal ends it.
 
 Publishing runs in a thread of the node (:meth:`BagPlayer.play`); the messages are the recorded
 CDR bytes, published without deserializing.
@@ -34,12 +35,15 @@ CDR bytes, published without deserializing.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
+from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_ros_common.node_main import RosSession, run_node
 from ilc_ros_common.topics import CLOCK_TOPIC
 from rclpy.duration import Duration
@@ -317,10 +321,23 @@ def main(argv: Sequence[str] | None = None) -> int:
                                        "(--wait-for-all-acked); a subscriber may miss the last")
         return 0
 
-    return run_node(lambda: BagPlayer(args.bag, rate=args.rate, topics=args.topics, remap=remap,
-                                      loop=args.loop, clock_hz=args.clock,
-                                      start_offset=args.start_offset, qos_overrides=overrides),
-                    ros_args, prog="ilc-replay", body=play)
+    # Heartbeats every 0.1 s instead of 3 s (ilc_ros_common.dds_discovery): the subscribers
+    # acknowledge the last messages at once, and the end's wait is short.
+    saved = {k: os.environ.get(k) for k in (PROFILES_ENV, TRANSPORT_ENV)}
+    with tempfile.TemporaryDirectory(prefix="ilc-replay-") as profile_dir:
+        discovery_env(os.environ, Path(profile_dir))
+        try:
+            return run_node(lambda: BagPlayer(args.bag, rate=args.rate, topics=args.topics,
+                                              remap=remap, loop=args.loop, clock_hz=args.clock,
+                                              start_offset=args.start_offset,
+                                              qos_overrides=overrides),
+                            ros_args, prog="ilc-replay", body=play)
+        finally:  # main may run in a caller's process
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
 
 
 if __name__ == "__main__":

@@ -313,3 +313,21 @@ def test_cli_plays_with_remap_and_reports_bad_topics(ros, bag):
                          env=env, capture_output=True, text=True, timeout=30)
     assert neg.returncode == 2 and neg.stderr == (
         "ilc-replay: --wait-for-all-acked -1 must be >= 0 s\n"), neg.stderr
+
+
+#: main() called in a process of its own choosing: the DDS profile it sets is its own.
+IN_PROCESS = """import os, sys
+from ilc_recording.replay import main
+before = dict(os.environ)
+code = main(sys.argv[1:])
+print(code, os.environ == before)
+"""
+
+
+def test_cli_called_in_process_leaves_the_environment_as_it_was(ros, bag):
+    env = {k: v for k, v in ros.env().items()
+           if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_BUILTIN_TRANSPORTS")}
+    proc = subprocess.run([sys.executable, "-c", IN_PROCESS, str(bag), "--topics", "/nope"],
+                          env=env, capture_output=True, text=True, timeout=30)
+    assert proc.stdout.split() == ["2", "True"], (proc.stdout, proc.stderr)
+    assert "topics ['/nope'] are not in" in proc.stderr

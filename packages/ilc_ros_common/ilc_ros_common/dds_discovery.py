@@ -1,9 +1,10 @@
-"""Faster DDS discovery and repair between the ROS runner and its node processes (Fast DDS only).
+"""Faster DDS discovery and repair for the project's processes (Fast DDS only; no ROS import).
 
-Two Fast DDS defaults of 3 s cost seconds here, and :func:`discovery_env` gives the runner and
-its children a default profile with shorter ones (a few small packets per second more on the
-loopback; topics, QoS and discovery range unchanged). A profiles file or an RMW the user chose
-is left alone.
+Two Fast DDS defaults of 3 s cost seconds here, and :func:`discovery_env` gives a default profile
+with shorter ones (a few small packets per second more on the loopback; topics, QoS and
+discovery range unchanged) to the ROS runner and its node processes (``ilc-experiment``) and to
+``ilc-replay``, whose end waits for its subscribers' acknowledgements. A profiles file or an RMW
+the user chose is left alone.
 
 * Participant announcements (``leaseAnnouncement``, :data:`ANNOUNCEMENT_PERIOD_S`): after its
   first announcements a participant announces itself every 3 s, and one created later was often
@@ -79,7 +80,7 @@ def profile_xml(localhost: bool = True) -> str:
                 "reference goes out whole" if localhost else "")
     transports, use = (_SHM_TRANSPORT, _SHM_USE) if localhost else ("", "")
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
-<!-- Written by ilc-experiment (ilc_experiment/dds_discovery.py): participants announce every
+<!-- Written by ilc_ros_common/dds_discovery.py: participants announce every
      {ANNOUNCEMENT_PERIOD_S} s, so that processes started seconds apart match at once, and
      reliable writers send heartbeats every {HEARTBEAT_PERIOD_S} s, so that a lost sample is
      repaired at once{shm_note}. -->

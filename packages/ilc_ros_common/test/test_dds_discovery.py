@@ -1,5 +1,6 @@
-"""dds_discovery: the runner's participant profile (announcement period), where it applies, and
-that participants created with it still discover each other over real DDS."""
+"""dds_discovery: the participant profile of the runner and ilc-replay (announcement period),
+where it applies, and that participants created with it still discover each other over real
+DDS."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import textwrap
 import xml.etree.ElementTree as ET
 
 import pytest
-from ilc_experiment.dds_discovery import (
+from ilc_ros_common.dds_discovery import (
     ANNOUNCEMENT_PERIOD_S,
     HEARTBEAT_PERIOD_S,
     PROFILES_ENV,
