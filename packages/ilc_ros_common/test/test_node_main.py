@@ -159,6 +159,30 @@ def test_blas_threads_sized_by_the_environment_are_left_alone(monkeypatch):
         limit_blas_threads(0)
 
 
+def test_each_blas_is_left_alone_only_by_its_own_variables(monkeypatch):
+    from threadpoolctl import threadpool_limits
+    for name in THREAD_ENV:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "2")  # sizes MKL; the wheels' BLAS is OpenBLAS
+    assert blas_threads_from_env(blas="openblas") is None
+    assert blas_threads_from_env(blas="mkl") == "MKL_NUM_THREADS"
+    assert blas_threads_from_env() == "MKL_NUM_THREADS"
+    with threadpool_limits(2, user_api="blas"):
+        before = _blas_threads()
+        assert before and set(before) == {2}
+        with limit_blas_threads():
+            assert _blas_threads() == [1] * len(before)
+        assert _blas_threads() == before
+    env = {"MKL_NUM_THREADS": "4"}
+    single_threaded_env(env)
+    assert env == {"MKL_NUM_THREADS": "4", "OPENBLAS_NUM_THREADS": "1"}
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")  # sizes OpenBLAS as well
+    assert blas_threads_from_env(blas="openblas") == "OMP_NUM_THREADS"
+    with threadpool_limits(2, user_api="blas"):
+        with limit_blas_threads():
+            assert set(_blas_threads()) == {2}
+
+
 def test_processes_to_start_get_one_blas_thread_unless_their_environment_says():
     env = {"PATH": "/usr/bin"}
     single_threaded_env(env)
