@@ -42,7 +42,9 @@ build the nominal model from ``make_plant_xml(description, PlantMismatch())`` to
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from math import exp, sin
 from pathlib import Path
 
 import mujoco
@@ -201,6 +203,30 @@ class JointLoad:
             out = out + self.stribeck_excess * np.exp(
                 -(qd / self.stribeck_velocity) ** 2) * np.sign(qd)
         return out
+
+    def at(self) -> Callable[[list[float], list[float]], list[float]]:
+        """The load of one state as a function of Python floats: ``f(q, qd)`` takes the ``n``
+        joint positions (rad) and velocities (rad/s) as lists and gives the ``n`` load torques
+        (N m) that :meth:`__call__` gives, operation for operation (the same values, bit for
+        bit: ``test_true_plant.py``). For the plant's step loop, where each of the dozen numpy
+        calls of :meth:`__call__` on a 6-vector costs more than the arithmetic."""
+        two_pi = 2.0 * np.pi  # as ripple_torque: (2 pi q) / P
+        ripple = tuple(zip(self.ripple_amplitude.tolist(), self.ripple_period.tolist()))
+        if not self.stribeck_excess.any():
+            def ripple_only(q: list[float], qd: list[float]) -> list[float]:
+                return [a * sin(two_pi * qj / p) for qj, (a, p) in zip(q, ripple)]
+            return ripple_only
+        joints = tuple(zip(self.ripple_amplitude.tolist(), self.ripple_period.tolist(),
+                           self.stribeck_excess.tolist(), self.stribeck_velocity.tolist()))
+
+        def load(q: list[float], qd: list[float]) -> list[float]:
+            out = []
+            for qj, vj, (a, p, e, v) in zip(q, qd, joints):
+                x = vj / v
+                # np.sign: -1, 0, 1, and NaN for NaN (the comparisons give 0: e * NaN * 0 is NaN)
+                out.append(a * sin(two_pi * qj / p) + e * exp(-(x * x)) * ((vj > 0) - (vj < 0)))
+            return out
+        return load
 
     @property
     def active(self) -> bool:

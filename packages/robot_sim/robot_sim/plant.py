@@ -36,6 +36,9 @@ from robot_path.true_plant import JointLoad
 from robot_sim.controller import ControllerGains, pd_feedforward, saturate, saturated_rows
 from robot_sim.noise import MeasurementNoise
 
+#: Controller steps per chunk of :meth:`Execution.advance` (bounds its per-step Python lists).
+CHUNK = 256
+
 
 class PlantError(RuntimeError):
     """The plant cannot be built from the description, or the simulation diverged."""
@@ -119,6 +122,11 @@ class MujocoPlant:
         self.noise.draw(np.random.default_rng(0), 1, n)  # checks per-joint sizes now
         self.dt = float(dt)
         self.load = load if load is not None and load.active else None
+        #: the load as a function of one state's Python floats (Execution's step loop)
+        self.load_at = self.load.at() if self.load is not None else None
+        #: per joint (kp, kd, -limit, limit) as floats (Execution's step loop)
+        self._joint_constants = tuple(zip(gains.kp.tolist(), gains.kd.tolist(),
+                                          (-limits.effort).tolist(), limits.effort.tolist()))
         self._rng = self.noise.generator()
         self._active: Execution | None = None
 
@@ -211,7 +219,13 @@ class Execution:
         return self.k >= self.n_samples
 
     def advance(self, max_steps: int | None = None) -> range:
-        """Run up to ``max_steps`` controller steps (all remaining if None); new sample indices."""
+        """Run up to ``max_steps`` controller steps (all remaining if None); new sample indices.
+
+        The steps go in chunks of :data:`CHUNK`: each step computes the control law and the
+        joint load with Python floats (numpy's per-call cost on 6-vectors was most of a step) and
+        keeps the true state; the chunk's records (measured state, commanded and applied torque)
+        are then written with numpy, the same operations row by row, so the values are the ones
+        a per-step numpy loop gives (``test_plant.py`` compares them)."""
         plant = self._plant
         if plant._active is not self:
             raise PlantError("another reference was started on this plant since this one")
@@ -219,38 +233,73 @@ class Execution:
             raise PlantError("this execution diverged; start the reference again")
         k0 = self.k
         k1 = self.n_samples if max_steps is None else min(self.n_samples, k0 + int(max_steps))
-        m, d = plant._model, plant._data
-        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
-        kp, kd = plant.gains.kp, plant.gains.kd
-        hi = plant.limits.effort
-        lo = -hi
-        q_m, qd_m, nq, nqd = self.q_m, self.qd_m, self._nq, self._nqd
-        q_r, qd_r, tau_ff, tau_cmd, tau_app = (self.q_r, self.qd_r, self.tau_ff, self.tau_cmd,
-                                               self.tau_applied)
-        step = mujoco.mj_step
-        stop = plant.max_following_error if self.abort_reason is None else 0.0
-        load = plant.load
-        for k in range(k0, k1):
-            if k >= self.n_samples:  # shortened by the protective stop
-                break
-            qm = np.add(qpos, nq[k], out=q_m[k])
-            qdm = np.add(qvel, nqd[k], out=qd_m[k])
-            if stop > 0.0 and np.abs(q_r[k] - qm).max() > stop:
-                k1 = min(k1, self._protective_stop(k, qm))
-                stop = 0.0
-            u = pd_feedforward(tau_ff[k], q_r[k], qd_r[k], qm, qdm, kp, kd)
-            tau_cmd[k] = u
-            qfrc[:] = saturate(u, lo, hi, out=tau_app[k])
-            if load is not None:
-                qfrc[:] -= load(qpos, qvel)
-            step(m, d)
+        qpos, qvel = plant._data.qpos, plant._data.qvel
+        k, diverged = k0, False
+        try:
+            while k < k1:
+                k, k1 = self._chunk(k, min(k1, k + CHUNK), k1)
+        except (ValueError, OverflowError):  # math.sin of an infinite position
+            diverged = True
         k1 = min(k1, self.n_samples)
-        if k1 > k0 and not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+        if k1 > k0 and (diverged or not (np.isfinite(qpos).all() and np.isfinite(qvel).all())):
             self._failed = True
             raise PlantError(f"simulation diverged (NaN/huge acceleration) between t = "
                              f"{self.t[k0]:.3f} s and {self.t[k1 - 1]:.3f} s")
         self.k = k1
         return range(k0, k1)
+
+    def _chunk(self, k0: int, k1: int, k_end: int) -> tuple[int, int]:
+        """Steps ``k0`` to ``k1 - 1`` (``k_end``: the end of the current :meth:`advance`);
+        returns where to go on and the (possibly shortened) end: ``(k1, k_end)``, or, at a
+        protective stop at step k, ``(k, new end)`` before step k runs (the reference from k
+        on is then the hold)."""
+        plant = self._plant
+        m, d = plant._model, plant._data
+        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
+        stop = plant.max_following_error if self.abort_reason is None else 0.0
+        load = plant.load_at
+        joints = plant._joint_constants
+        rows = zip(self._nq[k0:k1].tolist(), self._nqd[k0:k1].tolist(),
+                   self.q_r[k0:k1].tolist(), self.qd_r[k0:k1].tolist(),
+                   self.tau_ff[k0:k1].tolist())
+        step, as_list = mujoco.mj_step, np.ndarray.tolist
+        q_true: list[list[float]] = []
+        qd_true: list[list[float]] = []
+        for k, (nq, nqd, q_r, qd_r, tau_ff) in enumerate(rows, start=k0):
+            if stop > 0.0:
+                qm = np.add(qpos, self._nq[k])
+                if np.abs(self.q_r[k] - qm).max() > stop:
+                    self._record(k0, k, q_true, qd_true)
+                    return k, min(k_end, self._protective_stop(k, qm))
+            q, qd = as_list(qpos), as_list(qvel)
+            q_true.append(q)
+            qd_true.append(qd)
+            # pd_feedforward and saturate, joint by joint, in their order of operations
+            tau = []
+            for qj, vj, nqj, nvj, rj, rdj, ffj, (kp, kd, lo, hi) in zip(
+                    q, qd, nq, nqd, q_r, qd_r, tau_ff, joints):
+                u = ffj + kp * (rj - (qj + nqj)) + kd * (rdj - (vj + nvj))
+                tau.append(lo if u < lo else hi if u > hi else u)
+            if load is not None:
+                tau = [t - f for t, f in zip(tau, load(q, qd))]
+            qfrc[:] = tau
+            step(m, d)
+        self._record(k0, k1, q_true, qd_true)
+        return k1, k_end
+
+    def _record(self, k0: int, k1: int, q_true: list[list[float]],
+                qd_true: list[list[float]]) -> None:
+        """Samples ``k0`` to ``k1 - 1`` from the true states before each step: measured state,
+        commanded torque (before saturation) and applied torque."""
+        if k1 <= k0:
+            return
+        gains, hi = self._plant.gains, self._plant.limits.effort
+        rows = slice(k0, k1)
+        q_m = np.add(np.array(q_true), self._nq[rows], out=self.q_m[rows])
+        qd_m = np.add(np.array(qd_true), self._nqd[rows], out=self.qd_m[rows])
+        self.tau_cmd[rows] = pd_feedforward(self.tau_ff[rows], self.q_r[rows], self.qd_r[rows],
+                                            q_m, qd_m, gains.kp, gains.kd)
+        saturate(self.tau_cmd[rows], -hi, hi, out=self.tau_applied[rows])
 
     def _protective_stop(self, k: int, qm: np.ndarray) -> int:
         """Stop at sample ``k``: hold ``qm`` from here, end ``settle_time`` later; new end."""

@@ -76,3 +76,87 @@ def test_stribeck_and_ripple_values_are_checked():
         joint_load(PlantMismatch(ripple_amplitude=[0.4, 0.0], ripple_period=[0.0, 1.0]), 2)
     with pytest.raises(PlantMismatchError, match=r"link_mass_scale\[1\] must be > 0"):
         PlantMismatch(link_mass_scale=[1.0, 0.0])
+
+
+LOADED = PlantMismatch(frictionloss=[0.5, 0.3], stribeck_static=[0.9, 0.5],
+                       stribeck_velocity=[0.05, 0.08], ripple_amplitude=[0.4, 0.2],
+                       ripple_period=[0.5, 0.7])
+
+
+@pytest.mark.parametrize("options", [
+    dict(frictionloss=[0.5, 0.3], stribeck_static=[0.9, 0.0], stribeck_velocity=[0.05, 0.05],
+         ripple_amplitude=[0.4, 0.0], ripple_period=[0.5, 0.7]),
+    dict(ripple_amplitude=[0.4, 0.2], ripple_period=[0.5, 0.7]),  # no Stribeck term
+])
+def test_the_load_of_one_state_in_floats_is_the_vector_load_bit_for_bit(options):
+    load = joint_load(PlantMismatch(**options), 2)
+    at = load.at()
+    rng = np.random.default_rng(4)
+    states = [(np.zeros(2), np.zeros(2)), (np.array([-0.0, 0.3]), np.array([-0.0, 1e300])),
+              (np.array([0.2, -0.1]), np.array([np.nan, -np.inf]))]
+    states += [(rng.uniform(-4, 4, 2), rng.normal(0, 1, 2) * rng.choice([1e-3, 0.05, 1, 30], 2))
+               for _ in range(2000)]
+    for q, qd in states:
+        with np.errstate(all="ignore"):
+            expected = load(q, qd)
+        np.testing.assert_array_equal(at(q.tolist(), qd.tolist()), expected)
+
+
+def _numpy_steps(plant: MujocoPlant, ex) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The plant's control loop one numpy step at a time (module docstring of robot_sim.plant):
+    measured state, commanded torque per sample."""
+    from robot_sim.controller import pd_feedforward, saturate
+    m, d = plant.mj_model, plant.mj_data
+    hi = plant.limits.effort
+    q_m, qd_m, tau_cmd = [], [], []
+    for k in range(ex.n_samples):
+        qm, qdm = d.qpos + ex._nq[k], d.qvel + ex._nqd[k]
+        u = pd_feedforward(ex.tau_ff[k], ex.q_r[k], ex.qd_r[k], qm, qdm, plant.gains.kp,
+                           plant.gains.kd)
+        d.qfrc_applied[:] = saturate(u, -hi, hi) - plant.load(d.qpos, d.qvel)
+        q_m.append(qm)
+        qd_m.append(qdm)
+        tau_cmd.append(u)
+        mujoco.mj_step(m, d)
+    return np.array(q_m), np.array(qd_m), np.array(tau_cmd)
+
+
+def test_the_step_loop_gives_what_a_per_step_numpy_loop_gives_bit_for_bit(ref_for, quintic):
+    from robot_sim.noise import MeasurementNoise
+    nominal = load_robot("planar2")
+    # a fast swing: the torque saturates on the way
+    ref = ref_for(nominal, *quintic([0.6, 0.3], [1.8, -0.7], 0.3))
+    noise = MeasurementNoise(q_std=1e-4, qd_std=1e-3, tau_std=0.05, seed=3)
+
+    def plant() -> MujocoPlant:
+        return MujocoPlant(make_plant_xml("planar2", LOADED), nominal.limits, GAINS, noise,
+                           load=joint_load(LOADED, 2))
+    expected_plant = plant()
+    q_m, qd_m, tau_cmd = _numpy_steps(expected_plant, expected_plant.start(ref))
+    for steps in (None, 1, 37, 256, 300):  # advance()'s chunks, and across them
+        p = plant()
+        ex = p.start(ref)
+        while not ex.done:
+            ex.advance(steps)
+        run = ex.result()
+        np.testing.assert_array_equal(run.q_m, q_m)
+        np.testing.assert_array_equal(run.qd_m, qd_m)
+        np.testing.assert_array_equal(run.tau_cmd, tau_cmd)
+        np.testing.assert_array_equal(p.mj_data.qpos, expected_plant.mj_data.qpos)
+    assert run.saturated.any() and not run.saturated.all()
+
+
+def test_a_diverged_state_is_a_plant_error_with_the_joint_load_too(ref_for):
+    from robot_sim.plant import PlantError
+    nominal = load_robot("planar2")
+    t = np.arange(101) * 1e-3
+    qs = np.repeat(np.array([[0.1, -0.3]]), t.size, 0)
+    plant = MujocoPlant(make_plant_xml("planar2", LOADED), nominal.limits, GAINS,
+                        load=joint_load(LOADED, 2))
+    for bad in (np.inf, np.nan):
+        ex = plant.start(ref_for(nominal, t, qs, 0 * qs, 0 * qs))
+        plant.mj_data.qpos[1] = bad  # what a blown-up integration leaves
+        with pytest.raises(PlantError, match="simulation diverged"):
+            ex.advance(50)
+        with pytest.raises(PlantError, match="diverged; start the reference again"):
+            ex.advance(1)
