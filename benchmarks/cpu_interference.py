@@ -80,9 +80,10 @@ def main(argv: list[str] | None = None) -> int:
             os.sched_setaffinity(0, set(cpus))
     base = cases["back_to_back"]
     ratio = {k: v / base for k, v in cases.items()}
-    print(f"{'case':<18} {'plan ms':>8} {'ratio':>6}")
+    width = max(len(k) for k in cases)
+    print(f"{'case':<{width}} {'plan ms':>8} {'ratio':>6}")
     for k, v in cases.items():
-        print(f"{k:<18} {v * 1e3:>8.1f} {ratio[k]:>6.2f}")
+        print(f"{k:<{width}} {v * 1e3:>8.1f} {ratio[k]:>6.2f}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"gap_s": args.gap, "repeats": args.repeats,
