@@ -212,7 +212,8 @@ class ParametricIdentifier:
         """min 0.5 theta' h theta - g' theta (g = A'b) s.t. J(phi) PSD, joint parameters >= 0, by a
         small primal barrier method: Newton steps on the objective
         ``- mu (logdet J + sum log joint)`` for mu falling by 10 per stage (exact to ~1e-12 of
-        the objective's scale; a few ms)."""
+        the objective's scale). Its line search evaluates only the objective; the barrier's
+        derivatives are computed once per Newton step (docs/performance.md, session 9)."""
         basis = np.array([phi_to_pseudo(e) for e in np.eye(10)])  # J = sum phi_k E_k
         nj = self.n_params - 10
         phi0, joint0 = self._split(theta0)
@@ -224,44 +225,51 @@ class ParametricIdentifier:
         scale = max(abs(float(g @ theta0)), 1e-300)
         nu = 4 + nj  # barrier parameter: the duality gap is nu * mu
 
-        def barrier(th: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
-            j = phi_to_pseudo(th[:10])
+        def factor(th: np.ndarray) -> np.ndarray | None:
+            """Cholesky factor of J(phi), None outside the barrier's domain."""
             try:
-                c = np.linalg.cholesky(j)
+                c = np.linalg.cholesky(phi_to_pseudo(th[:10]))
             except np.linalg.LinAlgError:
                 return None
-            if (th[10:] <= 0).any():
-                return None
-            ji = np.linalg.inv(j)
+            return None if (th[10:] <= 0).any() else c
+
+        def objective(th: np.ndarray, c: np.ndarray, mu: float) -> float:
+            """The objective at ``th`` (``c``: its :func:`factor`)."""
+            log_barrier = 2.0 * np.log(np.diag(c)).sum() + np.log(th[10:]).sum()
+            return 0.5 * th @ h @ th - g @ th - mu * log_barrier
+
+        def derivatives(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Gradient and Hessian of the log barrier at ``th``."""
+            ji = np.linalg.inv(phi_to_pseudo(th[:10]))
             a = np.einsum("ij,kji->k", ji, basis)  # tr(J^-1 E_k)
             m = ji @ basis  # J^-1 E_k
             hb = np.zeros((self.n_params, self.n_params))
             hb[:10, :10] = np.einsum("kij,lji->kl", m, m)
             hb[10:, 10:] = np.diag(1.0 / th[10:] ** 2)
-            grad = np.concatenate([a, 1.0 / th[10:]])
-            value = 2.0 * np.log(np.diag(c)).sum() + np.log(th[10:]).sum()
-            return value, grad, hb
+            return np.concatenate([a, 1.0 / th[10:]]), hb
 
-        def objective(th: np.ndarray, mu: float) -> float | None:
-            b = barrier(th)
-            return None if b is None else 0.5 * th @ h @ th - g @ th - mu * b[0]
-
+        # The line search only needs the objective's value: the derivatives are computed once
+        # per Newton step, at the accepted point.
         mu = scale / nu
+        c = factor(theta)
         while nu * mu > 1e-13 * scale:
             for _ in range(50):
-                _, grad_b, hess_b = barrier(theta)
+                grad_b, hess_b = derivatives(theta)
                 grad = h @ theta - g - mu * grad_b
                 step = -np.linalg.solve(h + mu * hess_b, grad)
                 decrement = -float(grad @ step)
                 if decrement < 1e-15 * scale:
                     break
-                f0, t = objective(theta, mu), 1.0
+                f0, t, accepted = objective(theta, c, mu), 1.0, None
                 while t > 1e-12:
-                    f1 = objective(theta + t * step, mu)
-                    if f1 is not None and f1 <= f0 - 0.25 * t * decrement:
+                    c_t = factor(theta + t * step)
+                    if c_t is not None and \
+                            objective(theta + t * step, c_t, mu) <= f0 - 0.25 * t * decrement:
+                        accepted = c_t
                         break
                     t *= 0.5
                 theta = theta + t * step
+                c = accepted if accepted is not None else factor(theta)
             mu *= 0.1
         return theta
 
