@@ -8,9 +8,13 @@ rad/s, N m; ``kp`` N m/rad, ``kd`` N m s/rad.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
+
+#: ``law(tau_ff, q_r, qd_r, q_m, qd_m) -> (tau_cmd, tau)`` of :func:`control_law`
+StepLaw = Callable[..., tuple[list[float], list[float]]]
 
 
 class ControllerError(ValueError):
@@ -47,28 +51,31 @@ class ControllerGains:
         return cls(np.full(n, float(kp)), np.full(n, float(kd)))
 
 
-def pd_feedforward(
-    tau_ff: np.ndarray,
-    q_r: np.ndarray,
-    qd_r: np.ndarray,
-    q_m: np.ndarray,
-    qd_m: np.ndarray,
-    kp: np.ndarray,
-    kd: np.ndarray,
-) -> np.ndarray:
-    """Commanded torque before saturation, N m: ``tau_ff + kp (q_r - q_m) + kd (qd_r - qd_m)``.
+def control_law(gains: ControllerGains, limit: np.ndarray) -> StepLaw:
+    """The law of one controller step on Python floats.
 
-    Works on ``(n,)`` vectors or ``(K, n)`` rows (gains ``(n,)`` broadcast).
+    ``law(tau_ff, q_r, qd_r, q_m, qd_m)`` takes the ``n`` feed-forward torques (N m), reference
+    and measured positions (rad) and velocities (rad/s), as any iterables of floats (the plant
+    passes its measured state as a lazy ``map``), and gives ``(tau_cmd, tau)``: the
+    commanded torque ``tau_ff + kp (q_r - q_m) + kd (qd_r - qd_m)`` and its saturation to
+    ``[-limit, limit]`` (N m; NaN stays NaN). Floats, not numpy: the plant runs it once per
+    controller step, where each numpy call on a 6-vector costs more than its arithmetic.
     """
-    return tau_ff + kp * (q_r - q_m) + kd * (qd_r - qd_m)
+    kp, kd = gains.kp, gains.kd
+    hi = np.asarray(limit, dtype=float)
+    if hi.shape != kp.shape:
+        raise ControllerError(f"{kp.size} gains but {hi.size} torque limits")
+    joints = tuple(zip(kp.tolist(), kd.tolist(), (-hi).tolist(), hi.tolist()))
 
-
-def saturate(
-    tau: np.ndarray, lower: np.ndarray, upper: np.ndarray, out: np.ndarray | None = None
-) -> np.ndarray:
-    """Torque clipped to ``[lower, upper]`` (N m, ``(n,)``; ``-limit, limit`` for the datasheet
-    limit), written to ``out`` if given."""
-    return np.minimum(np.maximum(tau, lower, out=out), upper, out=out)
+    def law(tau_ff: Iterable[float], q_r: Iterable[float], qd_r: Iterable[float],
+            q_m: Iterable[float], qd_m: Iterable[float]) -> tuple[list[float], list[float]]:
+        cmd, tau = [], []  # one loop with appends: faster than two comprehensions here
+        for ff, r, rd, q, qd, (p, d, lo, hi) in zip(tau_ff, q_r, qd_r, q_m, qd_m, joints):
+            u = ff + p * (r - q) + d * (rd - qd)
+            cmd.append(u)
+            tau.append(lo if u < lo else hi if u > hi else u)
+        return cmd, tau
+    return law
 
 
 def saturated_rows(tau_cmd: np.ndarray, limit: np.ndarray) -> np.ndarray:

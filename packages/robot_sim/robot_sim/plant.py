@@ -24,6 +24,7 @@ held), which brings the arm to rest, and the record ends ``settle_time`` later.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import add
 
 import mujoco
 import numpy as np
@@ -33,7 +34,7 @@ from robot_path.measured_run import MeasuredRun
 from robot_path.reference import JointReference, validate_reference
 from robot_path.true_plant import JointLoad
 
-from robot_sim.controller import ControllerGains, pd_feedforward, saturate, saturated_rows
+from robot_sim.controller import ControllerGains, control_law, saturated_rows
 from robot_sim.noise import MeasurementNoise
 
 #: Controller steps per chunk of :meth:`Execution.advance` (bounds its per-step Python lists).
@@ -124,9 +125,8 @@ class MujocoPlant:
         self.load = load if load is not None and load.active else None
         #: the load as a function of one state's Python floats (Execution's step loop)
         self.load_at = self.load.at() if self.load is not None else None
-        #: per joint (kp, kd, -limit, limit) as floats (Execution's step loop)
-        self._joint_constants = tuple(zip(gains.kp.tolist(), gains.kd.tolist(),
-                                          (-limits.effort).tolist(), limits.effort.tolist()))
+        #: the controller's law of one step on Python floats (Execution's step loop)
+        self.law = control_law(gains, limits.effort)
         self._rng = self.noise.generator()
         self._active: Execution | None = None
 
@@ -221,11 +221,11 @@ class Execution:
     def advance(self, max_steps: int | None = None) -> range:
         """Run up to ``max_steps`` controller steps (all remaining if None); new sample indices.
 
-        The steps go in chunks of :data:`CHUNK`: each step computes the control law and the
-        joint load with Python floats (numpy's per-call cost on 6-vectors was most of a step) and
-        keeps the true state; the chunk's records (measured state, commanded and applied torque)
-        are then written with numpy, the same operations row by row, so the values are the ones
-        a per-step numpy loop gives (``test_plant.py`` compares them)."""
+        The steps go in chunks of :data:`CHUNK`: each step computes the measured state, the
+        control law (:func:`robot_sim.controller.control_law`) and the joint load with Python
+        floats (numpy's per-call cost on 6-vectors was most of a step), and the chunk's records
+        (measured state, commanded and applied torque) are then written at once; the values are
+        the ones a per-step numpy loop gives, bit for bit (``test_plant_options.py``)."""
         plant = self._plant
         if plant._active is not self:
             raise PlantError("another reference was started on this plant since this one")
@@ -257,49 +257,46 @@ class Execution:
         m, d = plant._model, plant._data
         qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
         stop = plant.max_following_error if self.abort_reason is None else 0.0
-        load = plant.load_at
-        joints = plant._joint_constants
+        load, law = plant.load_at, plant.law
         rows = zip(self._nq[k0:k1].tolist(), self._nqd[k0:k1].tolist(),
                    self.q_r[k0:k1].tolist(), self.qd_r[k0:k1].tolist(),
                    self.tau_ff[k0:k1].tolist())
         step, as_list = mujoco.mj_step, np.ndarray.tolist
-        q_true: list[list[float]] = []
-        qd_true: list[list[float]] = []
+        # per step, appended flat: the true state before it (rad, rad/s), commanded and applied
+        # torque (N m); flat lists go to numpy several times faster than lists of rows
+        records: tuple[list[float], ...] = ([], [], [], [])
+        q_rec, qd_rec, cmd_rec, tau_rec = records
         for k, (nq, nqd, q_r, qd_r, tau_ff) in enumerate(rows, start=k0):
+            q, qd = as_list(qpos), as_list(qvel)
             if stop > 0.0:
                 qm = np.add(qpos, self._nq[k])
-                if np.abs(self.q_r[k] - qm).max() > stop:
-                    self._record(k0, k, q_true, qd_true)
+                if np.abs(self.q_r[k] - qm).max() > stop:  # NaN: no stop (divergence follows)
+                    self._record(k0, k, records)
                     return k, min(k_end, self._protective_stop(k, qm))
-            q, qd = as_list(qpos), as_list(qvel)
-            q_true.append(q)
-            qd_true.append(qd)
-            # pd_feedforward and saturate, joint by joint, in their order of operations
-            tau = []
-            for qj, vj, nqj, nvj, rj, rdj, ffj, (kp, kd, lo, hi) in zip(
-                    q, qd, nq, nqd, q_r, qd_r, tau_ff, joints):
-                u = ffj + kp * (rj - (qj + nqj)) + kd * (rdj - (vj + nvj))
-                tau.append(lo if u < lo else hi if u > hi else u)
-            if load is not None:
-                tau = [t - f for t, f in zip(tau, load(q, qd))]
-            qfrc[:] = tau
+            cmd, tau = law(tau_ff, q_r, qd_r, map(add, q, nq), map(add, qd, nqd))
+            q_rec.extend(q)
+            qd_rec.extend(qd)
+            cmd_rec.extend(cmd)
+            tau_rec.extend(tau)
+            qfrc[:] = tau if load is None else [t - f for t, f in zip(tau, load(q, qd))]
             step(m, d)
-        self._record(k0, k1, q_true, qd_true)
+        self._record(k0, k1, records)
         return k1, k_end
 
-    def _record(self, k0: int, k1: int, q_true: list[list[float]],
-                qd_true: list[list[float]]) -> None:
-        """Samples ``k0`` to ``k1 - 1`` from the true states before each step: measured state,
-        commanded torque (before saturation) and applied torque."""
+    def _record(self, k0: int, k1: int, records: tuple[list[float], ...]) -> None:
+        """Write samples ``k0`` to ``k1 - 1`` from the steps' flat ``(q, qd, tau_cmd, tau)``
+        lists (true state before the step, rad and rad/s; commanded torque before and applied
+        torque after saturation, N m): the measured state is the true one plus the run's
+        noise, added as the step did."""
         if k1 <= k0:
             return
-        gains, hi = self._plant.gains, self._plant.limits.effort
-        rows = slice(k0, k1)
-        q_m = np.add(np.array(q_true), self._nq[rows], out=self.q_m[rows])
-        qd_m = np.add(np.array(qd_true), self._nqd[rows], out=self.qd_m[rows])
-        self.tau_cmd[rows] = pd_feedforward(self.tau_ff[rows], self.q_r[rows], self.qd_r[rows],
-                                            q_m, qd_m, gains.kp, gains.kd)
-        saturate(self.tau_cmd[rows], -hi, hi, out=self.tau_applied[rows])
+        rows, shape = slice(k0, k1), (k1 - k0, self.q_m.shape[1])
+        q, qd, cmd, tau = (np.fromiter(r, float, shape[0] * shape[1]).reshape(shape)
+                           for r in records)
+        self.tau_cmd[rows] = cmd
+        self.tau_applied[rows] = tau
+        np.add(q, self._nq[rows], out=self.q_m[rows])
+        np.add(qd, self._nqd[rows], out=self.qd_m[rows])
 
     def _protective_stop(self, k: int, qm: np.ndarray) -> int:
         """Stop at sample ``k``: hold ``qm`` from here, end ``settle_time`` later; new end."""

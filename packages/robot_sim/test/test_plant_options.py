@@ -102,23 +102,22 @@ def test_the_load_of_one_state_in_floats_is_the_vector_load_bit_for_bit(options)
         np.testing.assert_array_equal(at(q.tolist(), qd.tolist()), expected)
 
 
-def _numpy_steps(plant: MujocoPlant, ex) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _numpy_steps(plant: MujocoPlant, ex) -> tuple[np.ndarray, ...]:
     """The plant's control loop one numpy step at a time (module docstring of robot_sim.plant):
-    measured state, commanded torque per sample."""
-    from robot_sim.controller import pd_feedforward, saturate
+    measured state, commanded and applied torque per sample."""
     m, d = plant.mj_model, plant.mj_data
-    hi = plant.limits.effort
-    q_m, qd_m, tau_cmd = [], [], []
+    kp, kd, hi = plant.gains.kp, plant.gains.kd, plant.limits.effort
+    q_m, qd_m, tau_cmd, tau = [], [], [], []
     for k in range(ex.n_samples):
         qm, qdm = d.qpos + ex._nq[k], d.qvel + ex._nqd[k]
-        u = pd_feedforward(ex.tau_ff[k], ex.q_r[k], ex.qd_r[k], qm, qdm, plant.gains.kp,
-                           plant.gains.kd)
-        d.qfrc_applied[:] = saturate(u, -hi, hi) - plant.load(d.qpos, d.qvel)
+        u = ex.tau_ff[k] + kp * (ex.q_r[k] - qm) + kd * (ex.qd_r[k] - qdm)
+        tau.append(np.minimum(np.maximum(u, -hi), hi))
+        d.qfrc_applied[:] = tau[-1] - plant.load(d.qpos, d.qvel)
         q_m.append(qm)
         qd_m.append(qdm)
         tau_cmd.append(u)
         mujoco.mj_step(m, d)
-    return np.array(q_m), np.array(qd_m), np.array(tau_cmd)
+    return np.array(q_m), np.array(qd_m), np.array(tau_cmd), np.array(tau)
 
 
 def test_the_step_loop_gives_what_a_per_step_numpy_loop_gives_bit_for_bit(ref_for, quintic):
@@ -132,7 +131,7 @@ def test_the_step_loop_gives_what_a_per_step_numpy_loop_gives_bit_for_bit(ref_fo
         return MujocoPlant(make_plant_xml("planar2", LOADED), nominal.limits, GAINS, noise,
                            load=joint_load(LOADED, 2))
     expected_plant = plant()
-    q_m, qd_m, tau_cmd = _numpy_steps(expected_plant, expected_plant.start(ref))
+    q_m, qd_m, tau_cmd, tau = _numpy_steps(expected_plant, expected_plant.start(ref))
     for steps in (None, 1, 37, 256, 300):  # advance()'s chunks, and across them
         p = plant()
         ex = p.start(ref)
@@ -142,6 +141,7 @@ def test_the_step_loop_gives_what_a_per_step_numpy_loop_gives_bit_for_bit(ref_fo
         np.testing.assert_array_equal(run.q_m, q_m)
         np.testing.assert_array_equal(run.qd_m, qd_m)
         np.testing.assert_array_equal(run.tau_cmd, tau_cmd)
+        np.testing.assert_array_equal(ex.tau_applied, tau)
         np.testing.assert_array_equal(p.mj_data.qpos, expected_plant.mj_data.qpos)
     assert run.saturated.any() and not run.saturated.all()
 
