@@ -268,8 +268,11 @@ class ParametricIdentifier:
                         accepted = c_t
                         break
                     t *= 0.5
-                theta = theta + t * step
-                c = accepted if accepted is not None else factor(theta)
+                if accepted is None:  # no decrease found: the shortest step, if inside the domain
+                    accepted = factor(theta + t * step)
+                    if accepted is None:
+                        break  # outside it: this stage ends where it is
+                theta, c = theta + t * step, accepted
             mu *= 0.1
         return theta
 
