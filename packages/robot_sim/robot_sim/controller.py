@@ -58,8 +58,9 @@ def control_law(gains: ControllerGains, limit: np.ndarray) -> StepLaw:
     and measured positions (rad) and velocities (rad/s), as any iterables of floats (the plant
     passes its measured state as a lazy ``map``), and gives ``(tau_cmd, tau)``: the
     commanded torque ``tau_ff + kp (q_r - q_m) + kd (qd_r - qd_m)`` and its saturation to
-    ``[-limit, limit]`` (N m; NaN stays NaN). Floats, not numpy: the plant runs it once per
-    controller step, where each numpy call on a 6-vector costs more than its arithmetic.
+    ``[-limit, limit]`` (``limit`` ``(n,)`` N m, as the gains; NaN stays NaN). Floats, not
+    numpy: the plant runs it once per controller step, where each numpy call on a 6-vector
+    costs more than its arithmetic.
     """
     kp, kd = gains.kp, gains.kd
     hi = np.asarray(limit, dtype=float)
