@@ -16,6 +16,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_ros_common.conversions import reference_to_msg, seconds_to_time, time_to_seconds
 from ilc_ros_common.topics import CLOCK_TOPIC
@@ -30,6 +31,7 @@ UNPACED_DOMAIN_ID = 93
 PACED_DOMAIN_ID = 94
 CAPPED_DOMAIN_ID = 78
 IDLE_DOMAIN_ID = 77
+PARAMS_DOMAIN_ID = 70
 SIM_REPORT = "robot_sim: run"
 OK = DiagnosticStatus.OK
 DT = 1e-3
@@ -192,3 +194,15 @@ def test_idle_ticks_keep_their_rate_in_wall_time(make_ros, planar2_file):
     stamps = np.array([time_to_seconds(m.header.stamp) for m in states])
     assert np.allclose(np.diff(stamps), 0.02, atol=1e-6), "idle ticks are not 1/idle_rate apart"
     h.assert_alive()
+
+
+def test_simulator_refuses_tick_settings_that_would_stall_it(make_ros, planar2_file):
+    from robot_path.params import ParamsError
+    h = make_ros(PARAMS_DOMAIN_ID, planar2_file)
+    for name, kind, value, message in (
+            ("sim.max_steps_per_tick", Parameter.Type.INTEGER, 0,
+             "sim.max_steps_per_tick must be >= 1, got 0"),
+            ("sim.idle_rate_hz", Parameter.Type.DOUBLE, 0.0,
+             "sim.idle_rate_hz must be > 0, got 0")):
+        with pytest.raises(ParamsError, match=message):
+            SimNode(context=h.context, parameter_overrides=[Parameter(name, kind, value)])

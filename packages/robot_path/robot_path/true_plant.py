@@ -207,9 +207,12 @@ class JointLoad:
     def at(self) -> Callable[[list[float], list[float]], list[float]]:
         """The load of one state as a function of Python floats: ``f(q, qd)`` takes the ``n``
         joint positions (rad) and velocities (rad/s) as lists and gives the ``n`` load torques
-        (N m) that :meth:`__call__` gives, operation for operation (the same values, bit for
-        bit: ``test_true_plant.py``). For the plant's step loop, where each of the dozen numpy
-        calls of :meth:`__call__` on a 6-vector costs more than the arithmetic."""
+        (N m) that :meth:`__call__` gives, operation for operation, with ``math.sin`` and
+        ``math.exp`` for numpy's: bit for bit where numpy's SIMD versions agree with libm (the
+        x86-64 AVX2 machines here), else to within an ulp (``robot_sim/test/
+        test_plant_options.py``). For the plant's step loop, where each of the
+        dozen numpy calls of :meth:`__call__` on a 6-vector costs more than the arithmetic.
+        ``math.sin`` of an infinite position raises ValueError."""
         two_pi = 2.0 * np.pi  # as ripple_torque: (2 pi q) / P
         ripple = tuple(zip(self.ripple_amplitude.tolist(), self.ripple_period.tolist()))
         if not self.stribeck_excess.any():

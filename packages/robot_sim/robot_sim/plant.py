@@ -12,7 +12,7 @@ Sample pairing (docs/architecture.md): sample ``k`` at ``t_k = k dt`` holds ``q(
 
 :meth:`MujocoPlant.start` returns an :class:`Execution` that advances step by step (for a node
 that streams joint states) or all at once; :meth:`MujocoPlant.run` is ``start`` + ``advance`` +
-``result``. Both use the single loop in :meth:`Execution.advance`.
+``result``. Both use the single step loop of :meth:`Execution.advance`.
 
 Protective stop (``max_following_error`` > 0, rad): as on a real controller, a sample whose
 measured position is farther than that from the reference on any joint stops the run: from that
@@ -43,6 +43,10 @@ CHUNK = 256
 
 class PlantError(RuntimeError):
     """The plant cannot be built from the description, or the simulation diverged."""
+
+
+class _DivergedError(Exception):
+    """The joint load cannot be computed at the state (``math.sin`` of an infinite position)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -223,14 +227,18 @@ class Execution:
 
         The steps go in chunks of :data:`CHUNK`: each step computes the measured state, the
         control law (:func:`robot_sim.controller.control_law`) and the joint load with Python
-        floats (numpy's per-call cost on 6-vectors was most of a step), and the chunk's records
-        (measured state, commanded and applied torque) are then written at once; the values are
-        the ones a per-step numpy loop gives, bit for bit (``test_plant_options.py``)."""
+        floats (numpy's per-call cost on 6-vectors was most of a step; only the protective
+        stop's check, when on, uses numpy), and the chunk's records (measured state, commanded
+        and applied torque) are then written at once; the values are the ones a per-step numpy
+        loop gives (``test_plant_options.py``). A diverged state raises :class:`PlantError`
+        naming the span of the call it happened in."""
         plant = self._plant
         if plant._active is not self:
             raise PlantError("another reference was started on this plant since this one")
         if self._failed:
             raise PlantError("this execution diverged; start the reference again")
+        if max_steps is not None and int(max_steps) < 0:
+            raise PlantError(f"max_steps must be >= 0, got {max_steps}")
         k0 = self.k
         k1 = self.n_samples if max_steps is None else min(self.n_samples, k0 + int(max_steps))
         qpos, qvel = plant._data.qpos, plant._data.qvel
@@ -238,7 +246,7 @@ class Execution:
         try:
             while k < k1:
                 k, k1 = self._chunk(k, min(k1, k + CHUNK), k1)
-        except (ValueError, OverflowError):  # math.sin of an infinite position
+        except _DivergedError:
             diverged = True
         k1 = min(k1, self.n_samples)
         if k1 > k0 and (diverged or not (np.isfinite(qpos).all() and np.isfinite(qvel).all())):
@@ -278,7 +286,12 @@ class Execution:
             qd_rec.extend(qd)
             cmd_rec.extend(cmd)
             tau_rec.extend(tau)
-            qfrc[:] = tau if load is None else [t - f for t, f in zip(tau, load(q, qd))]
+            if load is not None:
+                try:
+                    tau = [t - f for t, f in zip(tau, load(q, qd))]
+                except ValueError:  # math.sin(inf): the state diverged
+                    raise _DivergedError from None
+            qfrc[:] = tau
             step(m, d)
         self._record(k0, k1, records)
         return k1, k_end

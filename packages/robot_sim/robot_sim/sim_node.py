@@ -167,8 +167,13 @@ class SimNode(Node):
         self.settle = settle_time(self.params)
         self.max_duration = float(self.params["sim.max_duration"])
         self.rt_factor = float(self.params["sim.realtime_factor"])
-        self.idle_dt = 1.0 / float(self.params["sim.idle_rate_hz"])
+        idle_rate = float(self.params["sim.idle_rate_hz"])
+        if not (np.isfinite(idle_rate) and idle_rate > 0.0):
+            raise ParamsError(f"sim.idle_rate_hz must be > 0, got {idle_rate:g}")
+        self.idle_dt = 1.0 / idle_rate
         self.max_steps = int(self.params["sim.max_steps_per_tick"])
+        if self.max_steps < 1:  # 0 would stall an unpaced run
+            raise ParamsError(f"sim.max_steps_per_tick must be >= 1, got {self.max_steps}")
         self.min_subscribers = int(self.params["sim.wait_for_subscribers"])
         clock_rate = float(self.params["sim.clock_rate_hz"])
         if not clock_rate > 0.0:

@@ -88,7 +88,7 @@ LOADED = PlantMismatch(frictionloss=[0.5, 0.3], stribeck_static=[0.9, 0.5],
          ripple_amplitude=[0.4, 0.0], ripple_period=[0.5, 0.7]),
     dict(ripple_amplitude=[0.4, 0.2], ripple_period=[0.5, 0.7]),  # no Stribeck term
 ])
-def test_the_load_of_one_state_in_floats_is_the_vector_load_bit_for_bit(options):
+def test_the_load_of_one_state_in_floats_is_the_vector_load(options):
     load = joint_load(PlantMismatch(**options), 2)
     at = load.at()
     rng = np.random.default_rng(4)
@@ -96,15 +96,19 @@ def test_the_load_of_one_state_in_floats_is_the_vector_load_bit_for_bit(options)
               (np.array([0.2, -0.1]), np.array([np.nan, -np.inf]))]
     states += [(rng.uniform(-4, 4, 2), rng.normal(0, 1, 2) * rng.choice([1e-3, 0.05, 1, 30], 2))
                for _ in range(2000)]
+    # math.sin/exp against numpy's: the same bits where numpy's SIMD versions agree with libm
+    # (here), within an ulp of each term elsewhere (NaN where the vector load gives NaN)
+    atol = 2e-16 * (np.abs(load.ripple_amplitude) + np.abs(load.stribeck_excess)).max()
     for q, qd in states:
         with np.errstate(all="ignore"):
             expected = load(q, qd)
-        np.testing.assert_array_equal(at(q.tolist(), qd.tolist()), expected)
+        np.testing.assert_allclose(at(q.tolist(), qd.tolist()), expected, rtol=0, atol=atol)
 
 
 def _numpy_steps(plant: MujocoPlant, ex) -> tuple[np.ndarray, ...]:
     """The plant's control loop one numpy step at a time (module docstring of robot_sim.plant):
-    measured state, commanded and applied torque per sample."""
+    measured state, commanded and applied torque per sample. The joint load is the plant's own
+    (``load_at``; its values against the vector load are the test above)."""
     m, d = plant.mj_model, plant.mj_data
     kp, kd, hi = plant.gains.kp, plant.gains.kd, plant.limits.effort
     q_m, qd_m, tau_cmd, tau = [], [], [], []
@@ -112,7 +116,7 @@ def _numpy_steps(plant: MujocoPlant, ex) -> tuple[np.ndarray, ...]:
         qm, qdm = d.qpos + ex._nq[k], d.qvel + ex._nqd[k]
         u = ex.tau_ff[k] + kp * (ex.q_r[k] - qm) + kd * (ex.qd_r[k] - qdm)
         tau.append(np.minimum(np.maximum(u, -hi), hi))
-        d.qfrc_applied[:] = tau[-1] - plant.load(d.qpos, d.qvel)
+        d.qfrc_applied[:] = tau[-1] - np.array(plant.load_at(d.qpos.tolist(), d.qvel.tolist()))
         q_m.append(qm)
         qd_m.append(qdm)
         tau_cmd.append(u)
@@ -146,6 +150,28 @@ def test_the_step_loop_gives_what_a_per_step_numpy_loop_gives_bit_for_bit(ref_fo
     assert run.saturated.any() and not run.saturated.all()
 
 
+def test_a_protective_stop_inside_a_chunk_is_the_stop_of_a_step_by_step_run(ref_for, quintic):
+    from robot_sim.noise import MeasurementNoise
+    from robot_sim.plant import CHUNK
+    nominal = load_robot("planar2")
+    ref = ref_for(nominal, *quintic([0.6, 0.3], [1.8, -0.7], 0.3))
+    noise = MeasurementNoise(q_std=1e-4, qd_std=1e-3, tau_std=0.05, seed=3)
+    runs = {}
+    for steps in (1, None, 37):  # step by step; whole chunks; chunks cut by each advance
+        plant = MujocoPlant(make_plant_xml("planar2", LOADED), nominal.limits, GAINS, noise,
+                            load=joint_load(LOADED, 2), max_following_error=0.05)
+        ex = plant.start(ref, 0.05)
+        while not ex.done:
+            ex.advance(steps)
+        assert ex.aborted, "the fast swing trips the protective stop"
+        runs[steps] = ex.result()
+    stop = int(np.argmax(np.abs(runs[1].q_ref - runs[1].q_ref[-1]).max(axis=1) == 0))
+    assert stop % CHUNK and stop % 37, f"the stop at sample {stop} falls on a chunk boundary"
+    for steps in (None, 37):
+        for f in ("t", "q_m", "qd_m", "tau_m", "tau_cmd", "q_ref"):
+            np.testing.assert_array_equal(getattr(runs[steps], f), getattr(runs[1], f), f)
+
+
 def test_a_diverged_state_is_a_plant_error_with_the_joint_load_too(ref_for):
     from robot_sim.plant import PlantError
     nominal = load_robot("planar2")
@@ -160,3 +186,16 @@ def test_a_diverged_state_is_a_plant_error_with_the_joint_load_too(ref_for):
             ex.advance(50)
         with pytest.raises(PlantError, match="diverged; start the reference again"):
             ex.advance(1)
+
+
+def test_advance_refuses_a_negative_step_count_and_goes_on(ref_for, quintic):
+    from robot_sim.plant import PlantError
+    nominal = load_robot("planar2")
+    plant = MujocoPlant(make_plant_xml("planar2", LOADED), nominal.limits, GAINS,
+                        load=joint_load(LOADED, 2))
+    ex = plant.start(ref_for(nominal, *quintic([0.6, 0.3], [0.8, 0.1], 0.2)))
+    assert ex.advance(10) == range(0, 10)
+    with pytest.raises(PlantError, match="max_steps must be >= 0, got -5"):
+        ex.advance(-5)
+    assert ex.advance(0) == range(10, 10)
+    assert ex.advance(5) == range(10, 15)  # not marked as diverged
