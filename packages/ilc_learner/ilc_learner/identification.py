@@ -260,19 +260,19 @@ class ParametricIdentifier:
                 decrement = -float(grad @ step)
                 if decrement < 1e-15 * scale:
                     break
-                f0, t, accepted = objective(theta, c, mu), 1.0, None
-                while t > 1e-12:
-                    c_t = factor(theta + t * step)
-                    if c_t is not None and \
-                            objective(theta + t * step, c_t, mu) <= f0 - 0.25 * t * decrement:
-                        accepted = c_t
+                # Backtracking: halve t until the objective decreases enough; at t <= 1e-12
+                # the step is taken as it is, if inside the domain.
+                f0, t = objective(theta, c, mu), 1.0
+                while True:
+                    trial = theta + t * step
+                    c_t = factor(trial)
+                    if t <= 1e-12 or (c_t is not None and
+                                      objective(trial, c_t, mu) <= f0 - 0.25 * t * decrement):
                         break
                     t *= 0.5
-                if accepted is None:  # no decrease found: the shortest step, if inside the domain
-                    accepted = factor(theta + t * step)
-                    if accepted is None:
-                        break  # outside it: this stage ends where it is
-                theta, c = theta + t * step, accepted
+                if c_t is None:
+                    break  # outside the domain: this stage ends where it is
+                theta, c = trial, c_t
             mu *= 0.1
         return theta
 
