@@ -244,8 +244,8 @@ class Execution:
         qpos, qvel = plant._data.qpos, plant._data.qvel
         k, diverged = k0, False
         try:
-            while k < k1:
-                k, k1 = self._chunk(k, min(k1, k + CHUNK), k1)
+            while k < min(k1, self.n_samples):  # a protective stop shortens n_samples
+                k = self._chunk(k, min(k1, self.n_samples, k + CHUNK))
         except _DivergedError:
             diverged = True
         k1 = min(k1, self.n_samples)
@@ -256,11 +256,10 @@ class Execution:
         self.k = k1
         return range(k0, k1)
 
-    def _chunk(self, k0: int, k1: int, k_end: int) -> tuple[int, int]:
-        """Steps ``k0`` to ``k1 - 1`` (``k_end``: the end of the current :meth:`advance`);
-        returns where to go on and the (possibly shortened) end: ``(k1, k_end)``, or, at a
-        protective stop at step k, ``(k, new end)`` before step k runs (the reference from k
-        on is then the hold)."""
+    def _chunk(self, k0: int, k1: int) -> int:
+        """Steps ``k0`` to ``k1 - 1``; returns where to go on: ``k1``, or, at a protective stop
+        at step k, ``k`` before step k runs (the reference from k on is then the hold, and
+        :attr:`n_samples` the stop's end)."""
         plant = self._plant
         m, d = plant._model, plant._data
         qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
@@ -280,7 +279,8 @@ class Execution:
                 qm = np.add(qpos, self._nq[k])
                 if np.abs(self.q_r[k] - qm).max() > stop:  # NaN: no stop (divergence follows)
                     self._record(k0, k, records)
-                    return k, min(k_end, self._protective_stop(k, qm))
+                    self._protective_stop(k, qm)
+                    return k
             cmd, tau = law(tau_ff, q_r, qd_r, map(add, q, nq), map(add, qd, nqd))
             q_rec.extend(q)
             qd_rec.extend(qd)
@@ -294,7 +294,7 @@ class Execution:
             qfrc[:] = tau
             step(m, d)
         self._record(k0, k1, records)
-        return k1, k_end
+        return k1
 
     def _record(self, k0: int, k1: int, records: tuple[list[float], ...]) -> None:
         """Write samples ``k0`` to ``k1 - 1`` from the steps' flat ``(q, qd, tau_cmd, tau)``
@@ -311,8 +311,9 @@ class Execution:
         np.add(q, self._nq[rows], out=self.q_m[rows])
         np.add(qd, self._nqd[rows], out=self.qd_m[rows])
 
-    def _protective_stop(self, k: int, qm: np.ndarray) -> int:
-        """Stop at sample ``k``: hold ``qm`` from here, end ``settle_time`` later; new end."""
+    def _protective_stop(self, k: int, qm: np.ndarray) -> None:
+        """Stop at sample ``k``: hold ``qm`` from here, end ``settle_time`` later (the new
+        :attr:`n_samples`)."""
         err = np.abs(self.q_r[k] - qm)
         j = int(np.argmax(err))
         self.abort_reason = (
@@ -325,7 +326,6 @@ class Execution:
         self.tau_ff[k:] = self.tau_ff[k]
         self.n_samples = end
         self.t = self.t[:end]
-        return end
 
     @property
     def aborted(self) -> bool:
