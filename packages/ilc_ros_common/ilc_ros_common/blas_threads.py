@@ -52,7 +52,7 @@ def blas_threads_from_env(env: Mapping[str, str] | None = None,
     that sizes the pool of ``blas`` (a threadpoolctl ``internal_api``; None or one not in
     :data:`THREAD_ENV_BY_BLAS`: any of :data:`THREAD_ENV`), else None."""
     env = os.environ if env is None else env
-    names = THREAD_ENV_BY_BLAS.get(blas, THREAD_ENV) if blas is not None else THREAD_ENV
+    names = THREAD_ENV_BY_BLAS.get(blas, THREAD_ENV)
     return next((name for name in names if env.get(name, "").strip()), None)
 
 
