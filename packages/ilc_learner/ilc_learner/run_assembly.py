@@ -21,6 +21,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 from robot_path.measured_run import MeasuredRun
+from robot_path.stamps import since_ns
 
 from ilc_learner.learner import RunRejected
 
@@ -79,7 +80,8 @@ def _check_post_roll(before: float, after: float, cut_before: float, end: float,
 
 def assemble_run(rows: Sequence[JointSample], joint_names: tuple[str, ...], start: float,
                  duration: float) -> MeasuredRun:
-    """:class:`MeasuredRun` with ``t = stamp - start``; raises :class:`RunRejected` for no
+    """:class:`MeasuredRun` with ``t = stamp - start``, taken in whole nanoseconds (as the
+    simulator adds them, :mod:`robot_path.stamps`); raises :class:`RunRejected` for no
     samples or a sample whose arrays do not hold one value per joint."""
     if not rows:
         raise RunRejected(f"no joint_states between {start:.3f} s and {start + duration:.3f} s")
@@ -96,6 +98,6 @@ def assemble_run(rows: Sequence[JointSample], joint_names: tuple[str, ...], star
         for col, values in zip(cols, r[1:]):
             col.extend(values)
     k = len(rows)
-    t = np.fromiter((r[0] for r in rows), float, k) - start
+    t = since_ns(np.fromiter((r[0] for r in rows), float, k), start)
     q, qd, tau = (np.frombuffer(col, dtype=float).reshape(k, n) for col in cols)
     return MeasuredRun(tuple(joint_names), t, q, qd, tau)

@@ -23,6 +23,7 @@ from array import array
 from collections.abc import Sequence
 
 import numpy as np
+from robot_path.stamps import NS_PER_S
 
 _HEADER_LE = b"\x00\x01\x00\x00"  # CDR_LE encapsulation, no options
 _LITTLE_ENDIAN_HOST = sys.byteorder == "little"  # array('d') holds native doubles
@@ -50,11 +51,10 @@ def _string(out: bytearray, pad: list[bool], text: str) -> None:
     _put(out, pad, struct.pack("<I", len(raw)) + raw)
 
 
-def stamps_to_sec_nanosec(stamps_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(sec, nanosec)`` of stamps in s, rounded to the nanosecond as
-    ``conversions.seconds_to_time`` rounds them (half to even)."""
-    ns = np.rint(np.asarray(stamps_s, dtype=float) * 1e9).astype(np.int64)
-    return ns // 1_000_000_000, ns % 1_000_000_000
+def sec_nanosec(stamps_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(sec, nanosec)`` of stamps in whole nanoseconds (``int64``, :mod:`robot_path.stamps`)."""
+    ns = np.asarray(stamps_ns, dtype=np.int64)
+    return ns // NS_PER_S, ns % NS_PER_S
 
 
 class JointStateCdr:
@@ -97,18 +97,18 @@ class JointStateCdr:
                 a = None
         self._fixed = tuple(runs)
 
-    def encode(self, stamps_s: np.ndarray, q: np.ndarray, qd: np.ndarray, effort: np.ndarray
+    def encode(self, stamps_ns: np.ndarray, q: np.ndarray, qd: np.ndarray, effort: np.ndarray
                ) -> np.ndarray:
         """``(K, 4 + size)`` uint8 rows, row k the serialized message of sample k (stamps
-        ``(K,)`` s, the others ``(K, n)``); ``bytes(row)`` is what ``Publisher.publish``
-        takes."""
-        stamps = np.atleast_1d(np.asarray(stamps_s, dtype=float))
+        ``(K,)`` in whole nanoseconds, ``int64``; the others ``(K, n)``); ``bytes(row)`` is what
+        ``Publisher.publish`` takes."""
+        stamps = np.atleast_1d(np.asarray(stamps_ns, dtype=np.int64))
         k = stamps.size
         buf = np.empty((k, 4 + self.size), dtype=np.uint8)
         buf[:, :4] = np.frombuffer(_HEADER_LE, dtype=np.uint8)
         buf[:, 4:] = self._template
         payload = buf[:, 4:]
-        sec, nanosec = stamps_to_sec_nanosec(stamps)
+        sec, nanosec = sec_nanosec(stamps)
         payload[:, 0:4] = sec.astype("<i4").view(np.uint8).reshape(k, 4)
         payload[:, 4:8] = nanosec.astype("<u4").view(np.uint8).reshape(k, 4)
         for at, values in zip(self._data_at, (q, qd, effort)):

@@ -9,6 +9,7 @@ from builtin_interfaces.msg import Time
 from ilc_ros_common.conversions import joint_state_msg, seconds_to_time, time_to_seconds
 from ilc_ros_common.joint_state_cdr import JointStateCdr, clock_cdr
 from rclpy.serialization import deserialize_message, serialize_message
+from robot_path.stamps import to_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -35,7 +36,7 @@ def assert_same_bytes(ours: bytes, theirs: bytes) -> None:
 @pytest.mark.parametrize("names", CASES)
 def test_encode_equals_rclpy_serialization(names):
     q, qd, tau = samples(len(names), STAMPS.size)
-    rows = JointStateCdr(names).encode(STAMPS, q, qd, tau)
+    rows = JointStateCdr(names).encode(to_ns(STAMPS), q, qd, tau)
     assert rows.shape[0] == STAMPS.size
     for k, t in enumerate(STAMPS):
         msg = joint_state_msg(names, float(t), q[k], qd[k], tau[k])

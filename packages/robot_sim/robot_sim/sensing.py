@@ -13,7 +13,9 @@ Effects, applied to controller sample ``k`` (time ``t_k = k dt``):
   joint_states_rate_hz)`` (0 = every sample);
 - drop: each published sample is lost with probability ``drop_rate``;
 - stamp jitter: the stamp is ``t_k + e``, ``e ~ N(0, stamp_jitter_std)`` clipped to +-0.4 of the
-  publish period so that stamps stay in order (s);
+  publish period so that stamps stay in order (s), in whole nanoseconds as a message holds it
+  (:mod:`robot_path.stamps`: the simulator adds them to the run's start in nanoseconds, so the
+  learner gets these times back exactly);
 - torque delay: the effort is the applied torque at ``t_k - torque_delay`` (the controller holds
   each torque for one period, so this is the torque applied in period ``floor(k - delay / dt)``;
   before the run start, the first one);
@@ -31,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from robot_path.measured_run import MeasuredRun
+from robot_path.stamps import from_ns, to_ns
 
 
 class SensingError(ValueError):
@@ -146,9 +149,10 @@ class SensorStream:
                 tau_applied: np.ndarray, tau_noise: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(stamp s, position rad, velocity rad/s, effort N m)`` of samples ``ks`` (all
-        published), from the execution's arrays (``t`` ``(K,)``, the others ``(K, n)``)."""
+        published), from the execution's arrays (``t`` ``(K,)``, the others ``(K, n)``); the
+        stamps are whole nanoseconds."""
         s = self.sensing
-        stamps = t[ks] + self._jitter[ks]
+        stamps = from_ns(to_ns(t[ks] + self._jitter[ks]))
         q = q_m[ks]
         if s.encoder_resolution > 0:
             q = np.round(q / s.encoder_resolution) * s.encoder_resolution

@@ -109,6 +109,7 @@ from robot_path.params import (
 from robot_path.path_correction import CorrectionError
 from robot_path.reference import ReferenceError, validate_reference
 from robot_path.run_metrics import run_metrics
+from robot_path.stamps import to_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -405,7 +406,9 @@ class SimNode(Node):
         last = ex.n_samples - 1
         published = set(self.stream.published(new).tolist())
         stamps, q, qd, tau = self.stream.rows(ex, new)
-        rows = self.js_cdr.encode(t0 + stamps, q, qd, tau)
+        # In whole nanoseconds (robot_path.stamps): stamp - start is then exactly the sample's
+        # time since the start, as the offline loop's learner gets it, whatever the start time.
+        rows = self.js_cdr.encode(to_ns(t0) + to_ns(stamps), q, qd, tau)
         row = 0
         publish_js, publish_clock = self.pub_js.publish, self.pub_clock.publish
         items = []

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from robot_path.stamps import from_ns, to_ns
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import MujocoPlant
 from robot_sim.sensing import Sensing, SensingError, SensorStream
@@ -31,9 +32,11 @@ def stream(ex, seed: int = 5, **kw) -> SensorStream:
 
 
 def test_off_reports_exactly_what_the_plant_measured(executed) -> None:
+    """... stamped with the plant's times in whole nanoseconds (as a message holds them)."""
     run = stream(executed).run(executed)
     ref = executed.result()
-    np.testing.assert_array_equal(run.t, ref.t)
+    np.testing.assert_array_equal(run.t, from_ns(to_ns(ref.t)))
+    assert np.abs(run.t - ref.t).max() <= 1e-15
     np.testing.assert_array_equal(run.q_m, ref.q_m)
     np.testing.assert_array_equal(run.qd_m, ref.qd_m)
     np.testing.assert_array_equal(run.tau_m, ref.tau_m)

@@ -1,0 +1,38 @@
+"""Stamps as a message holds them: whole nanoseconds (pure, no ROS import).
+
+A ``builtin_interfaces/Time`` is ``(sec, nanosec)``: a whole number of nanoseconds. The
+simulator stamps each joint state with the run's start (the reference's ``header.stamp``) plus
+the sample's time since that start, and the learner takes the run's times back as stamp minus
+start. In float seconds the sum rounds differently for every start time, so the learner saw
+times a few 1e-10 s off the offline loop's, and after tens of iterations the two loops drifted
+apart (docs/performance.md, "Session 11"). In integer nanoseconds the sum and the difference are
+exact: a run's times since its start are the same whatever the start, online and offline.
+
+The float seconds ``t`` of a stamp below 2**21 s (24 days of sim time) give back its
+nanoseconds exactly (:func:`to_ns`): their rounding error is far below 0.5 ns. Above that (a
+robot stamping with system time, 1.8e9 s) a float second holds a stamp to about 0.2 us only,
+and differences of stamps are as exact as those floats.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+NS_PER_S = 1_000_000_000
+
+
+def to_ns(t_s: float | np.ndarray) -> np.ndarray:
+    """Whole nanoseconds of times ``t_s`` (s), rounded half to even, as ``int64``."""
+    return np.rint(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64)
+
+
+def from_ns(ns: int | np.ndarray) -> np.ndarray:
+    """Seconds (float) of whole nanoseconds ``ns``: the one conversion both loops use, so that
+    equal nanoseconds give equal floats."""
+    return np.asarray(ns, dtype=np.int64) * 1e-9
+
+
+def since_ns(stamps_s: np.ndarray, start_s: float) -> np.ndarray:
+    """Times of stamps ``stamps_s`` since ``start_s`` (all s), taken in whole nanoseconds:
+    ``from_ns(to_ns(stamps) - to_ns(start))``."""
+    return from_ns(to_ns(stamps_s) - to_ns(start_s))

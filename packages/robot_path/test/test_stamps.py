@@ -1,0 +1,39 @@
+"""stamps: times in whole nanoseconds, and times since a start that do not depend on the start."""
+
+from __future__ import annotations
+
+import numpy as np
+from robot_path.stamps import NS_PER_S, from_ns, since_ns, to_ns
+
+#: The largest sim time the exact recovery is documented for, s.
+LIMIT_S = 2**21
+
+
+def decoded(ns: np.ndarray) -> np.ndarray:
+    """Float seconds of stamps ``ns`` as a decoder of ``(sec, nanosec)`` computes them."""
+    return ns // NS_PER_S + (ns % NS_PER_S) * 1e-9
+
+
+def test_to_ns_recovers_decoded_stamps_exactly():
+    rng = np.random.default_rng(0)
+    ns = rng.integers(0, LIMIT_S * NS_PER_S, 200_000)
+    np.testing.assert_array_equal(to_ns(decoded(ns)), ns)
+    np.testing.assert_array_equal(to_ns(from_ns(ns)), ns)
+    assert to_ns(0.5e-9) == 0 and to_ns(1.5e-9) == 2  # half to even, as seconds_to_time
+
+
+def test_time_since_start_does_not_depend_on_the_start():
+    """What the learner computes from a stamped stream (stamp = start + time since it, added in
+    nanoseconds by the simulator) equals what the offline loop has, ``from_ns(since)``, for
+    every start; float subtraction does not."""
+    rng = np.random.default_rng(1)
+    since = rng.integers(0, 4 * NS_PER_S, 5000)  # a few seconds of samples
+    want = from_ns(since)
+    float_differs = False
+    for start in rng.integers(0, LIMIT_S * NS_PER_S, 40):
+        stamps, start_s = decoded(start + since), decoded(np.int64(start))
+        got = since_ns(stamps, start_s)
+        np.testing.assert_array_equal(got, want)
+        float_differs |= not np.array_equal(stamps - start_s, want)
+    assert float_differs  # the reason for this module
+
