@@ -97,3 +97,22 @@ def test_irregular_messages_give_msg_to_reference_errors(msg):
     with pytest.raises(ReferenceError) as got:
         cdr_to_reference(serialize_message(msg))
     assert str(got.value) == str(expected.value)
+
+
+def test_planned_reference_times_come_back_bit_for_bit():
+    """A reference made by JointReference.from_samples (whole nanoseconds) reads back with the
+    very same times, from the CDR bytes and from rclpy's message: the nodes run and learn from
+    the reference the offline loop has."""
+    from robot_path.time_law import SampledTrajectory
+
+    rng = np.random.default_rng(3)
+    k, n = 3000, 6
+    t = np.cumsum(rng.uniform(1e-4, 2e-3, k)) + 1234.5  # not whole nanoseconds before
+    q = rng.normal(size=(k, n))
+    ref = JointReference.from_samples(tuple(f"j{i}" for i in range(n)),
+                                      SampledTrajectory(t=t, s=np.zeros(k), q=q, qd=q, qdd=q,
+                                                        effort=q))
+    assert not np.array_equal(ref.t, t)
+    got, _ = cdr_to_reference(reference_to_cdr(ref, 17.25))
+    assert np.array_equal(got.t, ref.t)
+    assert np.array_equal(msg_to_reference(reference_to_msg(ref)).t, ref.t)

@@ -12,6 +12,7 @@ from dataclasses import KW_ONLY, dataclass
 import numpy as np
 
 from robot_path.limits import JointLimits
+from robot_path.stamps import from_ns, to_ns
 
 
 class ReferenceError(ValueError):
@@ -40,9 +41,10 @@ class JointReference:
     @classmethod
     def from_samples(cls, joint_names: tuple[str, ...], samples) -> JointReference:
         """Reference from a :class:`robot_path.time_law.SampledTrajectory` (effort =
-        feed-forward)."""
-        return cls(tuple(joint_names), samples.t, samples.q, samples.qd, samples.qdd,
-                   effort=samples.effort)
+        feed-forward), its times in whole nanoseconds as a message's ``time_from_start`` holds
+        them (:mod:`robot_path.stamps`): the offline loop runs the reference the nodes get."""
+        return cls(tuple(joint_names), from_ns(to_ns(samples.t)), samples.q, samples.qd,
+                   samples.qdd, effort=samples.effort)
 
 
 def joint_names_problem(names, expected, whose: str, what: str = "") -> str:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from robot_path.reference import JointReference
 from robot_path.stamps import NS_PER_S, from_ns, since_ns, to_ns
+from robot_path.time_law import SampledTrajectory
 
 #: The largest sim time the exact recovery is documented for, s.
 LIMIT_S = 2**21
@@ -37,3 +39,12 @@ def test_time_since_start_does_not_depend_on_the_start():
         float_differs |= not np.array_equal(stamps - start_s, want)
     assert float_differs  # the reason for this module
 
+
+def test_reference_times_are_whole_nanoseconds():
+    t = np.cumsum(np.full(2001, 1.0 / 3.0e3))
+    z = np.zeros((t.size, 2))
+    samples = SampledTrajectory(t=t, s=np.linspace(0.0, 1.0, t.size), q=z, qd=z, qdd=z, effort=z)
+    ref = JointReference.from_samples(("a", "b"), samples)
+    np.testing.assert_array_equal(ref.t, from_ns(to_ns(t)))
+    assert np.abs(ref.t - t).max() <= 0.5e-9
+    assert not np.array_equal(ref.t, t)  # 1/3 ms steps are not whole nanoseconds
