@@ -4,8 +4,6 @@ eq. 7 solve fails, naming the joint, and stays up."""
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.ros_experiment import Monitor
@@ -44,8 +42,7 @@ def test_paper_objective_over_ros_learns_like_offline(make_ros, planar2_file, of
     for r, o in zip(records[:ITERATIONS], off):
         for f in FIGURES:
             a, b = getattr(r, f), getattr(o, f)
-            assert math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9), \
-                f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"
+            assert a == b, f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"  # bit for bit
     assert records[ITERATIONS - 1].max_torque_ratio < records[0].max_torque_ratio
 
 

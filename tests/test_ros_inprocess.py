@@ -14,7 +14,6 @@ uses it so that slow DDS discovery cannot make a node miss the first run).
 
 from __future__ import annotations
 
-import math
 import time
 from itertools import pairwise
 
@@ -36,9 +35,6 @@ ITERATIONS = 4
 #: Figures compared with the offline mode (plan_time_s is wall time and differs).
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
-#: Same plant, seeds and algorithms: only nanosecond rounding of stamps and time_from_start
-#: separates the two modes.
-RTOL = 1e-6
 
 
 def offline(mode: str, safe_start: bool = False):
@@ -78,12 +74,13 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
     for r, o in zip(ros_recs, off_recs):
         for f in FIGURES:
             a, b = getattr(r, f), getattr(o, f)
-            assert math.isclose(a, b, rel_tol=RTOL, abs_tol=1e-12), \
-                f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"
+            # Same plant, seeds and algorithms, and both modes' stamps and time_from_start in
+            # whole nanoseconds (robot_path.stamps): equal bit for bit.
+            assert a == b, f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"
         assert r.identified.keys() == o.identified.keys()
         assert bool(r.identified) == (mode == "hybrid")
         for k, b in o.identified.items():
-            assert math.isclose(r.identified[k], b, rel_tol=RTOL, abs_tol=1e-9), \
+            assert r.identified[k] == b, \
                 f"iteration {r.iteration} identified {k}: ROS {r.identified[k]!r} vs {b!r}"
     t_star = off.summary.oracle.duration_s
     if safe_start:  # iteration 0 holds the path start; no run saturates or lags; T* by 3

@@ -230,14 +230,14 @@ def test_ros_experiment_on_the_default_scenario(default_run):
     # Progress line per iteration.
     assert len([ln for ln in r.stdout if re.match(r"iter +\d+ +T=", ln)]) == 2
 
-    # The nodes add no error: the same figures as the offline mode (same scenario and seeds).
+    # The nodes add no error: the same figures as the offline mode (same scenario and seeds),
+    # bit for bit (stamps and time_from_start in whole nanoseconds in both, robot_path.stamps).
     offline = run_offline(load_scenario(None), 2, with_oracle=False).summary.iterations
     for it, o in zip(its, offline):
         for f in FIGURES:
-            assert math.isclose(it[f], getattr(o, f), rel_tol=1e-6, abs_tol=1e-12), \
-                (it["iteration"], f, it[f], getattr(o, f))
+            assert it[f] == getattr(o, f), (it["iteration"], f, it[f], getattr(o, f))
         for k, v in o.identified.items():
-            assert math.isclose(it["identified"][k], v, rel_tol=1e-6, abs_tol=1e-9), (k, v)
+            assert it["identified"][k] == v, (k, it["identified"][k], v)
 
     for name in ("convergence.png", "torque.png"):
         data = (out / name).read_bytes()

@@ -6,8 +6,6 @@ offline mode (issue 10: the sensing module is the same in both).
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.ros_experiment import Monitor
@@ -20,8 +18,6 @@ DOMAIN_ID = 95
 ITERATIONS = 6
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
-#: Stamps travel as integer nanoseconds: the learner's stamp fit sees them rounded.
-RTOL = 1e-5
 
 
 @pytest.fixture(scope="module")
@@ -41,8 +37,7 @@ def test_ur5_urdf_learns_in_ros_mode_like_offline(make_ros, offline):
     for r, o in zip(recs, offline.summary.iterations):
         for f in FIGURES:
             a, b = getattr(r, f), getattr(o, f)
-            assert math.isclose(a, b, rel_tol=RTOL, abs_tol=1e-9), \
-                f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"
+            assert a == b, f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"  # bit for bit
     # the bar: iteration 0 infeasible; within 5 iterations limits kept, error / 10, T within 2 %
     first, t_star = recs[0], offline.summary.oracle.duration_s
     assert first.max_torque_ratio > 1.0 and first.saturated_fraction > 0.0
