@@ -2,9 +2,12 @@
 given).
 
 The unpaced simulator steps MuJoCo and its controller in Python and publishes one joint state per
-sample; a DDS write with two reliable readers takes 10-30 us, most of it with the GIL released.
-Handing the writes to one :class:`PublishThread` lets the stepping go on meanwhile: the run's
-wall time is about the larger of the two instead of their sum. Order is kept (one thread, batches
+sample; a DDS write with two reliable readers takes 10-30 us. rclpy's publish of serialized
+bytes holds the GIL through the write (its binding does not release it), so the writes do not
+run beside the stepping: a default-scenario run took 59 ms of stepping, 5 ms of building the
+messages and 24 ms of writes, 89 ms in all (docs/performance.md, "Session 9"). What a
+:class:`PublishThread` does overlap is the timer's waits between the simulator's ticks; writing
+in line was no faster (session 8). Order is kept (one thread, batches
 in submission order), so joint states and ``/clock`` go out exactly as if published in line;
 :meth:`PublishThread.drain` waits until everything submitted is out (before a run's report, and
 before anything is published in line again).
