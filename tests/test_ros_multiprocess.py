@@ -355,7 +355,10 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
             {n: base for n in NODES}
         seen = {n: set() for n in (*NODES, "runner")}
         end = time.monotonic() + 10.0
-        while time.monotonic() < end and len(seen["ilc_learner"]) < 2:
+        # until the learner and the planner were each seen in both placements (stopping at the
+        # learner's second one alone raced the planner's: a flaky failure, session 11)
+        while time.monotonic() < end and min(len(seen["ilc_learner"]),
+                                             len(seen["topt_planner"])) < 2:
             for n, pid in {**{n: pids[n] for n in NODES}, "runner": r.proc.pid}.items():
                 masks = {frozenset(os.sched_getaffinity(t)) for t in thread_ids(pid)}
                 if len(masks) == 1:  # not caught while being placed
