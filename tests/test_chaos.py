@@ -36,11 +36,12 @@ ITERATIONS = 16
 KILLS = ("robot_sim", "ilc_learner", "topt_planner") * 2
 PID_LINE = re.compile(r"(?:started|respawned) (\w+) \(pid (\d+)\)")
 ITER_LINE = re.compile(r"^iter +(\d+) ")
-#: Relative tolerance on the last iteration's figures (undisturbed ROS vs offline: ~1e-12).
-RTOL = 1e-6
-#: The identified parameters too: a simulator killed in a run's post-roll cuts it short, and the
-#: learner refuses that run (``ilc_learner.run_assembly``), so it is repeated whole instead of
-#: learned from a shorter post-roll (which moved the identification by 1e-5 relative for good).
+# The last iteration's figures and identified parameters must equal the undisturbed run's bit
+# for bit: the two modes compute with the same floats (whole-nanosecond times,
+# robot_path.stamps), and the state files and held messages carry the exact values. A simulator
+# killed in a run's post-roll cuts it short, and the learner refuses that run
+# (``ilc_learner.run_assembly``), so it is repeated whole instead of learned from a shorter
+# post-roll (which moved the identification by 1e-5 relative for good).
 
 
 def chaos_scenario(tmp: Path) -> Path:
@@ -174,10 +175,10 @@ def test_experiment_survives_random_sigkills_of_every_node(tmp_path):
     last = summary["iterations"][-1]
     for key in ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad",
                 "max_torque_ratio", "saturated_fraction", "dtau_norm", "alpha_norm"):
-        assert last[key] == pytest.approx(getattr(undisturbed, key), rel=RTOL, abs=1e-12), (
-            key, last[key], getattr(undisturbed, key), text)
-    assert undisturbed.identified and last["identified"] == pytest.approx(
-        undisturbed.identified, rel=RTOL, abs=1e-9), (last["identified"], text)
+        assert last[key] == getattr(undisturbed, key), (key, last[key],
+                                                        getattr(undisturbed, key), text)
+    assert undisturbed.identified and last["identified"] == undisturbed.identified, (
+        last["identified"], text)
     # Every completed run recorded exactly once.
     runs = complete_runs(out / "bags")
 

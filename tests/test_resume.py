@@ -4,10 +4,10 @@ recordings.
 planar2 (hybrid mode) with ``learner.gamma2`` = 0.5 (each alpha depends on the previous one) runs
 1 iteration and stops; ``--resume`` with ``--iterations 3`` continues it to 3 in the same
 directory. The resumed iterations must equal an uninterrupted run's (the offline mode, same seeds)
-to 1e-6, identified parameters included: the planner planned iteration 1 with the recorded alpha_0
-and identification, the learner tied alpha_1 to it and went on from its normal equations, and the
-simulator's clock went on. Every run is recorded as complete exactly once. Nothing to resume is
-one line on stderr and exit code 2.
+bit for bit, identified parameters included: the planner planned iteration 1 with the recorded
+alpha_0 and identification, the learner tied alpha_1 to it and went on from its normal
+equations, and the simulator's clock went on. Every run is recorded as complete exactly once.
+Nothing to resume is one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 import yaml
 from ilc_experiment.bag_report import run_file
 from ilc_experiment.learning_loop import run_offline
@@ -61,10 +60,9 @@ def test_resume_continues_a_stopped_experiment_from_its_recordings(tmp_path):
     assert [r["iteration"] for r in summary["iterations"]] == [0, 1, 2], text
     for rec, ref in zip(summary["iterations"], uninterrupted.summary.iterations):
         for key in FIGURES:
-            assert rec[key] == pytest.approx(getattr(ref, key), rel=1e-6, abs=1e-12), (
-                rec["iteration"], key, text)
-        assert ref.identified and rec["identified"] == pytest.approx(
-            ref.identified, rel=1e-6, abs=1e-9), (rec["iteration"], rec["identified"], text)
+            assert rec[key] == getattr(ref, key), (rec["iteration"], key, text)
+        assert ref.identified and rec["identified"] == ref.identified, (
+            rec["iteration"], rec["identified"], text)
     for k in range(3):
         path = run_file(out / "bags", k)
         with BagReader(path) as bag:

@@ -4,8 +4,6 @@ every published reference keeps the rate limit on its 1 kHz feed-forward."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import yaml
@@ -48,8 +46,7 @@ def test_rate_limited_loop_over_dds_matches_offline(make_ros, smooth_file):
     for r, o in zip(records[:ITERATIONS], offline.summary.iterations):
         for f in FIGURES:
             a, b = getattr(r, f), getattr(o, f)
-            assert math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-12), \
-                f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"
+            assert a == b, f"iteration {r.iteration} {f}: ROS {a!r} vs offline {b!r}"  # bit for bit
     names = planner.robot.joint_names
     refs = [msg_to_reference(m) for m in probe.snapshot(probe.trajectories)]
     assert len(refs) >= ITERATIONS
