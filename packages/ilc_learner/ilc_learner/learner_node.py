@@ -433,7 +433,9 @@ class LearnerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_node(LearnerNode, args))
+    # The events executor: the learner wakes for every batch of joint states, and rclpy's
+    # Python executor rebuilt its wait set each time (ilc_ros_common.node_main).
+    raise SystemExit(run_node(LearnerNode, args, events_executor=True))
 
 
 if __name__ == "__main__":

@@ -10,6 +10,14 @@ context, in that order), restoring the previous handlers.
   BLAS runs on one thread (:mod:`ilc_ros_common.blas_threads`).
 * :class:`RosSession`: the same init/signal/shutdown path for a process that spins several
   nodes in its own loop (the ROS runner of ``ilc-experiment``).
+
+The executor is rclpy's SingleThreadedExecutor, or with ``events_executor`` its EventsExecutor
+(C++: no Python wait set rebuilt per wake-up). The learner uses it: it wakes for every batch of
+joint states, and a ROS iteration of the default scenario got 4-14 % shorter in four
+alternating rounds (docs/performance.md, "Session 11"). The others cannot: the EventsExecutor
+has no guard conditions (the planner's worker wakes the executor with one), and with the
+simulator (whose timer changes its period) and the recorder's executor thread it spun at 100 %
+of a CPU.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ from types import FrameType
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from robot_path.input_errors import INPUT_ERRORS, report_input_error
@@ -37,19 +45,20 @@ SPIN_PERIOD_S = 0.05
 
 class RosSession:
     """rclpy initialized on ``context`` (default: rclpy's default context; ``domain_id``: the
-    DDS domain, default ROS_DOMAIN_ID), one SingleThreadedExecutor, SIGINT/SIGTERM caught into
+    DDS domain, default ROS_DOMAIN_ID), one executor (a SingleThreadedExecutor, or with
+    ``events_executor`` rclpy's EventsExecutor where rclpy has one), SIGINT/SIGTERM caught into
     :attr:`signal`. Use as a context manager; on exit the executor is shut down, the added
     nodes are destroyed (newest first) and the context is shut down."""
 
     def __init__(self, args: Sequence[str] | None = None, *, domain_id: int | None = None,
-                 context: Context | None = None) -> None:
+                 context: Context | None = None, events_executor: bool = False) -> None:
         self.signal: int | None = None
         self.nodes: list[Node] = []
         self._old_handlers: dict[int, object] = {}
         rclpy.init(args=list(args) if args is not None else sys.argv, context=context,
                    domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.context = context if context is not None else rclpy.get_default_context()
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = _executor(self.context, events_executor)
         for s in STOP_SIGNALS:
             self._old_handlers[s] = signal.signal(s, self._on_signal)
 
@@ -102,11 +111,26 @@ class RosSession:
         self.close()
 
 
+def _executor(context: Context, events: bool) -> Executor:
+    """rclpy's EventsExecutor on ``context`` if ``events`` and rclpy has one, else a
+    SingleThreadedExecutor."""
+    if events:
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an rclpy without it: the Python executor does the same job
+            pass
+        else:
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              prog: str | None = None, *,
-             body: Callable[[Node, RosSession], int] | None = None) -> int:
+             body: Callable[[Node, RosSession], int] | None = None,
+             events_executor: bool = False) -> int:
     """Create the node with ``factory`` after ``rclpy.init`` and spin it until a signal, or run
     ``body(node, session)`` (it spins through the session) and return its exit code.
+    ``events_executor``: spin it with rclpy's EventsExecutor (module docstring).
 
     Returns the process exit code: 0 on a clean stop, the body's code, 2 for bad input (rcl
     refusing the arguments, or parameters, scenario, robot or limits files: one line
@@ -115,14 +139,15 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     """
     name = prog or Path(sys.argv[0]).name
     with limit_blas_threads():  # while the node lives, from before it builds its models
-        return _run_session(name, factory, args, prog, body)
+        return _run_session(name, factory, args, prog, body, events_executor)
 
 
 def _run_session(name: str, factory: Callable[[], Node], args: Sequence[str] | None,
-                 prog: str | None, body: Callable[[Node, RosSession], int] | None) -> int:
+                 prog: str | None, body: Callable[[Node, RosSession], int] | None,
+                 events_executor: bool) -> int:
     """:func:`run_node` inside its BLAS limit (``name``: the command for error lines)."""
     try:
-        session = RosSession(args)
+        session = RosSession(args, events_executor=events_executor)
     except Exception as e:  # rcl refuses the arguments, e.g. an unparsable --params-file
         return report_input_error(name, e)
     with session:

@@ -24,9 +24,13 @@ from rclpy.context import Context
 DOMAIN_ID = 76
 
 
-def test_a_signal_stops_the_session_and_the_old_handlers_come_back():
+@pytest.mark.parametrize("events", [False, True])
+def test_a_signal_stops_the_session_and_the_old_handlers_come_back(events):
+    """... with either executor (``events``: rclpy's EventsExecutor, the learner's)."""
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    with RosSession(["test"], domain_id=DOMAIN_ID, context=Context()) as session:
+    with RosSession(["test"], domain_id=DOMAIN_ID, context=Context(),
+                    events_executor=events) as session:
+        assert ("EventsExecutor" in type(session.executor).__name__) == events
         node = session.add(rclpy.create_node("session_probe", context=session.context))
         ticks = []
         node.create_timer(0.01, lambda: ticks.append(1))
@@ -55,12 +59,13 @@ NODE = """
         node = rclpy.create_node("node_main_test")
         node.create_timer(0.05, lambda: print("spinning", flush=True))
         return node
-    sys.exit(run_node(make, sys.argv))
+    sys.exit(run_node(make, sys.argv[:1], events_executor=sys.argv[1:] == ["events"]))
 """
 
 
-def test_run_node_spins_until_sigint_and_exits_cleanly():
-    proc = _run(NODE)
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_run_node_spins_until_sigint_and_exits_cleanly(executor):
+    proc = _run(NODE, executor)
     assert proc.stdout.readline().strip() == "spinning"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
