@@ -13,8 +13,9 @@ context, in that order), restoring the previous handlers.
 
 The executor is rclpy's SingleThreadedExecutor, or with ``events_executor`` its EventsExecutor
 (C++: no Python wait set rebuilt per wake-up). The learner uses it: it wakes for every batch of
-joint states, and a ROS iteration of the default scenario got 4-14 % shorter in four
-alternating rounds (docs/performance.md, "Session 11"). The others cannot: the EventsExecutor
+joint states; a ROS iteration of the default scenario got a median 6 % shorter over seven
+alternating rounds, and the idle learner uses no CPU (docs/performance.md, "Session 11"). The
+others cannot: the EventsExecutor
 has no guard conditions (the planner's worker wakes the executor with one), and with the
 simulator (whose timer changes its period) and the recorder's executor thread it spun at 100 %
 of a CPU.
