@@ -23,7 +23,7 @@ from array import array
 from collections.abc import Sequence
 
 import numpy as np
-from robot_path.stamps import NS_PER_S
+from robot_path.stamps import sec_nanosec
 
 _HEADER_LE = b"\x00\x01\x00\x00"  # CDR_LE encapsulation, no options
 _LITTLE_ENDIAN_HOST = sys.byteorder == "little"  # array('d') holds native doubles
@@ -49,12 +49,6 @@ def _string(out: bytearray, pad: list[bool], text: str) -> None:
     raw = text.encode() + b"\x00"
     _pad(out, pad, 4)
     _put(out, pad, struct.pack("<I", len(raw)) + raw)
-
-
-def sec_nanosec(stamps_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(sec, nanosec)`` of stamps in whole nanoseconds (``int64``, :mod:`robot_path.stamps`)."""
-    ns = np.asarray(stamps_ns, dtype=np.int64)
-    return ns // NS_PER_S, ns % NS_PER_S
 
 
 class JointStateCdr:

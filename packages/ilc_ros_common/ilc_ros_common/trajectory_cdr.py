@@ -23,7 +23,7 @@ import struct
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.reference import JointReference
-from robot_path.stamps import NS_PER_S, from_ns
+from robot_path.stamps import NS_PER_S, from_ns, sec_nanosec, to_ns
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_ros_common.conversions import msg_to_reference, reference_to_msg, seconds_to_time
@@ -105,8 +105,7 @@ def reference_to_cdr(ref: JointReference, stamp_s: float = 0.0, frame_id: str = 
         return serialize_message(msg)
     buf = np.zeros(lay.end, dtype=np.uint8)
     buf[:len(head)] = np.frombuffer(bytes(head), dtype=np.uint8)
-    ns = np.rint(np.asarray(ref.t, dtype=float) * 1e9).astype(np.int64)
-    sec, nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    sec, nanosec = sec_nanosec(to_ns(ref.t))
     (fields0, dur0, _), (fields, dur, _) = lay.first, lay.rest
     for (c0, d0), (c1, d1), c, a in zip(fields0, fields, counts, arrays):
         buf[c0:c0 + 4] = np.frombuffer(struct.pack("<I", c), dtype=np.uint8)

@@ -32,6 +32,13 @@ def from_ns(ns: int | np.ndarray) -> np.ndarray:
     return np.asarray(ns, dtype=np.int64) * 1e-9
 
 
+def sec_nanosec(ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(sec, nanosec)`` of whole nanoseconds ``ns`` (``int64``), as a ``builtin_interfaces``
+    ``Time`` or ``Duration`` holds them (``0 <= nanosec < 1e9``)."""
+    ns = np.asarray(ns, dtype=np.int64)
+    return ns // NS_PER_S, ns % NS_PER_S
+
+
 def since_ns(stamps_s: np.ndarray, start_s: float) -> np.ndarray:
     """Times of stamps ``stamps_s`` since ``start_s`` (all s), taken in whole nanoseconds:
     ``from_ns(to_ns(stamps) - to_ns(start))``."""
