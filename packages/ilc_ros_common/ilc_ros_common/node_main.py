@@ -15,10 +15,9 @@ The executor is rclpy's SingleThreadedExecutor, or with ``events_executor`` its 
 (C++: no Python wait set rebuilt per wake-up). The learner uses it: it wakes for every batch of
 joint states; a ROS iteration of the default scenario got a median 6 % shorter over seven
 alternating rounds, and the idle learner uses no CPU (docs/performance.md, "Session 11"). The
-others cannot: the EventsExecutor
-has no guard conditions (the planner's worker wakes the executor with one), and with the
-simulator (whose timer changes its period) and the recorder's executor thread it spun at 100 %
-of a CPU.
+others cannot: the EventsExecutor has no guard conditions (the planner's worker wakes the
+executor with one), and with the simulator (whose timer changes its period) and the recorder's
+executor thread it spun at 100 % of a CPU.
 """
 
 from __future__ import annotations
