@@ -12,12 +12,13 @@ context, in that order), restoring the previous handlers.
   nodes in its own loop (the ROS runner of ``ilc-experiment``).
 
 The executor is rclpy's SingleThreadedExecutor, or with ``events_executor`` its EventsExecutor
-(C++: no Python wait set rebuilt per wake-up). The learner uses it: it wakes for every batch of
-joint states; a ROS iteration of the default scenario got a median 6 % shorter over seven
-alternating rounds, and the idle learner uses no CPU (docs/performance.md, "Session 11"). The
-others cannot: the EventsExecutor has no guard conditions (the planner's worker wakes the
-executor with one), and with the simulator (whose timer changes its period) and the recorder's
-executor thread it spun at 100 % of a CPU.
+(C++: no Python wait set rebuilt per wake-up), spun in ``spin_once`` steps. The learner uses it
+(it wakes for every batch of joint states: a default-scenario ROS iteration a median 6 %
+shorter over seven alternating rounds) and the simulator (its timer wakes it for every tick:
+idle, 1.4 % of a CPU against 5.4 %, and an iteration shorter in five of six alternating rounds;
+docs/performance.md, "Session 12"). The planner cannot: the EventsExecutor has no guard
+conditions, and its worker wakes the executor with one. ``EventsExecutor.spin()`` itself kept a
+CPU at 100 % and ran no timer callback here (rclpy 7.1.6), hence the steps.
 """
 
 from __future__ import annotations

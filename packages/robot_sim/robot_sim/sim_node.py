@@ -486,7 +486,7 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_node(SimNode, args))
+    raise SystemExit(run_node(SimNode, args, events_executor=True))
 
 
 if __name__ == "__main__":
