@@ -10,7 +10,11 @@ messages and 24 ms of writes, 89 ms in all (docs/performance.md, "Session 9"). W
 in line was no faster (session 8). Order is kept (one thread, batches
 in submission order), so joint states and ``/clock`` go out exactly as if published in line;
 :meth:`PublishThread.drain` waits until everything submitted is out (before a run's report, and
-before anything is published in line again).
+before anything is published in line again). With ``max_pending``, :meth:`PublishThread.submit`
+waits while that many items are queued: a submitter that steps faster than the writes go out
+would otherwise queue a long run's messages (27,000 of them at once, about 34 MB more peak
+memory in a 60 s motion, docs/performance.md "Session 12"); waiting costs it nothing, as the
+writes hold the GIL anyway.
 """
 
 from __future__ import annotations
@@ -26,11 +30,15 @@ Item = tuple[Callable[[bytes], None], bytes]
 
 class PublishThread:
     """Calls ``publish(data)`` for every submitted ``(publish, data)``, in order, on one daemon
-    thread. A publish that raises is skipped (the first error is kept in :attr:`error`)."""
+    thread. A publish that raises is skipped (the first error is kept in :attr:`error`).
+    ``max_pending`` > 0 bounds the queue (:meth:`submit`)."""
 
-    def __init__(self, name: str = "publisher") -> None:
+    def __init__(self, name: str = "publisher", max_pending: int = 0) -> None:
         self._cond = threading.Condition()
         self._batches: deque[Sequence[Item]] = deque()
+        #: items queued or being published at most before :meth:`submit` waits (0: no bound)
+        self.max_pending = int(max_pending)
+        self._pending_items = 0
         self._submitted = 0
         self._done = 0
         self._closed = False
@@ -41,15 +49,27 @@ class PublishThread:
         self._thread.start()
 
     def submit(self, items: Sequence[Item]) -> None:
-        """Queue ``items`` for publication after everything submitted before."""
+        """Queue ``items`` for publication after everything submitted before; with
+        ``max_pending``, first wait until fewer than that many items are pending (a batch is
+        taken whole, and at once when nothing is pending)."""
         if not items:
             return
         with self._cond:
+            if self.max_pending > 0:
+                self._cond.wait_for(lambda: self._closed or self._pending_items == 0
+                                    or self._pending_items + len(items) <= self.max_pending)
             if self._closed:
                 raise RuntimeError("the publish thread is closed")
             self._batches.append(items)
+            self._pending_items += len(items)
             self._submitted += 1
             self._cond.notify_all()
+
+    @property
+    def pending_items(self) -> int:
+        """Items submitted and not yet published."""
+        with self._cond:
+            return self._pending_items
 
     @property
     def pending(self) -> bool:
@@ -88,4 +108,5 @@ class PublishThread:
             with self._cond:
                 self.busy_s += time.perf_counter() - t0
                 self._done += 1
+                self._pending_items -= len(batch)
                 self._cond.notify_all()

@@ -47,3 +47,52 @@ def test_a_failing_publish_is_skipped_and_kept_and_a_closed_thread_takes_nothing
     assert pt.close() and out == [b"a", b"b", b"c"]  # what was queued still went out
     with pytest.raises(RuntimeError, match="closed"):
         pt.submit([(out.append, b"d")])
+
+
+def test_max_pending_makes_submit_wait_until_the_writes_catch_up_in_order():
+    out: list[bytes] = []
+    gate = threading.Event()
+
+    def slow(data: bytes) -> None:
+        gate.wait(5.0)
+        out.append(data)
+
+    pt = PublishThread("test-bounded", max_pending=3)
+    pt.submit([(slow, b"0"), (slow, b"1")])
+    pt.submit([(slow, b"2")])  # 3 pending: at the bound, taken
+    third = threading.Thread(target=pt.submit, args=([(slow, b"3")],))
+    third.start()
+    third.join(0.2)
+    assert third.is_alive() and pt.pending_items == 3  # waits for the writes
+    gate.set()
+    third.join(5.0)
+    assert not third.is_alive()
+    big = [(out.append, bytes([65 + k])) for k in range(5)]  # larger than the bound
+    pt.submit(big)  # taken once nothing is pending
+    assert pt.drain(5.0) and pt.pending_items == 0
+    assert out == [b"0", b"1", b"2", b"3", b"A", b"B", b"C", b"D", b"E"]
+    assert pt.close()
+
+
+def test_a_submit_waiting_on_the_bound_is_released_by_close():
+    gate = threading.Event()
+    pt = PublishThread("test-bounded-close", max_pending=1)
+    pt.submit([(lambda _d: gate.wait(5.0), b"0")])
+    errors: list[Exception] = []
+
+    def submit() -> None:
+        try:
+            pt.submit([(lambda _d: None, b"1")])
+        except RuntimeError as e:
+            errors.append(e)
+
+    waiting = threading.Thread(target=submit)
+    waiting.start()
+    waiting.join(0.1)
+    assert waiting.is_alive()
+    closer = threading.Thread(target=pt.close)
+    closer.start()
+    waiting.join(5.0)
+    assert not waiting.is_alive() and "closed" in str(errors[0])
+    gate.set()
+    closer.join(5.0)

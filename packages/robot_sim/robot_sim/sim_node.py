@@ -149,6 +149,9 @@ TICK_S = 0.002
 #: costs 0.3-0.7 ms of CPU here (docs/performance.md), on the cores the learner and the planner
 #: work on: 2 ms ticks made 500 a second, two per idle tick 100 (124-146 ms of CPU a second).
 IDLE_WAKES = 1
+#: Joint states and /clock messages queued for the publish thread at most (about 0.8 MB, ten
+#: ticks of sim.max_steps_per_tick = 200 samples): more than a default-scenario run writes.
+PUBLISH_BACKLOG = 2000
 
 
 class SimNode(Node):
@@ -222,8 +225,9 @@ class SimNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         # A run's joint states and /clock are written by a thread of their own while the next
         # steps are computed (ilc_ros_common.publish_thread), in order; idle ticks publish in
-        # line once it has drained.
-        self.out = PublishThread("robot_sim-publish")
+        # line once it has drained. At most PUBLISH_BACKLOG items wait: the stepping does not
+        # run far ahead of the writes in a long run (memory).
+        self.out = PublishThread("robot_sim-publish", max_pending=PUBLISH_BACKLOG)
         # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
         create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS, raw=True)
