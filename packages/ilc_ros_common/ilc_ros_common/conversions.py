@@ -30,7 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from robot_path.parametric import NormalEquations, ParametricCorrection, ParametricError
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference, ReferenceError
-from robot_path.stamps import NS_PER_S, from_ns
+from robot_path.stamps import from_ns, ns_from_sec_nanosec
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -101,7 +101,8 @@ def msg_to_reference(msg: JointTrajectory) -> JointReference:
     pos = _field_array(pts, "positions", n)
     if pos is None:
         raise ReferenceError("trajectory points have no positions")
-    t = from_ns([p.time_from_start.sec * NS_PER_S + p.time_from_start.nanosec for p in pts])
+    t = from_ns(ns_from_sec_nanosec([p.time_from_start.sec for p in pts],
+                                    [p.time_from_start.nanosec for p in pts]))
     return JointReference(tuple(msg.joint_names), t, pos, _field_array(pts, "velocities", n),
                           _field_array(pts, "accelerations", n),
                           effort=_field_array(pts, "effort", n))

@@ -23,7 +23,7 @@ import struct
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.reference import JointReference
-from robot_path.stamps import NS_PER_S, from_ns, sec_nanosec, to_ns
+from robot_path.stamps import from_ns, ns_from_sec_nanosec, sec_nanosec, to_ns
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_ros_common.conversions import msg_to_reference, reference_to_msg, seconds_to_time
@@ -193,6 +193,6 @@ def _read_regular(data: bytes) -> tuple[JointReference, float] | None:
     secs[0], nsecs[0] = struct.unpack_from("<iI", raw, dur0)
     secs[1:] = _view(buf, dur, lay.size, "<i4", (k - 1,))
     nsecs[1:] = _view(buf, dur + 4, lay.size, "<u4", (k - 1,))
-    t = from_ns(secs * NS_PER_S + nsecs)  # as JointReference.from_samples has them
+    t = from_ns(ns_from_sec_nanosec(secs, nsecs))  # as JointReference.from_samples has them
     ref = JointReference(tuple(names), t, arrays[0], arrays[1], arrays[2], effort=arrays[3])
     return ref, sec + nanosec * 1e-9

@@ -39,6 +39,13 @@ def sec_nanosec(ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ns // NS_PER_S, ns % NS_PER_S
 
 
+def ns_from_sec_nanosec(sec, nanosec) -> np.ndarray:
+    """Whole nanoseconds (``int64``) of ``(sec, nanosec)`` pairs, the inverse of
+    :func:`sec_nanosec`: what a decoder of ``Time`` or ``Duration`` fields gives
+    :func:`from_ns`."""
+    return np.asarray(sec, dtype=np.int64) * NS_PER_S + np.asarray(nanosec, dtype=np.int64)
+
+
 def since_ns(stamps_s: np.ndarray, start_s: float) -> np.ndarray:
     """Times of stamps ``stamps_s`` since ``start_s`` (all s), taken in whole nanoseconds:
     ``from_ns(to_ns(stamps) - to_ns(start))``."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from robot_path.reference import JointReference
-from robot_path.stamps import NS_PER_S, from_ns, sec_nanosec, since_ns, to_ns
+from robot_path.stamps import NS_PER_S, from_ns, ns_from_sec_nanosec, sec_nanosec, since_ns, to_ns
 from robot_path.time_law import SampledTrajectory
 
 #: The largest sim time the exact recovery is documented for, s.
@@ -25,9 +25,11 @@ def test_to_ns_recovers_decoded_stamps_exactly():
 
 
 def test_sec_nanosec_splits_as_a_time_message_holds_it():
-    sec, nanosec = sec_nanosec(np.array([0, 1, NS_PER_S, 12 * NS_PER_S + 345, -1]))
+    ns = np.array([0, 1, NS_PER_S, 12 * NS_PER_S + 345, -1])
+    sec, nanosec = sec_nanosec(ns)
     assert sec.tolist() == [0, 0, 1, 12, -1]
     assert nanosec.tolist() == [0, 1, 0, 345, NS_PER_S - 1]  # 0 <= nanosec < 1e9
+    np.testing.assert_array_equal(ns_from_sec_nanosec(sec, nanosec), ns)
 
 
 def test_time_since_start_does_not_depend_on_the_start():
