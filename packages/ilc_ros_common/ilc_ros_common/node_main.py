@@ -7,7 +7,8 @@ context, in that order), restoring the previous handlers.
 
 * :func:`run_node`: a node process (simulator, learner, planner, ``ilc-record``,
   ``ilc-replay``): create the node, spin until a signal (or until its ``body`` returns). Its
-  BLAS runs on one thread (:mod:`ilc_ros_common.blas_threads`).
+  BLAS runs on one thread (:mod:`ilc_ros_common.blas_threads`), and its malloc keeps the memory
+  an iteration frees for the next one (:mod:`ilc_ros_common.malloc_tuning`).
 * :class:`RosSession`: the same init/signal/shutdown path for a process that spins several
   nodes in its own loop (the ROS runner of ``ilc-experiment``).
 
@@ -39,6 +40,7 @@ from rclpy.signals import SignalHandlerOptions
 from robot_path.input_errors import INPUT_ERRORS, report_input_error
 
 from ilc_ros_common.blas_threads import limit_blas_threads
+from ilc_ros_common.malloc_tuning import keep_freed_memory
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_PERIOD_S = 0.05
@@ -139,6 +141,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     start otherwise (one line ``<prog>:`` or ``[fatal] <exception type>:`` and the reason).
     """
     name = prog or Path(sys.argv[0]).name
+    keep_freed_memory()  # for the process's life: no page faults for memory used every iteration
     with limit_blas_threads():  # while the node lives, from before it builds its models
         return _run_session(name, factory, args, prog, body, events_executor)
 
