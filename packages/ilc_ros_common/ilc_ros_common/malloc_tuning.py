@@ -7,8 +7,8 @@ unmapped when freed, the free top of a heap above its trim threshold is released
 next iteration faults every page of it in again. Both thresholds start at 128 KiB and only grow
 with the blocks a process frees; the planner plans on a worker thread of its own, whose heap
 kept shrinking. Measured in the ROS loop, default scenario (docs/performance.md, "Session 13"):
-4,700-5,600 minor page faults per plan in the planner node, against 35 offline, and the plan
-took 47-52 ms of its thread's CPU against 35-37 ms offline; with the thresholds below, 5-120
+4,000-5,600 minor page faults per plan in the planner node, against 35 offline, and the plan
+took 47-52 ms of its thread's CPU against 35-37 ms offline; with the thresholds below, 5-86
 faults and 35-37 ms.
 
 :func:`keep_freed_memory` raises both thresholds with ``mallopt`` for the process's life. The
