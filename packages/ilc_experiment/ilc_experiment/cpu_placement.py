@@ -6,8 +6,11 @@ reading them. Left to the scheduler on two cores, the readers land on the simula
 the simulator moves between cores; its stepping took 0.10-0.12 s per run against 0.06 s offline.
 With the simulator alone on one core and everything else on the others, it took 0.07 s
 (docs/performance.md, "CPU placement"). ros2_control's controller manager pins its real-time
-loop the same way (its ``cpu_affinity`` parameter). Between runs the simulator only ticks, so the
-learner and the planner may use its CPU too (:func:`node_cpus`).
+loop the same way (its ``cpu_affinity`` parameter). Between runs the simulator only ticks, and
+the runner's own threads move to its CPU (:func:`runner_cpus`): the recorder catches up with the
+run's joint states there, while the learner learns and the planner plans on the others, where
+they took the run's data. Left on the learner's CPU, the recorder cost the learning step about
+10 ms of waiting for the CPU (docs/performance.md, "Session 13").
 """
 
 from __future__ import annotations
@@ -37,12 +40,16 @@ def cpu_layout(cpus: Iterable[int]) -> CpuLayout | None:
     return CpuLayout(frozenset(ordered[:1]), frozenset(ordered[1:]))
 
 
-def node_cpus(layout: CpuLayout, name: str, run_going: bool) -> frozenset[int]:
-    """CPUs of node process ``name``: the simulator (``robot_sim``) its own; the others the
-    other CPUs while a run goes, every CPU of the layout between runs."""
-    if name == "robot_sim":
-        return layout.simulator
-    return layout.others if run_going else layout.simulator | layout.others
+def node_cpus(layout: CpuLayout, name: str) -> frozenset[int]:
+    """CPUs of node process ``name``: the simulator (``robot_sim``) its own, the other nodes
+    the other CPUs."""
+    return layout.simulator if name == "robot_sim" else layout.others
+
+
+def runner_cpus(layout: CpuLayout, run_going: bool) -> frozenset[int]:
+    """CPUs of the runner's own threads (monitor, recorder): the other nodes' while a run goes,
+    the simulator's between runs."""
+    return layout.others if run_going else layout.simulator
 
 
 def lower_thread_priority(nice: int, tids: list[int] | None = None) -> int:

@@ -54,6 +54,7 @@ from ilc_experiment.cpu_placement import (
     lower_thread_priority,
     node_cpus,
     pin_threads,
+    runner_cpus,
 )
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.loop_profile import SIM, LoopProfile
@@ -101,9 +102,9 @@ class RosOptions:
     #: priority, and so do the nodes it starts.
     helper_nice: int = 10
     #: With two CPUs or more (of this process's affinity), the simulator runs alone on the first
-    #: while a run goes, the other nodes and this process on the rest (the nodes on every CPU
-    #: between runs; ilc_experiment.cpu_placement): the readers of its joint states then no
-    #: longer take its core while it steps.
+    #: while a run goes, the other nodes and this process on the rest (this process on the
+    #: simulator's CPU between runs; ilc_experiment.cpu_placement): the readers of its joint
+    #: states then no longer take its core while it steps, nor the recorder the learner's after.
     pin_cpus: bool = True
 
 
@@ -162,10 +163,10 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
 
 def place_processes(layout: CpuLayout, pids: dict[str, int], run_going: bool) -> None:
     """Each node process (``pids`` by name) on its :func:`~ilc_experiment.cpu_placement.node_cpus`,
-    this process's threads on ``layout.others``."""
+    this process's threads on :func:`~ilc_experiment.cpu_placement.runner_cpus`."""
     for name, pid in pids.items():
-        pin_threads(node_cpus(layout, name, run_going), pid)
-    pin_threads(layout.others)
+        pin_threads(node_cpus(layout, name), pid)
+    pin_threads(runner_cpus(layout, run_going))
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
@@ -336,8 +337,9 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 if layout is not None and profile.references and \
                         placed != (len(profile.references), going):
                     # From the first reference on (start-up, all imports, uses every core): the
-                    # simulator alone on its CPU while a run goes, again for every reference (a
-                    # respawned node, threads started meanwhile) and every run's end.
+                    # simulator alone on its CPU while a run goes (this process's threads join it
+                    # between runs), again for every reference (a respawned node, threads started
+                    # meanwhile) and every run's end.
                     placed = (len(profile.references), going)
                     place_processes(layout, {c.name: c.proc.pid for c in group.children
                                              if c.proc is not None}, going)

@@ -1,6 +1,7 @@
-"""Where the runner puts processes and threads (Linux): the layout of the CPUs, per-thread
-affinity of this and other processes (ended threads skipped), every thread's affinity restored;
-per-thread nice values for the helper threads, the calling (main) thread untouched."""
+"""Where the runner puts processes and threads (Linux): the layout of the CPUs (the runner's own
+threads beside the simulator between runs), per-thread affinity of this and other processes
+(ended threads skipped), every thread's affinity restored; per-thread nice values for the helper
+threads, the calling (main) thread untouched."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from ilc_experiment.cpu_placement import (
     lower_thread_priority,
     node_cpus,
     pin_threads,
+    runner_cpus,
     thread_ids,
 )
 
@@ -55,11 +57,12 @@ def test_the_simulator_gets_the_lowest_cpu_alone_and_one_cpu_is_left_alone():
     assert cpu_layout([5]) is None and cpu_layout([]) is None
 
 
-def test_the_other_nodes_share_the_simulators_cpu_between_runs_only():
+def test_the_nodes_keep_their_cpus_and_the_runner_joins_the_simulator_between_runs():
     layout = cpu_layout([0, 1, 2])
-    assert node_cpus(layout, "robot_sim", True) == node_cpus(layout, "robot_sim", False) == {0}
-    assert node_cpus(layout, "ilc_learner", True) == {1, 2}
-    assert node_cpus(layout, "topt_planner", False) == {0, 1, 2}
+    assert node_cpus(layout, "robot_sim") == {0}
+    assert node_cpus(layout, "ilc_learner") == node_cpus(layout, "topt_planner") == {1, 2}
+    assert runner_cpus(layout, run_going=True) == {1, 2}
+    assert runner_cpus(layout, run_going=False) == {0}
 
 
 @two_cpus
