@@ -17,7 +17,8 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
 * peak RSS of each node process and of the runner (``VmHWM`` / ``ru_maxrss``), MB, the largest
   over the ROS runs;
 * the median breakdown of a ROS iteration (``ilc_experiment.loop_profile``): simulation stepping,
-  publishing, simulator set-up, learner, planner, waiting;
+  publishing, simulator set-up, the run's other time (the simulator waiting for its publish
+  thread's writes), learner, planner, waiting;
 * the largest relative difference of the ROS figures from the offline ones (same scenario, seed);
 * the 1-minute load average before and after the scenario (``os.getloadavg``): the machine may
   be shared, and the figures are only comparable at similar load.
@@ -53,9 +54,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from ilc_experiment.loop_profile import PARTS
+
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
-PARTS = ("stepping_s", "publishing_s", "sim_setup_s", "learner_s", "planner_s", "waiting_s")
 PR_SET_PDEATHSIG = 1
 try:  # resolved here, not in the forked child (no dlopen between fork and exec)
     _PRCTL = ctypes.CDLL(None, use_errno=True).prctl

@@ -2,7 +2,7 @@
 
 The runner notes the wall time (monotonic, s) at which each reference and each node's report
 arrives, and keeps the figures the nodes report about their own time (``robot_sim: run``:
-``wall_step_s``, ``wall_publish_s``, ``wall_setup_s``; ``ilc_learner: correction``:
+``wall_step_s``, ``wall_publish_s``, ``wall_setup_s``, ``wall_run_s``; ``ilc_learner: correction``:
 ``wall_learn_s``). An iteration i is the wall time from reference i to reference i+1 at the
 runner (run, learn, re-plan), split into
 
@@ -10,11 +10,14 @@ runner (run, learn, re-plan), split into
 * ``publishing_s``: building and publishing the joint states and /clock, as far as it does not
   overlap the stepping (the simulator writes them on a thread of its own);
 * ``sim_setup_s``: the simulator converting and validating the reference and precomputing the run;
+* ``run_waits_s``: the rest of the run (``wall_run_s``, its start to its last sample): unpaced, the
+  simulator waiting for the interpreter lock while its publish thread writes (rclpy's publish
+  holds it) and for its next timer tick; paced, also the pacing;
 * ``learner_s``: assembling the run and learning alpha (after the run's last sample is in);
 * ``planner_s``: from the learner's report to reference i+1 at the runner (correction delivery,
   planning, building and delivering the reference);
-* ``waiting_s``: the rest (message delivery, the learner taking the last samples, idle ticks,
-  executor overhead, other processes on the cores).
+* ``waiting_s``: the rest (message delivery, the simulator's idle ticks up to the start, the
+  learner taking the last samples, executor overhead, other processes on the cores).
 
 The last iteration has no next reference and gets no timing.
 """
@@ -30,13 +33,15 @@ from ilc_ros_common.diagnostics_contract import (
     SIM_STATUS,
     WALL_LEARN_KEY,
     WALL_PUBLISH_KEY,
+    WALL_RUN_KEY,
     WALL_SETUP_KEY,
     WALL_STEP_KEY,
 )
 
 SIM = SIM_STATUS
 LEARNER = LEARNER_STATUS
-PARTS = ("stepping_s", "publishing_s", "sim_setup_s", "learner_s", "planner_s", "waiting_s")
+PARTS = ("stepping_s", "publishing_s", "sim_setup_s", "run_waits_s", "learner_s", "planner_s",
+         "waiting_s")
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,7 @@ class IterationTiming:
     stepping_s: float
     publishing_s: float
     sim_setup_s: float
+    run_waits_s: float
     learner_s: float
     planner_s: float
     waiting_s: float
@@ -99,9 +105,12 @@ class LoopProfile:
             if learned is None or (SIM, i) not in self.reports:
                 continue
             wall = self.references[i + 1] - self.references[i]
-            parts = {"stepping_s": self._value(SIM, i, WALL_STEP_KEY),
-                     "publishing_s": self._value(SIM, i, WALL_PUBLISH_KEY),
+            stepping = self._value(SIM, i, WALL_STEP_KEY)
+            publishing = self._value(SIM, i, WALL_PUBLISH_KEY)
+            parts = {"stepping_s": stepping,
+                     "publishing_s": publishing,
                      "sim_setup_s": self._value(SIM, i, WALL_SETUP_KEY),
+                     "run_waits_s": self._value(SIM, i, WALL_RUN_KEY) - stepping - publishing,
                      "learner_s": self._value(LEARNER, i, WALL_LEARN_KEY),
                      "planner_s": self.references[i + 1] - learned[0]}
             parts["waiting_s"] = wall - sum(parts.values())

@@ -14,7 +14,7 @@ def profile_of_three_iterations() -> LoopProfile:
     for i, t_ref in enumerate((12.0, 12.5, 13.1)):
         prof.add_reference(t_ref)
         prof.add_report(SIM, i, t_ref + 0.3, {"wall_step_s": "0.05", "wall_publish_s": "0.2",
-                                              "wall_setup_s": "0.02"})
+                                              "wall_setup_s": "0.02", "wall_run_s": "0.26"})
         prof.add_report(LEARNER, i, t_ref + 0.35, {"wall_learn_s": "0.03"})
     return prof
 
@@ -30,8 +30,9 @@ def test_iterations_split_the_reference_to_reference_time():
     for t in its:
         assert (t.stepping_s, t.publishing_s, t.sim_setup_s, t.learner_s) == (0.05, 0.2, 0.02,
                                                                               0.03)
+        assert t.run_waits_s == pytest.approx(0.26 - 0.05 - 0.2)  # the run's other time
         assert sum(getattr(t, p) for p in PARTS) == pytest.approx(t.wall_s)
-    assert first.waiting_s == pytest.approx(0.5 - 0.05 - 0.2 - 0.02 - 0.03 - 0.15)
+    assert first.waiting_s == pytest.approx(0.5 - 0.26 - 0.02 - 0.03 - 0.15)
     assert prof.startup_s == pytest.approx(2.0)
     assert prof.median()["wall_s"] == pytest.approx(0.55)
     data = prof.to_json()
