@@ -22,6 +22,7 @@ import json
 import math
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -41,6 +42,7 @@ from ilc_recording.bag_io import BagReader
 RUN_DOMAIN_ID = 90
 KILL_DOMAIN_ID = 91
 SIGINT_DOMAIN_ID = 92
+RUNNER_KILL_DOMAIN_ID = 68
 NODES = ("robot_sim", "ilc_learner", "topt_planner")
 STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
 SUMMARY_KEYS = {"iterations", "oracle", "scenario", "mode", "converged", "stop_reason",
@@ -334,6 +336,19 @@ def test_runner_reports_a_killed_node_and_stops_the_others(shm_cleanup, runner, 
     assert summary["iterations"] and summary["iterations"][0]["iteration"] == 0
 
 
+@pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs util-linux's setpriv")
+def test_a_runner_killed_outright_takes_its_nodes_with_it(shm_cleanup, runner, tmp_path):
+    """SIGKILL leaves the runner no clean stop; its nodes (each in a session of its own) get
+    SIGTERM as it dies and stop within the grace instead of running on, on its domain."""
+    r = runner(tmp_path / "runner_kill", RUNNER_KILL_DOMAIN_ID, "--scenario", "planar2_payload",
+               "--iterations", "50", "--no-oracle", "--no-respawn")
+    r.wait_line(r"^iter +0 ", 90.0)
+    assert set(r.pids()) == set(NODES) and all(pid_alive(p) for p in r.pids().values())
+    os.kill(r.proc.pid, signal.SIGKILL)
+    assert r.wait(30.0) == -signal.SIGKILL
+    assert_all_stopped(r)
+
+
 def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path):
     out = tmp_path / "sigint"
     r = runner(out, SIGINT_DOMAIN_ID, "--scenario", "planar2_payload", "--iterations", "50",
@@ -348,25 +363,25 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
     assert [n for n in NODES if "/scipy/" in maps[n]] == ["ilc_learner"]
     cpus = sorted(os.sched_getaffinity(0))  # the runner inherits this process's CPUs
     if len(cpus) >= 2:
-        # placed from the first reference on: the simulator alone on the first CPU; the learner
-        # and the planner on the others while a run goes and on every CPU between runs; the
-        # runner on the others; the learner at the others' priority (--learner-nice default)
+        # placed from the first reference on: the simulator alone on the first CPU while a run
+        # goes; the learner and the planner on the others; the runner on the others while a run
+        # goes and on the first CPU between runs; the learner at the others' priority
+        # (--learner-nice default)
         assert {n: os.getpriority(os.PRIO_PROCESS, pids[n]) for n in NODES} == \
             {n: base for n in NODES}
         seen = {n: set() for n in (*NODES, "runner")}
         end = time.monotonic() + 10.0
-        # until the learner and the planner were each seen in both placements (stopping at the
-        # learner's second one alone raced the planner's: a flaky failure, session 11)
-        while time.monotonic() < end and min(len(seen["ilc_learner"]),
-                                             len(seen["topt_planner"])) < 2:
+        # until the runner was seen in both placements (it restores its threads' CPUs at the
+        # end: sampling on after a 50-iteration run ended saw every CPU)
+        while time.monotonic() < end and len(seen["runner"]) < 2:
             for n, pid in {**{n: pids[n] for n in NODES}, "runner": r.proc.pid}.items():
                 masks = {frozenset(os.sched_getaffinity(t)) for t in thread_ids(pid)}
                 if len(masks) == 1:  # not caught while being placed
                     seen[n] |= masks
             time.sleep(0.01)
-        rest, every = frozenset(cpus[1:]), frozenset(cpus)
-        assert seen == {"robot_sim": {frozenset(cpus[:1])}, "ilc_learner": {rest, every},
-                        "topt_planner": {rest, every}, "runner": {rest}}, seen
+        first, rest = frozenset(cpus[:1]), frozenset(cpus[1:])
+        assert seen == {"robot_sim": {first}, "ilc_learner": {rest}, "topt_planner": {rest},
+                        "runner": {rest, first}}, seen
     else:  # the learner 10 steps of CPU priority below the others (--learner-nice default)
         assert {n: os.getpriority(os.PRIO_PROCESS, pids[n]) for n in NODES} == \
             {"robot_sim": base, "ilc_learner": min(base + 10, 19), "topt_planner": base}

@@ -154,11 +154,18 @@ class Monitor(Node):
 def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[str],
               nice: int = 0) -> list[str]:
     """The command line of a node process; ``nice`` > 0 runs it at that lower CPU priority
-    (``nice -n``, the same process: it execs the interpreter)."""
+    (``nice -n``, the same process: it execs the interpreter). Where util-linux's ``setpriv``
+    is found, the node gets SIGTERM when the runner's thread that started it dies
+    (``--pdeathsig``, kept across the exec): a runner killed outright (SIGKILL, the OOM killer)
+    leaves no node running on its domain. The nodes start in sessions of their own (a Ctrl-C
+    reaches the runner, which stops them), so nothing else would stop them."""
     argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file),
             "-p", f"use_sim_time:={'true' if use_sim_time else 'false'}", *extra]
     tool = shutil.which("nice") if nice > 0 else None
-    return [tool, "-n", str(int(nice)), *argv] if tool else argv
+    if tool:
+        argv = [tool, "-n", str(int(nice)), *argv]
+    guard = shutil.which("setpriv")
+    return [guard, "--pdeathsig", "TERM", *argv] if guard else argv
 
 
 def place_processes(layout: CpuLayout, pids: dict[str, int], run_going: bool) -> None:
