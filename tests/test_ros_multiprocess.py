@@ -16,7 +16,6 @@ discovery on localhost; node pids come from its ``started <node> (pid N)`` lines
 
 from __future__ import annotations
 
-import fcntl
 import importlib.util
 import json
 import math
@@ -38,6 +37,7 @@ from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.scenario import load_scenario
 from ilc_experiment.summary import ITERATION_KEYS
 from ilc_recording.bag_io import BagReader
+from ilc_ros_common.shm_segments import participant_segments, remove_dead_segments
 
 RUN_DOMAIN_ID = 90
 KILL_DOMAIN_ID = 91
@@ -49,37 +49,6 @@ SUMMARY_KEYS = {"iterations", "oracle", "scenario", "mode", "converged", "stop_r
                 "stop_kind", "retries", "respawns", "faults"}
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
-
-
-SHM = Path("/dev/shm")
-
-
-def shm_segments() -> set[str]:
-    """Names of the Fast DDS per-participant shared-memory segments (``fastrtps_<guid>``)."""
-    return {p.name for p in SHM.glob("fastrtps_*")
-            if not p.name.endswith("_el") and not p.name.startswith("fastrtps_port")}
-
-
-def remove_stale_segments(before: set[str]) -> list[str]:
-    """Remove segments created since ``before`` whose lock no live process holds: a SIGKILLed
-    node leaves its segment behind (docs/architecture.md). Port segments are shared and kept."""
-    removed = []
-    for name in sorted(shm_segments() - before):
-        lock = SHM / f"{name}_el"
-        try:
-            fd = os.open(lock, os.O_RDWR)
-        except FileNotFoundError:
-            continue
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            continue  # held: a live participant
-        finally:
-            os.close(fd)
-        (SHM / name).unlink(missing_ok=True)
-        lock.unlink(missing_ok=True)
-        removed.append(name)
-    return removed
 
 
 def pid_alive(pid: int) -> bool:
@@ -314,9 +283,9 @@ def test_each_run_file_holds_its_whole_run(default_run):
 @pytest.fixture
 def shm_cleanup():
     """Remove the shared memory the test's killed processes leave behind."""
-    before = shm_segments()
+    before = participant_segments()
     yield
-    remove_stale_segments(before)
+    remove_dead_segments(names=participant_segments() - before, min_age_s=0.0)
 
 
 def test_runner_reports_a_killed_node_and_stops_the_others(shm_cleanup, runner, tmp_path):
@@ -325,11 +294,19 @@ def test_runner_reports_a_killed_node_and_stops_the_others(shm_cleanup, runner, 
                "--no-oracle", "--no-respawn")
     r.wait_line(r"^iter +0 ", 90.0)
     pids = r.pids()
+    # the segments the learner maps: its own and those of the nodes it reads from
+    maps = Path(f"/proc/{pids['ilc_learner']}/maps").read_text()
+    mapped = {Path(line.split()[-1]).name for line in maps.splitlines()
+              if "/dev/shm/fastrtps_" in line} & participant_segments()
+    assert mapped
     os.kill(pids["ilc_learner"], signal.SIGKILL)
     code = r.wait(60.0)
     assert code == 1, f"exit code {code} (1 = a node died)"
     assert "node ilc_learner died (exit code -9)" in r.text()
     assert_all_stopped(r)
+    # the others removed theirs as they stopped, the runner the one the killed learner left
+    assert not mapped & participant_segments(), mapped
+    assert re.search(r"removed \d+ shared-memory segment\(s\) of killed processes", r.text())
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stop_reason"] == "node ilc_learner died (exit code -9)"
     assert summary["stop_kind"] == "node_died"

@@ -36,6 +36,7 @@ from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
 from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
+from ilc_ros_common.shm_segments import participant_segments, remove_dead_segments
 from ilc_ros_common.topics import (
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
@@ -239,6 +240,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     if TRANSPORT_ENV in env:  # the same transports as the nodes (kept: read at creation only)
         os.environ.setdefault(TRANSPORT_ENV, env[TRANSPORT_ENV])
     group = ProcessGroup(env, out_dir / "logs")
+    segments_before = participant_segments()  # the Fast DDS segments of processes before these
     # One init/signal/shutdown path with the node processes (ilc_ros_common.node_main): a
     # signal sets session.signal and the loop below sees it. The recorder spins on its own
     # executor thread (draining its backlog of joint states must not delay the monitor's view of
@@ -429,6 +431,12 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
             if bad:
                 echo(f"node exit codes: {codes}")
+            # A node killed meanwhile (and respawned) left its shared-memory segment behind.
+            removed, freed = remove_dead_segments(
+                names=participant_segments() - segments_before)
+            if removed:
+                echo(f"removed {len(removed)} shared-memory segment(s) of killed processes "
+                     f"({freed / 2 ** 20:.0f} MiB in /dev/shm)")
             if oracle_thread is not None:  # into the metadata of the files still open
                 oracle_thread.join()
             if rec_thread is not None:

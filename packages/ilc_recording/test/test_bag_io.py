@@ -7,9 +7,7 @@ Recorder tests run real rclpy over DDS on ROS_DOMAIN_ID 71, localhost discovery 
 
 from __future__ import annotations
 
-import fcntl
 import itertools
-import os
 import signal
 import struct
 import subprocess
@@ -60,6 +58,7 @@ from ilc_ros_common.conversions import (
     seconds_to_time,
 )
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS, PLANNER_STATUS, SIM_STATUS
+from ilc_ros_common.shm_segments import participant_segments, remove_dead_segments
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, HistoryPolicy
@@ -541,32 +540,13 @@ def test_routing_helpers_read_stamps_and_iterations_from_cdr():
 
 
 def shm_segments(pid: int | str) -> set[str]:
-    """Fast DDS shared-memory segments mapped by process ``pid``."""
+    """Names of the Fast DDS participant segments mapped by process ``pid``."""
     try:
         maps = Path(f"/proc/{pid}/maps").read_text()
     except OSError:
         return set()
-    return {line.split()[-1] for line in maps.splitlines() if "/dev/shm/fastrtps_" in line}
-
-
-def remove_orphan_segments(candidates: set[str]) -> None:
-    """Delete those of ``candidates`` whose owner is dead, with their ``_el`` lock files: what a
-    SIGKILLed participant leaves (docs/architecture.md). Fast DDS holds an flock on ``<seg>_el``
-    while the segment's owner lives (the check ``fastdds shm clean`` makes)."""
-    for seg in candidates:
-        lock = Path(seg + "_el")
-        try:
-            fd = os.open(lock, os.O_RDWR)
-        except OSError:
-            continue
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            continue  # owner alive
-        finally:
-            os.close(fd)
-        Path(seg).unlink(missing_ok=True)
-        lock.unlink(missing_ok=True)
+    return {Path(line.split()[-1]).name for line in maps.splitlines()
+            if "/dev/shm/fastrtps_" in line} & participant_segments()
 
 
 RECORDER_SCRIPT = """
@@ -602,7 +582,7 @@ def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
         segments = shm_segments(proc.pid)
         proc.send_signal(signal.SIGKILL)
         out = proc.communicate(timeout=10)[0].decode()
-        remove_orphan_segments(segments)
+        remove_dead_segments(names=segments, min_age_s=0.0)  # what the SIGKILL left
         print(out)  # shown by pytest when the test fails
     assert proc.returncode == -signal.SIGKILL, out
     assert not (tmp_path / "run_002.mcap").exists()
