@@ -37,7 +37,11 @@ from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.scenario import load_scenario
 from ilc_experiment.summary import ITERATION_KEYS
 from ilc_recording.bag_io import BagReader
-from ilc_ros_common.shm_segments import participant_segments, remove_dead_segments
+from ilc_ros_common.shm_segments import (
+    mapped_segments,
+    participant_segments,
+    remove_dead_segments,
+)
 
 RUN_DOMAIN_ID = 90
 KILL_DOMAIN_ID = 91
@@ -294,17 +298,14 @@ def test_runner_reports_a_killed_node_and_stops_the_others(shm_cleanup, runner, 
                "--no-oracle", "--no-respawn")
     r.wait_line(r"^iter +0 ", 90.0)
     pids = r.pids()
-    # the segments the learner maps: its own and those of the nodes it reads from
-    maps = Path(f"/proc/{pids['ilc_learner']}/maps").read_text()
-    mapped = {Path(line.split()[-1]).name for line in maps.splitlines()
-              if "/dev/shm/fastrtps_" in line} & participant_segments()
+    mapped = mapped_segments(pids["ilc_learner"])  # its own and those of the nodes it reads
     assert mapped
     os.kill(pids["ilc_learner"], signal.SIGKILL)
     code = r.wait(60.0)
     assert code == 1, f"exit code {code} (1 = a node died)"
     assert "node ilc_learner died (exit code -9)" in r.text()
     assert_all_stopped(r)
-    # the others removed theirs as they stopped, the runner the one the killed learner left
+    # none is left: the runner removes what its stopped and killed nodes left behind
     assert not mapped & participant_segments(), mapped
     assert re.search(r"removed \d+ shared-memory segment\(s\) of killed processes", r.text())
     summary = json.loads((out / "summary.json").read_text())

@@ -58,7 +58,7 @@ from ilc_ros_common.conversions import (
     seconds_to_time,
 )
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS, PLANNER_STATUS, SIM_STATUS
-from ilc_ros_common.shm_segments import participant_segments, remove_dead_segments
+from ilc_ros_common.shm_segments import mapped_segments, remove_dead_segments
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, HistoryPolicy
@@ -539,16 +539,6 @@ def test_routing_helpers_read_stamps_and_iterations_from_cdr():
     assert diagnostics_iteration(b"\x00\x01\x00\x00") is None
 
 
-def shm_segments(pid: int | str) -> set[str]:
-    """Names of the Fast DDS participant segments mapped by process ``pid``."""
-    try:
-        maps = Path(f"/proc/{pid}/maps").read_text()
-    except OSError:
-        return set()
-    return {Path(line.split()[-1]).name for line in maps.splitlines()
-            if "/dev/shm/fastrtps_" in line} & participant_segments()
-
-
 RECORDER_SCRIPT = """
 import sys
 from ilc_recording.recorder import main
@@ -579,7 +569,7 @@ def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
         assert ros.wait_for(lambda: partial_path(tmp_path / "run_002.mcap").exists())
         time.sleep(0.1)
     finally:
-        segments = shm_segments(proc.pid)
+        segments = mapped_segments(proc.pid)
         proc.send_signal(signal.SIGKILL)
         out = proc.communicate(timeout=10)[0].decode()
         remove_dead_segments(names=segments, min_age_s=0.0)  # what the SIGKILL left

@@ -49,7 +49,7 @@ def malloc_settings_from_env(env: Mapping[str, str] | None = None) -> str | None
     return next((name for name in USER_SETTINGS if env.get(name, "").strip()), None)
 
 
-def _mallopt() -> Callable[[int, int], int] | None:
+def glibc_mallopt() -> Callable[[int, int], int] | None:
     """glibc's ``mallopt``, or None where the C library is not glibc."""
     try:
         libc = ctypes.CDLL(None)
@@ -74,7 +74,7 @@ def keep_freed_memory(trim_threshold: int = TRIM_THRESHOLD_BYTES,
                          f"mmap {mmap_threshold}")
     if malloc_settings_from_env() is not None:
         return False
-    mallopt = _mallopt()
+    mallopt = glibc_mallopt()
     if mallopt is None:
         return False
     # The mmap threshold first: setting either one ends glibc's growing of both.

@@ -39,6 +39,18 @@ def participant_segments(directory: Path = SHM_DIR) -> set[str]:
             and not n.startswith(PORT_PREFIX)}
 
 
+def mapped_segments(pid: int | str, directory: Path = SHM_DIR) -> set[str]:
+    """Names of the participant segments of ``directory`` that process ``pid`` maps: its own
+    and those of the participants it reads from (empty once it has ended)."""
+    try:
+        maps = Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return set()
+    prefix = f"{directory}/{PREFIX}"
+    mapped = {Path(line.split()[-1]).name for line in maps.splitlines() if prefix in line}
+    return mapped & participant_segments(directory)
+
+
 def _owner_alive(lock: Path) -> bool:
     """True if a process holds the ``flock`` on ``lock`` (or it cannot be opened)."""
     try:

@@ -12,6 +12,7 @@ import pytest
 from ilc_ros_common.malloc_tuning import (
     MMAP_THRESHOLD_BYTES,
     TRIM_THRESHOLD_BYTES,
+    glibc_mallopt,
     keep_freed_memory,
     malloc_settings_from_env,
 )
@@ -53,12 +54,7 @@ def _probe(mode: str, **env: str) -> dict:
     return json.loads(out.stdout)
 
 
-def _glibc() -> bool:
-    import ctypes
-    return hasattr(ctypes.CDLL(None), "gnu_get_libc_version")
-
-
-needs_glibc = pytest.mark.skipif(not _glibc(), reason="glibc's malloc only")
+needs_glibc = pytest.mark.skipif(glibc_mallopt() is None, reason="glibc's malloc only")
 
 
 @needs_glibc

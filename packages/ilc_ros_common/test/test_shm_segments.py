@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ilc_ros_common.shm_segments import (
     dead_segments,
+    mapped_segments,
     participant_segments,
     remove_dead_segments,
 )
@@ -52,3 +53,7 @@ def test_only_unlocked_old_participant_segments_are_dead(tmp_path):
 def test_a_missing_directory_has_no_segments(tmp_path):
     assert participant_segments(tmp_path / "none") == set()
     assert remove_dead_segments(tmp_path / "none") == ([], 0)
+
+
+def test_an_ended_process_maps_no_segment(tmp_path):
+    assert mapped_segments(2 ** 22 + 1, tmp_path) == set()  # above pid_max: no such process
