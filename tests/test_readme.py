@@ -1,4 +1,5 @@
-"""README stays true to the code: every declared parameter and console script is documented."""
+"""README and docs stay true to the code: every declared parameter is in docs/parameters.md,
+every console script in docs/usage.md, and README gives the two fresh-machine commands."""
 
 from __future__ import annotations
 
@@ -17,14 +18,26 @@ from topt_planner.planner_params import PLANNER_PARAMS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+PARAMETERS = (ROOT / "docs" / "parameters.md").read_text()
+USAGE = (ROOT / "docs" / "usage.md").read_text()
+
+
+SPECS = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *PLANNER_NODE_PARAMS, *SIM_PARAMS,
+         *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *EXPERIMENT_PARAMS,
+         *SAFE_START_PARAMS)
 
 
 def test_every_declared_parameter_is_documented():
-    specs = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *PLANNER_NODE_PARAMS, *SIM_PARAMS,
-             *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *EXPERIMENT_PARAMS,
-             *SAFE_START_PARAMS)
-    missing = [s.name for s in specs if f"`{s.name}`" not in README]
-    assert not missing, f"README.md lacks parameters {missing}"
+    assert len(SPECS) >= 40
+    missing = [s.name for s in SPECS if f"| `{s.name}` |" not in PARAMETERS]
+    assert not missing, f"docs/parameters.md lacks parameters {missing}"
+
+
+def test_the_parameter_table_lists_only_declared_parameters():
+    rows = re.findall(r"^\| `([\w.]+)` \|", PARAMETERS, flags=re.MULTILINE)
+    assert len(rows) == len(set(rows)), "docs/parameters.md lists a parameter twice"
+    stale = sorted(set(rows) - {s.name for s in SPECS})
+    assert not stale, f"docs/parameters.md lists parameters no code declares: {stale}"
 
 
 def test_every_console_script_is_documented():
@@ -32,8 +45,8 @@ def test_every_console_script_is_documented():
     for setup in sorted((ROOT / "packages").glob("*/setup.py")):
         names += re.findall(r'"([\w-]+) = [\w.]+:main"', setup.read_text())
     assert len(names) >= 6
-    missing = [n for n in names if n not in README]
-    assert not missing, f"README.md lacks console scripts {missing}"
+    missing = [n for n in names if f"| `{n}` |" not in USAGE]
+    assert not missing, f"docs/usage.md lacks console scripts {missing}"
 
 
 def test_the_two_fresh_machine_commands():
