@@ -79,7 +79,7 @@ def evaluate(summary: ExperimentSummary) -> dict:
 
 
 def goal(rec: dict) -> str:
-    """Whether the issue's goal holds for this record: hybrid feasible from iteration 1 and
+    """Whether the bar holds for this record: hybrid feasible from iteration 1 and
     within 0.5 % by 2; with safe start also max saturation <= 1 %, following error <= 0.05 rad
     and within 0.5 % by 3; alpha: within 2 % by iteration 5."""
     def le(v, bound) -> bool:

@@ -13,7 +13,7 @@ correction objective (``learner.objective``).
    (paper, its own weights) and, for contrast, paper with the squared form's weights. Per
    iteration the duration vs the oracle T*, max commanded torque / limit, RMS tracking error
    ratio to iteration 0 and the smoothness of alpha (total variation along s summed over joints,
-   N m; ``rough``: RMS of its second difference, N m); the first iteration meeting issue 3's bar
+   N m; ``rough``: RMS of its second difference, N m); the first iteration meeting the bar
    (:func:`ilc_experiment.convergence.first_iteration_at_bar`); the last alpha's change from the
    previous one (RMS, N m, and the joints whose alpha did not move, < 1e-6 N m); the median solve
    time of the learning steps, re-run on the recorded runs.

@@ -1,5 +1,5 @@
-"""Benchmark: what the report's motion video costs the experiment (issue 15: `make demo` may grow
-by at most 30 %).
+"""Benchmark: what the report's motion video costs the experiment (`make demo` may grow by at
+most 30 % with it).
 
 Runs ``ilc-experiment`` (the `make demo` command: ROS mode, default scenario, unless told
 otherwise) alternately with and without ``--no-video``, ``--runs`` times each, in fresh output

@@ -1,4 +1,5 @@
-"""Benchmark of the solvers for the discretized time-optimal problem (how the planner's was chosen).
+"""Benchmark of the solvers for the discretized time-optimal problem (why the planner uses the
+reachability sweeps).
 
 The same problem (stage rows, node bounds and grid of ``TimeOptimalPlanner`` for the 7-DOF panda
 with a 3 kg payload along the benchmark path of ``benchmarks/planner.py``) at N = 200, 500, 2000,

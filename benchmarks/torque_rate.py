@@ -6,8 +6,8 @@ true plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg pa
 largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over
 the unlimited plan at the same N; solve time (median of ``--runs``; reachability + SCP,
 coefficients excluded; wall and this process' CPU time) and SCP iterations; in the same run the
-solve time of the all-rows LP solver (``torque_rate_solver: highs_full``, the first
-implementation; one run) and its duration against the default (row generation); the rate ratio
+solve time of the all-rows LP solver (``torque_rate_solver: highs_full``, every row in
+every LP; one run) and its duration against the default (row generation); the rate ratio
 (max |d tau_ff / dt| / limit) of the 1 kHz reference and of a 10 kHz resampling; and, at
 N = 1000, the RMS tracking error on the MuJoCo plant with the same PD gains. The plant is the
 planning model itself (no noise; the panda with kp = 400, kd = 40, the defaults) so that the

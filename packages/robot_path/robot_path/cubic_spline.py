@@ -14,12 +14,11 @@ and ``m`` solves the tridiagonal system of C2 continuity, ``m_0 = m_(K-1) = 0``:
 
 It is the spline of ``scipy.interpolate.CubicSpline(x, y, bc_type="natural", axis=0)``: equal
 to 1e-13 relative for well-spaced knots (the tests), and closer to the exact spline than scipy's
-for knots 1e-5 apart. It lives here because importing ``scipy.interpolate`` took 0.4 s of every
-node process's start-up, for a handful of waypoints. Points are evaluated piece by piece in
-sorted order (unsorted ones are sorted first), as ``[1, t, t^2, t^3]`` times the piece's
-coefficients. Gathering the coefficients per point instead allocated four arrays of the points'
-size, and 3000 points took 10x as long as 1000; as it is, value and both derivatives at 3000
-points take 0.14 ms, against 0.33 ms for scipy's three evaluations (one process, medians).
+for knots 1e-5 apart. It lives here because importing ``scipy.interpolate`` costs about 0.4 s of
+every node process's start-up, for a handful of waypoints. Points are evaluated piece by piece
+in sorted order (unsorted ones are sorted first), as ``[1, t, t^2, t^3]`` times the piece's
+coefficients, which allocates nothing of the points' size per coefficient: value and both
+derivatives at 3000 points take 0.14 ms, against 0.33 ms for scipy's three evaluations.
 """
 
 from __future__ import annotations

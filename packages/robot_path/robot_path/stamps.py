@@ -3,10 +3,11 @@
 A ``builtin_interfaces/Time`` is ``(sec, nanosec)``: a whole number of nanoseconds. The
 simulator stamps each joint state with the run's start (the reference's ``header.stamp``) plus
 the sample's time since that start, and the learner takes the run's times back as stamp minus
-start. In float seconds the sum rounds differently for every start time, so the learner saw
-times a few 1e-10 s off the offline loop's, and after tens of iterations the two loops drifted
-apart (docs/performance.md, "Session 11"). In integer nanoseconds the sum and the difference are
-exact: a run's times since its start are the same whatever the start, online and offline.
+start. In float seconds the sum rounds differently for every start time: the learner would see
+times a few 1e-10 s off the offline loop's, and the loop would carry that difference into every
+later iteration until the two modes drift apart (docs/performance.md, "The same floats in both
+modes"). In integer nanoseconds the sum and the difference are exact: a run's times since its
+start are the same whatever the start, online and offline.
 
 The float seconds ``t`` of a stamp below 2**21 s (24 days of sim time) give back its
 nanoseconds exactly (:func:`to_ns`): their rounding error is far below 0.5 ns. Above that (a
