@@ -6,6 +6,14 @@ PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 PACKAGES := robot_path ilc_ros_common topt_planner robot_sim ilc_learner ilc_recording ilc_experiment ilc_bringup
 STAMP := $(VENV)/.installed
+# The interface package (rosidl messages) is built with cmake and installed into the venv, beside
+# the ROS 2 wheels: its Python module in site-packages, its libraries in .venv/lib (on the library
+# path the wheels' interpreter sets), its ament index entry and share/ under .venv.
+IFACE := packages/ilc_interfaces
+IFACE_SRC := $(IFACE)/CMakeLists.txt $(IFACE)/package.xml $(wildcard $(IFACE)/msg/*.msg)
+IFACE_BUILD := $(VENV)/build/ilc_interfaces
+IFACE_STAMP := $(VENV)/.ilc_interfaces
+VENV_ABS := $(abspath $(VENV))
 
 # DDS discovery stays on this machine, on a private domain (override for a real network).
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -21,6 +29,8 @@ export MPLBACKEND ?= Agg
 # video and the browser test is skipped.
 GL_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 BROWSER_DEBS := chromium
+# Compilers and cmake for the interface package's generated type support.
+BUILD_DEBS := cmake g++
 define apt_install
 	@missing=$$(for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	if [ -z "$$missing" ]; then :; \
@@ -31,7 +41,7 @@ define apt_install
 	else echo "missing system packages $$missing: install them as root (apt-get install $$missing)"; fi
 endef
 
-install: $(STAMP)
+install: $(STAMP) $(IFACE_STAMP)
 
 $(STAMP): requirements.lock $(foreach p,$(PACKAGES),$(wildcard packages/$(p)/setup.py))
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -39,6 +49,18 @@ $(STAMP): requirements.lock $(foreach p,$(PACKAGES),$(wildcard packages/$(p)/set
 	$(PIP) install --quiet -r requirements.lock
 	$(PIP) install --quiet --no-deps $(foreach p,$(PACKAGES),$(if $(wildcard packages/$(p)/setup.py),-e packages/$(p)))
 	touch $(STAMP)
+
+$(IFACE_STAMP): $(STAMP) $(IFACE_SRC)
+	$(call apt_install,$(BUILD_DEBS))
+	rm -rf $(IFACE_BUILD) && mkdir -p $(IFACE_BUILD)
+	@echo "building $(IFACE) (rosidl) into $(VENV)"
+	@export AMENT_PREFIX_PATH=$(VENV_ABS) CMAKE_PREFIX_PATH=$(VENV_ABS); \
+	( cmake -S $(IFACE) -B $(IFACE_BUILD) -DCMAKE_INSTALL_PREFIX=$(VENV_ABS) \
+	    -DPython3_EXECUTABLE=$(VENV_ABS)/bin/python -DBUILD_TESTING=OFF \
+	  && cmake --build $(IFACE_BUILD) -j2 && cmake --install $(IFACE_BUILD) ) \
+	  > $(IFACE_BUILD)/build.log 2>&1 || { tail -40 $(IFACE_BUILD)/build.log; \
+	  echo "building $(IFACE) failed: $(IFACE_BUILD)/build.log"; exit 1; }
+	touch $(IFACE_STAMP)
 
 gl:
 	$(call apt_install,$(GL_DEBS))
@@ -66,7 +88,7 @@ lock:
 	  /tmp/ilc-lock-venv/bin/python -c "import json; r = json.load(open('/tmp/ilc-lock.json')); print('\n'.join(sorted(i['metadata']['name'] + '==' + i['metadata']['version'] for i in r['install'])))" ) > requirements.lock
 
 ws: install
-	cd ros2_ws && ../.venv/bin/colcon build --symlink-install
+	cd ros2_ws && AMENT_PREFIX_PATH=$(VENV_ABS) ../.venv/bin/colcon build --symlink-install
 
 clean:
 	rm -rf $(VENV) .ros_log runs ros2_ws/build ros2_ws/install ros2_ws/log
