@@ -40,6 +40,7 @@ SHUTDOWN_TIMEOUT_S = 15.0
 # Nodes whose executable does not end in ``_node``: name -> positional arguments before --ros-args
 # (``{tmp}`` is the test's temporary directory).
 NODE_POSITIONALS = {"ilc-record": ["{tmp}/mcap"]}  # ilc-record OUTPUT_DIR
+INTERFACE_PACKAGE = "ilc_interfaces"  # rosidl messages, ament_cmake
 
 
 @dataclass(frozen=True)
@@ -71,8 +72,12 @@ def workspace_packages() -> list[str]:
 
 
 def console_scripts(package: str) -> list[EntryPoint]:
-    """The ``console_scripts`` entries of ``packages/<package>/setup.py``, read from its AST."""
-    tree = ast.parse((PACKAGES_DIR / package / "setup.py").read_text())
+    """The ``console_scripts`` entries of ``packages/<package>/setup.py``, read from its AST
+    (none for an ament_cmake package such as the interface package)."""
+    setup_py = PACKAGES_DIR / package / "setup.py"
+    if not setup_py.is_file():
+        return []
+    tree = ast.parse(setup_py.read_text())
     out = []
     for node in ast.walk(tree):
         if not isinstance(node, ast.Dict):
@@ -143,7 +148,9 @@ def workspace(request, tmp_path_factory) -> BuiltWorkspace:
            "--event-handlers", "desktop_notification-", "terminal_title-"]
     if request.param == "symlink-install":
         cmd.append("--symlink-install")
-    env = {**os.environ, "COLCON_HOME": str(root / "colcon_home")}
+    # ROS 2 from the venv: the interface package's cmake finds it through AMENT_PREFIX_PATH.
+    env = {**os.environ, "COLCON_HOME": str(root / "colcon_home"),
+           "AMENT_PREFIX_PATH": str(VENV_PREFIX)}
     done = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, f"colcon build: {done.stdout[-4000:]}\n{done.stderr[-4000:]}"
     n = len(workspace_packages())
@@ -208,13 +215,16 @@ def test_src_links_every_package_relatively():
         assert (link / "package.xml").is_file()
 
 
-def test_colcon_finds_the_packages_as_ament_python():
-    """``colcon list`` over ros2_ws/src sees each package once, with the ament_python type."""
+def test_colcon_finds_the_packages_with_their_build_types():
+    """``colcon list`` over ros2_ws/src sees each package once: the interface package as
+    ament_cmake (rosidl), all others as ament_python."""
     done = subprocess.run([str(COLCON), "--log-base", os.devnull, "list", "--base-paths",
                            str(WS_SRC)], capture_output=True, text=True, timeout=60, check=True)
     rows = [line.split("\t") for line in done.stdout.splitlines() if line.strip()]
     assert sorted(r[0] for r in rows) == workspace_packages()
-    assert {r[2] for r in rows} == {"(ros.ament_python)"}
+    types = {r[0]: r[2] for r in rows}
+    assert types.pop(INTERFACE_PACKAGE) == "(ros.ament_cmake)"
+    assert set(types.values()) == {"(ros.ament_python)"}
 
 
 def test_expected_executables_are_declared():
@@ -247,6 +257,28 @@ def test_python_packages_import_from_the_workspace(workspace):
     where = workspace.build_base if workspace.mode == "symlink-install" else workspace.install_base
     for pkg, origin in zip(pkgs, done.stdout.split()):
         assert Path(origin).is_relative_to(where / pkg), f"{pkg} imported from {origin}"
+
+
+def test_interface_package_loads_from_the_workspace(workspace):
+    """The sourced environment imports the workspace's generated ModelCorrection, its type
+    support loads (a message serializes) and ament_index finds the .msg definition there."""
+    code = ("import sys\n"
+            "from ilc_interfaces.msg import ModelCorrection\n"
+            "from rclpy.serialization import serialize_message\n"
+            "from ament_index_python.packages import get_package_share_directory\n"
+            "m = ModelCorrection(iteration=3, joint_names=['j'], s=[0.0, 1.0], alpha=[1.0, 2.0])\n"
+            "print(sys.modules['ilc_interfaces'].__file__)\n"
+            "print(len(serialize_message(m)))\n"
+            "print(get_package_share_directory('ilc_interfaces'))\n")
+    done = subprocess.run([sys.executable, "-c", code], env=node_env(workspace),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-2000:]
+    origin, size, share = done.stdout.split()
+    pkg_dir = workspace.install_base / INTERFACE_PACKAGE
+    assert Path(origin).is_relative_to(pkg_dir), f"ilc_interfaces imported from {origin}"
+    assert int(size) > 4
+    assert Path(share) == pkg_dir / "share" / INTERFACE_PACKAGE
+    assert (Path(share) / "msg" / "ModelCorrection.msg").is_file()
 
 
 def test_bringup_holds_no_python_module():

@@ -11,7 +11,11 @@ from rclpy.qos import (
 
 TRAJECTORY_TOPIC = "joint_trajectory_controller/joint_trajectory"
 JOINT_STATES_TOPIC = "joint_states"
+#: One learning step (``ilc_interfaces/msg/ModelCorrection``: iteration, alpha(s) and, in hybrid
+#: mode, the identified parameters; ``ilc_ros_common.correction_msg``).
 CORRECTION_TOPIC = "ilc/model_correction"
+#: The identification's own topic of the older two-topic form (``std_msgs/Float64MultiArray``).
+#: Not part of the live contract: kept while nodes still publish it and for older recordings.
 IDENTIFIED_TOPIC = "ilc/identified_parameters"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
@@ -20,11 +24,11 @@ CLOCK_TOPIC = "/clock"
 TRAJECTORY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Model correction alpha(s): like the reference.
-CORRECTION_QOS = TRAJECTORY_QOS
-#: Identified parameters (hybrid mode), one message per run: reliable (the planner waits for the
-#: identification of an iteration before it re-plans, so a lost one would stall the loop) and
+#: Model correction, one message per learning step: like the reference. Reliable (the planner
+#: waits for the step of an iteration before it re-plans, so a lost one would stall the loop) and
 #: transient local, depth 1 (a planner or recorder that joins late gets the latest).
+CORRECTION_QOS = TRAJECTORY_QOS
+#: QoS of :data:`IDENTIFIED_TOPIC` (the older two-topic form).
 IDENTIFIED_QOS = TRAJECTORY_QOS
 #: Joint states at 1 kHz: reliable with a deep queue, so no sample of a run is dropped.
 JOINT_STATES_QOS = QoSProfile(depth=20000, history=HistoryPolicy.KEEP_LAST,

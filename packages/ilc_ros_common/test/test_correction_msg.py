@@ -1,0 +1,137 @@
+"""correction_msg: one learning step <-> ilc_interfaces/msg/ModelCorrection, in memory, as CDR
+and over real DDS (the message type built from packages/ilc_interfaces by ``make install``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rclpy
+from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
+from ilc_ros_common.correction_msg import (
+    MODEL_CORRECTION_TYPE,
+    model_correction_to_msg,
+    msg_stamp_s,
+    msg_to_model_correction,
+)
+from ilc_ros_common.testing import wait_until
+from ilc_ros_common.topics import CORRECTION_QOS, CORRECTION_TOPIC
+from rclpy.serialization import deserialize_message, serialize_message
+from robot_path.model_correction import ModelCorrection
+from robot_path.parametric import ParametricCorrection, ParametricError
+from robot_path.path_correction import CorrectionError, PathCorrection
+
+DOMAIN_ID = 73
+NAMES = ("shoulder", "elbow", "wrist")
+
+
+def _alpha(iteration: int = 4, m: int = 5) -> PathCorrection:
+    rng = np.random.default_rng(iteration)
+    s = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0.01, 0.99, m - 2)]))
+    return PathCorrection(s, rng.normal(size=(m, len(NAMES))), NAMES, iteration)
+
+
+def _identified(iteration: int = 4) -> ParametricCorrection:
+    rng = np.random.default_rng(100 + iteration)
+    return ParametricCorrection(NAMES, "wrist_link", rng.normal(size=10), rng.uniform(size=3),
+                                rng.uniform(size=3), rng.uniform(size=3), iteration)
+
+
+def _assert_same(back: ModelCorrection, mc: ModelCorrection) -> None:
+    assert back.iteration == mc.iteration and back.joint_names == mc.joint_names
+    np.testing.assert_array_equal(back.alpha.s, mc.alpha.s)
+    np.testing.assert_array_equal(back.alpha.alpha, mc.alpha.alpha)
+    if mc.identified is None:
+        assert back.identified is None
+        return
+    assert back.identified is not None
+    assert back.identified.payload_body == mc.identified.payload_body
+    assert back.identified.iteration == mc.iteration
+    np.testing.assert_array_equal(back.identified.vector(), mc.identified.vector())
+
+
+def test_type_name_is_the_interface_package_type():
+    assert MODEL_CORRECTION_TYPE == "ilc_interfaces/msg/ModelCorrection"
+    assert ModelCorrectionMsg.__module__.startswith("ilc_interfaces.msg")
+    assert CORRECTION_TOPIC == "ilc/model_correction"
+
+
+@pytest.mark.parametrize("hybrid", [False, True])
+def test_round_trip_is_exact_in_memory_and_as_cdr(hybrid):
+    mc = ModelCorrection(_alpha(), _identified() if hybrid else None)
+    msg = model_correction_to_msg(mc, stamp_s=12.345678901)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345678901)
+    assert msg.iteration == 4 and list(msg.joint_names) == list(NAMES)
+    assert msg.identified is hybrid and len(msg.alpha) == 5 * 3
+    # row-major: alpha[k * n + j] is path sample k, joint j
+    assert msg.alpha[1 * 3 + 2] == mc.alpha.alpha[1, 2]
+    if not hybrid:
+        assert msg.payload_body == "" and len(msg.payload) == 0 and len(msg.armature) == 0
+    _assert_same(msg_to_model_correction(msg), mc)
+    wire = deserialize_message(serialize_message(msg), ModelCorrectionMsg)
+    assert msg_stamp_s(wire) == pytest.approx(12.345678901, abs=1e-9)
+    _assert_same(msg_to_model_correction(wire), mc)
+
+
+def test_zero_correction_keeps_iteration_minus_one():
+    mc = ModelCorrection(PathCorrection.zero(NAMES))
+    back = msg_to_model_correction(model_correction_to_msg(mc))
+    assert back.iteration == -1 and back.alpha.norm() == 0.0
+
+
+def _msg(**changes) -> ModelCorrectionMsg:
+    msg = model_correction_to_msg(ModelCorrection(_alpha(), _identified()))
+    for name, value in changes.items():
+        setattr(msg, name, value)
+    return msg
+
+
+@pytest.mark.parametrize(("changes", "error", "match"), [
+    ({"joint_names": []}, CorrectionError, "names no joints"),
+    ({"joint_names": ["a", "b", "a"]}, CorrectionError, r"joints \['a'\] more than once"),
+    ({"alpha": [0.0] * 14}, CorrectionError, "alpha holds 14 values, expected 5 path samples x "
+                                             "3 joints = 15"),
+    ({"s": [0.0, 0.5, 0.4, 0.8, 1.0]}, CorrectionError, "increase strictly"),
+    ({"alpha": [float("nan")] + [0.0] * 14}, CorrectionError,
+     "alpha of joint 'shoulder' at path sample 0"),
+    ({"payload": [1.0] * 9}, ParametricError, "identified payload holds 9 values, expected 10"),
+    ({"viscous": [0.1, 0.2]}, ParametricError,
+     r"identified viscous holds 2 values, expected 3 \(one per joint"),
+    ({"coulomb": [0.1, float("inf"), 0.2]}, ParametricError,
+     "identified coulomb of joint 'elbow' is not finite"),
+    ({"payload_body": ""}, ParametricError, "names no payload_body"),
+])
+def test_bad_messages_are_rejected_naming_what_is_wrong(changes, error, match):
+    with pytest.raises(error, match=match):
+        msg_to_model_correction(_msg(**changes))
+
+
+def test_alpha_mode_message_must_not_carry_parameters():
+    msg = model_correction_to_msg(ModelCorrection(_alpha()))
+    msg.coulomb = [0.1, 0.2, 0.3]
+    with pytest.raises(ParametricError, match=r"not identified but holds \['coulomb'\]"):
+        msg_to_model_correction(msg)
+
+
+def test_bad_stamp_or_iteration_is_rejected():
+    mc = ModelCorrection(_alpha())
+    with pytest.raises(CorrectionError, match="stamp must be a finite time"):
+        model_correction_to_msg(mc, float("nan"))
+    big = ModelCorrection(_alpha(iteration=2 ** 31))
+    with pytest.raises(CorrectionError, match="does not fit int32"):
+        model_correction_to_msg(big)
+
+
+def test_round_trip_over_dds(make_ros):
+    """Published on ilc/model_correction by one node, taken by another on its own context."""
+    pub_side, sub_side = make_ros(), make_ros()
+    sender = pub_side.add(rclpy.create_node("correction_sender", context=pub_side.context))
+    receiver = sub_side.add(rclpy.create_node("correction_receiver", context=sub_side.context))
+    got: list[ModelCorrectionMsg] = []
+    receiver.create_subscription(ModelCorrectionMsg, CORRECTION_TOPIC, got.append,
+                                 CORRECTION_QOS)
+    pub = sender.create_publisher(ModelCorrectionMsg, CORRECTION_TOPIC, CORRECTION_QOS)
+    mc = ModelCorrection(_alpha(iteration=7), _identified(iteration=7))
+    pub.publish(model_correction_to_msg(mc, stamp_s=3.5))  # transient local: a late match gets it
+    wait_until(lambda: got, 20.0, "the model correction over DDS", sub_side)
+    assert msg_stamp_s(got[0]) == 3.5
+    _assert_same(msg_to_model_correction(got[0]), mc)
