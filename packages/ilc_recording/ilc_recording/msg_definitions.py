@@ -23,6 +23,10 @@ from functools import cache
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from ilc_ros_common.msg_types import MessageTypeError, type_name_of
+
+__all__ = ["MessageTypeError", "full_definition", "message_class", "msg_text",
+           "normalize_type_name", "split_type_name", "type_hash", "type_name_of"]
 
 DEFINITION_SEPARATOR = "=" * 80
 PRIMITIVE_TYPES = frozenset({
@@ -31,10 +35,6 @@ PRIMITIVE_TYPES = frozenset({
 })
 _TYPE_NAME = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/(?:msg/)?([A-Za-z][A-Za-z0-9_]*)$")
 _FIELD_TYPE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_/]*)")
-
-
-class MessageTypeError(LookupError):
-    """A message type name that cannot be resolved (bad name, package or type not installed)."""
 
 
 def split_type_name(type_name: str) -> tuple[str, str]:
@@ -49,14 +49,6 @@ def normalize_type_name(type_name: str) -> str:
     """``pkg/msg/Type`` of ``pkg/Type`` or ``pkg/msg/Type``."""
     pkg, name = split_type_name(type_name)
     return f"{pkg}/msg/{name}"
-
-
-def type_name_of(msg_class: type) -> str:
-    """``pkg/msg/Type`` of a generated rosidl message class."""
-    module = msg_class.__module__.split(".")
-    if len(module) < 2 or module[1] != "msg":
-        raise MessageTypeError(f"{msg_class!r} is not a rosidl message class")
-    return f"{module[0]}/msg/{msg_class.__name__}"
 
 
 @cache
