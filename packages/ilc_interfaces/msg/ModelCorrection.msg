@@ -10,7 +10,9 @@ string[] joint_names         # model joint order of alpha's columns and the per-
 float64[] s                  # path coordinates in [0, 1], strictly increasing (M >= 2)
 float64[] alpha              # M x n, row-major (alpha[k * n + j]: sample k, joint j), N m
 
-# Identification (hybrid mode); when identified is false the fields below are empty.
+# Identification (hybrid mode). When identified is false, payload_body is empty and the
+# parameters are zeros of the sizes below: no float64[] of this message is ever empty (Fast CDR
+# pads an empty float64[] to 8 bytes where other CDR readers, e.g. rosbags, do not).
 bool identified              # true: the fields below hold an identification of the same run
 string payload_body          # pinocchio frame the payload parameters are expressed in
 float64[] payload            # 10 inertial parameters in that frame: m (kg), m c (kg m, 3),

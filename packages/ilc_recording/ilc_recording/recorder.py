@@ -9,7 +9,7 @@ finished, what happens to messages of no open run) are :class:`ilc_recording.run
 this node classifies each received message (reference, correction, diagnostics, joint state,
 clock, other) with the key the rules need (the reference's and joint states' ``header.stamp``,
 the reference's ``ilc_iteration=<k>`` tag in ``header.frame_id``
-(:mod:`ilc_ros_common.run_identity`), the correction's ``data_offset``, the diagnostics'
+(:mod:`ilc_ros_common.run_identity`), the model correction's ``iteration``, the diagnostics'
 iteration value), feeds it to the router and
 carries out the file actions it answers with. Start the recorder before the planner publishes
 to get exact numbering (the correction topic is transient local, so a recorder started between
@@ -46,7 +46,9 @@ from functools import partial
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_ros_common.cdr_header import cdr_frame_id, cdr_stamp_ns
+from ilc_ros_common.correction_msg import MODEL_CORRECTION_TYPE
 from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
@@ -58,8 +60,6 @@ from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
-    IDENTIFIED_QOS,
-    IDENTIFIED_TOPIC,
     JOINT_STATES_QOS,
     JOINT_STATES_TOPIC,
     TRAJECTORY_QOS,
@@ -69,7 +69,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Float64MultiArray
 
 from ilc_recording.bag_io import BagError, BagWriter, run_metadata
 from ilc_recording.bag_qos import TopicQos, qos_from_profile
@@ -105,10 +104,7 @@ class TopicSpec:
 DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(TRAJECTORY_TOPIC, "trajectory_msgs/msg/JointTrajectory", LATCHED),
     TopicSpec(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, qos_from_profile(JOINT_STATES_QOS)),
-    TopicSpec(CORRECTION_TOPIC, "std_msgs/msg/Float64MultiArray",
-              qos_from_profile(CORRECTION_QOS)),
-    TopicSpec(IDENTIFIED_TOPIC, "std_msgs/msg/Float64MultiArray",
-              qos_from_profile(IDENTIFIED_QOS)),
+    TopicSpec(CORRECTION_TOPIC, MODEL_CORRECTION_TYPE, qos_from_profile(CORRECTION_QOS)),
     TopicSpec(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, qos_from_profile(DIAGNOSTICS_QOS)),
     TopicSpec(CLOCK_TOPIC, CLOCK_TYPE, CLOCK_QOS),
 )
@@ -189,7 +185,6 @@ class RunRecorder(Node):
             self._specs[resolved] = replace(spec, type_name=normalize_type_name(spec.type_name))
         self.trajectory_topic = self.resolve_topic_name(trajectory_topic)
         self.correction_topic = self.resolve_topic_name(correction_topic)
-        self._identified_topic = self.resolve_topic_name(IDENTIFIED_TOPIC)
         for role, name in (("trajectory", self.trajectory_topic),
                            ("correction", self.correction_topic)):
             if name not in self._specs:
@@ -287,16 +282,10 @@ class RunRecorder(Node):
         """The routing kind of a message on ``topic`` and its key (see :class:`MessageKind`)."""
         if topic == self.trajectory_topic:
             return MessageKind.REFERENCE, cdr_stamp_ns(data)
-        if topic == self._identified_topic:
-            try:
-                return (MessageKind.LEARNED,
-                        int(deserialize_message(data, Float64MultiArray).layout.data_offset))
-            except Exception:  # recorded anyway, where unkeyed messages go
-                return MessageKind.OTHER, None
         if topic == self.correction_topic:
             try:
                 return (MessageKind.CORRECTION,
-                        int(deserialize_message(data, Float64MultiArray).layout.data_offset))
+                        int(deserialize_message(data, ModelCorrectionMsg).iteration))
             except Exception as exc:  # recorded anyway; it just cannot end a run
                 self.get_logger().error(f"model correction does not deserialize: {exc}")
                 return MessageKind.CORRECTION, None

@@ -16,7 +16,7 @@ Rules (several runs can be open at once):
   last joint states are in too: when a joint state is routed to a run of a later iteration
   (joint states arrive in stamp order, so none of its own is still on the way), else once
   ``grace_s`` s pass after the correction without a message of its own (a later try of its own
-  iteration does not end it: the learner's report and identification for it can still come),
+  iteration does not end it: the learner's report for it can still come),
   or at :meth:`RunRouter.stop`. A recorder may lag behind the learner on the 1 kHz joint states, so
   samples the learner used can arrive after its correction.
 * A correction supersedes every older run still waiting for one, an earlier try of its own
@@ -76,9 +76,6 @@ class MessageKind(Enum):
     REFERENCE = "reference"  #: starts a run [start stamp, ns, or None]
     CORRECTION = "correction"  #: completes the run of its iteration [iteration or None]
     DIAGNOSTICS = "diagnostics"  #: goes to the run of its iteration [iteration or None]
-    #: learned with a run's correction (the hybrid mode's identified parameters): like
-    #: diagnostics, to the run of its iteration [iteration or None]
-    LEARNED = "learned"
     JOINT_STATE = "joint_state"  #: goes to the run started at or before its stamp [ns or None]
     CLOCK = "clock"  #: like a joint state, but does not finish older runs [ns or None]
     OTHER = "other"  #: goes to the newest run waiting for its correction [ignored]
@@ -257,9 +254,9 @@ class RunRouter(Generic[P]):
             run = next((r for r in reversed(self._runs)
                         if r.start_ns is None or key + self._tolerance_ns >= r.start_ns),
                        self._runs[0])
-        elif kind in (MessageKind.DIAGNOSTICS, MessageKind.LEARNED) and self._runs:
-            # the try that has its correction, if one does: the learner's report and
-            # identification go with it, however late they come behind a later try's reference
+        elif kind is MessageKind.DIAGNOSTICS and self._runs:
+            # the try that has its correction, if one does: the learner's report goes with it,
+            # however late it comes behind a later try's reference
             run = self._learned(key) or self._by_iteration(key)
             if run is None and key is not None and key > self._runs[-1].iteration:
                 self._pending.append((kind, key, payload))  # a run not started yet

@@ -39,6 +39,7 @@ from ilc_recording.msg_definitions import (
     MessageTypeError,
     full_definition,
     msg_dependencies,
+    msg_text,
     type_hash,
 )
 from ilc_recording.recorder import (
@@ -49,20 +50,20 @@ from ilc_recording.recorder import (
     diagnostics_iteration,
 )
 from ilc_ros_common.conversions import (
-    correction_to_msg,
     diagnostic_msg,
     joint_state_msg,
-    msg_to_correction,
     msg_to_reference,
     reference_to_msg,
     seconds_to_time,
 )
+from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS, PLANNER_STATUS, SIM_STATUS
 from ilc_ros_common.shm_segments import mapped_segments, remove_dead_segments
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, HistoryPolicy
 from rclpy.serialization import serialize_message
+from robot_path.model_correction import ModelCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from rosbags.interfaces import (
@@ -79,7 +80,6 @@ from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 DOMAIN_ID = 71
@@ -89,9 +89,8 @@ JS = "/joint_states"
 CORR = "/ilc/model_correction"
 DIAG = "/diagnostics"
 CLOCK = "/clock"
-IDENT = "/ilc/identified_parameters"
 TYPES = {TRAJ: "trajectory_msgs/msg/JointTrajectory", JS: "sensor_msgs/msg/JointState",
-         CORR: "std_msgs/msg/Float64MultiArray", DIAG: "diagnostic_msgs/msg/DiagnosticArray",
+         CORR: "ilc_interfaces/msg/ModelCorrection", DIAG: "diagnostic_msgs/msg/DiagnosticArray",
          CLOCK: "rosgraph_msgs/msg/Clock"}
 SPEC_QOS = {"/" + s.name.lstrip("/"): s.qos for s in DEFAULT_TOPICS}
 JAZZY_QOS_YAML = """- history: keep_last
@@ -120,10 +119,10 @@ def reference(k: int = 5, offset: float = 0.0) -> JointTrajectory:
                                            np.zeros_like(q), effort=2.0 * q))
 
 
-def correction(iteration: int) -> Float64MultiArray:
+def correction(iteration: int):
     s = np.linspace(0.0, 1.0, 4)
-    return correction_to_msg(PathCorrection(s, np.column_stack([s, -s]) * (iteration + 1),
-                                            JOINTS, iteration))
+    return model_correction_to_msg(ModelCorrection(PathCorrection(
+        s, np.column_stack([s, -s]) * (iteration + 1), JOINTS, iteration)))
 
 
 def sample_messages(t0: int = 1_000_000_000) -> list[tuple[str, object, int]]:
@@ -254,7 +253,8 @@ def test_written_bag_opens_with_rosbags_mcap_ros2_and_bag_reader(tmp_path):
             assert list(got.name) == list(msg.name)
             assert got.effort.tolist() == list(msg.effort)
         elif topic == CORR:
-            assert got.layout.data_offset == 0 and got.data.tolist() == list(msg.data)
+            assert got.iteration == 0 and got.alpha.tolist() == list(msg.alpha)
+            assert list(got.joint_names) == list(JOINTS) and not got.identified
         elif topic == DIAG:
             assert got.status[0].values[1].value == "nan" and got.status[0].level == 1
 
@@ -263,7 +263,7 @@ def test_written_bag_opens_with_rosbags_mcap_ros2_and_bag_reader(tmp_path):
         dec = [(ch.topic, m) for _, ch, _, m in reader.iter_decoded_messages()]
     assert [t for t, _ in dec] == [t for t, _, _ in sent]
     assert list(dec[0][1].joint_names) == list(JOINTS)
-    assert dec[-1][1].layout.dim[1].label == "s,shoulder,elbow"
+    assert list(dec[-1][1].joint_names) == list(JOINTS) and dec[-1][1].iteration == 0
 
     with BagReader(path) as br:
         assert br.topics[TRAJ].qos == (LATCHED,)
@@ -274,7 +274,7 @@ def test_written_bag_opens_with_rosbags_mcap_ros2_and_bag_reader(tmp_path):
     assert [(m.topic, m.message, m.log_time_ns) for m in got] == sent
     ref = msg_to_reference(got[0].message)
     assert ref.joint_names == JOINTS and ref.effort.shape == (5, 2)
-    assert msg_to_correction(got[-1].message).iteration == 0
+    assert msg_to_model_correction(got[-1].message).iteration == 0
     assert [m.topic for m in read_messages(path, [CORR])] == [CORR]
 
 
@@ -305,6 +305,8 @@ def test_writer_is_atomic_and_rejects_bad_use(tmp_path):
                          ids=["mcap", "sqlite3"])
 def test_rosbags_written_directory_reads(tmp_path, storage):
     store = get_typestore(Stores.ROS2_JAZZY)
+    # the project's own message, registered from its installed definition
+    store.register(get_types_from_msg(msg_text(TYPES[CORR]), TYPES[CORR]))
     bag = tmp_path / "bag"
     sent = sample_messages()
     with RosbagsWriter(bag, version=9, storage_plugin=storage) as w:
@@ -372,7 +374,7 @@ def test_recorder_writes_one_file_per_run_and_keeps_messages_between_runs(ros, t
     run0 = list(read_messages(tmp_path / "run_000.mcap"))
     assert sorted(m.topic for m in run0) == sorted([TRAJ, *[JS] * 5, DIAG, CORR])
     assert [m.message.position[1] for m in run0 if m.topic == JS] == [0, 1, 2, 3, 4]
-    assert run0[-1].topic == CORR and msg_to_correction(run0[-1].message).iteration == 0
+    assert run0[-1].topic == CORR and msg_to_model_correction(run0[-1].message).iteration == 0
     run1 = list(read_messages(tmp_path / "run_001.mcap"))
     assert sorted(m.topic for m in run1) == sorted([TRAJ, *[JS] * 6, DIAG, CORR])
     # the message received between the runs opens run 1's file
@@ -580,7 +582,7 @@ def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
         path = tmp_path / f"run_{it:03d}.mcap"
         with RosbagsReader(path) as rb:
             counts = {c.topic: c.msgcount for c in rb.connections}
-        assert counts == {TRAJ: 1, JS: 50, CORR: 1, DIAG: 1, CLOCK: 0, IDENT: 0}, path
+        assert counts == {TRAJ: 1, JS: 50, CORR: 1, DIAG: 1, CLOCK: 0}, path
         with BagReader(path) as br:
             assert br.metadata_record() == {
                 "scenario": "kill", "iteration": str(it), "revision": "r9",

@@ -18,7 +18,6 @@ from ilc_recording.run_router import (
 )
 
 REF, CORR, DIAG = MessageKind.REFERENCE, MessageKind.CORRECTION, MessageKind.DIAGNOSTICS
-LEARNED = MessageKind.LEARNED
 JS, CLOCK, OTHER = MessageKind.JOINT_STATE, MessageKind.CLOCK, MessageKind.OTHER
 S = 1_000_000_000  # ns per s
 GRACE = 2.0
@@ -284,22 +283,22 @@ class Tries:
 def test_a_correction_already_recorded_completes_no_later_try_of_its_iteration():
     # Run 3 learned (its correction in), then a try of 3 the planner sent before that correction
     # reached it (a retry, or a restarted planner's resume, crossing the correction in flight),
-    # the learner's report and identification for run 3 late behind it, then correction 3 again
-    # (a restarted learner holding it): the first correction is the one the planner planned run
-    # 4 from, and the learned run's file keeps its report and identification.
+    # the learner's reports for run 3 late behind it, then correction 3 again (a restarted
+    # learner holding it): the first correction is the one the planner planned run 4 from, and
+    # the learned run's file keeps its reports.
     t = Tries(first_iteration=3)
     t.send(REF, 10 * S, "ref3", 0.0, tag=3)
     t.send(JS, 10 * S, "js3", 0.1)
     t.send(CORR, 3, "corr3", 0.5)
     t.send(REF, 20 * S, "ref3-again", 1.0, tag=3)
     t.send(JS, 20 * S, "js3-again", 1.1)
-    t.send(LEARNED, 3, "ident3", 1.2)
+    t.send(DIAG, 3, "report3a", 1.2)
     t.send(DIAG, 3, "report3", 1.3)
     assert t.router.run_recorded(3, 20 * S)  # the learned try, though a newer one is open
     assert not t.finished, t.finished  # a later try of 3 does not end the learned one's file
     t.apply(t.router.expire(1.3 + GRACE + 0.1))
     assert t.finished == {1: (3, EndReason.CORRECTION, True)}, t.finished
-    assert t.written[1] == ["ref3", "js3", "corr3", "ident3", "report3"], t.written
+    assert t.written[1] == ["ref3", "js3", "corr3", "report3a", "report3"], t.written
     assert t.router.run_recorded(3, 20 * S)
     t.send(CORR, 3, "corr3-again", 3.5)
     t.send(REF, 30 * S, "ref4", 4.0, tag=4)

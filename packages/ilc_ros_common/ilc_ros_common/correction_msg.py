@@ -9,7 +9,10 @@ Contract of ``ilc/model_correction`` (``ilc_interfaces/msg/ModelCorrection.msg``
   correction alpha(s).
 * ``identified`` true (hybrid mode): ``payload_body``, ``payload`` (10: m, m c, I about the body
   origin, in that pinocchio frame), ``coulomb`` (N m), ``viscous`` (N m s/rad) and ``armature``
-  (kg m^2), n each, identified after the same run. False: those fields are empty.
+  (kg m^2), n each, identified after the same run. False: ``payload_body`` is empty and the
+  parameters are zeros of those sizes, so that no ``float64[]`` is ever empty (Fast CDR pads an
+  empty one where rosbags and the MCAP decoders do not, and they would misread the message).
+  Read back, empty parameter arrays are accepted as well.
 
 :func:`msg_to_model_correction` reads any object with these attributes (an rclpy message, or one
 decoded from a recording), so the recorder, replay and resume share it with the nodes.
@@ -57,7 +60,11 @@ def model_correction_to_msg(mc: ModelCorrection, stamp_s: float = 0.0) -> ModelC
     msg.alpha = _doubles(mc.alpha.alpha.ravel())
     ident = mc.identified
     msg.identified = ident is not None
-    if ident is not None:
+    if ident is None:
+        n = len(mc.joint_names)
+        for name, size in zip(_PARAMETER_FIELDS, (10, n, n, n)):
+            setattr(msg, name, _doubles(np.zeros(size)))
+    else:
         msg.payload_body = ident.payload_body
         for name in _PARAMETER_FIELDS:
             setattr(msg, name, _doubles(getattr(ident, name)))
@@ -91,7 +98,9 @@ def msg_to_model_correction(msg) -> ModelCorrection:
     iteration = int(msg.iteration)
     path = PathCorrection(s, alpha.reshape(m, n), names, iteration)
     if not msg.identified:
-        filled = [f for f in ("payload_body", *_PARAMETER_FIELDS) if len(getattr(msg, f))]
+        filled = [f for f in _PARAMETER_FIELDS if np.any(np.asarray(getattr(msg, f)) != 0)]
+        if msg.payload_body:
+            filled.insert(0, "payload_body")
         if filled:
             raise ParametricError(f"model correction is not identified but holds {filled}")
         return ModelCorrection(path)

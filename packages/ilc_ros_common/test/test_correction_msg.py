@@ -64,8 +64,9 @@ def test_round_trip_is_exact_in_memory_and_as_cdr(hybrid):
     assert msg.identified is hybrid and len(msg.alpha) == 5 * 3
     # row-major: alpha[k * n + j] is path sample k, joint j
     assert msg.alpha[1 * 3 + 2] == mc.alpha.alpha[1, 2]
-    if not hybrid:
-        assert msg.payload_body == "" and len(msg.payload) == 0 and len(msg.armature) == 0
+    if not hybrid:  # zeros, not empty: no float64[] is empty (Fast CDR pads empty ones)
+        assert msg.payload_body == "" and list(msg.payload) == [0.0] * 10
+        assert list(msg.armature) == [0.0] * 3
     _assert_same(msg_to_model_correction(msg), mc)
     wire = deserialize_message(serialize_message(msg), ModelCorrectionMsg)
     assert msg_stamp_s(wire) == pytest.approx(12.345678901, abs=1e-9)
@@ -110,6 +111,27 @@ def test_alpha_mode_message_must_not_carry_parameters():
     msg.coulomb = [0.1, 0.2, 0.3]
     with pytest.raises(ParametricError, match=r"not identified but holds \['coulomb'\]"):
         msg_to_model_correction(msg)
+    msg.coulomb, msg.payload_body = [], "tool0"
+    with pytest.raises(ParametricError, match=r"not identified but holds \['payload_body'\]"):
+        msg_to_model_correction(msg)
+    msg.payload, msg.coulomb, msg.viscous, msg.armature, msg.payload_body = [], [], [], [], ""
+    assert msg_to_model_correction(msg).identified is None  # empty parameters: accepted too
+
+
+@pytest.mark.parametrize("hybrid", [False, True])
+def test_other_cdr_readers_read_the_message_as_rclpy_wrote_it(hybrid):
+    """rosbags (and any CDR reader that does not pad empty sequences) decodes the bytes rclpy
+    serializes, from the full definition a recording holds."""
+    from ilc_recording.msg_definitions import full_definition
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(full_definition(MODEL_CORRECTION_TYPE),
+                                      MODEL_CORRECTION_TYPE))
+    mc = ModelCorrection(_alpha(), _identified() if hybrid else None)
+    got = store.deserialize_cdr(serialize_message(model_correction_to_msg(mc, 2.0)),
+                                MODEL_CORRECTION_TYPE)
+    _assert_same(msg_to_model_correction(got), mc)
 
 
 def test_bad_stamp_or_iteration_is_rejected():
