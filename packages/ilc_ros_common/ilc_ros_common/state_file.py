@@ -33,6 +33,11 @@ MAGIC = b"ILCSTATE"
 VERSION = 1
 #: Entry name of a file holding a single message (:func:`save_state`, :func:`load_state`).
 SINGLE = "state"
+#: Entry names the nodes and ``ilc-experiment --resume`` share: the learning step a node holds
+#: (``ilc_interfaces/msg/ModelCorrection``; the learner's and the planner's files) and the hybrid
+#: identification's normal equations (``std_msgs/msg/Float64MultiArray``; the learner's file).
+CORRECTION_ENTRY = "correction"
+NORMAL_EQUATIONS_ENTRY = "normal_equations"
 _HEAD = struct.Struct("<8sII")
 _U16 = struct.Struct("<H")
 _U64 = struct.Struct("<Q")
@@ -42,18 +47,22 @@ class StateFileError(ValueError):
     """A state file that cannot be read as the expected messages."""
 
 
-def encode_entries(entries: Mapping[str, Any]) -> bytes:
-    """The file content of named messages (see module docstring)."""
+def pack_entries(entries: Mapping[str, tuple[str, bytes]]) -> bytes:
+    """The file content of ``{name: (type name, CDR bytes)}`` (see module docstring)."""
     out = [_HEAD.pack(MAGIC, VERSION, len(entries))]
-    for name, msg in entries.items():
-        for text in (name, type_name_of(type(msg))):
+    for name, (type_name, data) in entries.items():
+        for text in (name, type_name):
             raw = text.encode()
             if not raw or len(raw) > 0xFFFF:
                 raise ValueError(f"state entry name or type '{text}' must be 1..65535 bytes")
             out += [_U16.pack(len(raw)), raw]
-        data = serialize_message(msg)
         out += [_U64.pack(len(data)), data]
     return b"".join(out)
+
+
+def _serialized(entries: Mapping[str, Any]) -> dict[str, tuple[str, bytes]]:
+    return {name: (type_name_of(type(msg)), serialize_message(msg))
+            for name, msg in entries.items()}
 
 
 def decode_entries(data: bytes, where: str = "state file") -> dict[str, tuple[str, bytes]]:
@@ -99,7 +108,16 @@ def write_atomic(path: str | Path, data: bytes) -> None:
 
 def save_states(path: str | Path, entries: Mapping[str, Any]) -> None:
     """Write the named messages ``entries`` to ``path`` atomically, replacing the file."""
-    write_atomic(path, encode_entries(entries))
+    write_atomic(path, pack_entries(_serialized(entries)))
+
+
+def update_states(path: str | Path, entries: Mapping[str, Any]) -> None:
+    """Replace or add the named messages ``entries`` in ``path`` atomically and keep its other
+    entries as they are (their bytes, whatever their type); creates the file if there is none.
+    Raises StateFileError on a bad existing file."""
+    path = Path(path)
+    kept = decode_entries(path.read_bytes(), str(path)) if path.is_file() else {}
+    write_atomic(path, pack_entries({**kept, **_serialized(entries)}))
 
 
 def load_states(path: str | Path, types: Mapping[str, type]) -> dict[str, Any] | None:

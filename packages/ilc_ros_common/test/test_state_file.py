@@ -11,12 +11,15 @@ import pytest
 from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
 from ilc_ros_common.state_file import (
+    CORRECTION_ENTRY,
     MAGIC,
+    NORMAL_EQUATIONS_ENTRY,
     StateFileError,
     load_state,
     load_states,
     save_state,
     save_states,
+    update_states,
 )
 from robot_path.model_correction import ModelCorrection
 from robot_path.path_correction import PathCorrection
@@ -47,6 +50,26 @@ def test_a_node_keeps_its_correction_and_normal_equations_in_one_file(tmp_path):
     # names the file does not hold are left out; entries not asked for are ignored
     only = load_states(path, {"correction": ModelCorrectionMsg, "clock": Clock})
     assert list(only) == ["correction"]
+
+
+def test_update_replaces_one_entry_and_keeps_the_others_bit_for_bit(tmp_path):
+    """What --resume does to the learner's file: a new correction, the same normal equations."""
+    path = tmp_path / "ilc_learner.state"
+    blocks = Float64MultiArray(data=[0.1, 0.2, float("nan")])
+    save_states(path, {CORRECTION_ENTRY: _correction(1), NORMAL_EQUATIONS_ENTRY: blocks})
+    kept = path.read_bytes().split(b"std_msgs/msg/Float64MultiArray")[1]
+    update_states(path, {CORRECTION_ENTRY: _correction(4)})
+    assert path.read_bytes().endswith(kept)
+    back = load_states(path, {CORRECTION_ENTRY: ModelCorrectionMsg,
+                              NORMAL_EQUATIONS_ENTRY: Float64MultiArray})
+    assert back[CORRECTION_ENTRY].iteration == 4
+    assert np.isnan(back[NORMAL_EQUATIONS_ENTRY].data[2])
+    fresh = tmp_path / "new" / "topt_planner.state"  # no file yet: created
+    update_states(fresh, {CORRECTION_ENTRY: _correction(2)})
+    assert list(load_states(fresh, {CORRECTION_ENTRY: ModelCorrectionMsg})) == [CORRECTION_ENTRY]
+    (tmp_path / "bad.state").write_bytes(b"junk")
+    with pytest.raises(StateFileError, match="too short"):
+        update_states(tmp_path / "bad.state", {CORRECTION_ENTRY: _correction(2)})
 
 
 def test_missing_file_is_none_and_single_message_files_round_trip(tmp_path):
