@@ -23,7 +23,7 @@ ALLOWED = {
     "topt_planner": {"robot_path", "ilc_ros_common"},
     "ilc_learner": {"robot_path", "ilc_ros_common"},
     "robot_sim": {"robot_path", "ilc_ros_common"},
-    "ilc_recording": {"ilc_ros_common"},
+    "ilc_recording": {"ilc_ros_common", "robot_path"},  # robot_path.stamps only (test_run_router)
     "ilc_experiment": set(PROJECT) - {"ilc_experiment"},
 }
 #: Modules that are ROS adapters (nodes, ROS commands and plumbing); all others are pure.

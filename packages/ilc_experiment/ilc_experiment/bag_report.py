@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -20,8 +20,16 @@ from typing import Any
 import numpy as np
 from ilc_learner.run_assembly import assemble_run, select_run_samples
 from ilc_recording.bag_io import BagError, BagReader
-from ilc_ros_common.conversions import msg_to_correction, msg_to_reference
+from ilc_ros_common.conversions import msg_to_reference
 from ilc_ros_common.conversions import time_to_seconds as stamp_s
+from ilc_ros_common.correction_msg import (
+    LEGACY_IDENTIFIED_TOPIC,
+    LEGACY_TYPE,
+    MODEL_CORRECTION_TYPE,
+    LegacyJoin,
+    msg_stamp_s,
+    msg_to_model_correction,
+)
 from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -30,8 +38,11 @@ from ilc_ros_common.topics import (
 )
 from robot_path.input_errors import EXIT_INPUT, INPUT_ERRORS, report_input_error
 from robot_path.measured_run import MeasuredRun
-from robot_path.path_correction import PathCorrection
+from robot_path.model_correction import ModelCorrection
+from robot_path.parametric import ParametricError
+from robot_path.path_correction import CorrectionError
 from robot_path.reference import JointReference
+from robot_path.stamps import from_ns
 
 from ilc_experiment.convergence import StopRule
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
@@ -71,12 +82,51 @@ class RecordedRun:
     reference: JointReference
     start_s: float
     run: MeasuredRun
-    correction: PathCorrection | None
+    correction: ModelCorrection | None
     metadata: dict[str, str]
+
+
+@dataclass(frozen=True)
+class RecordedCorrection:
+    """One learning step read from a recording: its log time (ns), the step and when it was
+    learned (s: the message's ``header.stamp``; the log time for the older form, which has
+    none)."""
+
+    log_time_ns: int
+    correction: ModelCorrection
+    stamp_s: float
 
 
 def _topic(name: str) -> str:
     return name if name.startswith("/") else "/" + name
+
+
+def recorded_corrections(bag: BagReader) -> Iterator[RecordedCorrection]:
+    """The learning steps on the correction topic of ``bag`` in log-time order, in the current
+    or the older two-topic form (:mod:`ilc_ros_common.correction_msg`; an older-form alpha gets
+    the identification of its iteration recorded before it). Raises BagError naming the file
+    and the message when one does not decode."""
+    topic = _topic(CORRECTION_TOPIC)
+    if topic not in bag.topics:
+        return
+    type_name = bag.topics[topic].type_name
+    if type_name not in (MODEL_CORRECTION_TYPE, LEGACY_TYPE):
+        raise BagError(f"{bag.path}: '{topic}' is recorded as {type_name}, neither "
+                       f"{MODEL_CORRECTION_TYPE} nor the older {LEGACY_TYPE}")
+    join = LegacyJoin() if type_name == LEGACY_TYPE else None
+    topics = [topic]
+    if join is not None and LEGACY_IDENTIFIED_TOPIC in bag.topics:
+        topics.append(LEGACY_IDENTIFIED_TOPIC)
+    for m in bag.messages(topics):
+        try:
+            if join is None:
+                yield RecordedCorrection(m.log_time_ns, msg_to_model_correction(m.message),
+                                         msg_stamp_s(m.message))
+            elif (step := join.take(m.topic, m.message)) is not None:
+                yield RecordedCorrection(m.log_time_ns, step, float(from_ns(m.log_time_ns)))
+        except (CorrectionError, ParametricError) as exc:
+            raise BagError(f"{bag.path}: the message on '{m.topic}' at {m.log_time_ns} ns is "
+                           f"not a valid learning step: {exc}") from None
 
 
 def run_files(bag_dir: Path) -> list[Path]:
@@ -107,24 +157,23 @@ def run_file(bag_dir: Path, iteration: int) -> Path | None:
 
 def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
     """Reference, its joint states (selected and assembled by the learner's own functions,
-    with ``post_roll`` s after the end) and correction. Raises ValueError for a file without a
-    reference or usable joint states."""
+    with ``post_roll`` s after the end) and learning step (the last recorded, either recording
+    form). Raises ValueError for a file without a reference or usable joint states."""
     ref = None
     start = 0.0
     rows = []
     corr = None
     with BagReader(path) as bag:
         meta = bag.metadata_record() or {}
-        for m in bag.messages([_topic(TRAJECTORY_TOPIC), _topic(JOINT_STATES_TOPIC),
-                               _topic(CORRECTION_TOPIC)]):
+        for m in bag.messages([_topic(TRAJECTORY_TOPIC), _topic(JOINT_STATES_TOPIC)]):
             if m.topic == _topic(TRAJECTORY_TOPIC):
                 ref = msg_to_reference(m.message)
                 start = stamp_s(m.message.header.stamp)
-            elif m.topic == _topic(JOINT_STATES_TOPIC):
+            else:
                 js = m.message
                 rows.append((stamp_s(js.header.stamp), js.position, js.velocity, js.effort))
-            else:
-                corr = msg_to_correction(m.message)
+        for rec in recorded_corrections(bag):
+            corr = rec.correction
     if ref is None:
         raise ValueError(f"{path}: no reference recorded")
     stamps = np.array(sorted(r[0] for r in rows))

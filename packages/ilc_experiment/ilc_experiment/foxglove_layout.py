@@ -15,8 +15,9 @@ Four tabs, on the topics the recorder writes:
 Three Foxglove user scripts (TypeScript, stored in the layout) do the joining: ``ilc_torque``
 interpolates the reference (linearly; the controller interpolates positions quintically, which
 the plot does not need) at each joint state's stamp, ``ilc_alpha`` splits the correction's
-row-major ``[s, alpha_1, ..., alpha_n]`` table, ``ilc_metrics`` parses the diagnostic values to
-numbers. The effort limits are written into ``ilc_torque``: the layout belongs to one robot.
+row-major alpha into one array per joint (and reads the older recordings' table), ``ilc_metrics``
+parses the diagnostic values to numbers. The effort limits are written into ``ilc_torque``: the
+layout belongs to one robot.
 ``python -m ilc_experiment.foxglove_layout OUT.json [--robot NAME]`` writes it; the runner
 writes ``OUT/foxglove_layout.json`` for its scenario's robot.
 """
@@ -149,8 +150,10 @@ export default function script(
 _ALPHA_SCRIPT = """\
 import { Input } from "./types";
 
-// Splits the model correction's row-major [s, alpha_1, ..., alpha_n] table (layout.dim[1].label
-// "s,<joint_1>,...") into s and one alpha array (N m) per joint; iteration = layout.data_offset.
+// Splits the model correction's alpha (ilc_interfaces/msg/ModelCorrection: row-major M x n over
+// joint_names, N m, at the path coordinates s) into one alpha array per joint. Older recordings
+// hold a std_msgs/Float64MultiArray table [s, alpha_1, ..., alpha_n] per row instead (columns
+// labelled in layout.dim[1], iteration = layout.data_offset): read as well.
 type Output = {
   iteration: number;
   s: number[];
@@ -164,23 +167,37 @@ const JOINTS: string[] = __JOINTS__;
 
 export default function script(event: Input<"__CORRECTION__">): Output | undefined {
   const msg: any = event.message;
-  const dims: any[] = Array.from(msg.layout.dim);
-  if (dims.length !== 2) {
-    return undefined;
+  let names: string[], data: any, iteration: number, cols: number, first: number;
+  let s: number[] = [];
+  if (msg.layout !== undefined) {  // the older two-topic form
+    const dims: any[] = Array.from(msg.layout.dim);
+    if (dims.length !== 2) {
+      return undefined;
+    }
+    names = String(dims[1].label).split(",").slice(1);
+    cols = dims[1].size;
+    first = 1;
+    data = msg.data;
+    iteration = msg.layout.data_offset;
+    for (let i = 0; i < dims[0].size; i++) {
+      s.push(data[i * cols]);
+    }
+  } else {
+    names = Array.from(msg.joint_names);
+    cols = names.length;
+    first = 0;
+    data = msg.alpha;
+    iteration = msg.iteration;
+    s = Array.from(msg.s);
   }
-  const rows: number = dims[0].size;
-  const cols: number = dims[1].size;
-  const labels: string[] = String(dims[1].label).split(",");
-  const s: number[] = [];
   const alpha: number[][] = JOINTS.map(() => []);
-  for (let i = 0; i < rows; i++) {
-    s.push(msg.data[i * cols]);
+  for (let i = 0; i < s.length; i++) {
     for (let j = 0; j < JOINTS.length; j++) {
-      const c = labels.indexOf(JOINTS[j]);
-      alpha[j].push(c > 0 ? msg.data[i * cols + c] : NaN);
+      const c = names.indexOf(JOINTS[j]);
+      alpha[j].push(c >= 0 ? data[i * cols + first + c] : NaN);
     }
   }
-  return { iteration: msg.layout.data_offset, s, __ALPHA_RETURN__ };
+  return { iteration, s, __ALPHA_RETURN__ };
 }
 """
 

@@ -41,6 +41,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from ilc_recording.bag_qos import (
     TopicQos,
     dump_offered_qos,
+    duration_ns,
     parse_offered_qos,
 )
 from ilc_recording.msg_definitions import (
@@ -242,11 +243,11 @@ def _qos_of_rosbags(profiles: Iterable[Any]) -> tuple[TopicQos, ...]:
         out.append(TopicQos(
             history=q.history.name.lower(), depth=int(q.depth),
             reliability=q.reliability.name.lower(), durability=q.durability.name.lower(),
-            deadline_ns=q.deadline.sec * 1_000_000_000 + q.deadline.nsec,
-            lifespan_ns=q.lifespan.sec * 1_000_000_000 + q.lifespan.nsec,
+            deadline_ns=duration_ns(q.deadline.sec, q.deadline.nsec),
+            lifespan_ns=duration_ns(q.lifespan.sec, q.lifespan.nsec),
             liveliness=q.liveliness.name.lower(),
-            liveliness_lease_duration_ns=(q.liveliness_lease_duration.sec * 1_000_000_000
-                                          + q.liveliness_lease_duration.nsec),
+            liveliness_lease_duration_ns=duration_ns(q.liveliness_lease_duration.sec,
+                                                     q.liveliness_lease_duration.nsec),
             avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions)))
     return tuple(out)
 

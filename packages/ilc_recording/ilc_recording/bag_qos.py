@@ -33,6 +33,7 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from robot_path.stamps import NS_PER_S, ns_from_sec_nanosec, sec_nanosec
 
 INFINITE_NS = 2**63 - 1
 DEFAULT_PLAYBACK_DEPTH = 10
@@ -114,8 +115,15 @@ def _duration(ns: int) -> Duration:
 
 
 def _duration_dict(ns: int) -> dict:
-    ns = min(int(ns), INFINITE_NS)
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+    sec, nsec = sec_nanosec(min(int(ns), INFINITE_NS))
+    return {"sec": int(sec), "nsec": int(nsec)}
+
+
+def duration_ns(sec: int, nsec: int) -> int:
+    """Whole nanoseconds of a QoS duration ``(sec, nsec)``, at most :data:`INFINITE_NS`."""
+    if int(sec) > INFINITE_NS // NS_PER_S:  # beyond int64 nanoseconds: infinite
+        return INFINITE_NS
+    return min(int(ns_from_sec_nanosec(int(sec), int(nsec))), INFINITE_NS)
 
 
 def _short_key(value) -> str:
@@ -174,7 +182,7 @@ def _policy_key(field: str, value) -> str:
 def _duration_ns(field: str, value) -> int:
     if not isinstance(value, dict) or "sec" not in value or "nsec" not in value:
         raise QosFormatError(f"QoS {field} {value!r} is not a mapping with sec and nsec")
-    return min(int(value["sec"]) * 1_000_000_000 + int(value["nsec"]), INFINITE_NS)
+    return duration_ns(value["sec"], value["nsec"])
 
 
 def parse_offered_qos(text: str | Sequence[dict] | None) -> list[TopicQos]:

@@ -48,7 +48,6 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_ros_common.cdr_header import cdr_frame_id, cdr_stamp_ns
-from ilc_ros_common.correction_msg import MODEL_CORRECTION_TYPE
 from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
@@ -58,6 +57,7 @@ from ilc_ros_common.topics import (
     CLOCK_TOPIC,
     CORRECTION_QOS,
     CORRECTION_TOPIC,
+    CORRECTION_TYPE,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_QOS,
@@ -104,7 +104,7 @@ class TopicSpec:
 DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(TRAJECTORY_TOPIC, "trajectory_msgs/msg/JointTrajectory", LATCHED),
     TopicSpec(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, qos_from_profile(JOINT_STATES_QOS)),
-    TopicSpec(CORRECTION_TOPIC, MODEL_CORRECTION_TYPE, qos_from_profile(CORRECTION_QOS)),
+    TopicSpec(CORRECTION_TOPIC, CORRECTION_TYPE, qos_from_profile(CORRECTION_QOS)),
     TopicSpec(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, qos_from_profile(DIAGNOSTICS_QOS)),
     TopicSpec(CLOCK_TOPIC, CLOCK_TYPE, CLOCK_QOS),
 )

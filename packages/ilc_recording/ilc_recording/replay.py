@@ -20,6 +20,10 @@
 * ``--clock [HZ]`` publishes the bag time on ``/clock`` at HZ (default 40) while playing; the
   recorded ``/clock`` topic is then not played (one time source).
 * ``--loop`` plays the bag again and again until stopped.
+* A recording of the older two-topic form (:mod:`ilc_ros_common.correction_msg`) plays in
+  the current one: each recorded alpha goes out as an ``ilc_interfaces/msg/ModelCorrection``
+  (stamped with its log time) with the identification of its iteration, which is not played on
+  its own topic.
 * At the end the command waits up to ``--wait-for-all-acked S`` (default 5 s; 0: do not
   wait) until every subscriber of a reliable topic acknowledged all messages, as ``ros2 bag
   play --wait-for-all-acked`` does: a reliable writer resends what a subscriber missed only
@@ -29,7 +33,7 @@
   a profiles file or another RMW is set), so the wait is short. A stop signal ends it.
 
 Publishing runs in a thread of the node (:meth:`BagPlayer.play`); the messages are the recorded
-CDR bytes, published without deserializing.
+CDR bytes, published without deserializing (but for the older form's corrections).
 """
 
 from __future__ import annotations
@@ -43,12 +47,21 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
+from ilc_ros_common.correction_msg import (
+    LEGACY_IDENTIFIED_TOPIC,
+    LEGACY_TYPE,
+    MODEL_CORRECTION_TYPE,
+    LegacyJoin,
+    model_correction_to_msg,
+)
 from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_ros_common.node_main import RosSession, run_node
-from ilc_ros_common.topics import CLOCK_TOPIC
+from ilc_ros_common.topics import CLOCK_TOPIC, CORRECTION_TOPIC
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
+from robot_path.stamps import from_ns, sec_nanosec, to_ns
 from rosgraph_msgs.msg import Clock
 
 from ilc_recording.bag_io import BagError, BagReader
@@ -63,6 +76,7 @@ ACK_SLICE_S = 0.1
 #: The project's topics (absolute names, as recorded) and the QoS their publishers offer.
 PROJECT_QOS: dict[str, TopicQos] = {
     (t.name if t.name.startswith("/") else "/" + t.name): t.qos for t in DEFAULT_TOPICS}
+RECORDED_CORRECTION = "/" + CORRECTION_TOPIC
 
 
 def absolute_topic(name: str) -> str:
@@ -116,6 +130,11 @@ class BagPlayer(Node):
                                f"(it has {sorted(self.reader.topics)})")
             if clock_hz is not None and CLOCK_TOPIC in selected:
                 selected.remove(CLOCK_TOPIC)
+            # the older form: its identification is joined into the correction it belongs to
+            legacy = (RECORDED_CORRECTION in selected
+                      and self.reader.topics[RECORDED_CORRECTION].type_name == LEGACY_TYPE)
+            if legacy and LEGACY_IDENTIFIED_TOPIC in selected:
+                selected.remove(LEGACY_IDENTIFIED_TOPIC)
             for t in selected:  # fail before creating the node if a type is not installed
                 message_class(self.reader.topics[t].type_name)
             super().__init__(node_name, **node_kwargs)
@@ -125,8 +144,11 @@ class BagPlayer(Node):
         self.rate = float(rate)
         self.loop = bool(loop)
         self.clock_hz = clock_hz
-        self.start_offset_ns = round(start_offset * 1e9)
+        self.start_offset_ns = int(to_ns(start_offset))
         self.topics = selected
+        self._legacy = legacy
+        self._read = selected + ([LEGACY_IDENTIFIED_TOPIC] if legacy and LEGACY_IDENTIFIED_TOPIC
+                                 in self.reader.topics else [])
         self.output_names = {t: remap.get(t, t) for t in selected}
         self.published: dict[str, int] = dict.fromkeys(selected, 0)
         self.publishers_by_topic = {}
@@ -138,8 +160,10 @@ class BagPlayer(Node):
                                            else PROJECT_QOS.get(t, TopicQos()))
             self.offered_qos[t] = offered
             qos = offered.to_profile()
+            type_name = (MODEL_CORRECTION_TYPE if legacy and t == RECORDED_CORRECTION
+                         else info.type_name)
             self.publishers_by_topic[t] = self.create_publisher(
-                message_class(info.type_name), self.output_names[t], qos)
+                message_class(type_name), self.output_names[t], qos)
         self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
                            if clock_hz is not None else None)
         self._stop = threading.Event()
@@ -174,7 +198,7 @@ class BagPlayer(Node):
             for topic in list(late):
                 left = min(ACK_SLICE_S, max(0.0, deadline - time.monotonic()))
                 if self.publishers_by_topic[topic].wait_for_all_acked(
-                        Duration(nanoseconds=round(left * 1e9))):
+                        Duration(nanoseconds=int(to_ns(left)))):
                     late.remove(topic)
             if not late or time.monotonic() >= deadline or (stop is not None and stop()):
                 return [self.output_names[t] for t in late]
@@ -219,17 +243,34 @@ class BagPlayer(Node):
         wall0 = time.monotonic_ns()
         period_ns = int(1e9 / self.clock_hz) if self.clock_hz else 0
         self._next_clock_ns = wall0
-        for raw in self.reader.raw_messages(self.topics, start_time_ns=bag0):
+        join = LegacyJoin() if self._legacy else None
+        for raw in self.reader.raw_messages(self._read, start_time_ns=bag0):
+            data = raw.data
+            if join is not None and raw.topic in (RECORDED_CORRECTION, LEGACY_IDENTIFIED_TOPIC):
+                data = self._legacy_step(join, raw.topic, raw.data, raw.log_time_ns)
+                if data is None:  # an identification: goes out with its correction
+                    continue
             due = wall0 + int((raw.log_time_ns - bag0) / self.rate)
             if not self._sleep_until(due, bag0, wall0, period_ns):
                 return
-            self.publishers_by_topic[raw.topic].publish(raw.data)
+            self.publishers_by_topic[raw.topic].publish(data)
             self.published[raw.topic] += 1
+
+    def _legacy_step(self, join: LegacyJoin, topic: str, data: bytes, log_time_ns: int):
+        """The ModelCorrection message an older-form message completes, or None."""
+        try:
+            step = join.take(topic, deserialize_message(data, message_class(LEGACY_TYPE)))
+        except ValueError as exc:  # CorrectionError, ParametricError
+            raise BagError(f"{self.reader.path}: the message on '{topic}' at {log_time_ns} ns "
+                           f"is not a valid learning step: {exc}") from None
+        return None if step is None else model_correction_to_msg(step,
+                                                                 float(from_ns(log_time_ns)))
 
     def _publish_clock(self, now_ns: int, bag0: int, wall0: int) -> None:
         bag_now = bag0 + int((now_ns - wall0) * self.rate)
         msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = divmod(bag_now, 1_000_000_000)
+        sec, nanosec = sec_nanosec(bag_now)
+        msg.clock.sec, msg.clock.nanosec = int(sec), int(nanosec)
         self._clock_pub.publish(msg)
 
     def _sleep_until(self, due_ns: int, bag0: int, wall0: int, period_ns: int) -> bool:

@@ -15,7 +15,17 @@ Contract of ``ilc/model_correction`` (``ilc_interfaces/msg/ModelCorrection.msg``
   Read back, empty parameter arrays are accepted as well.
 
 :func:`msg_to_model_correction` reads any object with these attributes (an rclpy message, or one
-decoded from a recording), so the recorder, replay and resume share it with the nodes.
+decoded from a recording), so replay, resume and the reports share it with the nodes.
+
+Older recordings carry a learning step in a two-topic form, read here only (:class:`LegacyJoin`):
+
+* alpha as ``std_msgs/msg/Float64MultiArray`` on ``ilc/model_correction``: ``dim[0]`` labelled
+  ``s`` (size M), ``dim[1]`` labelled ``s,<joint_1>,...,<joint_n>`` (size n + 1), row-major data
+  ``[s, alpha_1 .. alpha_n]`` per path sample (N m), ``layout.data_offset`` = the iteration;
+* in hybrid mode, published before it, the identified parameters as a ``Float64MultiArray`` on
+  ``ilc/identified_parameters``: one dimension whose label lists the entries (``<body>:m`` ..
+  ``<body>:izz``, then ``coulomb:<joint>``, ``viscous:<joint>``, ``armature:<joint>``),
+  ``data_offset`` = the iteration.
 """
 
 from __future__ import annotations
@@ -31,8 +41,15 @@ from robot_path.parametric import ParametricCorrection, ParametricError
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.stamps import from_ns, ns_from_sec_nanosec, sec_nanosec, to_ns
 
+from ilc_ros_common.topics import CORRECTION_TYPE
+
 #: ROS type name of the message, as recordings and ``ros2 topic`` name it.
-MODEL_CORRECTION_TYPE = "ilc_interfaces/msg/ModelCorrection"
+MODEL_CORRECTION_TYPE = CORRECTION_TYPE
+
+#: Type of both topics of the older two-topic form.
+LEGACY_TYPE = "std_msgs/msg/Float64MultiArray"
+#: The identified parameters' own topic of the older form (as recorded: absolute).
+LEGACY_IDENTIFIED_TOPIC = "/ilc/identified_parameters"
 INT32_MIN, INT32_MAX = -(2 ** 31), 2 ** 31 - 1
 _PARAMETER_FIELDS = ("payload", "coulomb", "viscous", "armature")
 
@@ -122,3 +139,60 @@ def msg_to_model_correction(msg) -> ModelCorrection:
     ident = ParametricCorrection(names, body, values["payload"], values["coulomb"],
                                  values["viscous"], values["armature"], iteration)
     return ModelCorrection(path, ident)
+
+
+# ------------------------------------------------------------------ the older two-topic form
+
+def legacy_alpha(msg) -> PathCorrection:
+    """alpha of an older-form ``Float64MultiArray`` (module docstring); raises CorrectionError."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].label != "s":
+        raise CorrectionError("model correction needs a 2-D layout with dim[0].label 's' "
+                              f"(got {[d.label for d in dims]})")
+    cols = dims[1].label.split(",")
+    if cols[0] != "s" or len(cols) != dims[1].size or dims[1].size < 2:
+        raise CorrectionError(f"model correction dim[1] label '{dims[1].label}' must list 's' and "
+                              f"the joint names ({dims[1].size} columns)")
+    m, w = int(dims[0].size), int(dims[1].size)
+    data = np.asarray(msg.data, dtype=float)
+    if data.size != m * w:
+        raise CorrectionError(f"model correction holds {data.size} values, layout says {m}x{w}")
+    table = data.reshape(m, w)
+    return PathCorrection(table[:, 0], table[:, 1:], tuple(cols[1:]),
+                          int(msg.layout.data_offset))
+
+
+def legacy_identified(msg) -> ParametricCorrection:
+    """Identified parameters of an older-form ``Float64MultiArray``; raises ParametricError."""
+    dims = msg.layout.dim
+    if len(dims) != 1:
+        raise ParametricError(f"identified parameters need a 1-D layout, got {len(dims)} "
+                              "dimensions")
+    data = np.asarray(msg.data, dtype=float)
+    if int(dims[0].size) != data.size:
+        raise ParametricError(f"identified parameters hold {data.size} values, layout says "
+                              f"{dims[0].size}")
+    return ParametricCorrection.from_labels(dims[0].label.split(","), data,
+                                            int(msg.layout.data_offset))
+
+
+class LegacyJoin:
+    """Joins the older form's two topics into learning steps, message by message in log-time
+    order: an identification is kept until the alpha of its iteration comes."""
+
+    def __init__(self) -> None:
+        self._identified: dict[int, ParametricCorrection] = {}
+
+    def take(self, topic: str, msg) -> ModelCorrection | None:
+        """The learning step an older-form message on ``topic`` (as recorded) completes: None
+        for an identification, the step for an alpha. Raises CorrectionError /
+        ParametricError."""
+        if "/" + topic.lstrip("/") == LEGACY_IDENTIFIED_TOPIC:
+            ident = legacy_identified(msg)
+            self._identified[ident.iteration] = ident
+            return None
+        alpha = legacy_alpha(msg)
+        ident = self._identified.get(alpha.iteration)
+        if ident is not None and tuple(ident.joint_names) != tuple(alpha.joint_names):
+            ident = None  # not this correction's identification
+        return ModelCorrection(alpha, ident)

@@ -14,8 +14,10 @@ JOINT_STATES_TOPIC = "joint_states"
 #: One learning step (``ilc_interfaces/msg/ModelCorrection``: iteration, alpha(s) and, in hybrid
 #: mode, the identified parameters; ``ilc_ros_common.correction_msg``).
 CORRECTION_TOPIC = "ilc/model_correction"
+CORRECTION_TYPE = "ilc_interfaces/msg/ModelCorrection"
 #: The identification's own topic of the older two-topic form (``std_msgs/Float64MultiArray``).
-#: Not part of the live contract: kept while nodes still publish it and for older recordings.
+#: Not part of the live contract: kept only while nodes still publish it (older recordings are
+#: read by ``ilc_ros_common.correction_msg``).
 IDENTIFIED_TOPIC = "ilc/identified_parameters"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
