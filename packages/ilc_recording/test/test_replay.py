@@ -331,3 +331,54 @@ def test_cli_called_in_process_leaves_the_environment_as_it_was(ros, bag):
                           env=env, capture_output=True, text=True, timeout=30)
     assert proc.stdout.split() == ["2", "True"], (proc.stdout, proc.stderr)
     assert "topics ['/nope'] are not in" in proc.stderr
+
+
+def test_older_two_topic_recording_plays_as_one_model_correction(ros, tmp_path):
+    """A bag of the older form written by rosbags (alpha as Float64MultiArray on
+    ilc/model_correction, the identification before it on ilc/identified_parameters) plays as
+    ilc_interfaces/msg/ModelCorrection, the identification joined into its correction."""
+    from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
+    from ilc_ros_common.correction_msg import msg_to_model_correction
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    Array = store.types["std_msgs/msg/Float64MultiArray"]
+    Layout = store.types["std_msgs/msg/MultiArrayLayout"]
+    Dim = store.types["std_msgs/msg/MultiArrayDimension"]
+
+    def array(dims: list[tuple[str, int]], offset: int, data: list[float]):
+        return Array(layout=Layout(dim=[Dim(label=lb, size=n, stride=n) for lb, n in dims],
+                                   data_offset=offset), data=np.array(data, float))
+
+    s = [0.0, 0.5, 1.0]
+    alpha0 = [v for k in range(3) for v in (s[k], 0.1 * k, -0.2 * k)]  # rows [s, a, b]
+    alpha1 = [v for k in range(3) for v in (s[k], 1.0 + k, 2.0 + k)]
+    labels = [f"tool0:{p}" for p in ("m", "mcx", "mcy", "mcz", "ixx", "ixy", "iyy", "ixz",
+                                     "iyz", "izz")]
+    labels += [f"{kind}:{j}" for kind in ("coulomb", "viscous", "armature") for j in JOINTS]
+    ident1 = np.arange(16.0) / 10
+    corr, ident = "/ilc/model_correction", "/ilc/identified_parameters"
+    bag_dir = tmp_path / "older_form"
+    with RosbagsWriter(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c_corr = w.add_connection(corr, Array.__msgtype__, typestore=store)
+        c_ident = w.add_connection(ident, Array.__msgtype__, typestore=store)
+        for conn, t, msg in [(c_corr, T0, array([("s", 3), ("s,a,b", 3)], 0, alpha0)),
+                             (c_ident, T0 + 40 * MS, array([(",".join(labels), 16)], 1, ident1)),
+                             (c_corr, T0 + 50 * MS, array([("s", 3), ("s,a,b", 3)], 1, alpha1))]:
+            w.write(conn, t, store.serialize_cdr(msg, Array.__msgtype__))
+    sink = Sink(ros, {corr: (ModelCorrectionMsg, ALL_SUB)})
+    player = ros.add(BagPlayer(bag_dir, context=ros.context))
+    assert player.topics == [corr]  # the identification is not played on its own topic
+    assert player.wait_for_subscribers(5.0, [corr])
+    time.sleep(0.2)
+    player.play()
+    assert player.wait(5.0) and player.error is None
+    assert ros.wait_for(lambda: len(sink.of(corr)) == 2, 3.0)
+    first, second = (msg_to_model_correction(m) for m in sink.of(corr))
+    assert first.iteration == 0 and first.identified is None
+    np.testing.assert_array_equal(first.alpha.alpha, [[0.0, 0.0], [0.1, -0.2], [0.2, -0.4]])
+    assert second.iteration == 1 and second.joint_names == JOINTS
+    np.testing.assert_array_equal(second.alpha.s, s)
+    assert second.identified is not None and second.identified.payload_body == "tool0"
+    np.testing.assert_array_equal(second.identified.vector(), ident1)
+    assert sink.of(corr)[1].header.stamp.sec * 10**9 + sink.of(corr)[1].header.stamp.nanosec \
+        == T0 + 50 * MS  # stamped with its log time

@@ -157,3 +157,36 @@ def test_round_trip_over_dds(make_ros):
     wait_until(lambda: got, 20.0, "the model correction over DDS", sub_side)
     assert msg_stamp_s(got[0]) == 3.5
     _assert_same(msg_to_model_correction(got[0]), mc)
+
+
+def test_older_form_decoders_name_what_is_wrong():
+    from ilc_ros_common.correction_msg import LegacyJoin, legacy_alpha, legacy_identified
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    def array(dims, data, offset=2):
+        msg = Float64MultiArray(data=data)
+        msg.layout.dim = [MultiArrayDimension(label=lb, size=n) for lb, n in dims]
+        msg.layout.data_offset = offset
+        return msg
+
+    good = array([("s", 2), ("s,a", 2)], [0.0, 1.5, 1.0, 2.5])
+    alpha = legacy_alpha(good)
+    assert alpha.iteration == 2 and alpha.joint_names == ("a",)
+    np.testing.assert_array_equal(alpha.alpha, [[1.5], [2.5]])
+    with pytest.raises(CorrectionError, match=r"2-D layout with dim\[0\].label 's'"):
+        legacy_alpha(array([("t", 2), ("s,a", 2)], [0.0] * 4))
+    with pytest.raises(CorrectionError, match="must list 's' and the joint names"):
+        legacy_alpha(array([("s", 2), ("a", 1)], [0.0] * 2))
+    with pytest.raises(CorrectionError, match="holds 3 values, layout says 2x2"):
+        legacy_alpha(array([("s", 2), ("s,a", 2)], [0.0] * 3))
+    with pytest.raises(ParametricError, match="1-D layout, got 2"):
+        legacy_identified(good)
+    with pytest.raises(ParametricError, match="hold 3 values, layout says 4"):
+        legacy_identified(array([("x,y,z,w", 4)], [0.0] * 3))
+    join = LegacyJoin()  # an identification waits for the alpha of its iteration
+    labels = [f"tool0:{p}" for p in ("m", "mcx", "mcy", "mcz", "ixx", "ixy", "iyy", "ixz",
+                                     "iyz", "izz")] + ["coulomb:a", "viscous:a", "armature:a"]
+    assert join.take("/ilc/identified_parameters",
+                     array([(",".join(labels), 13)], list(np.arange(13.0)))) is None
+    step = join.take("/ilc/model_correction", good)
+    assert step.identified is not None and step.identified.armature.tolist() == [12.0]
