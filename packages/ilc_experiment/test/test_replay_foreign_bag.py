@@ -20,7 +20,7 @@ from ilc_learner.learner_node import LearnerNode
 from ilc_recording.bag_io import BagReader
 from ilc_recording.bag_qos import parse_qos_overrides
 from ilc_recording.replay import BagPlayer
-from ilc_ros_common.conversions import msg_to_correction
+from ilc_ros_common.correction_msg import msg_to_model_correction
 from ilc_ros_common.topics import JOINT_STATES_TOPIC, TRAJECTORY_TOPIC
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
@@ -51,7 +51,7 @@ def foreign_copy(src, dst) -> None:
 def recorded_correction(path):
     with BagReader(path) as bag:
         (corr,) = [m.message for m in bag.messages(["/ilc/model_correction"])]
-    return msg_to_correction(corr)
+    return msg_to_model_correction(corr).alpha
 
 
 def test_foreign_bag_without_qos_gives_the_live_alpha(make_ros, recorded_experiment, tmp_path):
