@@ -15,10 +15,6 @@ JOINT_STATES_TOPIC = "joint_states"
 #: mode, the identified parameters; ``ilc_ros_common.correction_msg``).
 CORRECTION_TOPIC = "ilc/model_correction"
 CORRECTION_TYPE = "ilc_interfaces/msg/ModelCorrection"
-#: The identification's own topic of the older two-topic form (``std_msgs/Float64MultiArray``).
-#: Not part of the live contract: kept only while nodes still publish it (older recordings are
-#: read by ``ilc_ros_common.correction_msg``).
-IDENTIFIED_TOPIC = "ilc/identified_parameters"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
 
@@ -30,8 +26,6 @@ TRAJECTORY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 #: waits for the step of an iteration before it re-plans, so a lost one would stall the loop) and
 #: transient local, depth 1 (a planner or recorder that joins late gets the latest).
 CORRECTION_QOS = TRAJECTORY_QOS
-#: QoS of :data:`IDENTIFIED_TOPIC` (the older two-topic form).
-IDENTIFIED_QOS = TRAJECTORY_QOS
 #: Joint states at 1 kHz: reliable with a deep queue, so no sample of a run is dropped.
 JOINT_STATES_QOS = QoSProfile(depth=20000, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE,
