@@ -7,8 +7,11 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
+import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 from ilc_experiment.foxglove_layout import foxglove_layout
 from ilc_recording.bag_io import BagReader
@@ -95,3 +98,36 @@ def test_layout_needs_one_positive_limit_per_joint():
         foxglove_layout(("a", "b"), [1.0])
     with pytest.raises(ValueError, match="positive"):
         foxglove_layout(("a", "b"), [1.0, 0.0])
+
+
+def _as_javascript(ts: str) -> str:
+    """The alpha script as plain JavaScript: its type annotations and exports removed."""
+    js = ts.replace('import { Input } from "./types";', "")
+    js = re.sub(r"type Output = \{.*?\n\};", "", js, flags=re.S)
+    js = js.replace("export const ", "const ").replace("export default function", "function")
+    js = re.sub(r"\(event: Input<[^>]*>\): Output \| undefined", "(event)", js)
+    return re.sub(r": (any\[\]|any|number\[\]\[\]|number\[\]|number|string\[\])(?=[ ,;=)])",
+                  "", js)
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="no node to run the user script")
+def test_alpha_script_splits_both_correction_forms(tmp_path):
+    """The ilc_alpha user script run on a ModelCorrection (joint order of its own) and on an
+    older recording's Float64MultiArray table gives each joint's alpha along s."""
+    from ilc_experiment.foxglove_layout import user_scripts
+
+    js = _as_javascript(user_scripts(("a", "b"), np.array([1.0, 2.0]))["ilc_alpha"])
+    js += """
+const current = {joint_names: ["b", "a"], s: [0, 0.5, 1], alpha: [1, 2, 3, 4, 5, 6],
+                 iteration: 4};
+const older = {layout: {dim: [{label: "s", size: 2}, {label: "s,a,b", size: 3}],
+                        data_offset: 2}, data: [0, 7, 8, 1, 9, 10]};
+console.log(JSON.stringify([script({message: current}), script({message: older})]));
+"""
+    (tmp_path / "alpha.js").write_text(js)
+    done = subprocess.run(["node", str(tmp_path / "alpha.js")], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == [
+        {"iteration": 4, "s": [0, 0.5, 1], "j0": [2, 4, 6], "j1": [1, 3, 5]},
+        {"iteration": 2, "s": [0, 1], "j0": [7, 9], "j1": [8, 10]}]
