@@ -96,7 +96,8 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
         assert abs(last.duration_s / t_star - 1.0) <= 0.005, (last.duration_s, t_star)
         return
     if mode == "hybrid":
-        assert ITERATIONS - 1 in planner.identified  # the planner re-planned with it
+        # the planner re-planned with it
+        assert planner.protocol.planned_from.identified.iteration == ITERATIONS - 1
         first, later = ros_recs[0], ros_recs[1:]
         assert first.saturated_fraction > 0.1  # iteration 0: the nominal model
         for r in later:  # feasible from iteration 1, within 0.5 % of T*

@@ -219,9 +219,19 @@ def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(make_
         assert st.message.startswith("rejected model correction: "), (what, st.message)
         assert expected in st.message, (what, st.message)
         assert planner.iteration == 0, what
-    # A well-formed correction the planner cannot satisfy: error, no trajectory.
+    # |alpha| above the effort limits: refused, never planned with.
     since = len(probe.snapshot(probe.statuses))
     probe.pub_corr.publish(_correction(robot, alpha_value=1e3, iteration=0))
+    st = probe.wait_report(PLAN_REPORT, ERROR, since, 10.0, h)
+    assert st.message.startswith("rejected model correction: |alpha| of joint 'joint2'"), \
+        st.message
+    assert "above its effort limit" in st.message, st.message
+    # A correction within the limits the planner cannot satisfy (alpha at 90 % of the limits,
+    # its sign alternating along the path): error, no trajectory.
+    since = len(probe.snapshot(probe.statuses))
+    sign = np.where(np.arange(11) % 2, 1.0, -1.0)[:, None]
+    probe.pub_corr.publish(correction_to_msg(PathCorrection(
+        np.linspace(0.0, 1.0, 11), 0.9 * robot.limits.effort * sign, robot.joint_names, 0)))
     st = probe.wait_report(PLAN_REPORT, ERROR, since, 10.0, h)
     assert "planning infeasible" in st.message, st.message
     assert len(probe.snapshot(probe.trajectories)) == 1, "a trajectory was published after errors"
@@ -289,13 +299,14 @@ def test_planner_in_hybrid_mode_waits_for_the_identification(make_ros, planar2_f
     # alpha of iteration 0 alone: nothing is planned until its identification arrives
     since = len(probe.snapshot(probe.statuses))
     probe.pub_corr.publish(_correction(robot, alpha_value=0.1, iteration=0))
-    h.wait_for(lambda: planner._waiting is not None, 5.0, "the correction to be received")
+    h.wait_for(lambda: planner.corrections.waiting is not None, 5.0,
+               "the correction to be received")
     assert planner.iteration == 0 and len(probe.snapshot(probe.trajectories)) == 1
     pub.publish(parametric_to_msg(ident))
     ok = probe.wait_report(PLAN_REPORT, OK, since, 10.0, h)
     assert probe.values(ok)["iteration"] == "1"
     h.wait_for(lambda: len(probe.snapshot(probe.trajectories)) == 2, 5.0, "the new reference")
-    assert planner.iteration == 1 and 0 in planner.identified
+    assert planner.iteration == 1 and planner.protocol.planned_from.identified.iteration == 0
     assert not probe.reports(PLAN_REPORT, ERROR, since)
     h.assert_alive()
     assert "rejected identified parameters" in capfd.readouterr().err

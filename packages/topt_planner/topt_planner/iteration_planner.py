@@ -36,6 +36,7 @@ from robot_path.path_correction import PathCorrection
 from robot_path.robot_model import RobotModel
 from robot_path.time_law import SampledTrajectory
 
+from topt_planner.plan_checks import correction_problem, reference_problem
 from topt_planner.planner import PlannerSettings, PlanResult, TimeOptimalPlanner
 
 SAFE_START_PARAMS = (
@@ -134,7 +135,7 @@ class IterationPlanner:
         key = (None if parametric is None else (parametric.iteration,
                                                 parametric.vector().tobytes()), *scales)
         if key != self._key:
-            robot = self.robot if parametric is None else parametric.apply(self.robot)
+            robot = self._robot(parametric)
             self.planner = TimeOptimalPlanner(robot, self.path, self.settings_for(iteration))
             self._key = key
         return self.planner
@@ -142,20 +143,39 @@ class IterationPlanner:
     def plan(self, iteration: int, correction: PathCorrection | None,
              parametric: ParametricCorrection | None = None) -> PlanResult:
         """Plan ``iteration`` with ``correction`` (alpha) and ``parametric`` (None: nominal);
-        the safe start's hold (:meth:`hold`) for its iteration 0."""
+        the safe start's hold (:meth:`hold`) for its iteration 0. A correction that fails
+        :func:`~topt_planner.plan_checks.correction_problem` is not planned with, and a plan
+        whose reference fails :func:`~topt_planner.plan_checks.reference_problem` on the model
+        it was planned with comes back refused (``invalid_input`` / ``invalid_reference``)."""
+        problem = correction_problem(correction, parametric, self.robot)
+        if problem:
+            return PlanResult(False, "invalid_input", f"rejected model correction: {problem}")
         try:
             if self.safe_start is not None and self.safe_start.holds(iteration):
-                return self.hold(self.safe_start.hold, correction, parametric)
-            planner = self.planner_for(iteration, parametric)
+                result = self.hold(self.safe_start.hold, correction, parametric)
+                robot = self._robot(parametric)
+            else:
+                planner = self.planner_for(iteration, parametric)
+                result, robot = planner.plan(correction), planner.robot
         except ValueError as e:
             return PlanResult(False, "invalid_input", f"rejected identified parameters: {e}")
-        return planner.plan(correction)
+        if result.ok:
+            problem = reference_problem(result.trajectory, robot)
+            if problem:
+                return replace(result, ok=False, status="invalid_reference",
+                               message=f"planned reference refused: {problem}",
+                               trajectory=None)
+        return result
+
+    def _robot(self, parametric: ParametricCorrection | None) -> RobotModel:
+        """The model planned with: nominal, or with the identified parameters."""
+        return self.robot if parametric is None else parametric.apply(self.robot)
 
     def hold(self, duration: float, correction: PathCorrection | None = None,
              parametric: ParametricCorrection | None = None) -> PlanResult:
         """A reference that stays at the path start (s = 0) for ``duration`` s, sampled at the
         sample period, with the model's holding torque (+ alpha(0)) as feed-forward, N m."""
-        robot = self.robot if parametric is None else parametric.apply(self.robot)
+        robot = self._robot(parametric)
         dt = self.settings.sample_period
         t = np.minimum(np.arange(int(np.ceil(duration / dt - 1e-9)) + 1) * dt, duration)
         s = np.zeros(t.size)

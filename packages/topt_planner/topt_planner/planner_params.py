@@ -1,4 +1,5 @@
-"""Planner parameters (``planner.*``) and their conversion to :class:`PlannerSettings`."""
+"""Planner parameters (``planner.*``): the planner's, converted to :class:`PlannerSettings`, and
+the node's."""
 
 from __future__ import annotations
 
@@ -19,6 +20,27 @@ PLANNER_PARAMS = (
     ParamSpec("planner.max_duration", 600.0, "longest plan accepted, s"),
     ParamSpec("planner.torque_rate_limit", [0.0],
               "bound on the feed-forward torque rate, N m/s (per joint or one value; 0: off)"),
+)
+
+
+#: the node's own parameters (:mod:`topt_planner.planner_node`)
+NODE_PARAMS = (
+    ParamSpec("planner.start_delay", 0.5,
+              "time from publishing a reference to its start (header.stamp), s"),
+    ParamSpec("planner.wait_for_subscribers", 1,
+              "subscriber nodes the reference topic needs before iteration 0 is published"),
+    ParamSpec("planner.max_iterations", 0,
+              "iterations planned and published at most (0: no limit)"),
+    ParamSpec("planner.wait_for_nodes", "",
+              "comma-separated node names whose reference subscriptions must be matched before "
+              "the first reference ('' = none)"),
+    ParamSpec("planner.recovery_wait", 1.0,
+              "wall time after the start gate opens to take a held correction and resume, s"),
+    ParamSpec("planner.state_file", "",
+              "file the last correction planned from is kept in and resumed from ('' = none)"),
+    ParamSpec("planner.retry_timeout", 10.0,
+              "wall time after a reference's expected end without its correction before it is "
+              "published again, s (0: never)"),
 )
 
 
