@@ -15,6 +15,7 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_ros_common import topics
 from ilc_ros_common.conversions import diagnostic_msg
 from ilc_ros_common.diagnostics_contract import PLANNER_STATUS
 from ilc_ros_common.graph import matched_subscriber_nodes
@@ -22,47 +23,16 @@ from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.run_identity import iteration_tag
 from ilc_ros_common.state_file import StateFileError
-from ilc_ros_common.topics import (
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    TRAJECTORY_QOS,
-    TRAJECTORY_TOPIC,
-)
 from ilc_ros_common.trajectory_cdr import reference_to_cdr
-from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
-from robot_path.params import (
-    ROBOT_PATH_PARAMS,
-    ParamsError,
-    path_from_params,
-    robot_from_params,
-    scenario_name,
-)
 from robot_path.reference import JointReference
 from trajectory_msgs.msg import JointTrajectory
 
 from topt_planner import correction_transport as transport
-from topt_planner.iteration_planner import (
-    SAFE_START_PARAMS,
-    IterationPlanner,
-    safe_start_from_params,
-)
-from topt_planner.planner_params import (
-    NODE_PARAMS,
-    PLANNER_PARAMS,
-    planner_settings_from_params,
-)
-from topt_planner.planner_protocol import (
-    Log,
-    Persist,
-    Plan,
-    PlannerProtocol,
-    ProtocolSettings,
-    Publish,
-    Report,
-)
+from topt_planner import planner_params as params
+from topt_planner.planner_params import NODE_PARAMS  # noqa: F401 (the scenario's list uses it)
+from topt_planner.planner_protocol import Log, Persist, Plan, PlannerProtocol, Publish, Report
 
 
 class PlannerNode(Node):
@@ -72,28 +42,18 @@ class PlannerNode(Node):
         """``node_kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``,
         ``parameter_overrides``), for running the node in-process."""
         super().__init__("topt_planner", **node_kwargs)
-        p = declare_specs(self, ROBOT_PATH_PARAMS, PLANNER_PARAMS, NODE_PARAMS, MODE_PARAMS,
-                          SAFE_START_PARAMS)
-        if p["learner.mode"] not in LEARNER_MODES:
-            raise ParamsError(f"learner.mode must be one of {list(LEARNER_MODES)}, got "
-                              f"'{p['learner.mode']}'")
-        self.robot = robot_from_params(p)
-        settings = planner_settings_from_params(p)
-        self.planner = IterationPlanner(self.robot, path_from_params(p, self.robot), settings,
-                                        safe_start_from_params(p))
-        self.start_delay = float(p["planner.start_delay"])
+        p = declare_specs(self, params.NODE_SPECS)
+        self.planner = params.iteration_planner_from_params(p)
+        self.robot = self.planner.robot
+        self.protocol = PlannerProtocol(self.robot, params.protocol_settings_from_params(p))
+        self.start_delay = self.protocol.settings.start_delay
         self.min_subscribers = int(p["planner.wait_for_subscribers"])
         self.wait_for_nodes = [n.strip() for n in str(p["planner.wait_for_nodes"]).split(",")
                                if n.strip()]
-        self.protocol = PlannerProtocol(self.robot, ProtocolSettings(
-            start_delay=self.start_delay,
-            recovery_wait=max(0.0, float(p["planner.recovery_wait"])),
-            retry_timeout=float(p["planner.retry_timeout"]),
-            max_iterations=int(p["planner.max_iterations"]), hybrid=p["learner.mode"] == "hybrid",
-            report_values={"grid_intervals": settings.grid_intervals,
-                           "scenario": scenario_name(p)}))
-        self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self.pub_traj = self.create_publisher(JointTrajectory, topics.TRAJECTORY_TOPIC,
+                                              topics.TRAJECTORY_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                              topics.DIAGNOSTICS_QOS)
         self.corrections = transport.CorrectionInput(self, self.robot, self.protocol.settings,
                                                      self._on_correction, self._refuse)
         self._done: tuple | None = None  # (result or exception, plan time s) from the worker
@@ -107,9 +67,9 @@ class PlannerNode(Node):
             self._do(self.protocol.error(f"ignoring planner.state_file: {e}"))
         self._gate_timer = self.create_timer(0.05, self._gate)
         self.create_timer(0.1, lambda: self._do(self.protocol.tick(time.monotonic())),
-                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"planner ready: robot '{self.robot.name}', {self.robot.dof} "
-                               f"joints, N={settings.grid_intervals}")
+                               f"joints, N={self.planner.settings.grid_intervals}")
 
     @property
     def iteration(self) -> int:
@@ -172,10 +132,16 @@ class PlannerNode(Node):
                 except OSError as e:
                     self._do(self.protocol.error(f"cannot write planner.state_file "
                                                  f"{self.state_file}: {e}"))
-            elif isinstance(a, Log):  # one call per severity: rclpy refuses another at a site
-                log = self.get_logger()
-                log.error(a.text) if a.level == "error" else log.warn(a.text) \
-                    if a.level == "warn" else log.info(a.text)
+            elif isinstance(a, Log):  # one call site per severity (rclpy's rule)
+                self._log(a)
+
+    def _log(self, line: Log) -> None:
+        if line.level == "error":
+            self.get_logger().error(line.text)
+        elif line.level == "warn":
+            self.get_logger().warn(line.text)
+        else:
+            self.get_logger().info(line.text)
 
     def _plan_in_worker(self, plan: Plan) -> None:
         corr, t0 = plan.correction, time.perf_counter()

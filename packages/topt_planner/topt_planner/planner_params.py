@@ -5,9 +5,25 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_path.params import ParamsError, ParamSpec, controller_period, get
+from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
+from robot_path.params import (
+    ROBOT_PATH_PARAMS,
+    ParamsError,
+    ParamSpec,
+    controller_period,
+    get,
+    path_from_params,
+    robot_from_params,
+    scenario_name,
+)
 
+from topt_planner.iteration_planner import (
+    SAFE_START_PARAMS,
+    IterationPlanner,
+    safe_start_from_params,
+)
 from topt_planner.planner import PlannerSettings
+from topt_planner.planner_protocol import ProtocolSettings
 
 PLANNER_PARAMS = (
     ParamSpec("planner.grid_intervals", 1000, "number N of path grid intervals"),
@@ -63,3 +79,31 @@ def planner_settings_from_params(params: dict[str, Any]) -> PlannerSettings:
     except ValueError as e:
         raise ParamsError(str(e)) from None
     return settings
+
+
+#: every parameter the node declares
+NODE_SPECS = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *NODE_PARAMS, *MODE_PARAMS, *SAFE_START_PARAMS)
+
+
+def iteration_planner_from_params(params: dict[str, Any]) -> IterationPlanner:
+    """The scenario's robot, path, settings and safe start as an :class:`IterationPlanner`."""
+    robot = robot_from_params(params)
+    return IterationPlanner(robot, path_from_params(params, robot),
+                            planner_settings_from_params(params), safe_start_from_params(params))
+
+
+def protocol_settings_from_params(params: dict[str, Any]) -> ProtocolSettings:
+    """The node's :class:`ProtocolSettings` (``planner.*`` of :data:`NODE_PARAMS`,
+    ``learner.mode``)."""
+    spec = {s.name: s for s in (*NODE_PARAMS, *MODE_PARAMS, *PLANNER_PARAMS)}
+    mode = get(params, spec["learner.mode"])
+    if mode not in LEARNER_MODES:
+        raise ParamsError(f"learner.mode must be one of {list(LEARNER_MODES)}, got '{mode}'")
+    return ProtocolSettings(
+        start_delay=float(get(params, spec["planner.start_delay"])),
+        recovery_wait=max(0.0, float(get(params, spec["planner.recovery_wait"]))),
+        retry_timeout=float(get(params, spec["planner.retry_timeout"])),
+        max_iterations=int(get(params, spec["planner.max_iterations"])),
+        hybrid=mode == "hybrid",
+        report_values={"grid_intervals": int(get(params, spec["planner.grid_intervals"])),
+                       "scenario": scenario_name(params)})
