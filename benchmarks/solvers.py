@@ -2,7 +2,7 @@
 
 The same problem (stage rows, node bounds and grid of ``TimeOptimalPlanner`` for the 7-DOF panda
 with a 3 kg payload along the benchmark path of ``benchmarks/planner.py``) at N = 200, 500, 2000,
-solved by the reachability sweeps and by each casadi solver of ``topt_planner.casadi_solver``
+solved by the reachability sweeps and by each casadi solver of ``benchmarks/casadi_solver.py``
 (IPOPT on the convex NLP, fatrop on the same NLP as an optimal-control problem with detected stage
 structure, HiGHS on the LP ``max sum b``). Prints median wall times over ``--runs`` runs (problem
 construction and solve separately for casadi), the duration, its relative difference to the
@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 from robot_path.time_law import TimeLaw
-from topt_planner.casadi_solver import SOLVERS, solve_casadi
 from topt_planner.planner import PlannerSettings, TimeOptimalPlanner
 from topt_planner.reachability import solve_reachability
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from planner import load_case  # the benchmark cases live beside this script
+from casadi_solver import SOLVERS, solve_casadi  # the cross-check solvers live beside this script
+from planner import load_case
 
 
 def main() -> None:

@@ -29,7 +29,8 @@ ALLOWED = {
 #: Modules that are ROS adapters (nodes, ROS commands and plumbing); all others are pure.
 #: (ilc_ros_common is the ROS plumbing package as a whole and is not checked here.)
 ROS_MODULE = re.compile(r"(_node|recorder|replay|ros_experiment|bag_report|diagnostics_collector"
-                        r"|bag_io|bag_qos|msg_definitions|foxglove_layout|resume)\.py$")
+                        r"|bag_io|bag_qos|msg_definitions|foxglove_layout|resume|correction_transport)"
+                        r"\.py$")
 ROS_ROOTS = {"rclpy", "rcl_interfaces", "builtin_interfaces"}  # ament_index: file lookup only
 
 

@@ -1,14 +1,23 @@
-"""Cross-check of the reachability sweeps against casadi solvers on the same discretized problem."""
+"""Cross-check of the reachability sweeps against the casadi solvers of benchmarks/ on the same
+discretized problem."""
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
 
 import numpy as np
 import pytest
 from robot_path.path import JointPath
 from robot_path.time_law import TimeLaw
-from topt_planner.casadi_solver import solve_casadi
 from topt_planner.planner import PlannerSettings, TimeOptimalPlanner
 from topt_planner.reachability import max_violation, solve_reachability
+
+SPEC = importlib.util.spec_from_file_location(
+    "casadi_solver", Path(__file__).resolve().parents[3] / "benchmarks" / "casadi_solver.py")
+casadi_solver = importlib.util.module_from_spec(SPEC)
+SPEC.loader.exec_module(casadi_solver)
+solve_casadi = casadi_solver.solve_casadi
 
 
 def _problem(robot, path, n, **settings):
@@ -68,14 +77,6 @@ def test_lp_and_fatrop_on_planar2(planar2, planar2_path):
         res = solve_casadi(rows, planner.b_max, planner.ds, solver)
         assert res.ok, f"{solver}: {res.message}"
         assert _duration(planner, res.b) == pytest.approx(t_ref, rel=1e-6), solver
-
-
-def test_planner_with_a_casadi_solver(planar2, planar2_path):
-    ours = TimeOptimalPlanner(planar2, planar2_path, PlannerSettings(grid_intervals=40)).plan()
-    other = TimeOptimalPlanner(planar2, planar2_path,
-                               PlannerSettings(grid_intervals=40, solver="highs")).plan()
-    assert other.ok, other.message
-    assert other.duration == pytest.approx(ours.duration, rel=1e-7)
 
 
 def test_infeasible_and_bad_arguments(planar2, planar2_path):

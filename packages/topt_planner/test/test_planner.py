@@ -108,8 +108,6 @@ def test_negative_limits_are_rejected(tmp_path):
         PlannerSettings(effort_scale=-1.0).validate()
     with pytest.raises(ValueError, match=r"grid_intervals must be an integer >= 2"):
         PlannerSettings(grid_intervals=1).validate()
-    with pytest.raises(ValueError, match=r"solver must be one of"):
-        PlannerSettings(solver="cplex").validate()
 
 
 def test_malformed_corrections_are_rejected(planar2, planar2_path):

@@ -5,8 +5,7 @@ joint torque limits (including Coulomb friction and the additive correction alph
 velocity and acceleration limits, start and end at rest. Viscous friction makes the torque
 constraint convex-concave in b = sd^2 (Debrouwere et al. 2013); it is handled by sequential convex
 programming: linearize sqrt(b) around the previous solution and re-solve until the duration
-settles. Each convex subproblem is solved by the O(N) sweeps of :mod:`topt_planner.reachability`
-(or, for cross-checks, a casadi solver).
+settles. Each convex subproblem is solved by the O(N) sweeps of :mod:`topt_planner.reachability`.
 
 With a torque-rate limit (``PlannerSettings.torque_rate_limit``), the solution above is the
 starting point of a second SCP on the continuous-acceleration law
@@ -37,7 +36,7 @@ from topt_planner.constraints import (
     torque_rows,
     velocity_bounds,
 )
-from topt_planner.reachability import ReachabilityResult, solve_reachability
+from topt_planner.reachability import solve_reachability
 from topt_planner.torque_rate import RATE_SOLVERS, RateProblem, solve_torque_rate
 
 RATE_GRADING = 12  # the end intervals of the rate grid are halved this many times
@@ -57,9 +56,6 @@ def _take(coef: PathCoefficients, index: slice) -> PathCoefficients:
     return replace(coef, **{f.name: getattr(coef, f.name)[index] for f in fields(coef)})
 
 
-PLANNER_SOLVERS = ("reachability", "ipopt", "fatrop", "highs")
-
-
 @dataclass(frozen=True, kw_only=True)
 class PlannerSettings:
     """Planner options.
@@ -71,9 +67,6 @@ class PlannerSettings:
             plan may use (1.0 = all of it).
         scp_max_iterations: SCP iterations for viscous friction.
         scp_tolerance: stop SCP when the relative duration change is below this.
-        solver: ``reachability`` (exact O(N) sweeps, the default: fastest by far, see
-            benchmarks/solvers.py) or a casadi solver (``ipopt``, ``fatrop``, ``highs``) for
-            cross-checks.
         interval_tolerance: how far (fraction of the limit) torque and acceleration may exceed
             their limits *between* grid points. 0: the limits hold at both ends of every
             constant-acceleration interval, hence everywhere, but the plan is O(1/N)
@@ -103,7 +96,6 @@ class PlannerSettings:
     acceleration_scale: float = 1.0
     scp_max_iterations: int = 20
     scp_tolerance: float = 1e-9
-    solver: str = "reachability"
     interval_tolerance: float = 5e-4
     max_duration: float = 600.0
     torque_rate_limit: tuple[float, ...] = ()
@@ -124,8 +116,6 @@ class PlannerSettings:
         return np.where(v > 0, v, np.inf)
 
     def validate(self) -> None:
-        if self.solver not in PLANNER_SOLVERS:
-            raise ValueError(f"solver must be one of {PLANNER_SOLVERS}, got '{self.solver}'")
         if int(self.scp_max_iterations) != self.scp_max_iterations or self.scp_max_iterations < 1:
             raise ValueError(f"scp_max_iterations must be an integer >= 1, got "
                              f"{self.scp_max_iterations}")
@@ -185,10 +175,6 @@ class PlanResult:
     scp_iterations: int = 0
     failed_s: float = float("nan")
     extras: dict = field(default_factory=dict)
-
-    @property
-    def total_time_s(self) -> float:
-        return self.coefficient_time_s + self.solve_time_s
 
 
 class TimeOptimalPlanner:
@@ -311,7 +297,7 @@ class TimeOptimalPlanner:
         max_it = self.settings.scp_max_iterations if viscous else 1
         converged = not viscous
         for it in range(1, max_it + 1):
-            res = self._solve(self.rows(alpha, b_bar))
+            res = solve_reachability(self.rows(alpha, b_bar), self.b_max, self.ds)
             if not res.ok:
                 k = res.stage
                 s_fail = float(0.5 * (self.grid[k] + self.grid[k + 1])) if k >= 0 else float("nan")
@@ -400,12 +386,6 @@ class TimeOptimalPlanner:
         return PlanResult(True, "ok", "solved", duration=law.duration, law=law, trajectory=traj,
                           coefficient_time_s=self.coefficient_time_s, solve_time_s=solve_time,
                           scp_iterations=res.iterations, extras=extras)
-
-    def _solve(self, rows: StageRows) -> ReachabilityResult:
-        if self.settings.solver == "reachability":
-            return solve_reachability(rows, self.b_max, self.ds)
-        from topt_planner.casadi_solver import solve_casadi  # casadi only when asked for
-        return solve_casadi(rows, self.b_max, self.ds, self.settings.solver)
 
     def sample(self, law: TimeLaw | SmoothTimeLaw, correction: PathCorrection | None,
                period: float | None = None) -> SampledTrajectory:

@@ -17,8 +17,8 @@ b_k), the feasible set is a lattice and the optimum is its pointwise largest pro
 Rows with coefficients of equal sign occur only within about 2 ds of a "zero-inertia" point
 (the path-inertia m_j or q'_j of the binding joint crosses zero, so the row bounds b_k + b_(k+1)).
 There the greedy profile is still feasible but can be slightly slower than the optimum of the
-convex problem; the casadi cross-check (:mod:`topt_planner.casadi_solver`, IPOPT) measured
-1.4e-4 (N = 50), 6e-7 (N = 200) and 1e-9 (N = 2000) relative on the panda benchmark path.
+convex problem, by a relative amount that vanishes as N grows (the casadi cross-check,
+``benchmarks/solvers.py``, compares them).
 
 Each stage is a 2-variable LP. Every row gives a lower bound ``a >= L0 + L1 b`` and an upper bound
 ``a <= U0 + U1 b``. The largest b of stage k alone (``S_k``, without the coupling) is the largest

@@ -1,4 +1,4 @@
-"""The discretized time-optimal problem solved with casadi: cross-check and measured alternative.
+"""The discretized time-optimal problem solved with casadi: the cross-check of the planner's sweeps.
 
 Same problem as :mod:`topt_planner.reachability` (same :class:`StageRows`, ``b_max`` and grid).
 Variables are ``b_1 .. b_(N-1)``; ``b_0 = b_N = 0`` are constants (sqrt'(0) is infinite), and
@@ -23,7 +23,6 @@ import time
 
 import casadi as ca
 import numpy as np
-
 from topt_planner.constraints import StageRows
 from topt_planner.reachability import ReachabilityResult, max_violation
 
