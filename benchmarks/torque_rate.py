@@ -1,17 +1,17 @@
 """Benchmark: torque-rate-limited plans (planner.torque_rate_limit) against the bang-bang plan.
 
-Cases: the default scenario (ur5e_payload: path, grid settings and PD gains; planned with its
-true plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg payload of
+Cases: the default scenario (ur5e_payload: path, grid settings and PD gains; planned with its true
+plant's model, see :func:`default_case`) and the 7-DOF panda with a 3 kg payload of
 ``benchmarks/planner.py``. For a sweep of limits (off, then fractions of the bang-bang plan's
-largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over
-the unlimited plan at the same N; solve time (median of ``--runs``; reachability + SCP,
-coefficients excluded; wall and this process' CPU time) and SCP iterations; in the same run the
-solve time of the all-rows LP solver (``torque_rate_solver: highs_full``, the first
-implementation; one run) and its duration against the default (row generation); the rate ratio
-(max |d tau_ff / dt| / limit) of the 1 kHz reference and of a 10 kHz resampling; and, at
-N = 1000, the RMS tracking error on the MuJoCo plant with the same PD gains. The plant is the
-planning model itself (no noise; the panda with kp = 400, kd = 40, the defaults) so that the
-error measures how well the motion can be tracked, not how wrong the model is.
+largest feed-forward rate, loose to tight) and N = 500 and 1000: duration and its increase over the
+unlimited plan at the same N; solve time (median of ``--runs``; reachability + SCP, coefficients
+excluded; wall and this process' CPU time) and SCP iterations; in the same run the solve time of
+the all-rows LP solver (``benchmarks/rate_all_rows.py``; one run) and its duration against the
+planner's row generation; the rate ratio (max |d tau_ff / dt| / limit) of the 1 kHz reference and
+of a 10 kHz resampling; and, at N = 1000, the RMS tracking error on the MuJoCo plant with the same
+PD gains. The plant is the planning model itself (no noise; the panda with kp = 400, kd = 40, the
+defaults) so that the error measures how well the motion can be tracked, not how wrong the model
+is.
 
 Reference: the default scenario at the limit that halves the largest step, solved with IPOPT on
 the same discretization with a 4x finer grid, rate constraints exact (``|D| sqrt(b) <= L``),
@@ -48,6 +48,7 @@ from topt_planner.verification import torque_rate_ratio
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from planner import CASES, load_case  # the panda case of the planner benchmark
+from rate_all_rows import AllRowsPlanner
 
 GRIDS = (500, 1000)
 FRACTIONS = (1.0, 0.5, 0.25, 0.1)  # of the bang-bang plan's largest rate (loose to tight)
@@ -92,11 +93,12 @@ def tracking_rms(robot, params, trajectory) -> float:
     return run_metrics(run, ref, robot.limits.effort)["rms_tracking_error_rad"]
 
 
-def plan(robot, path, settings, runs: int, cpu: list | None = None):
+def plan(robot, path, settings, runs: int, cpu: list | None = None,
+         planner_type: type[TimeOptimalPlanner] = TimeOptimalPlanner):
     """(planner, result, median solve s) of ``runs`` plans (coefficients excluded); the median
     CPU time of this process (s, less sensitive to other processes' load) is appended to
     ``cpu``."""
-    planner = TimeOptimalPlanner(robot, path, settings)
+    planner = planner_type(robot, path, settings)
     times, cpus, res = [], [], None
     for _ in range(runs):
         c0, t0 = time.process_time(), time.perf_counter()
@@ -138,8 +140,7 @@ def sweep(case, runs: int) -> tuple[list[dict], float]:
             settings = replace(base, grid_intervals=n, torque_rate_limit=(limit,))
             cpu: list[float] = []
             planner, res, t_solve = plan(robot, path, settings, runs, cpu)
-            _, old, t_old = plan(robot, path, replace(settings, torque_rate_solver="highs_full"), 1,
-                                 cpu)
+            _, old, t_old = plan(robot, path, settings, 1, cpu, AllRowsPlanner)
             traj = planner.sample(res.law, None)
             lim = planner.rate_limit
             khz = torque_rate_ratio(traj, lim, robot.joint_names)
@@ -233,7 +234,7 @@ def ipopt_reference(robot, path, settings, start: SmoothTimeLaw | None = None) -
 
 def print_table(records: list[dict], runs: int) -> None:
     print(f"torque-rate-limited plans: solve = median of {runs} (reachability + SCP, no "
-          f"coefficients); all rows = the highs_full solver, 1 run; LPs = LPs solved (row "
+          f"coefficients); all rows = the all-rows solver, 1 run; LPs = LPs solved (row "
           f"generation rounds included); rate ratio = max |dtau/dt| / limit; RMS on the "
           f"exact-model plant")
     head = (f"{'case':<14}{'N':>6}{'limit Nm/s':>12}{'T s':>10}{'+T %':>8}{'solve s':>9}"

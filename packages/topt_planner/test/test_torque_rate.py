@@ -3,7 +3,9 @@ feed-forward, the other limits still hold densely, alpha and viscous friction ar
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,11 +18,16 @@ from topt_planner.planner_params import planner_settings_from_params
 from topt_planner.verification import dense_limit_ratios, torque_rate_ratio
 
 N = 200
+SPEC = importlib.util.spec_from_file_location(
+    "rate_all_rows", Path(__file__).resolve().parents[3] / "benchmarks" / "rate_all_rows.py")
+rate_all_rows = importlib.util.module_from_spec(SPEC)
+SPEC.loader.exec_module(rate_all_rows)
+PLANNERS = {"highs": TimeOptimalPlanner, "highs_full": rate_all_rows.AllRowsPlanner}
 
 
-def _plan(robot, path, limit, correction=None, **kw):
+def _plan(robot, path, limit, correction=None, solver="highs", **kw):
     settings = PlannerSettings(grid_intervals=N, torque_rate_limit=limit, **kw)
-    planner = TimeOptimalPlanner(robot, path, settings)
+    planner = PLANNERS[solver](robot, path, settings)
     return planner, planner.plan(correction)
 
 
@@ -128,10 +135,11 @@ def test_too_tight_a_limit_comes_back_as_a_status(planar2, planar2_path):
 
 @pytest.mark.parametrize("limit", [500.0, 100.0])
 def test_row_generation_agrees_with_the_full_lp(planar2, planar2_path, limit):
-    """The default solver (row generation) gives the all-rows solver's plan with fewer rows."""
+    """The planner's row generation gives the all-rows solver's plan (benchmarks/) with fewer
+    rows."""
     plans = {}
     for solver in ("highs", "highs_full"):
-        planner, res = _plan(planar2, planar2_path, (limit,), torque_rate_solver=solver)
+        planner, res = _plan(planar2, planar2_path, (limit,), solver=solver)
         assert res.ok, res.message
         plans[solver] = (planner, res)
     new, old = plans["highs"][1], plans["highs_full"][1]
@@ -149,15 +157,10 @@ def test_row_generation_agrees_with_the_full_lp(planar2, planar2_path, limit):
 @pytest.mark.parametrize("solver", ["highs", "highs_full"])
 def test_an_infeasible_limit_names_joint_and_s_with_either_solver(planar2, planar2_path,
                                                                   solver):
-    _, res = _plan(planar2, planar2_path, (0.5,), max_duration=5.0, torque_rate_solver=solver)
+    _, res = _plan(planar2, planar2_path, (0.5,), max_duration=5.0, solver=solver)
     assert not res.ok and res.status == "infeasible" and res.trajectory is None
     assert "torque rate limit of joint 'joint" in res.message and " at s=" in res.message
     assert f"s={res.failed_s:.4f}" in res.message
-
-
-def test_an_unknown_rate_solver_is_refused():
-    with pytest.raises(ValueError, match="torque_rate_solver must be one of"):
-        PlannerSettings(torque_rate_limit=(100.0,), torque_rate_solver="hpipm").validate()
 
 
 def test_coulomb_friction_is_smoothed_along_the_path_and_rate_limited(planar2, planar2_path):

@@ -37,7 +37,7 @@ from topt_planner.constraints import (
     velocity_bounds,
 )
 from topt_planner.reachability import solve_reachability
-from topt_planner.torque_rate import RATE_SOLVERS, RateProblem, solve_torque_rate
+from topt_planner.torque_rate import RateProblem, RateSCP, solve_torque_rate
 
 RATE_GRADING = 12  # the end intervals of the rate grid are halved this many times
 
@@ -80,11 +80,6 @@ class PlannerSettings:
         torque_rate_limit: bound on |d tau_ff / dt| per joint, N m/s: one value for all joints
             or one per joint; 0 (or an empty tuple, the default) = no limit for that joint.
             Any positive entry switches the planner to the torque-rate SCP.
-        torque_rate_solver: how its LPs are solved, both by HiGHS (``casadi.conic``):
-            ``highs`` (default) by row generation over a working set of near-active rows,
-            ``highs_full`` with every row in every LP (the first implementation, 5-10x slower
-            at N = 1000; kept for comparison). The QP solvers osqp, proxqp, daqp, qpOASES
-            failed or took 10-20 s on these subproblems; HPIPM see docs/torque_rate.md.
         torque_rate_max_iterations / torque_rate_tolerance: its iteration limit and the
             relative duration change it stops at.
     """
@@ -99,7 +94,6 @@ class PlannerSettings:
     interval_tolerance: float = 5e-4
     max_duration: float = 600.0
     torque_rate_limit: tuple[float, ...] = ()
-    torque_rate_solver: str = "highs"
     torque_rate_max_iterations: int = 50
     torque_rate_tolerance: float = 1e-6
 
@@ -134,13 +128,9 @@ class PlannerSettings:
         if not (np.all(np.isfinite(rate)) and np.all(rate >= 0)):
             raise ValueError(f"torque_rate_limit must be finite and >= 0 N m/s (0 = off), got "
                              f"{list(rate)}")
-        if rate.size and np.any(rate > 0):
-            if self.torque_rate_solver not in RATE_SOLVERS:
-                raise ValueError(f"torque_rate_solver must be one of {RATE_SOLVERS}, got "
-                                 f"'{self.torque_rate_solver}'")
-            if self.grid_intervals < 4:
-                raise ValueError(f"the torque-rate limit needs grid_intervals >= 4, got "
-                                 f"{self.grid_intervals}")
+        if rate.size and np.any(rate > 0) and self.grid_intervals < 4:
+            raise ValueError(f"the torque-rate limit needs grid_intervals >= 4, got "
+                             f"{self.grid_intervals}")
         if int(self.torque_rate_max_iterations) != self.torque_rate_max_iterations or \
                 self.torque_rate_max_iterations < 1:
             raise ValueError(f"torque_rate_max_iterations must be an integer >= 1, got "
@@ -182,6 +172,9 @@ class TimeOptimalPlanner:
 
     The path dynamics coefficients are computed once per planner (they do not depend on alpha).
     """
+
+    #: how the torque-rate subproblems are solved (:mod:`topt_planner.torque_rate`)
+    rate_scp: type[RateSCP] = RateSCP
 
     def __init__(self, robot: RobotModel, path: JointPath, settings: PlannerSettings | None = None):
         self.robot = robot
@@ -363,7 +356,7 @@ class TimeOptimalPlanner:
         b_start = np.interp(self.rate_grid, self.grid, b_start)
         st = self.settings
         res = solve_torque_rate(problem, b_start, st.torque_rate_max_iterations,
-                                st.torque_rate_tolerance, st.torque_rate_solver)
+                                st.torque_rate_tolerance, self.rate_scp)
         extras = {"scp_durations": history, "unlimited_duration": history[-1],
                   "rate_durations": res.durations, "rate_converged": res.converged,
                   "rate_info": res.info}

@@ -57,9 +57,8 @@ from robot_path.path_dynamics import PathCoefficients
 
 from topt_planner.constraints import acceleration_rows, torque_rows
 
-RATE_SOLVERS = ("highs", "highs_full")
 _B_FLOOR = 1e-9
-# row generation of the "highs" subproblems (scaled row excess, see RateSCP._scaled_excess)
+# row generation of the subproblems (scaled row excess, see RateSCP._scaled_excess)
 WORK_MARGIN = 0.05  # rows this close to active at the current iterate start in the working set
 ADD_MARGIN = 1e-3  # with the violated rows, add those this close to active
 ROW_TOLERANCE = 1e-9  # a row outside the working set counts as violated beyond this
@@ -198,11 +197,11 @@ def _torque_affine(pts, alpha, ds, b_bar, names):
 class RateSCP:
     """The SCP of the module docstring for one problem; re-used across its iterations."""
 
-    def __init__(self, problem: RateProblem, solver: str = "highs") -> None:
-        if solver not in RATE_SOLVERS:
-            raise ValueError(f"torque-rate QP solver must be one of {RATE_SOLVERS}, got '{solver}'")
+    #: what ``info["solver"]`` reports
+    name = "highs"
+
+    def __init__(self, problem: RateProblem) -> None:
         self.p = problem
-        self.solver_name = solver
         self.s = np.asarray(problem.s, float)
         self.ds = np.diff(self.s)
         self.N = self.ds.size
@@ -482,17 +481,15 @@ class RateSCP:
         of the duration at the current iterate). Returns ``(b, a)`` node arrays or None when the
         LP is infeasible or fails.
 
-        ``highs_full`` passes every row to HiGHS. ``highs`` solves it by row generation: the LP
-        over a working set (the equalities, the rows active at the previous subproblem's
-        solution, and those within ``WORK_MARGIN`` of active at ``near``, the current iterate),
-        then adds every row the solution violates (and the rows within ``ADD_MARGIN`` of
-        active) and solves again, until the solution meets all rows: it then solves the full LP
-        (a relaxation whose optimum is feasible is optimal). An infeasible working-set LP means
+        Solved by row generation: the LP over a working set (the equalities, the rows active at
+        the previous subproblem's solution, and those within ``WORK_MARGIN`` of active at
+        ``near``, the current iterate), then adds every row the solution violates (and the rows
+        within ``ADD_MARGIN`` of active) and solves again, until the solution meets all rows: it
+        then solves the full LP (a relaxation whose optimum is feasible is optimal). An
+        infeasible working-set LP means
         the full LP is infeasible too (fewer rows).
         """
         k, coef, lo, hi, what = self.rows(b_bar)
-        if self.solver_name == "highs_full":
-            return self._lp(k, coef, lo, hi, b_bar, weights)
         work = lo == hi
         if self._active is not None:
             work |= self._active
@@ -515,10 +512,11 @@ class RateSCP:
 
 
 def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations: int = 50,
-                      tolerance: float = 1e-6, solver: str = "highs") -> RateResult:
-    """SCP of the module docstring from the reachability profile ``b_start`` (``(N+1,)``)."""
+                      tolerance: float = 1e-6, scp_type: type[RateSCP] = RateSCP) -> RateResult:
+    """SCP of the module docstring from the reachability profile ``b_start`` (``(N+1,)``);
+    ``scp_type``: how the subproblems are solved (a :class:`RateSCP`)."""
     t0 = time.perf_counter()
-    scp = RateSCP(problem, solver)
+    scp = scp_type(problem)
     b_bar = np.maximum(np.asarray(b_start, float), 0.0)
     durations: list[float] = []
     b = a = None
@@ -571,7 +569,7 @@ def solve_torque_rate(problem: RateProblem, b_start: np.ndarray, max_iterations:
             converged = True
             break
     worst, (what, j), s_at = scp.violation(b, a)
-    info = {"solve_s": time.perf_counter() - t0, "max_violation": worst, "solver": solver,
+    info = {"solve_s": time.perf_counter() - t0, "max_violation": worst, "solver": scp.name,
             "lp_rows": [x[0] for x in scp.lp_log],
             "lp_simplex_iterations": [x[1] for x in scp.lp_log],
             "lp_solver_s": [x[2] for x in scp.lp_log], "rows": scp.n_rows}
