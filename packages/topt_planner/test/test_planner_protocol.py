@@ -133,7 +133,7 @@ def test_an_unanswered_reference_is_repeated_with_backoff(planner):
     assert waits == [10, 20, 40, 80, 160, 160]
     # the correction comes: the deadline is dropped while the next iteration is planned
     corr = alpha(planner.robot, 0)
-    (plan,) = loop.plans(p.correction(corr, now))
+    (plan,) = loop.plans(p.correction(corr))
     assert plan == Plan(1, corr) and p.tick(now + 1e6) == []
     out = loop.run(plan, now)
     assert kinds(out) == ["Report", "Persist", "Publish", "Log"]
@@ -149,16 +149,16 @@ def test_corrections_of_other_iterations_and_during_a_plan(planner):
     loop = Loop(planner)
     loop.started()
     p, robot = loop.p, planner.robot
-    out = p.correction(alpha(robot, 5), 2.0)
+    out = p.correction(alpha(robot, 5))
     assert errors(out) == ["rejected model correction: it is tied to iteration 5, but the last "
                            "reference published is iteration 0"]
     assert out[-1].values == {"iteration": 0}
-    (plan,) = loop.plans(p.correction(alpha(robot, 0), 2.0))
-    out = p.correction(alpha(robot, 0, 0.2), 2.1)  # while iteration 1 is planned
+    (plan,) = loop.plans(p.correction(alpha(robot, 0)))
+    out = p.correction(alpha(robot, 0, 0.2))  # while iteration 1 is planned
     assert texts(out, "warn") == ["ignoring correction from iteration 0: iteration 1 is being "
                                   "planned"] and not loop.plans(out)
     loop.run(plan, 3.0)
-    out = p.correction(alpha(robot, 0, 0.2), 3.1)
+    out = p.correction(alpha(robot, 0, 0.2))
     assert texts(out, "warn") == ["ignoring correction from iteration 0: iteration 1 is already "
                                   "planned"] and not loop.plans(out)
     assert p.iteration == 1
@@ -172,16 +172,16 @@ def test_a_failed_plan_does_not_consume_the_iteration(planner):
     sign = np.where(np.arange(11) % 2, 1.0, -1.0)[:, None]
     hard = ModelCorrection(PathCorrection(np.linspace(0, 1, 11),
                                           0.9 * robot.limits.effort * sign, robot.joint_names, 0))
-    (plan,) = loop.plans(p.correction(hard, 2.0))
+    (plan,) = loop.plans(p.correction(hard))
     out = loop.run(plan, 3.0)
     (message,) = errors(out)
     assert message.startswith("iteration 1: planning infeasible: infeasible at s=")
     assert kinds(out) == ["Log", "Report"] and p.iteration == 0 and p.planned_from is None
-    (plan,) = loop.plans(p.correction(alpha(robot, 0), 4.0))
+    (plan,) = loop.plans(p.correction(alpha(robot, 0)))
     out = p.plan_finished(RuntimeError("solver crashed"), 0.5, 5.0)
     assert errors(out) == ["iteration 1: planning failed: RuntimeError: solver crashed"]
     assert p.iteration == 0 and p.planning is None
-    (plan,) = loop.plans(p.correction(alpha(robot, 0), 6.0))  # the retry's correction
+    (plan,) = loop.plans(p.correction(alpha(robot, 0)))  # the retry's correction
     assert kinds(loop.run(plan, 7.0)) == ["Report", "Persist", "Publish", "Log"]
     with pytest.raises(RuntimeError, match="without a plan in flight"):
         p.plan_finished(RuntimeError("again"), 0.1, 8.0)
@@ -192,8 +192,8 @@ def test_no_iteration_at_or_beyond_max_iterations(planner):
     out = loop.started()
     p, robot = loop.p, planner.robot
     t_end = DELAY + out[1].result.trajectory.t[-1]
-    loop.run(loop.plans(p.correction(alpha(robot, 0), 2.0))[0], 2.0)
-    out = p.correction(alpha(robot, 1), 3.0)
+    loop.run(loop.plans(p.correction(alpha(robot, 0)))[0], 2.0)
+    out = p.correction(alpha(robot, 1))
     assert texts(out) == ["correction 1 received: iteration limit planner.max_iterations = 2 "
                           "reached"] and not loop.plans(out)
     assert p.tick(3.0 + t_end + 1e6) == []  # the last run was learned: nothing repeated
@@ -204,17 +204,17 @@ def test_resume_from_a_held_correction_before_the_first_reference(planner):
     p, robot = loop.p, planner.robot
     (first,) = p.start()
     held = alpha(robot, 6)
-    assert p.correction(held, 0.0) == []  # queued behind the plan of iteration 0
+    assert p.correction(held) == []  # queued behind the plan of iteration 0
     (plan,) = loop.plans(loop.run(first, 0.1))
     assert plan == Plan(7, held)
     # the same correction again (state file and topic both hold it): planned once
-    out = p.correction(held, 0.2)
+    out = p.correction(held)
     assert texts(out, "warn") == ["ignoring correction from iteration 6: iteration 7 is already "
                                   "planned"]
     out = loop.run(plan, 0.3)
     assert texts(out) == ["resuming after iteration 6"] and out[1] == Persist(held)
     assert p.iteration == 7 and not p.started
-    out = p.correction(held, 0.4)
+    out = p.correction(held)
     assert texts(out, "warn") == ["ignoring correction from iteration 6: iteration 7 is already "
                                   "planned"]
     p.gate("", 0.5)
@@ -222,7 +222,7 @@ def test_resume_from_a_held_correction_before_the_first_reference(planner):
     publish = next(a for a in out if isinstance(a, Publish))
     assert publish.iteration == 7 and p.started
     # the loop goes on from there
-    (plan,) = loop.plans(p.correction(alpha(robot, 7), 3.0))
+    (plan,) = loop.plans(p.correction(alpha(robot, 7)))
     assert plan.iteration == 8
 
 
@@ -233,7 +233,7 @@ def test_a_resume_whose_plan_fails_is_reported_at_the_gate(planner):
     sign = np.where(np.arange(11) % 2, 1.0, -1.0)[:, None]
     hard = ModelCorrection(PathCorrection(np.linspace(0, 1, 11),
                                           0.9 * robot.limits.effort * sign, robot.joint_names, 3))
-    (plan,) = loop.plans(p.correction(hard, 0.1))
+    (plan,) = loop.plans(p.correction(hard))
     out = loop.run(plan, 0.2)
     assert texts(out) == ["resuming after iteration 3"] and p.iteration == 3
     assert not any(isinstance(a, Persist) for a in out)
@@ -242,7 +242,7 @@ def test_a_resume_whose_plan_fails_is_reported_at_the_gate(planner):
     assert p.started and not any(isinstance(a, Publish) for a in out)
     (message,) = errors(out)
     assert message.startswith("iteration 4: planning infeasible")
-    (plan,) = loop.plans(p.correction(alpha(robot, 3), 2.0))  # its retry's correction
+    (plan,) = loop.plans(p.correction(alpha(robot, 3)))  # its retry's correction
     assert plan.iteration == 4
 
 
@@ -258,11 +258,11 @@ def test_unusable_corrections_are_refused_and_never_planned_with(planner):
             (too_big, f"|alpha| of joint '{robot.joint_names[1]}' at s = 0.0000 is "),
             (nan, f"alpha of joint '{robot.joint_names[1]}' at path sample 2 is not finite"),
             (other, "alpha joints ['a', 'b'] do not match the robot's")):
-        out = p.correction(corr, 2.0)
+        out = p.correction(corr)
         assert not loop.plans(out), expected
         (message,) = errors(out)
         assert message.startswith("rejected model correction: ") and expected in message
-    assert "above its effort limit" in errors(p.correction(too_big, 2.0))[0]
+    assert "above its effort limit" in errors(p.correction(too_big))[0]
     assert errors(p.refuse("model correction", "holds 3 values")) == [
         "rejected model correction: holds 3 values"]
     out = p.error("cannot write planner.state_file x: disk full")
@@ -274,17 +274,17 @@ def test_hybrid_mode_plans_only_with_the_identification(planner):
     loop = Loop(planner, hybrid=True)
     loop.started()
     p, robot = loop.p, planner.robot
-    out = p.correction(alpha(robot, 0), 2.0)
+    out = p.correction(alpha(robot, 0))
     assert errors(out) == ["rejected model correction: hybrid mode needs the identified "
                            "parameters of run 0"] and not loop.plans(out)
     step = ModelCorrection(alpha(robot, 0).alpha, identified(robot, 0))
-    (plan,) = loop.plans(p.correction(step, 2.0))
+    (plan,) = loop.plans(p.correction(step))
     assert plan == Plan(1, step)
     out = loop.run(plan, 3.0)
     assert out[1] == Persist(step) and p.planned_from.identified.iteration == 0
     nan = ModelCorrection(alpha(robot, 1).alpha, identified(robot, 1))
     nan.identified.coulomb[0] = np.inf
-    assert errors(p.correction(nan, 4.0)) == ["rejected model correction: identified parameters "
+    assert errors(p.correction(nan)) == ["rejected model correction: identified parameters "
                                               "are not finite"]
 
 
@@ -293,7 +293,7 @@ def test_alpha_mode_ignores_an_identification(planner):
     loop.started()
     p, robot = loop.p, planner.robot
     step = ModelCorrection(alpha(robot, 0).alpha, identified(robot, 0))
-    out = p.correction(step, 2.0)
+    out = p.correction(step)
     assert texts(out, "warn") == ["ignoring identified parameters: learner.mode is not hybrid"]
     (plan,) = loop.plans(out)
     assert plan.correction == ModelCorrection(step.alpha)

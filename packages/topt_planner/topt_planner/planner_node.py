@@ -105,7 +105,7 @@ class PlannerNode(Node):
             self._gate_timer.cancel()
 
     def _on_correction(self, corr) -> None:
-        self._do(self.protocol.correction(corr, time.monotonic()))
+        self._do(self.protocol.correction(corr))
 
     def _refuse(self, what: str, reason: str) -> None:
         self._do(self.protocol.refuse(what, reason))

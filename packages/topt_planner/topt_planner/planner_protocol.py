@@ -167,7 +167,7 @@ class PlannerProtocol:
         self._plan(Plan(0, None))
         return self._take()
 
-    def correction(self, corr: ModelCorrection, now: float) -> list[Action]:
+    def correction(self, corr: ModelCorrection) -> list[Action]:
         """One learning step arrived (topic or state file)."""
         problem = model_correction_problem(corr, self.robot)
         if not problem and self.settings.hybrid and corr.identified is None:
