@@ -41,10 +41,10 @@ def test_the_gate_of_two_waits_for_a_second_node_not_a_second_subscription(make_
                "both subscriptions of the first node matched")
     assert planner.missing_subscribers() == ["1 more"]
     time.sleep(1.0)  # 20 ticks of the planner's start timer: the gate stays shut
-    assert first == [] and not planner.started
+    assert first == [] and not planner.protocol.started
 
     second: list = []
     _subscriber(h, "second_subscriber", second)
     h.wait_for(lambda: first and second, 10.0, "the iteration-0 reference at both nodes")
-    assert planner.missing_subscribers() == [] and planner.started
+    assert planner.missing_subscribers() == [] and planner.protocol.started
     assert len(first) == len(second) == 1  # each node gets it once, from either subscription

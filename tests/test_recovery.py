@@ -18,10 +18,13 @@ import copy
 import time
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_learner.learner_node import LearnerNode
 from ilc_recording.recorder import RunRecorder
-from ilc_ros_common.conversions import correction_to_msg, msg_to_correction, reference_to_msg
+from ilc_ros_common.conversions import correction_to_msg, reference_to_msg
+from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.run_identity import iteration_tag, reference_iteration, tagged_iteration
 from ilc_ros_common.state_file import load_state, save_state
@@ -29,6 +32,8 @@ from ilc_ros_common.topics import TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from robot_path.model_correction import ModelCorrection
+from robot_path.parametric import ParametricCorrection
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
@@ -55,11 +60,19 @@ def correction(robot, iteration: int, value: float = 0.3, m: int = 11) -> Float6
                                             robot.joint_names, iteration))
 
 
+def step(robot, iteration: int, value: float = 0.3, m: int = 11) -> ModelCorrectionMsg:
+    """The model correction message of alpha = ``value`` N m learned from run ``iteration``."""
+    return model_correction_to_msg(ModelCorrection(PathCorrection(
+        np.linspace(0.0, 1.0, m), np.full((m, robot.dof), value), robot.joint_names, iteration)))
+
+
 def planner_params(**extra) -> list[Parameter]:
-    # alpha mode: these tests hand the planner corrections only (no identification)
-    out = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
-           Parameter("planner.recovery_wait", Parameter.Type.DOUBLE, 0.5),
-           Parameter("learner.mode", Parameter.Type.STRING, "alpha")]
+    # alpha mode unless asked: corrections without an identification
+    names = {name.replace("__", ".") for name in extra}
+    out = [p for p in (Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
+                       Parameter("planner.recovery_wait", Parameter.Type.DOUBLE, 0.5),
+                       Parameter("learner.mode", Parameter.Type.STRING, "alpha"))
+           if p.name not in names]
     for name, value in extra.items():
         kind = Parameter.Type.DOUBLE if isinstance(value, float) else Parameter.Type.STRING
         out.append(Parameter(name.replace("__", "."), kind, value))
@@ -92,13 +105,14 @@ def test_planner_repeats_an_unanswered_reference_and_resumes_after_a_held_correc
     assert "publishing its reference again (retry 1)" in retry.message
 
     # The correction answers it: iteration 1, kept in the state file.
-    probe.pub_corr.publish(correction(robot, 0))
-    h.wait_for(lambda: planner.iteration == 1, 10.0, "iteration 1 planned")
-    assert msg_to_correction(load_state(state, Float64MultiArray)).iteration == 0
+    probe.pub_corr.publish(step(robot, 0))
+    h.wait_for(lambda: planner.iteration == 1 and state.is_file(), 10.0,
+               "iteration 1 planned and persisted")
+    assert msg_to_model_correction(load_state(state, ModelCorrectionMsg)).iteration == 0
 
     # A later correction is held on the topic (the probe is a transient-local publisher): a
     # planner started now resumes after it instead of starting at iteration 0.
-    probe.pub_corr.publish(correction(robot, 3))
+    probe.pub_corr.publish(step(robot, 3))
     time.sleep(0.3)
     n = len(probe.snapshot(probe.trajectories))
     resumed = h.add(PlannerNode(context=h.context, parameter_overrides=planner_params()))
@@ -111,17 +125,29 @@ def test_planner_repeats_an_unanswered_reference_and_resumes_after_a_held_correc
     h.assert_alive()
 
 
-def test_planner_resumes_from_its_state_file(make_ros, planar2_file, tmp_path):
+@pytest.mark.parametrize("mode", ["alpha", "hybrid"])
+def test_planner_resumes_from_its_state_file(make_ros, planar2_file, tmp_path, mode):
     robot = robot_from_params(load_params_file(planar2_file))
     state = tmp_path / "planner.state"
-    save_state(state, correction(robot, 6))
+    kept = step(robot, 6)
+    if mode == "hybrid":  # one file holds the step, its identification included
+        n = robot.dof
+        kept = model_correction_to_msg(ModelCorrection(
+            msg_to_model_correction(kept).alpha,
+            ParametricCorrection(robot.joint_names, "tool0", np.r_[0.5, np.zeros(9)],
+                                 np.full(n, 0.1), np.zeros(n), np.zeros(n), 6)))
+    save_state(state, kept)
     h = make_ros(PLANNER_DOMAIN_ID, planar2_file)
     probe = h.probe()
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=planner_params(
-        planner__state_file=str(state))))
+        planner__state_file=str(state), learner__mode=mode)))
     h.wait_for(lambda: probe.snapshot(probe.trajectories), 20.0, "the first reference")
     assert probe.snapshot(probe.trajectories)[0].header.frame_id == "ilc_iteration=7"
     assert planner.iteration == 7
+    planned = planner.protocol.planned_from
+    assert planned.iteration == 6 and (planned.identified is not None) == (mode == "hybrid")
+    if mode == "hybrid":
+        assert planned.identified.payload[0] == 0.5
 
 
 def planned_reference(planar2_file) -> JointTrajectory:

@@ -4,11 +4,11 @@ published, and the node keeps working.
 * ``robot_sim``: every rejection class of its trajectory validation (joint names, joint order,
   array sizes, non-finite values, time_from_start not increasing, last point not at rest,
   positions outside the limits, start time in the past); then a valid trajectory runs.
-* ``topt_planner``: malformed model corrections (layout, column labels, size, NaN, other
-  joints, path coordinate not increasing) and one it cannot plan with (infeasible); then a valid
-  correction is planned and published. In ``learner.mode: hybrid``: malformed identified
-  parameters are rejected, a correction waits for the identification of its iteration and is
-  planned when it arrives.
+* ``topt_planner``: malformed model corrections (no or repeated joints, size, NaN, other
+  joints, path coordinate not increasing, an identification where none is declared), one beyond
+  the effort limits and one it cannot plan with (infeasible); then a valid correction is planned
+  and published. In ``learner.mode: hybrid``: a malformed identification and a step without one
+  are refused, a step with its identification is planned.
 """
 
 from __future__ import annotations
@@ -18,22 +18,16 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from ilc_ros_common.conversions import (
-    correction_to_msg,
-    parametric_to_msg,
-    reference_to_msg,
-    seconds_to_time,
-)
+from ilc_ros_common.conversions import reference_to_msg, seconds_to_time
+from ilc_ros_common.correction_msg import model_correction_to_msg
 from ilc_ros_common.diagnostics_contract import PLANNER_STATUS, SIM_STATUS
-from ilc_ros_common.topics import IDENTIFIED_QOS, IDENTIFIED_TOPIC
-from rclpy.node import Node
 from rclpy.parameter import Parameter
+from robot_path.model_correction import ModelCorrection
 from robot_path.parametric import ParametricCorrection
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_sim.sim_node import SimNode
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from topt_planner.planner_node import PlannerNode
 
 SIM_DOMAIN_ID = 81
@@ -164,39 +158,39 @@ def test_simulator_rejects_every_invalid_trajectory_and_then_runs_a_valid_one(
         assert expected in err, f"rejection '{what}' not logged"
 
 
-def _correction(robot, alpha_value: float = 0.0, iteration: int = 0, m: int = 11):
-    return correction_to_msg(PathCorrection(np.linspace(0.0, 1.0, m),
-                                            np.full((m, robot.dof), alpha_value),
-                                            robot.joint_names, iteration))
+def _step(robot, alpha_value: float = 0.0, iteration: int = 0, m: int = 11,
+          identified: ParametricCorrection | None = None):
+    """The model correction message of alpha = ``alpha_value`` N m (and ``identified``)."""
+    alpha = PathCorrection(np.linspace(0.0, 1.0, m), np.full((m, robot.dof), alpha_value),
+                           robot.joint_names, iteration)
+    return model_correction_to_msg(ModelCorrection(alpha, identified))
 
 
 def _bad_corrections(robot):
     """(class, message substring, msg) for malformed / unplannable corrections."""
     names = list(robot.joint_names)
-
-    one_dim = _correction(robot)
-    one_dim.layout.dim = one_dim.layout.dim[:1]
-    no_s = _correction(robot)
-    no_s.layout.dim[1].label = ",".join(["x", *names])
-    short = _correction(robot)
-    short.data = list(short.data)[:-1]
-    nan = _correction(robot)
-    data = list(nan.data)
-    data[7] = math.nan
-    nan.data = data
-    other = _correction(robot)
-    other.layout.dim[1] = MultiArrayDimension(label="s,a,b", size=3, stride=3)
-    backwards = _correction(robot)
-    table = np.asarray(backwards.data).reshape(11, 3)
-    table[:, 0] = table[::-1, 0]
-    backwards.data = table.ravel().tolist()
+    no_joints = _step(robot)
+    no_joints.joint_names = []
+    twice = _step(robot)
+    twice.joint_names = [names[0]] * len(names)
+    short = _step(robot)
+    short.alpha = list(short.alpha)[:-1]
+    nan = _step(robot)
+    nan.alpha[5] = math.nan
+    other = _step(robot)
+    other.joint_names = ["a", "b"]
+    backwards = _step(robot)
+    backwards.s = list(backwards.s)[::-1]
+    stray = _step(robot)
+    stray.payload = [1.0] * 10
     return [
-        ("one dimension", "needs a 2-D layout with dim[0].label 's'", one_dim),
-        ("column labels", "must list 's' and the joint names", no_s),
-        ("size", "holds 32 values, layout says 11x3", short),
-        ("NaN", "alpha of joint 'joint1' at path sample 2 (s = 0.2000) is not finite (nan)", nan),
-        ("joints", f"joints ['a', 'b'] do not match the robot's {names}", other),
+        ("no joints", "model correction names no joints", no_joints),
+        ("joint twice", f"model correction names joints ['{names[0]}'] more than once", twice),
+        ("size", "alpha holds 21 values, expected 11 path samples x 2 joints = 22", short),
+        ("NaN", "alpha of joint 'joint2' at path sample 2 (s = 0.2000) is not finite (nan)", nan),
+        ("joints", f"alpha joints ['a', 'b'] do not match the robot's {names}", other),
         ("s order", "must increase strictly", backwards),
+        ("stray identification", "is not identified but holds ['payload']", stray),
     ]
 
 
@@ -205,23 +199,24 @@ def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(make_
     robot, _ = _scenario(planar2_file)
     h = make_ros(PLANNER_DOMAIN_ID, planar2_file)
     probe = h.probe()
+    pub = probe.pub_corr
     grid = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
             Parameter("learner.mode", Parameter.Type.STRING, "alpha")]
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=grid))
     h.wait_for(lambda: probe.snapshot(probe.trajectories), 10.0, "the iteration-0 reference")
-    h.wait_for(lambda: probe.pub_corr.get_subscription_count() >= 1, 5.0,
+    h.wait_for(lambda: pub.get_subscription_count() >= 1, 5.0,
                "the planner's correction subscription")
 
     for what, expected, msg in _bad_corrections(robot):
         since = len(probe.snapshot(probe.statuses))
-        probe.pub_corr.publish(msg)
+        pub.publish(msg)
         st = probe.wait_report(PLAN_REPORT, ERROR, since, 5.0, h)
         assert st.message.startswith("rejected model correction: "), (what, st.message)
         assert expected in st.message, (what, st.message)
         assert planner.iteration == 0, what
     # |alpha| above the effort limits: refused, never planned with.
     since = len(probe.snapshot(probe.statuses))
-    probe.pub_corr.publish(_correction(robot, alpha_value=1e3, iteration=0))
+    pub.publish(_step(robot, alpha_value=1e3, iteration=0))
     st = probe.wait_report(PLAN_REPORT, ERROR, since, 10.0, h)
     assert st.message.startswith("rejected model correction: |alpha| of joint 'joint2'"), \
         st.message
@@ -230,8 +225,8 @@ def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(make_
     # its sign alternating along the path): error, no trajectory.
     since = len(probe.snapshot(probe.statuses))
     sign = np.where(np.arange(11) % 2, 1.0, -1.0)[:, None]
-    probe.pub_corr.publish(correction_to_msg(PathCorrection(
-        np.linspace(0.0, 1.0, 11), 0.9 * robot.limits.effort * sign, robot.joint_names, 0)))
+    pub.publish(model_correction_to_msg(ModelCorrection(PathCorrection(
+        np.linspace(0.0, 1.0, 11), 0.9 * robot.limits.effort * sign, robot.joint_names, 0))))
     st = probe.wait_report(PLAN_REPORT, ERROR, since, 10.0, h)
     assert "planning infeasible" in st.message, st.message
     assert len(probe.snapshot(probe.trajectories)) == 1, "a trajectory was published after errors"
@@ -240,14 +235,14 @@ def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(make_
 
     # A correction from a later iteration than the last published reference: rejected.
     since = len(probe.snapshot(probe.statuses))
-    probe.pub_corr.publish(_correction(robot, alpha_value=0.5, iteration=5))
+    pub.publish(_step(robot, alpha_value=0.5, iteration=5))
     st = probe.wait_report(PLAN_REPORT, ERROR, since, 10.0, h)
     assert "tied to iteration 5, but the last reference published is iteration 0" in st.message
     assert len(probe.snapshot(probe.trajectories)) == 1
 
     # The retry of iteration 0 with a feasible correction is planned as iteration 1.
     since = len(probe.snapshot(probe.statuses))
-    probe.pub_corr.publish(_correction(robot, alpha_value=0.5, iteration=0))
+    pub.publish(_step(robot, alpha_value=0.5, iteration=0))
     ok = probe.wait_report(PLAN_REPORT, OK, since, 10.0, h)
     assert probe.values(ok)["iteration"] == "1"
     h.wait_for(lambda: len(probe.snapshot(probe.trajectories)) == 2, 5.0, "the new reference")
@@ -265,48 +260,43 @@ def test_planner_rejects_malformed_corrections_and_publishes_no_trajectory(make_
 HYBRID_DOMAIN_ID = 84
 
 
-def test_planner_in_hybrid_mode_waits_for_the_identification(make_ros, planar2_file, capfd):
+def test_planner_in_hybrid_mode_plans_with_the_identification_of_the_step(make_ros,
+                                                                          planar2_file, capfd):
     robot, _ = _scenario(planar2_file)
     h = make_ros(HYBRID_DOMAIN_ID, planar2_file)
     probe = h.probe()
+    pub = probe.pub_corr
     grid = [Parameter("planner.grid_intervals", Parameter.Type.INTEGER, 100),
             Parameter("learner.mode", Parameter.Type.STRING, "hybrid")]
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=grid))
-    source = h.add(Node("identification_source", context=h.context))
-    pub = source.create_publisher(Float64MultiArray, IDENTIFIED_TOPIC, IDENTIFIED_QOS)
     h.wait_for(lambda: probe.snapshot(probe.trajectories), 10.0, "the iteration-0 reference")
-    h.wait_for(lambda: pub.get_subscription_count() >= 1 and
-               probe.pub_corr.get_subscription_count() >= 1, 5.0, "the planner's subscriptions")
+    h.wait_for(lambda: pub.get_subscription_count() >= 1, 5.0, "the planner's subscription")
     n = robot.dof
     ident = ParametricCorrection(robot.joint_names, "tool0",
                                  np.array([1.0, 0, 0, 0, 5e-4, 0, 5e-4, 0, 0, 5e-4]),
                                  np.full(n, 0.4), np.full(n, 0.3), np.full(n, 0.01), 0)
 
-    bad = parametric_to_msg(ident)
-    bad.data = list(bad.data)[:-1]
+    bad = _step(robot, 0.1, identified=ident)
+    bad.payload = list(bad.payload)[:-1]
     since = len(probe.snapshot(probe.statuses))
     pub.publish(bad)
     st = probe.wait_report(PLAN_REPORT, ERROR, since, 5.0, h)
-    assert st.message == ("rejected identified parameters: identified parameters hold 15 "
-                          "values, layout says 16"), st.message
-    other = ParametricCorrection(("a", "b"), "tool0", ident.payload, ident.coulomb,
-                                 ident.viscous, ident.armature, 0)
+    assert st.message == ("rejected model correction: identified payload holds 9 values, "
+                          "expected 10"), st.message
+    # alpha of iteration 0 alone: refused, nothing planned
     since = len(probe.snapshot(probe.statuses))
-    pub.publish(parametric_to_msg(other))
+    pub.publish(_step(robot, 0.1))
     st = probe.wait_report(PLAN_REPORT, ERROR, since, 5.0, h)
-    assert "joints ['a', 'b'] do not match the robot's" in st.message, st.message
-
-    # alpha of iteration 0 alone: nothing is planned until its identification arrives
-    since = len(probe.snapshot(probe.statuses))
-    probe.pub_corr.publish(_correction(robot, alpha_value=0.1, iteration=0))
-    h.wait_for(lambda: planner.corrections.waiting is not None, 5.0,
-               "the correction to be received")
+    assert st.message == ("rejected model correction: hybrid mode needs the identified "
+                          "parameters of run 0"), st.message
     assert planner.iteration == 0 and len(probe.snapshot(probe.trajectories)) == 1
-    pub.publish(parametric_to_msg(ident))
+    # the step with its identification is planned with it
+    since = len(probe.snapshot(probe.statuses))
+    pub.publish(_step(robot, 0.1, identified=ident))
     ok = probe.wait_report(PLAN_REPORT, OK, since, 10.0, h)
     assert probe.values(ok)["iteration"] == "1"
     h.wait_for(lambda: len(probe.snapshot(probe.trajectories)) == 2, 5.0, "the new reference")
     assert planner.iteration == 1 and planner.protocol.planned_from.identified.iteration == 0
     assert not probe.reports(PLAN_REPORT, ERROR, since)
     h.assert_alive()
-    assert "rejected identified parameters" in capfd.readouterr().err
+    assert "identified payload holds 9 values" in capfd.readouterr().err

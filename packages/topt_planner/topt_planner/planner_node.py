@@ -1,12 +1,8 @@
-"""ROS 2 node ``topt_planner``: the shell of :mod:`topt_planner.planner_protocol`.
-
-Parameters (``planner.*``, scenario), the reference publisher
-(``joint_trajectory_controller/joint_trajectory``, reliable, transient local; ``header.stamp`` =
-start time on the node clock, ``header.frame_id`` = ``ilc_iteration=<k>``), ``/diagnostics``,
-the model-correction subscription, the state file (``planner.state_file``) and the plans, run
-on a worker thread (the executor keeps taking ``/clock`` meanwhile). What is planned, published,
-repeated and resumed when is the protocol's (docs/faults.md).
-"""
+"""ROS 2 node ``topt_planner``: the shell of :mod:`topt_planner.planner_protocol` (what is
+planned, published, repeated and resumed when; docs/faults.md). Here: the parameters, the
+reference (``header.stamp`` = start on the node clock, ``header.frame_id`` =
+``ilc_iteration=<k>``), ``/diagnostics``, ``ilc/model_correction``, the state file and the plans
+on a worker thread (the executor keeps taking ``/clock`` meanwhile)."""
 
 from __future__ import annotations
 
@@ -32,39 +28,40 @@ from trajectory_msgs.msg import JointTrajectory
 from topt_planner import correction_transport as transport
 from topt_planner import planner_params as params
 from topt_planner.planner_params import NODE_PARAMS  # noqa: F401 (the scenario's list uses it)
-from topt_planner.planner_protocol import Log, Persist, Plan, PlannerProtocol, Publish, Report
+from topt_planner.planner_protocol import Persist, Plan, PlannerProtocol, Publish, Report
 
 
 class PlannerNode(Node):
     """The protocol's events from topics and timers, its actions onto topics and files."""
 
     def __init__(self, **node_kwargs: Any) -> None:
-        """``node_kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``,
-        ``parameter_overrides``), for running the node in-process."""
+        """``node_kwargs`` go to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``)."""
         super().__init__("topt_planner", **node_kwargs)
         p = declare_specs(self, params.NODE_SPECS)
         self.planner = params.iteration_planner_from_params(p)
         self.robot = self.planner.robot
         self.protocol = PlannerProtocol(self.robot, params.protocol_settings_from_params(p))
-        self.start_delay = self.protocol.settings.start_delay
         self.min_subscribers = int(p["planner.wait_for_subscribers"])
         self.wait_for_nodes = [n.strip() for n in str(p["planner.wait_for_nodes"]).split(",")
                                if n.strip()]
+        self.state_file = str(p["planner.state_file"])
         self.pub_traj = self.create_publisher(JointTrajectory, topics.TRAJECTORY_TOPIC,
                                               topics.TRAJECTORY_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
                                               topics.DIAGNOSTICS_QOS)
-        self.corrections = transport.CorrectionInput(self, self.robot, self.protocol.settings,
-                                                     self._on_correction, self._refuse)
+        self.sub_corr = transport.subscribe(
+            self, lambda corr: self._do(self.protocol.correction(corr)),
+            lambda what, reason: self._do(self.protocol.refuse(what, reason)))
         self._done: tuple | None = None  # (result or exception, plan time s) from the worker
         self._lock = threading.Lock()
         self._plan_done = self.create_guard_condition(self._collect_plan)
-        self.state_file = str(p["planner.state_file"])
         self._do(self.protocol.start())
-        try:
-            self.corrections.load(self.state_file)
+        try:  # the step it last planned from is resumed from like a held correction
+            held = transport.load(self.state_file)
         except StateFileError as e:
             self._do(self.protocol.error(f"ignoring planner.state_file: {e}"))
+        else:
+            self._do(self.protocol.correction(held) if held is not None else [])
         self._gate_timer = self.create_timer(0.05, self._gate)
         self.create_timer(0.1, lambda: self._do(self.protocol.tick(time.monotonic())),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -74,10 +71,6 @@ class PlannerNode(Node):
     @property
     def iteration(self) -> int:
         return self.protocol.iteration
-
-    @property
-    def started(self) -> bool:
-        return self.protocol.started
 
     def missing_subscribers(self) -> list[str]:
         """Nodes of ``planner.wait_for_nodes`` without a matched reference subscription (and
@@ -95,20 +88,13 @@ class PlannerNode(Node):
         ``planner.wait_for_nodes``) a correction publisher that could hold one, then /clock."""
         missing = self.missing_subscribers()
         waiting = f"subscribers {', '.join(missing)}" if missing else ""
-        if not waiting and self.wait_for_nodes:
-            unmatched = self.corrections.unmatched()
-            waiting = f"a publisher of {' and '.join(unmatched)}" if unmatched else ""
+        if not waiting and self.wait_for_nodes and self.sub_corr.get_publisher_count() == 0:
+            waiting = f"a publisher of {self.sub_corr.topic_name}"
         if not waiting and self.get_parameter("use_sim_time").value and self._now_s() <= 0.0:
             waiting = "/clock"
         self._do(self.protocol.gate(waiting, time.monotonic()))
         if self.protocol.started:
             self._gate_timer.cancel()
-
-    def _on_correction(self, corr) -> None:
-        self._do(self.protocol.correction(corr))
-
-    def _refuse(self, what: str, reason: str) -> None:
-        self._do(self.protocol.refuse(what, reason))
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -120,28 +106,24 @@ class PlannerNode(Node):
                                  name="topt_planner-plan").start()
             elif isinstance(a, Publish):
                 ref = JointReference.from_samples(self.robot.joint_names, a.result.trajectory)
-                self.pub_traj.publish(reference_to_cdr(ref, self._now_s() + self.start_delay,
-                                                       frame_id=iteration_tag(a.iteration)))
+                stamp = self._now_s() + self.protocol.settings.start_delay
+                self.pub_traj.publish(reference_to_cdr(ref, stamp, iteration_tag(a.iteration)))
             elif isinstance(a, Report):
                 self.pub_diag.publish(diagnostic_msg(self._now_s(), PLANNER_STATUS,
                                                      self.robot.name, a.level, a.message,
                                                      a.values))
-            elif isinstance(a, Persist) and self.state_file:
+            elif isinstance(a, Persist):
                 try:
                     transport.save(self.state_file, a.correction)
                 except OSError as e:
                     self._do(self.protocol.error(f"cannot write planner.state_file "
                                                  f"{self.state_file}: {e}"))
-            elif isinstance(a, Log):  # one call site per severity (rclpy's rule)
-                self._log(a)
-
-    def _log(self, line: Log) -> None:
-        if line.level == "error":
-            self.get_logger().error(line.text)
-        elif line.level == "warn":
-            self.get_logger().warn(line.text)
-        else:
-            self.get_logger().info(line.text)
+            elif a.level == "error":  # a Log; one call site per severity (rclpy's rule)
+                self.get_logger().error(a.text)
+            elif a.level == "warn":
+                self.get_logger().warn(a.text)
+            else:
+                self.get_logger().info(a.text)
 
     def _plan_in_worker(self, plan: Plan) -> None:
         corr, t0 = plan.correction, time.perf_counter()
