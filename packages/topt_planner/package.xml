@@ -9,8 +9,8 @@
 
   <exec_depend>robot_path</exec_depend>
   <exec_depend>ilc_ros_common</exec_depend>
+  <exec_depend>ilc_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
