@@ -34,7 +34,9 @@ Rules:
   >= K is planned. A failed plan does not consume the iteration (its retry can still answer).
 * **Checks**: a correction for other joints, non-finite or with |alpha| above the effort limits
   (:mod:`topt_planner.plan_checks`) is refused with an error report and never planned with; in
-  hybrid mode one without its identification is refused too.
+  hybrid mode one without its identification is refused too, in alpha mode an identification
+  is dropped (warning). A plan that fails (the planner's own check of its reference included)
+  is reported and never published.
 * **Retry**: a reference whose correction has not come ``retry_timeout`` s after its expected
   end (start delay + duration) is published again (WARN report with the retry count); each
   further retry of the same iteration waits twice as long, up to 16x. The deadline is dropped
