@@ -5,8 +5,7 @@ joint torque limits (including Coulomb friction and the additive correction alph
 velocity and acceleration limits, start and end at rest. Viscous friction makes the torque
 constraint convex-concave in b = sd^2 (Debrouwere et al. 2013); it is handled by sequential convex
 programming: linearize sqrt(b) around the previous solution and re-solve until the duration
-settles. Each convex subproblem is solved by the O(N) sweeps of :mod:`topt_planner.reachability`
-(or, for cross-checks, a casadi solver).
+settles. Each convex subproblem is solved by the O(N) sweeps of :mod:`topt_planner.reachability`.
 
 With a torque-rate limit (``PlannerSettings.torque_rate_limit``), the solution above is the
 starting point of a second SCP on the continuous-acceleration law
@@ -37,8 +36,8 @@ from topt_planner.constraints import (
     torque_rows,
     velocity_bounds,
 )
-from topt_planner.reachability import ReachabilityResult, solve_reachability
-from topt_planner.torque_rate import RATE_SOLVERS, RateProblem, solve_torque_rate
+from topt_planner.reachability import solve_reachability
+from topt_planner.torque_rate import RateProblem, RateSCP, solve_torque_rate
 
 RATE_GRADING = 12  # the end intervals of the rate grid are halved this many times
 
@@ -57,9 +56,6 @@ def _take(coef: PathCoefficients, index: slice) -> PathCoefficients:
     return replace(coef, **{f.name: getattr(coef, f.name)[index] for f in fields(coef)})
 
 
-PLANNER_SOLVERS = ("reachability", "ipopt", "fatrop", "highs")
-
-
 @dataclass(frozen=True, kw_only=True)
 class PlannerSettings:
     """Planner options.
@@ -71,9 +67,6 @@ class PlannerSettings:
             plan may use (1.0 = all of it).
         scp_max_iterations: SCP iterations for viscous friction.
         scp_tolerance: stop SCP when the relative duration change is below this.
-        solver: ``reachability`` (exact O(N) sweeps, the default: fastest by far, see
-            benchmarks/solvers.py) or a casadi solver (``ipopt``, ``fatrop``, ``highs``) for
-            cross-checks.
         interval_tolerance: how far (fraction of the limit) torque and acceleration may exceed
             their limits *between* grid points. 0: the limits hold at both ends of every
             constant-acceleration interval, hence everywhere, but the plan is O(1/N)
@@ -87,11 +80,6 @@ class PlannerSettings:
         torque_rate_limit: bound on |d tau_ff / dt| per joint, N m/s: one value for all joints
             or one per joint; 0 (or an empty tuple, the default) = no limit for that joint.
             Any positive entry switches the planner to the torque-rate SCP.
-        torque_rate_solver: how its LPs are solved, both by HiGHS (``casadi.conic``):
-            ``highs`` (default) by row generation over a working set of near-active rows,
-            ``highs_full`` with every row in every LP (the first implementation, 5-10x slower
-            at N = 1000; kept for comparison). The QP solvers osqp, proxqp, daqp, qpOASES
-            failed or took 10-20 s on these subproblems; HPIPM see docs/torque_rate.md.
         torque_rate_max_iterations / torque_rate_tolerance: its iteration limit and the
             relative duration change it stops at.
     """
@@ -103,11 +91,9 @@ class PlannerSettings:
     acceleration_scale: float = 1.0
     scp_max_iterations: int = 20
     scp_tolerance: float = 1e-9
-    solver: str = "reachability"
     interval_tolerance: float = 5e-4
     max_duration: float = 600.0
     torque_rate_limit: tuple[float, ...] = ()
-    torque_rate_solver: str = "highs"
     torque_rate_max_iterations: int = 50
     torque_rate_tolerance: float = 1e-6
 
@@ -124,8 +110,6 @@ class PlannerSettings:
         return np.where(v > 0, v, np.inf)
 
     def validate(self) -> None:
-        if self.solver not in PLANNER_SOLVERS:
-            raise ValueError(f"solver must be one of {PLANNER_SOLVERS}, got '{self.solver}'")
         if int(self.scp_max_iterations) != self.scp_max_iterations or self.scp_max_iterations < 1:
             raise ValueError(f"scp_max_iterations must be an integer >= 1, got "
                              f"{self.scp_max_iterations}")
@@ -144,13 +128,9 @@ class PlannerSettings:
         if not (np.all(np.isfinite(rate)) and np.all(rate >= 0)):
             raise ValueError(f"torque_rate_limit must be finite and >= 0 N m/s (0 = off), got "
                              f"{list(rate)}")
-        if rate.size and np.any(rate > 0):
-            if self.torque_rate_solver not in RATE_SOLVERS:
-                raise ValueError(f"torque_rate_solver must be one of {RATE_SOLVERS}, got "
-                                 f"'{self.torque_rate_solver}'")
-            if self.grid_intervals < 4:
-                raise ValueError(f"the torque-rate limit needs grid_intervals >= 4, got "
-                                 f"{self.grid_intervals}")
+        if rate.size and np.any(rate > 0) and self.grid_intervals < 4:
+            raise ValueError(f"the torque-rate limit needs grid_intervals >= 4, got "
+                             f"{self.grid_intervals}")
         if int(self.torque_rate_max_iterations) != self.torque_rate_max_iterations or \
                 self.torque_rate_max_iterations < 1:
             raise ValueError(f"torque_rate_max_iterations must be an integer >= 1, got "
@@ -186,16 +166,15 @@ class PlanResult:
     failed_s: float = float("nan")
     extras: dict = field(default_factory=dict)
 
-    @property
-    def total_time_s(self) -> float:
-        return self.coefficient_time_s + self.solve_time_s
-
 
 class TimeOptimalPlanner:
     """Plans the time-optimal motion of ``robot`` along ``path``; re-plan with new alpha cheaply.
 
     The path dynamics coefficients are computed once per planner (they do not depend on alpha).
     """
+
+    #: how the torque-rate subproblems are solved (:mod:`topt_planner.torque_rate`)
+    rate_scp: type[RateSCP] = RateSCP
 
     def __init__(self, robot: RobotModel, path: JointPath, settings: PlannerSettings | None = None):
         self.robot = robot
@@ -311,7 +290,7 @@ class TimeOptimalPlanner:
         max_it = self.settings.scp_max_iterations if viscous else 1
         converged = not viscous
         for it in range(1, max_it + 1):
-            res = self._solve(self.rows(alpha, b_bar))
+            res = solve_reachability(self.rows(alpha, b_bar), self.b_max, self.ds)
             if not res.ok:
                 k = res.stage
                 s_fail = float(0.5 * (self.grid[k] + self.grid[k + 1])) if k >= 0 else float("nan")
@@ -377,7 +356,7 @@ class TimeOptimalPlanner:
         b_start = np.interp(self.rate_grid, self.grid, b_start)
         st = self.settings
         res = solve_torque_rate(problem, b_start, st.torque_rate_max_iterations,
-                                st.torque_rate_tolerance, st.torque_rate_solver)
+                                st.torque_rate_tolerance, self.rate_scp)
         extras = {"scp_durations": history, "unlimited_duration": history[-1],
                   "rate_durations": res.durations, "rate_converged": res.converged,
                   "rate_info": res.info}
@@ -400,12 +379,6 @@ class TimeOptimalPlanner:
         return PlanResult(True, "ok", "solved", duration=law.duration, law=law, trajectory=traj,
                           coefficient_time_s=self.coefficient_time_s, solve_time_s=solve_time,
                           scp_iterations=res.iterations, extras=extras)
-
-    def _solve(self, rows: StageRows) -> ReachabilityResult:
-        if self.settings.solver == "reachability":
-            return solve_reachability(rows, self.b_max, self.ds)
-        from topt_planner.casadi_solver import solve_casadi  # casadi only when asked for
-        return solve_casadi(rows, self.b_max, self.ds, self.settings.solver)
 
     def sample(self, law: TimeLaw | SmoothTimeLaw, correction: PathCorrection | None,
                period: float | None = None) -> SampledTrajectory:

@@ -1,12 +1,29 @@
-"""Planner parameters (``planner.*``) and their conversion to :class:`PlannerSettings`."""
+"""Planner parameters (``planner.*``): the planner's, converted to :class:`PlannerSettings`, and
+the node's."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from robot_path.params import ParamsError, ParamSpec, controller_period, get
+from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
+from robot_path.params import (
+    ROBOT_PATH_PARAMS,
+    ParamsError,
+    ParamSpec,
+    controller_period,
+    get,
+    path_from_params,
+    robot_from_params,
+    scenario_name,
+)
 
+from topt_planner.iteration_planner import (
+    SAFE_START_PARAMS,
+    IterationPlanner,
+    safe_start_from_params,
+)
 from topt_planner.planner import PlannerSettings
+from topt_planner.planner_protocol import ProtocolSettings
 
 PLANNER_PARAMS = (
     ParamSpec("planner.grid_intervals", 1000, "number N of path grid intervals"),
@@ -19,6 +36,27 @@ PLANNER_PARAMS = (
     ParamSpec("planner.max_duration", 600.0, "longest plan accepted, s"),
     ParamSpec("planner.torque_rate_limit", [0.0],
               "bound on the feed-forward torque rate, N m/s (per joint or one value; 0: off)"),
+)
+
+
+#: the node's own parameters (:mod:`topt_planner.planner_node`)
+NODE_PARAMS = (
+    ParamSpec("planner.start_delay", 0.5,
+              "time from publishing a reference to its start (header.stamp), s"),
+    ParamSpec("planner.wait_for_subscribers", 1,
+              "subscriber nodes the reference topic needs before iteration 0 is published"),
+    ParamSpec("planner.max_iterations", 0,
+              "iterations planned and published at most (0: no limit)"),
+    ParamSpec("planner.wait_for_nodes", "",
+              "comma-separated node names whose reference subscriptions must be matched before "
+              "the first reference ('' = none)"),
+    ParamSpec("planner.recovery_wait", 1.0,
+              "wall time after the start gate opens to take a held correction and resume, s"),
+    ParamSpec("planner.state_file", "",
+              "file the last correction planned from is kept in and resumed from ('' = none)"),
+    ParamSpec("planner.retry_timeout", 10.0,
+              "wall time after a reference's expected end without its correction before it is "
+              "published again, s (0: never)"),
 )
 
 
@@ -41,3 +79,31 @@ def planner_settings_from_params(params: dict[str, Any]) -> PlannerSettings:
     except ValueError as e:
         raise ParamsError(str(e)) from None
     return settings
+
+
+#: every parameter the node declares
+NODE_SPECS = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *NODE_PARAMS, *MODE_PARAMS, *SAFE_START_PARAMS)
+
+
+def iteration_planner_from_params(params: dict[str, Any]) -> IterationPlanner:
+    """The scenario's robot, path, settings and safe start as an :class:`IterationPlanner`."""
+    robot = robot_from_params(params)
+    return IterationPlanner(robot, path_from_params(params, robot),
+                            planner_settings_from_params(params), safe_start_from_params(params))
+
+
+def protocol_settings_from_params(params: dict[str, Any]) -> ProtocolSettings:
+    """The node's :class:`ProtocolSettings` (``planner.*`` of :data:`NODE_PARAMS`,
+    ``learner.mode``)."""
+    spec = {s.name: s for s in (*NODE_PARAMS, *MODE_PARAMS, *PLANNER_PARAMS)}
+    mode = get(params, spec["learner.mode"])
+    if mode not in LEARNER_MODES:
+        raise ParamsError(f"learner.mode must be one of {list(LEARNER_MODES)}, got '{mode}'")
+    return ProtocolSettings(
+        start_delay=float(get(params, spec["planner.start_delay"])),
+        recovery_wait=max(0.0, float(get(params, spec["planner.recovery_wait"]))),
+        retry_timeout=float(get(params, spec["planner.retry_timeout"])),
+        max_iterations=int(get(params, spec["planner.max_iterations"])),
+        hybrid=mode == "hybrid",
+        report_values={"grid_intervals": int(get(params, spec["planner.grid_intervals"])),
+                       "scenario": scenario_name(params)})
