@@ -2,7 +2,7 @@
 
 One ``ilc_interfaces/msg/ModelCorrection`` per learning step (:mod:`ilc_ros_common.correction_msg`)
 becomes one :class:`~robot_path.model_correction.ModelCorrection` for the protocol; the state
-file keeps the message of the step the planner last planned from (the identification included).
+file keeps the message of the step (entry ``correction``) the planner last planned from (the identification included).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
-from ilc_ros_common.state_file import StateFileError, load_state, save_state
+from ilc_ros_common.state_file import CORRECTION_ENTRY, StateFileError, load_states, save_states
 from ilc_ros_common.topics import CORRECTION_QOS, CORRECTION_TOPIC
 from rclpy.node import Node
 from robot_path.model_correction import ModelCorrection
@@ -23,12 +23,13 @@ from robot_path.path_correction import CorrectionError
 def save(path: str | Path, corr: ModelCorrection) -> None:
     """Persist ``corr`` in ``path`` ('': nowhere); raises OSError."""
     if str(path):
-        save_state(path, model_correction_to_msg(corr))
+        save_states(path, {CORRECTION_ENTRY: model_correction_to_msg(corr)})
 
 
 def load(path: str | Path) -> ModelCorrection | None:
     """The step kept in ``path`` (None: no file, or ``path`` ''); raises StateFileError."""
-    msg = load_state(path, ModelCorrectionMsg) if str(path) else None
+    found = load_states(path, {CORRECTION_ENTRY: ModelCorrectionMsg}) if str(path) else None
+    msg = (found or {}).get(CORRECTION_ENTRY)
     if msg is None:
         return None
     try:
