@@ -3,8 +3,8 @@
 Steps of :meth:`ModelCorrectionLearner.learn`:
 
 1. Validate the run and refuse bad data with :class:`RunRejected`: joint names and order, array
-   shapes, finite values, strictly increasing sample times without gaps longer than
-   ``max_gap`` (and 1.5 periods; a gap is reported with its time and size), and coverage of the
+   shapes, finite values, strictly increasing sample times without gaps
+   (:func:`ilc_learner.gaps.gap_limit`; a gap is reported with its time and size), coverage of the
    whole reference. Samples are taken by stamp: jittered, decimated runs with bridged gaps are
    resampled onto a uniform grid at their median period (:mod:`ilc_learner.stamp_resampling`),
    a known ``torque_delay`` of the measured effort is compensated there.
@@ -65,6 +65,7 @@ from robot_path.robot_model import RobotModel
 from ilc_learner.correction import CorrectionWeights, solve_correction
 from ilc_learner.correction_socp import PaperCorrectionSolver
 from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass
+from ilc_learner.gaps import gap_limit
 from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.path_resampling import (
     path_coordinate_at,
@@ -269,7 +270,7 @@ class ModelCorrectionLearner:
                 f"learner.cutoff_hz = {self.cutoff_hz:g} Hz (Nyquist {0.5 / dt:.4g} Hz); were "
                 "they a robot at rest (a simulator idles at sim.idle_rate_hz) instead of this "
                 "reference's run?")
-        gap = step > max(1.5 * dt, self.max_gap)
+        gap = step > gap_limit(dt, self.max_gap)
         if gap.any():
             i = int(np.flatnonzero(gap)[0])
             missing = round(step[i] / dt) - 1

@@ -4,9 +4,9 @@ A sample is ``(stamp, position, velocity, effort)``: stamp in s (the publisher's
 time in the simulator), joint arrays rad, rad/s, N m in the model's joint order. The run of a
 reference that starts at ``start`` (its ``header.stamp``) and lasts ``duration`` is every sample
 stamped in ``[start, start + duration]``, plus up to ``post_roll`` s after the end that the
-zero-phase filter uses at the path end. A gap is a step longer than 1.5 median steps and
-``max_gap``; the median step is the joint_states period, which may be longer than the controller
-period. The selection stops at the first gap after ``start + duration + post_roll`` (where a
+zero-phase filter uses at the path end. A gap is a step longer than
+:func:`ilc_learner.gaps.gap_limit` of the median step (the joint_states period, which may be
+longer than the controller period) and ``max_gap``. The selection stops at the first gap after ``start + duration + post_roll`` (where a
 simulator's hold ends and its idle ticks begin). A gap inside the run proper is left in, so that
 the learner refuses the run and says where; a gap inside the post-roll with samples after it
 (samples lost, or a restarted publisher) refuses the run here: learned from a post-roll cut
@@ -23,6 +23,7 @@ import numpy as np
 from robot_path.measured_run import MeasuredRun
 from robot_path.stamps import since_ns
 
+from ilc_learner.gaps import gap_limit
 from ilc_learner.learner import RunRejected
 
 JointSample = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
@@ -53,7 +54,7 @@ def select_run_samples(samples: Iterable[JointSample], start: float, duration: f
     step = max(dt, period)
     end = start + duration + 0.5 * step
     post_end = start + duration + post_roll - 0.5 * step
-    limit = max(1.5 * step, max_gap)
+    limit = gap_limit(step, max_gap)
     for i in range(1, len(rows)):
         if rows[i][0] > end and rows[i][0] - rows[i - 1][0] > limit:
             _check_post_roll(rows[i - 1][0], rows[i][0], post_end - limit, start + duration,

@@ -26,11 +26,6 @@ import numpy as np
 from robot_path.measured_run import MeasuredRun
 
 
-def is_uniform(t: np.ndarray, dt: float, tolerance: float) -> bool:
-    """Every step of ``t`` (s) within ``tolerance * dt`` of ``dt``."""
-    return bool((np.abs(np.diff(t) - dt) <= tolerance * dt).all())
-
-
 def uniform_run(run: MeasuredRun, dt: float, tolerance: float, torque_delay: float = 0.0
                 ) -> tuple[MeasuredRun, bool]:
     """``run`` on the uniform grid of period ``dt`` (s); also whether it was changed.
