@@ -6,12 +6,13 @@ reference that starts at ``start`` (its ``header.stamp``) and lasts ``duration``
 stamped in ``[start, start + duration]``, plus up to ``post_roll`` s after the end that the
 zero-phase filter uses at the path end. A gap is a step longer than
 :func:`ilc_learner.gaps.gap_limit` of the median step (the joint_states period, which may be
-longer than the controller period) and ``max_gap``. The selection stops at the first gap after ``start + duration + post_roll`` (where a
-simulator's hold ends and its idle ticks begin). A gap inside the run proper is left in, so that
-the learner refuses the run and says where; a gap inside the post-roll with samples after it
-(samples lost, or a restarted publisher) refuses the run here: learned from a post-roll cut
-short, its end would differ from the same run's with the whole post-roll. Samples that simply
-stop inside the post-roll (the stream ended) are taken as they are.
+longer than the controller period) and ``max_gap``. The selection stops at the first gap after
+``start + duration + post_roll`` (where a simulator's hold ends and its idle ticks begin). A gap
+inside the run proper is left in, so that the learner refuses the run and says where; a gap
+inside the post-roll with samples after it (samples lost, or a restarted publisher) refuses the
+run here: learned from a post-roll cut short, its end would differ from the same run's with the
+whole post-roll. Samples that simply stop inside the post-roll (the stream ended) are taken as
+they are.
 """
 
 from __future__ import annotations
