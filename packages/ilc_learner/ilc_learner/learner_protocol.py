@@ -415,7 +415,7 @@ class LearnerProtocol:
             if step <= 0 or not any(abs(a - b) > REST_SPEED * step
                                     for a, b in zip(position, prev[1])):
                 return
-            u.moving_since = prev[0]
+            u.moving_since = t
         if self._last_duration is not None and \
                 t - u.moving_since > self._last_duration + self.post_roll:
             self._report_unclaimed(u.moving_since, t, self._last_duration)
