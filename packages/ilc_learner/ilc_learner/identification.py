@@ -32,9 +32,8 @@ positive semidefinite or a negative friction/armature, the same quadratic is min
 constraints (a convex problem: a quadratic over the 4x4 PSD cone and the nonnegative orthant),
 solved by a small primal barrier (interior-point) method with Newton steps
 (:meth:`ParametricIdentifier._constrained`), started from the eigenvalue-clipped unconstrained
-solution. It is exact to ~1e-13 of the objective's scale, deterministic and takes milliseconds
-(scipy's general solvers were tried first: seconds per solve, and 1e-4 run-to-run differences
-on an optimum at the cone's boundary).
+solution. It is exact to ~1e-13 of the objective's scale, deterministic (the same optimum to
+the last digits when it lies on the cone's boundary) and takes milliseconds.
 """
 
 from __future__ import annotations
@@ -213,7 +212,7 @@ class ParametricIdentifier:
         small primal barrier method: Newton steps on the objective
         ``- mu (logdet J + sum log joint)`` for mu falling by 10 per stage (exact to ~1e-12 of
         the objective's scale). Its line search evaluates only the objective; the barrier's
-        derivatives are computed once per Newton step (docs/performance.md, session 9)."""
+        derivatives are computed once per Newton step."""
         basis = np.array([phi_to_pseudo(e) for e in np.eye(10)])  # J = sum phi_k E_k
         nj = self.n_params - 10
         phi0, joint0 = self._split(theta0)
