@@ -5,7 +5,8 @@ states of a real MuJoCo run of it (the planar2 scenario's true plant), doctored 
 a gap (dropped samples) and an incomplete run (states stop early; refused after
 ``learner.run_timeout``) give an ERROR on /diagnostics naming the problem and no correction;
 NaN, wrong-size and wrong-name joint states give an error, no crash; afterwards a clean run is
-learned, and its correction equals the offline learner's on the same data.
+learned, and its correction equals the offline learner's on the same data. A run's joint states
+without their reference are reported (WARN).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ GAP_DOMAIN_ID = 84
 INCOMPLETE_DOMAIN_ID = 85
 BAD_STATES_DOMAIN_ID = 86
 REPEAT_DOMAIN_ID = 98
+UNCLAIMED_DOMAIN_ID = 99
 ERROR = DiagnosticStatus.ERROR
 WARN = DiagnosticStatus.WARN
 OK = DiagnosticStatus.OK
@@ -251,4 +253,22 @@ def test_learner_does_not_learn_a_run_again_whose_correction_it_published(make_r
     st = probe.wait_report(REPORT, OK, since, 15.0, h)
     assert probe.values(st)["iteration"] == "0"
     assert not probe.reports(REPORT, WARN, since) and learner.previous.iteration == 1
+    h.assert_alive()
+
+
+def test_learner_reports_a_run_whose_reference_did_not_arrive(make_ros, planar2_file, run_data):
+    h, probe, learner = start_learner(make_ros, UNCLAIMED_DOMAIN_ID, planar2_file)
+    expect_learned(h, probe, run_data, 10.0, 0, run_data.offline_alpha(iteration=0))
+    since = len(probe.snapshot(probe.statuses))
+    publish_run(probe, run_data, 20.0, reference=False)  # run 1's reference lost
+    run = run_data.run
+    end = 20.0 + float(run.t[-1])
+    for k in range(1, 60):  # the robot at rest after it, as a simulator idles
+        probe.pub_js.publish(joint_state_msg(run_data.reference.joint_names, end + 0.02 * k,
+                                             run.q_m[-1], np.zeros(2), run.tau_m[-1]))
+    st = probe.wait_report(REPORT, WARN, since, 10.0, h)
+    assert st.message.startswith("joint_states without a reference: the robot moves in those "
+                                 "stamped from 20.0"), st.message
+    assert probe.values(st)["iteration"] == "-1"
+    assert len(probe.snapshot(probe.corrections)) == 1 and learner.pending is None
     h.assert_alive()
