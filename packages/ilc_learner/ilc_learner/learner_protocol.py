@@ -76,9 +76,11 @@ MIN_BUFFER = 100
 
 @dataclass(frozen=True)
 class Publish:
-    """Publish ``correction`` on the correction topic (transient local: held for late joiners)."""
+    """Publish ``correction`` on the correction topic (transient local: held for late joiners),
+    stamped ``stamp`` (s: the newest joint state's when it was learned; 0 if none yet)."""
 
     correction: ModelCorrection
+    stamp: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -153,7 +155,7 @@ class LearnerProtocol:
         self.pending: PendingRun | None = None
         self.previous: PathCorrection | None = None  #: the newest correction known
         self._history: dict[int, PathCorrection] = {}  # recent corrections by iteration
-        self._held: ModelCorrection | None = None  # what this learner published last
+        self._held: Publish | None = None  # what this learner published last
         self._bad_names_reported = False
         self._claimed_until = -math.inf  # end (s) of the newest run's window
         self._last_duration: float | None = None  # the newest reference's duration, s
@@ -194,7 +196,7 @@ class LearnerProtocol:
                 identified = identifier.solve(self.previous.iteration)
             except ParametricError as e:
                 self._error(f"hybrid identification starts over from the next run: {e}", -1)
-        self._publish(ModelCorrection(self.previous, identified))
+        self._publish(Publish(ModelCorrection(self.previous, identified), self._newest_stamp()))
         return self._take()
 
     def error(self, message: str) -> list[Action]:
@@ -363,22 +365,26 @@ class LearnerProtocol:
             values["residual_norm"] = result.residual_norm
             values.update({f"id.{k}": v for k, v in result.parametric.figures().items()})
         self._emit(Report("ok", "learned", values, p.start + p.reference.duration))
-        self._publish(step)
+        self._publish(Publish(step, self._newest_stamp()))
         self._emit(Log("info", f"iteration {p.iteration}: learned alpha from {d.samples_used} "
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "
                                f"{result.alpha_norm:.3f} N m"))
 
-    def _publish(self, step: ModelCorrection) -> None:
-        """Publish ``step`` and hold it for :meth:`_repeated_run`."""
-        self._emit(Publish(step))
-        self._held = step
+    def _publish(self, action: Publish) -> None:
+        """Publish a correction and hold it for :meth:`_repeated_run`."""
+        self._emit(action)
+        self._held = action
+
+    def _newest_stamp(self) -> float:
+        """Stamp of the newest joint state, s (0 before any)."""
+        return self.buffer[-1][0] if self.buffer else 0.0
 
     def _holds_all_for(self, iteration: int) -> bool:
         """True if ``iteration`` is the newest correction's and this learner published it (and,
         hybrid, its identification): it can publish again all the planner needs for it."""
-        held = self._held
-        if held is None or iteration != self.last_iteration:
+        if self._held is None or iteration != self.last_iteration:
             return False
+        held = self._held.correction
         return held.iteration == iteration and (
             self.learner.identifier is None or held.identified is not None)
 
@@ -447,5 +453,4 @@ class LearnerProtocol:
         """Log ``message`` at ``level`` ("warn" or "error") and report it, stamped with the
         newest joint state's time."""
         self._emit(Log(level, message))
-        stamp = self.buffer[-1][0] if self.buffer else 0.0
-        self._emit(Report(level, message, {ITERATION_KEY: iteration}, stamp))
+        self._emit(Report(level, message, {ITERATION_KEY: iteration}, self._newest_stamp()))

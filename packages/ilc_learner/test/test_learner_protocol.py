@@ -101,6 +101,7 @@ def test_a_run_is_learned_once_its_post_roll_is_in(make_protocol, robot, path, s
     assert [type(a) for a in actions] == [Persist, Report, Publish, Log]
     persist, report, publish, log = actions
     assert persist.correction is publish.correction and persist.equations is None
+    assert publish.stamp == rows[-1][0]  # learned when the newest joint state came
     corr = publish.correction
     assert corr.iteration == 0 and corr.identified is None
     np.testing.assert_allclose(corr.alpha.alpha, offline_alpha(robot, path, synthetic),
@@ -212,7 +213,7 @@ def test_a_repeated_run_is_published_again_not_learned(make_protocol, robot, pat
     proto.reference(synthetic.reference, START + 30.0, iteration_tag(1), 0.0)  # run 1 pending
     actions = run_once(proto, synthetic, START + 20.0, tag=0)  # a second try of 0, whole
     assert [type(a) for a in actions] == [Publish, Log, Report]
-    assert actions[0].correction is first.correction
+    assert actions[0] is first  # the same correction and stamp
     assert actions[2] == Report("warn", "iteration 0: repeated run not learned: iteration 0 was "
                                 "learned already; its correction is published again",
                                 {ITERATION_KEY: 0}, actions[2].stamp)
@@ -312,11 +313,11 @@ def test_resume_publishes_the_stored_correction_again(make_protocol, robot, synt
                             2)
     actions = proto.resume(stored, "/tmp/learner.state")
     assert actions == [Log("info", "resuming after iteration 2 (correction from "
-                                   "/tmp/learner.state)"), Publish(actions[1].correction)]
+                                   "/tmp/learner.state)"), Publish(actions[1].correction, 0.0)]
     assert actions[1].correction.alpha is stored and actions[1].correction.identified is None
     # its iteration again (a restarted planner's resume): published again, not learned
     again = run_once(proto, synthetic, tag=2)
-    assert of(again, Publish)[0].correction is actions[1].correction
+    assert of(again, Publish)[0] is actions[1]
     assert reports(again, "warn")[0].message.startswith("iteration 2: repeated run not learned")
 
 
