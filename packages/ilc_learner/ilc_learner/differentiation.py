@@ -69,6 +69,16 @@ class FilteredMotion(NamedTuple):
     qdd: np.ndarray
 
 
+def check_increasing(t: np.ndarray, what: str = "sample times") -> None:
+    """Raise ValueError naming the first sample of the times ``t`` (s) that is not later than
+    the one before it (``what``: how the message names ``t``)."""
+    step = np.diff(t)
+    if (step <= 0).any():
+        k = int(np.flatnonzero(step <= 0)[0])
+        raise ValueError(f"{what} not strictly increasing at sample {k + 1} "
+                         f"({t[k]:.6f} s -> {t[k + 1]:.6f} s)")
+
+
 def sample_period(t: np.ndarray, tolerance: float = 0.01) -> float:
     """Period ``dt`` (s) of uniformly sampled, strictly increasing times ``t`` (``(K,)``, K >= 2).
 
@@ -82,11 +92,8 @@ def sample_period(t: np.ndarray, tolerance: float = 0.01) -> float:
     if not np.isfinite(t).all():
         k = int(np.flatnonzero(~np.isfinite(t))[0])
         raise ValueError(f"sample time {k} is not finite ({t[k]})")
+    check_increasing(t)
     step = np.diff(t)
-    if (step <= 0).any():
-        k = int(np.flatnonzero(step <= 0)[0])
-        raise ValueError(f"sample times not strictly increasing at sample {k + 1} "
-                         f"({t[k]:.6f} s -> {t[k + 1]:.6f} s)")
     dt = float(np.median(step))
     bad = np.abs(step - dt) > tolerance * dt
     if bad.any():
@@ -156,14 +163,21 @@ def lowpass(t: np.ndarray, x: np.ndarray, cutoff_hz: float, padding: Padding = "
     consistently with the positions. Returns an array of the shape of ``x``.
     """
     t = np.asarray(t, dtype=float)
-    squeeze = np.ndim(x) == 1
-    x2 = _check_samples(x, t.size, "signal")
+    y, n_pad, _ = _filtfilt(t, x, "signal", cutoff_hz, padding, tolerance)
+    y = y[n_pad:n_pad + t.size]
+    return y[:, 0] if np.ndim(x) == 1 else y
+
+
+def _filtfilt(t: np.ndarray, x: np.ndarray, name: str, cutoff_hz: float, padding: Padding,
+              tolerance: float) -> tuple[np.ndarray, int, float]:
+    """The zero-phase filtered, edge-extended samples ``x`` (``name`` in errors) at times ``t``,
+    ``(K + 2 n_pad, n)``; also ``n_pad`` and the period (s)."""
+    x2 = _check_samples(x, t.size, name)
     dt = sample_period(t, tolerance)
     sos = lowpass_sos(dt, cutoff_hz)
     n_pad = _pad_length(dt, cutoff_hz)
     y = _signal().sosfiltfilt(sos, _extend(x2, n_pad, padding), axis=0, padtype=None)
-    y = y[n_pad:n_pad + t.size]
-    return y[:, 0] if squeeze else y
+    return y, n_pad, dt
 
 
 def differentiate(t: np.ndarray, q: np.ndarray, cutoff_hz: float, padding: Padding = "rest",
@@ -186,11 +200,7 @@ def differentiate(t: np.ndarray, q: np.ndarray, cutoff_hz: float, padding: Paddi
     """
     t = np.asarray(t, dtype=float)
     squeeze = np.ndim(q) == 1
-    x = _check_samples(q, t.size, "positions")
-    dt = sample_period(t, tolerance)
-    sos = lowpass_sos(dt, cutoff_hz)
-    n_pad = _pad_length(dt, cutoff_hz)
-    y = _signal().sosfiltfilt(sos, _extend(x, n_pad, padding), axis=0, padtype=None)
+    y, n_pad, dt = _filtfilt(t, q, "positions", cutoff_hz, padding, tolerance)
     core = slice(n_pad, n_pad + t.size)
     lo = slice(n_pad - 1, n_pad - 1 + t.size)
     hi = slice(n_pad + 1, n_pad + 1 + t.size)

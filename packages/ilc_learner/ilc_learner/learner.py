@@ -64,7 +64,7 @@ from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights, solve_correction
 from ilc_learner.correction_socp import PaperCorrectionSolver
-from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass
+from ilc_learner.differentiation import MIN_SAMPLES, check_increasing, differentiate, lowpass
 from ilc_learner.gaps import gap_limit
 from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.path_resampling import (
@@ -258,11 +258,11 @@ class ModelCorrectionLearner:
                 i, j = bad[0]
                 raise RunRejected(f"run {name} of sample {i} (t = {t[i]:.4f} s) joint "
                                   f"'{self.joint_names[j]}' is not finite ({arr[i, j]})")
+        try:
+            check_increasing(t, "run times")
+        except ValueError as e:
+            raise RunRejected(str(e)) from None
         step = np.diff(t)
-        if (step <= 0).any():
-            i = int(np.flatnonzero(step <= 0)[0])
-            raise RunRejected(f"run times not strictly increasing at sample {i + 1} "
-                              f"({t[i]:.6f} s -> {t[i + 1]:.6f} s)")
         dt = float(np.median(step))
         if self.cutoff_hz >= 0.5 / dt:
             raise RunRejected(
