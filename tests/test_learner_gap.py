@@ -19,12 +19,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_learner.learner_node import LearnerNode
 from ilc_learner.learner_params import learner_from_params
-from ilc_ros_common.conversions import (
-    joint_state_msg,
-    msg_to_correction,
-    reference_to_msg,
-    seconds_to_time,
-)
+from ilc_ros_common.conversions import joint_state_msg, reference_to_msg, seconds_to_time
+from ilc_ros_common.correction_msg import msg_to_model_correction
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
 from ilc_ros_common.run_identity import iteration_tag
 from rclpy.parameter import Parameter
@@ -134,7 +130,7 @@ def expect_learned(h, probe, data: RunData, start: float, iteration: int, alpha:
     st = probe.wait_report(REPORT, OK, since, 15.0, h)
     assert probe.values(st)["iteration"] == str(iteration)
     h.wait_for(lambda: len(probe.snapshot(probe.corrections)) > n_corr, 5.0, "the correction")
-    corr = msg_to_correction(probe.snapshot(probe.corrections)[-1])
+    corr = msg_to_model_correction(probe.snapshot(probe.corrections)[-1]).alpha
     assert corr.iteration == iteration
     np.testing.assert_allclose(corr.alpha, alpha, rtol=0, atol=1e-6)
     assert not probe.reports(REPORT, ERROR, since)
@@ -245,7 +241,7 @@ def test_learner_does_not_learn_a_run_again_whose_correction_it_published(make_r
     st = probe.wait_report(REPORT, OK, since, 15.0, h)
     assert probe.values(st)["iteration"] == "1"
     h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 3, 5.0, "correction 1")
-    assert msg_to_correction(probe.snapshot(probe.corrections)[-1]).iteration == 1
+    assert msg_to_model_correction(probe.snapshot(probe.corrections)[-1]).alpha.iteration == 1
     # A try of an older iteration comes only from a planner that went back (restarted without
     # its state): it is learned, or that loop could not go on; the newest alpha stays.
     since = len(probe.snapshot(probe.statuses))

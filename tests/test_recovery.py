@@ -19,9 +19,11 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+from ilc_interfaces.msg import LearnerState
 from ilc_learner.learner_node import LearnerNode
 from ilc_recording.recorder import RunRecorder
 from ilc_ros_common.conversions import correction_to_msg, msg_to_correction, reference_to_msg
+from ilc_ros_common.correction_msg import model_correction_to_msg
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.run_identity import iteration_tag, reference_iteration, tagged_iteration
 from ilc_ros_common.state_file import load_state, save_state
@@ -29,6 +31,7 @@ from ilc_ros_common.topics import TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from robot_path.model_correction import ModelCorrection
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
@@ -139,7 +142,8 @@ def test_restarted_learner_and_simulator_take_volatile_references(make_ros, plan
     robot = robot_from_params(load_params_file(planar2_file))
     planner_ref = planned_reference(planar2_file)
     state = tmp_path / "learner.state"
-    save_state(state, correction(robot, 2, value=0.7))
+    alpha = msg_to_correction(correction(robot, 2, value=0.7))
+    save_state(state, LearnerState(correction=model_correction_to_msg(ModelCorrection(alpha))))
     h = make_ros(NODES_DOMAIN_ID, planar2_file)
     probe = h.probe()
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=[

@@ -46,6 +46,7 @@ endforeach()
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ModelCorrection.msg"
+  "msg/LearnerState.msg"
   DEPENDENCIES std_msgs
 )
 

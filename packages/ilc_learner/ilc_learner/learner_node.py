@@ -1,17 +1,13 @@
 """ROS 2 node ``ilc_learner``: learns the model correction alpha(s) after every run.
 
-A shell around :class:`ilc_learner.learner_protocol.LearnerProtocol` (what a run is, when it is
-learned, refused or published again): parameters, topics, message conversion and the protocol's
-actions. It works from what a real robot publishes: the reference on
-``joint_trajectory_controller/joint_trajectory`` (``header.stamp`` = start time, taken from
-transient-local and volatile publishers alike) and ``joint_states`` (effort = applied torque),
-taken in batches per executor wake-up (:mod:`ilc_ros_common.subscriptions`). A learned correction
-goes out on ``ilc/model_correction`` (``std_msgs/Float64MultiArray``, ``layout.data_offset`` =
-iteration, :mod:`ilc_ros_common.conversions`); in ``learner.mode: hybrid`` the identified
-parameters first on ``ilc/identified_parameters``. Reports go to ``/diagnostics``. With
-``learner.state_file`` the newest correction is kept there (hybrid: the identification's normal
-equations beside it in ``<state_file>.identification``, written first), and a restarted learner
-goes on from it.
+The shell of :class:`ilc_learner.learner_protocol.LearnerProtocol` (parameters, topics,
+conversion, the protocol's actions). In: the reference on
+``joint_trajectory_controller/joint_trajectory`` (``header.stamp`` = start; transient-local and
+volatile publishers alike), ``joint_states`` (effort = applied torque; batches per wake-up).
+Out: one ``ilc_interfaces/msg/ModelCorrection`` per learning step on ``ilc/model_correction``
+(:mod:`ilc_ros_common.correction_msg`), reports on ``/diagnostics``, and with
+``learner.state_file`` the newest step and the hybrid normal equations
+(``ilc_interfaces/msg/LearnerState``) that a restarted learner goes on from.
 """
 
 from __future__ import annotations
@@ -22,9 +18,11 @@ from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_interfaces import msg as iface
 from ilc_ros_common import conversions as cv
 from ilc_ros_common import topics as tp
 from ilc_ros_common.cdr_header import cdr_frame_id
+from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
 from ilc_ros_common.joint_state_cdr import JointStateCdr
 from ilc_ros_common.node_main import run_node
@@ -36,26 +34,18 @@ from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from robot_path import params as rp
+from robot_path.parametric import ParametricError
+from robot_path.params import ROBOT_PATH_PARAMS, path_from_params, robot_from_params
 from robot_path.path_correction import CorrectionError
 from robot_path.reference import ReferenceError
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from ilc_learner import learner_params as lparams
 from ilc_learner import learner_protocol as lp
 from ilc_learner.differentiation import preload as preload_filters
-from ilc_learner.learner_params import LEARNER_PARAMS, learner_from_params
 
-NODE_PARAMS = (
-    rp.ParamSpec("learner.run_timeout", 10.0,
-              "wall time after a run's expected end before it is refused as incomplete, s"),
-    rp.ParamSpec("learner.buffer_seconds", 120.0, "joint-state history kept, s of samples"),
-    rp.ParamSpec("learner.post_roll", 0.2,
-              "joint states after the reference end used for filtering, s (cut at a gap)"),
-    rp.ParamSpec("learner.state_file", "",
-              "file the last correction is kept in and resumed from ('' = none)"),
-)
+NODE_PARAMS = lparams.NODE_PARAMS  #: the node's own parameters (its run protocol's)
 
 
 class LearnerNode(Node):
@@ -64,26 +54,22 @@ class LearnerNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__("ilc_learner", **node_kwargs)
-        p = declare_specs(self, rp.ROBOT_PATH_PARAMS, LEARNER_PARAMS, NODE_PARAMS)
-        self.robot = rp.robot_from_params(p)
-        self.learner = learner_from_params(p, self.robot, rp.path_from_params(p, self.robot))
-        self.protocol = lp.LearnerProtocol(
-            self.learner, rp.controller_period(p), run_timeout=float(p["learner.run_timeout"]),
-            buffer_seconds=float(p["learner.buffer_seconds"]),
-            post_roll=float(p["learner.post_roll"]))
+        p = declare_specs(self, ROBOT_PATH_PARAMS, lparams.LEARNER_PARAMS, NODE_PARAMS)
+        self.robot = robot_from_params(p)
+        self.learner = lparams.learner_from_params(p, self.robot, path_from_params(p, self.robot))
+        self.protocol = lparams.protocol_from_params(p, self.learner)
         self.names = self.robot.joint_names
         self.state_file = Path(p["learner.state_file"]) if p["learner.state_file"] else None
-        pub = self.create_publisher
-        self.pub_corr = pub(Float64MultiArray, tp.CORRECTION_TOPIC, tp.CORRECTION_QOS)
-        self.pub_ident = pub(Float64MultiArray, tp.IDENTIFIED_TOPIC, tp.IDENTIFIED_QOS)
-        self.pub_diag = pub(DiagnosticArray, tp.DIAGNOSTICS_TOPIC, tp.DIAGNOSTICS_QOS)
+        self.pub_corr = self.create_publisher(iface.ModelCorrection, tp.CORRECTION_TOPIC,
+                                              tp.CORRECTION_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, tp.DIAGNOSTICS_TOPIC,
+                                              tp.DIAGNOSTICS_QOS)
         self._do(self._load_state())
         create_open_subscription(self, JointTrajectory, tp.TRAJECTORY_TOPIC, self._on_trajectory,
                                  tp.TRAJECTORY_QOS, raw=True)
-        self.create_subscription(Float64MultiArray, tp.CORRECTION_TOPIC, self._on_correction,
+        self.create_subscription(iface.ModelCorrection, tp.CORRECTION_TOPIC, self._on_correction,
                                  tp.CORRECTION_QOS)
-        # The reader queue holds as much as the buffer: a learner lagging an unpaced simulator
-        # loses no joint state, within a known bound.
+        # The reader queue holds as much as the buffer: a lagging learner loses no joint state.
         reader_qos = copy.copy(tp.JOINT_STATES_QOS)
         reader_qos.depth = max(tp.JOINT_STATES_QOS.depth, self.protocol.buffer.maxlen)
         self.js_cdr = JointStateCdr(self.names)  # the simulator's layout, read at fixed offsets
@@ -97,44 +83,31 @@ class LearnerNode(Node):
                                f"{self.learner.objective}")
         preload_filters()  # scipy.signal, off the start-up path (imported by the first run)
 
-    @property
-    def previous(self):
-        """The newest correction known (None before any)."""
-        return self.protocol.previous
-
-    @property
-    def pending(self) -> lp.PendingRun | None:
-        return self.protocol.pending
-
-    @property
-    def _identification_file(self) -> Path:
-        return self.state_file.with_name(self.state_file.name + ".identification")
+    previous = property(lambda self: self.protocol.previous, doc="The newest correction known.")
+    pending = property(lambda self: self.protocol.pending, doc="The run waiting for its samples.")
 
     def _load_state(self) -> list[lp.Action]:
         if self.state_file is None:
             return []
         try:
-            msg = load_state(self.state_file, Float64MultiArray)
-            if msg is None:
+            state = load_state(self.state_file, iface.LearnerState)
+            if state is None:
                 return []
-            alpha = cv.msg_to_correction(msg)
-        except (StateFileError, CorrectionError) as e:  # a damaged file must not stop us
+            step = msg_to_model_correction(state.correction)
+        except (StateFileError, CorrectionError, ParametricError) as e:  # damaged: go on
             return self.protocol.error(f"ignoring learner.state_file: {e}")
-        equations, problem = None, ""
-        if self.learner.identifier is not None:
+        equations, problem = None, f"{self.state_file} holds no normal equations"
+        if state.equations.layout.dim:
             try:
-                found = load_state(self._identification_file, Float64MultiArray)
-                if found is None:
-                    raise StateFileError(f"{self._identification_file} does not exist")
-                equations = cv.msg_to_normal_equations(found)
-            except (StateFileError, ValueError) as e:
+                equations = cv.msg_to_normal_equations(state.equations)
+            except ParametricError as e:
                 problem = str(e)
-        return self.protocol.resume(alpha, str(self.state_file), equations, problem)
+        return self.protocol.resume(step.alpha, str(self.state_file), equations, problem)
 
-    def _on_correction(self, msg: Float64MultiArray) -> None:
+    def _on_correction(self, msg: iface.ModelCorrection) -> None:
         try:
-            self._do(self.protocol.correction_seen(cv.msg_to_correction(msg)))
-        except CorrectionError:
+            self._do(self.protocol.correction_seen(msg_to_model_correction(msg).alpha))
+        except (CorrectionError, ParametricError):
             pass  # the planner reports malformed corrections
 
     def _on_trajectory(self, data: bytes) -> None:
@@ -151,17 +124,17 @@ class LearnerNode(Node):
             self._do(self.protocol.joint_states((sample,)))
             return
         msg = deserialize_message(data, JointState)  # another layout: rclpy reads it
+        if tuple(msg.name) != self.names:
+            self._do(self.protocol.other_joints(list(msg.name)))
+            return
         self._do(self.protocol.joint_states(
-            ((cv.time_to_seconds(msg.header.stamp), msg.position, msg.velocity, msg.effort),),
-            msg.name))
+            ((cv.time_to_seconds(msg.header.stamp), msg.position, msg.velocity, msg.effort),)))
 
     def _do(self, actions: list[lp.Action]) -> None:
         """Carry out the protocol's actions, in order."""
         for a in actions:
-            if isinstance(a, lp.Publish):  # hybrid: the identification first
-                if a.correction.identified is not None:
-                    self.pub_ident.publish(cv.parametric_to_msg(a.correction.identified))
-                self.pub_corr.publish(cv.correction_to_msg(a.correction.alpha))
+            if isinstance(a, lp.Publish):
+                self.pub_corr.publish(model_correction_to_msg(a.correction, a.stamp))
             elif isinstance(a, lp.Report):
                 self.pub_diag.publish(cv.diagnostic_msg(a.stamp, LEARNER_STATUS, self.robot.name,
                                                      a.level, a.message, a.values))
@@ -177,10 +150,11 @@ class LearnerNode(Node):
     def _save_state(self, a: lp.Persist) -> None:
         if self.state_file is None:
             return
+        state = iface.LearnerState(correction=model_correction_to_msg(a.correction, a.stamp))
+        if a.equations is not None:
+            state.equations = cv.normal_equations_to_msg(a.equations)
         try:
-            if a.equations is not None:  # first: a correction has its data on disk
-                save_state(self._identification_file, cv.normal_equations_to_msg(a.equations))
-            save_state(self.state_file, cv.correction_to_msg(a.correction.alpha))
+            save_state(self.state_file, state)
         except OSError as e:
             self._do(self.protocol.error(f"cannot write learner.state_file {self.state_file}: {e}"))
 

@@ -1,17 +1,18 @@
-"""Learner parameters (``learner.*``) and the learner they describe."""
+"""Learner parameters (``learner.*``) and the learner and protocol they describe."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
-from robot_path.params import ParamsError, ParamSpec, get
+from robot_path.params import ParamsError, ParamSpec, controller_period, get
 from robot_path.path import JointPath
 from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights
 from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.learner import OBJECTIVES, ModelCorrectionLearner
+from ilc_learner.learner_protocol import LearnerProtocol
 
 LEARNER_PARAMS = (
     ParamSpec("learner.gamma1", 0.0, "g1: shrinkage of alpha toward 0 (dimensionless)"),
@@ -31,6 +32,17 @@ LEARNER_PARAMS = (
     *MODE_PARAMS,
     ParamSpec("learner.id_regularization", 1e-4,
               "hybrid: ridge weight of the identification, relative to mean(diag(A'A))"),
+)
+
+#: The node parameters of the run protocol (:class:`~ilc_learner.learner_protocol.LearnerProtocol`).
+NODE_PARAMS = (
+    ParamSpec("learner.run_timeout", 10.0,
+              "wall time after a run's expected end before it is refused as incomplete, s"),
+    ParamSpec("learner.buffer_seconds", 120.0, "joint-state history kept, s of samples"),
+    ParamSpec("learner.post_roll", 0.2,
+              "joint states after the reference end used for filtering, s (cut at a gap)"),
+    ParamSpec("learner.state_file", "",
+              "file the last correction is kept in and resumed from ('' = none)"),
 )
 
 
@@ -71,3 +83,13 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
                                   max_gap=float(get(params, spec["learner.max_gap"])),
                                   torque_delay=float(get(params, spec["learner.torque_delay"])),
                                   identifier=identifier)
+
+
+def protocol_from_params(params: dict[str, Any], learner: ModelCorrectionLearner
+                         ) -> LearnerProtocol:
+    """The run protocol around ``learner`` (:data:`NODE_PARAMS`, the controller period)."""
+    spec = {s.name: s for s in NODE_PARAMS}
+    return LearnerProtocol(learner, controller_period(params),
+                           run_timeout=float(get(params, spec["learner.run_timeout"])),
+                           buffer_seconds=float(get(params, spec["learner.buffer_seconds"])),
+                           post_roll=float(get(params, spec["learner.post_roll"])))

@@ -96,11 +96,12 @@ class Report:
 
 @dataclass(frozen=True)
 class Persist:
-    """Write the state file: the newest ``correction`` and (hybrid) the identification's
-    normal ``equations``."""
+    """Write the state file: the newest ``correction`` (learned at ``stamp``, s) and (hybrid) the
+    identification's normal ``equations``."""
 
     correction: ModelCorrection
     equations: NormalEquations | None
+    stamp: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -238,16 +239,18 @@ class LearnerProtocol:
             self._try_complete()
         return self._take()
 
-    def joint_states(self, samples: Iterable[JointSample],
-                     names: Sequence[str] | None = None) -> list[Action]:
-        """Joint states ``(stamp, position, velocity, effort)`` in arrival order, of the joints
-        ``names`` (None: the model's, in its order; others are reported once and ignored)."""
-        if names is not None and tuple(names) != self.names:
-            if not self._bad_names_reported:
-                self._bad_names_reported = True
-                self._error(f"joint_states names {list(names)} do not match the model's "
-                            f"{list(self.names)}; ignoring them", -1)
-            return self._take()
+    def other_joints(self, names: Sequence[str]) -> list[Action]:
+        """Joint states of other joints than the model's (or in another order): ignored, the
+        first reported."""
+        if not self._bad_names_reported:
+            self._bad_names_reported = True
+            self._error(f"joint_states names {list(names)} do not match the model's "
+                        f"{list(self.names)}; ignoring them", -1)
+        return self._take()
+
+    def joint_states(self, samples: Iterable[JointSample]) -> list[Action]:
+        """Joint states ``(stamp, position, velocity, effort)`` of the model's joints in its
+        order, in arrival order."""
         buf = self.buffer
         for sample in samples:
             t = sample[0]
@@ -354,7 +357,8 @@ class LearnerProtocol:
         self._keep(result.correction)
         step = ModelCorrection(result.correction, result.parametric)
         identifier = learner.identifier
-        self._emit(Persist(step, None if identifier is None else identifier.state()))
+        self._emit(Persist(step, None if identifier is None else identifier.state(),
+                           self._newest_stamp()))
         d = result.diagnostics
         values = {ITERATION_KEY: p.iteration, DTAU_NORM_KEY: result.dtau_norm,
                   ALPHA_NORM_KEY: result.alpha_norm, "samples_used": d.samples_used,

@@ -270,13 +270,11 @@ def test_a_buffer_of_too_few_samples_is_a_parameter_error(make_protocol):
 
 def test_joint_states_of_other_joints_are_reported_once_and_ignored(make_protocol):
     proto = make_protocol()
-    row = [(1.0, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])]
-    [error] = reports(proto.joint_states(row, ("a", "b")), "error")
+    [error] = reports(proto.other_joints(["a", "b"]), "error")
     assert error.message == ("joint_states names ['a', 'b'] do not match the model's "
                              "['joint1', 'joint2']; ignoring them")
     assert error.values == {ITERATION_KEY: -1}
-    assert proto.joint_states(row, ("a", "b")) == [] and not proto.buffer
-    assert proto.joint_states(row, ("joint1", "joint2")) == [] and len(proto.buffer) == 1
+    assert proto.other_joints(["joint2", "joint1"]) == [] and not proto.buffer
 
 
 def test_joint_states_that_go_back_in_time_drop_the_newer_ones(make_protocol):

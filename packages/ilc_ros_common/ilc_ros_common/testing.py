@@ -27,13 +27,13 @@ from pathlib import Path
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ilc_interfaces.msg import ModelCorrection
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
@@ -58,19 +58,19 @@ class Probe(Node):
         self.lock = threading.Lock()
         self.statuses: list[DiagnosticStatus] = []
         self.joint_states: list[JointState] = []
-        self.corrections: list[Float64MultiArray] = []
+        self.corrections: list[ModelCorrection] = []
         self.trajectories: list[JointTrajectory] = []
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._keep(self.joint_states),
                                  JOINT_STATES_QOS)
-        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC,
+        self.create_subscription(ModelCorrection, CORRECTION_TOPIC,
                                  self._keep(self.corrections), CORRECTION_QOS)
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._keep(self.trajectories),
                                  TRAJECTORY_QOS)
         self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
         self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
-        self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
+        self.pub_corr = self.create_publisher(ModelCorrection, CORRECTION_TOPIC, CORRECTION_QOS)
 
     def _keep(self, store: list) -> Callable:
         def cb(msg) -> None:
