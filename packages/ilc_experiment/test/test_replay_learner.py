@@ -1,5 +1,5 @@
 """Replay drives the learner (issue 5 item 4): recorded runs replayed into a fresh learner node
-reproduce the model corrections computed live.
+reproduce the learning steps computed live (alpha and the hybrid identification).
 
 The runs come from one real ``ilc-experiment --mode ros`` (three node processes, recorded by the
 runner's RunRecorder; fixture ``recorded_experiment``). Here, on another domain (74), a fresh
@@ -18,13 +18,15 @@ from pathlib import Path
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_learner.correction import CorrectionWeights, correction_matrix_bands
 from ilc_learner.correction_socp import PaperCorrectionSolver, paper_objective
 from ilc_learner.learner_node import LearnerNode
 from ilc_learner.learner_params import LEARNER_PARAMS
 from ilc_recording.bag_io import BagReader
 from ilc_recording.replay import BagPlayer
-from ilc_ros_common.conversions import diagnostic_values, msg_to_correction
+from ilc_ros_common.conversions import diagnostic_values
+from ilc_ros_common.correction_msg import msg_to_model_correction
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,
@@ -37,7 +39,6 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from robot_path.params import get, load_params_file
-from std_msgs.msg import Float64MultiArray
 
 DOMAIN_ID = 74
 PAPER_DOMAIN_ID = 75
@@ -53,14 +54,14 @@ class Probe(Node):
     def __init__(self, context: Context) -> None:
         super().__init__("replay_probe", context=context)
         self.lock = threading.Lock()
-        self.corrections: list[Float64MultiArray] = []
+        self.corrections: list[ModelCorrectionMsg] = []
         self.problems: list[str] = []
-        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_corr,
+        self.create_subscription(ModelCorrectionMsg, CORRECTION_TOPIC, self._on_corr,
                                  CORRECTION_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
 
-    def _on_corr(self, msg: Float64MultiArray) -> None:
+    def _on_corr(self, msg: ModelCorrectionMsg) -> None:
         with self.lock:
             self.corrections.append(msg)
 
@@ -74,8 +75,8 @@ class Probe(Node):
             return len(self.corrections)
 
 
-def recorded_correction(path: Path) -> Float64MultiArray:
-    """The one model correction of a completed run file."""
+def recorded_correction(path: Path):
+    """The one model correction message of a completed run file (as the recording decodes it)."""
     with BagReader(path) as bag:
         meta = bag.metadata_record()
         assert (meta["end_reason"], meta["complete"]) == ("correction", "true"), meta
@@ -105,16 +106,20 @@ def test_replayed_runs_reproduce_the_live_corrections(make_ros, recorded_experim
     assert learner.previous is not None and learner.previous.iteration == 1
 
     for i, (rec, new) in enumerate(zip(live, probe.corrections)):
-        a, b = msg_to_correction(rec), msg_to_correction(new)
+        step_live, step_new = msg_to_model_correction(rec), msg_to_model_correction(new)
+        a, b = step_live.alpha, step_new.alpha
         assert (a.iteration, b.iteration) == (i, i)
         assert a.joint_names == b.joint_names == learner.names
         assert a.alpha.shape == b.alpha.shape and np.abs(a.alpha).max() > 0.1  # learned
         np.testing.assert_allclose(b.s, a.s, rtol=0.0, atol=1e-12)
         np.testing.assert_allclose(b.alpha, a.alpha, rtol=0.0, atol=1e-9)
-        assert [(d.label, d.size, d.stride) for d in new.layout.dim] == [
-            (d.label, d.size, d.stride) for d in rec.layout.dim]
+        # hybrid (the scenario's mode): the identification of the same run travels with it
+        assert step_live.identified is not None and step_new.identified is not None
+        np.testing.assert_allclose(step_new.identified.vector(), step_live.identified.vector(),
+                                   rtol=0.0, atol=1e-9)
     # the two corrections differ: run 1 learned something of its own
-    assert np.abs(msg_to_correction(live[1]).alpha - msg_to_correction(live[0]).alpha).max() > 1e-3
+    alphas = [msg_to_model_correction(rec).alpha.alpha for rec in live]
+    assert np.abs(alphas[1] - alphas[0]).max() > 1e-3
     print(f"replayed {len(files)} runs at rate {RATE:g} in {replay_s:.1f} s")
 
 
@@ -127,7 +132,7 @@ def test_replay_into_a_paper_objective_learner(make_ros, recorded_experiment):
     spec = {s.name: s for s in LEARNER_PARAMS}
     w = CorrectionWeights(*(float(get(params, spec[f"learner.gamma{k}"])) for k in (1, 2, 3)))
     files = [exp.bag_dir / f"run_{i:03d}.mcap" for i in range(2)]
-    live = [msg_to_correction(recorded_correction(f)).alpha for f in files]
+    live = [msg_to_model_correction(recorded_correction(f)).alpha.alpha for f in files]
     ros = make_ros(domain_id=PAPER_DOMAIN_ID, params_file=exp.scenario_file)
     paper = [Parameter("learner.objective", Parameter.Type.STRING, "paper")]
     learner = ros.add(LearnerNode(context=ros.context, parameter_overrides=paper))
@@ -151,7 +156,7 @@ def test_replay_into_a_paper_objective_learner(make_ros, recorded_experiment):
     for i, (sq, new) in enumerate(zip(live, probe.corrections)):
         dtau = matrix @ sq - (0.0 if prev_sq is None else w.g2 * prev_sq)
         expected = solver.solve(dtau, prev_paper)
-        got = msg_to_correction(new)
+        got = msg_to_model_correction(new).alpha
         assert got.iteration == i
         scale = np.abs(dtau).max()
         # Sums of plain norms are not strictly convex: the optimal value is unique, the
