@@ -46,7 +46,6 @@ endforeach()
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ModelCorrection.msg"
-  "msg/LearnerState.msg"
   DEPENDENCIES std_msgs
 )
 
