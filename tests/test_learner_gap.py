@@ -6,7 +6,8 @@ a gap (dropped samples) and an incomplete run (states stop early; refused after
 ``learner.run_timeout``) give an ERROR on /diagnostics naming the problem and no correction;
 NaN, wrong-size and wrong-name joint states give an error, no crash; afterwards a clean run is
 learned, and its correction equals the offline learner's on the same data. A run's joint states
-without their reference are reported (WARN).
+without their reference are reported (WARN). A learner restarted with its state file holds the
+same step on the topic again, its identification included.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ INCOMPLETE_DOMAIN_ID = 85
 BAD_STATES_DOMAIN_ID = 86
 REPEAT_DOMAIN_ID = 98
 UNCLAIMED_DOMAIN_ID = 99
+STATE_DOMAIN_ID = 80
 ERROR = DiagnosticStatus.ERROR
 WARN = DiagnosticStatus.WARN
 OK = DiagnosticStatus.OK
@@ -74,14 +76,15 @@ def run_data() -> RunData:
     return RunData(params, ref, plant.run(ref, settle_time(params)))
 
 
-def start_learner(make_ros, domain_id: int, planar2_file, run_timeout: float = TIMEOUT_S):
+def start_learner(make_ros, domain_id: int, planar2_file, run_timeout: float = TIMEOUT_S,
+                  extra: list | None = None):
     """The learner as in the experiment (``use_sim_time``; no /clock here: it must not need one),
-    with a short ``learner.run_timeout`` (s)."""
+    with a short ``learner.run_timeout`` (s) and the ``extra`` parameters."""
     h = make_ros(domain_id, planar2_file)
     probe = h.probe()
     timeout = [Parameter("learner.run_timeout", Parameter.Type.DOUBLE, run_timeout)]
     learner = h.add(LearnerNode(context=h.context,
-                                parameter_overrides=h.sim_time_on() + timeout))
+                                parameter_overrides=h.sim_time_on() + timeout + (extra or [])))
     h.wait_for(lambda: probe.pub_js.get_subscription_count() >= 1
                and probe.pub_traj.get_subscription_count() >= 1, 5.0, "the learner's subscriptions")
     return h, probe, learner
@@ -267,4 +270,30 @@ def test_learner_reports_a_run_whose_reference_did_not_arrive(make_ros, planar2_
                                  "stamped from 20.0"), st.message
     assert probe.values(st)["iteration"] == "-1"
     assert len(probe.snapshot(probe.corrections)) == 1 and learner.pending is None
+    h.assert_alive()
+
+
+def test_a_restarted_learner_goes_on_from_its_state_file(make_ros, planar2_file, run_data,
+                                                         tmp_path):
+    # hybrid (the scenario's mode): the file holds the step and the normal equations
+    state = [Parameter("learner.state_file", Parameter.Type.STRING, str(tmp_path / "l.state"))]
+    h, probe, learner = start_learner(make_ros, STATE_DOMAIN_ID, planar2_file, extra=state)
+    assert learner.learner.identifier is not None
+    expect_learned(h, probe, run_data, 10.0, 0, run_data.offline_alpha(iteration=0))
+    first = msg_to_model_correction(probe.snapshot(probe.corrections)[-1])
+    assert first.identified is not None and (tmp_path / "l.state").is_file()
+    h.remove(learner)
+    since = len(probe.snapshot(probe.statuses))
+    restarted = h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on() + state))
+    h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 2, 5.0, "the held step again")
+    again = msg_to_model_correction(probe.snapshot(probe.corrections)[-1])
+    assert restarted.previous.iteration == 0 and again.iteration == 0
+    np.testing.assert_array_equal(again.alpha.alpha, first.alpha.alpha)
+    np.testing.assert_allclose(again.identified.vector(), first.identified.vector(), rtol=0,
+                               atol=1e-12)  # solved again from the restored normal equations
+    assert not probe.reports(REPORT, ERROR, since)
+    # it holds the whole step: a second try of run 0 is not learned again
+    publish_run(probe, run_data, 20.0, tag=0)
+    st = probe.wait_report(REPORT, WARN, since, 10.0, h)
+    assert st.message.startswith("iteration 0: repeated run not learned"), st.message
     h.assert_alive()

@@ -19,14 +19,13 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from ilc_interfaces.msg import LearnerState
 from ilc_learner.learner_node import LearnerNode
 from ilc_recording.recorder import RunRecorder
 from ilc_ros_common.conversions import correction_to_msg, msg_to_correction, reference_to_msg
 from ilc_ros_common.correction_msg import model_correction_to_msg
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.run_identity import iteration_tag, reference_iteration, tagged_iteration
-from ilc_ros_common.state_file import load_state, save_state
+from ilc_ros_common.state_file import CORRECTION_ENTRY, load_state, save_state, save_states
 from ilc_ros_common.topics import TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -143,7 +142,7 @@ def test_restarted_learner_and_simulator_take_volatile_references(make_ros, plan
     planner_ref = planned_reference(planar2_file)
     state = tmp_path / "learner.state"
     alpha = msg_to_correction(correction(robot, 2, value=0.7))
-    save_state(state, LearnerState(correction=model_correction_to_msg(ModelCorrection(alpha))))
+    save_states(state, {CORRECTION_ENTRY: model_correction_to_msg(ModelCorrection(alpha))})
     h = make_ros(NODES_DOMAIN_ID, planar2_file)
     probe = h.probe()
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=[

@@ -7,7 +7,7 @@ volatile publishers alike), ``joint_states`` (effort = applied torque; batches p
 Out: one ``ilc_interfaces/msg/ModelCorrection`` per learning step on ``ilc/model_correction``
 (:mod:`ilc_ros_common.correction_msg`), reports on ``/diagnostics``, and with
 ``learner.state_file`` the newest step and the hybrid normal equations
-(``ilc_interfaces/msg/LearnerState``) that a restarted learner goes on from.
+(one file, :mod:`ilc_ros_common.state_file`) that a restarted learner goes on from.
 """
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ from ilc_ros_common.joint_state_cdr import JointStateCdr
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
-from ilc_ros_common.state_file import StateFileError, load_state, save_state
+from ilc_ros_common.state_file import CORRECTION_ENTRY as CORRECTION
+from ilc_ros_common.state_file import NORMAL_EQUATIONS_ENTRY as EQUATIONS
+from ilc_ros_common.state_file import StateFileError, load_states, save_states
 from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock, ClockType
@@ -39,6 +41,7 @@ from robot_path.params import ROBOT_PATH_PARAMS, path_from_params, robot_from_pa
 from robot_path.path_correction import CorrectionError
 from robot_path.reference import ReferenceError
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_learner import learner_params as lparams
@@ -90,16 +93,17 @@ class LearnerNode(Node):
         if self.state_file is None:
             return []
         try:
-            state = load_state(self.state_file, iface.LearnerState)
-            if state is None:
+            state = load_states(self.state_file, {CORRECTION: iface.ModelCorrection,
+                                                  EQUATIONS: Float64MultiArray})
+            if not state or CORRECTION not in state:
                 return []
-            step = msg_to_model_correction(state.correction)
+            step = msg_to_model_correction(state[CORRECTION])
         except (StateFileError, CorrectionError, ParametricError) as e:  # damaged: go on
             return self.protocol.error(f"ignoring learner.state_file: {e}")
         equations, problem = None, f"{self.state_file} holds no normal equations"
-        if state.equations.layout.dim:
+        if EQUATIONS in state:
             try:
-                equations = cv.msg_to_normal_equations(state.equations)
+                equations = cv.msg_to_normal_equations(state[EQUATIONS])
             except ParametricError as e:
                 problem = str(e)
         return self.protocol.resume(step.alpha, str(self.state_file), equations, problem)
@@ -150,11 +154,11 @@ class LearnerNode(Node):
     def _save_state(self, a: lp.Persist) -> None:
         if self.state_file is None:
             return
-        state = iface.LearnerState(correction=model_correction_to_msg(a.correction, a.stamp))
+        state = {CORRECTION: model_correction_to_msg(a.correction, a.stamp)}
         if a.equations is not None:
-            state.equations = cv.normal_equations_to_msg(a.equations)
+            state[EQUATIONS] = cv.normal_equations_to_msg(a.equations)
         try:
-            save_state(self.state_file, state)
+            save_states(self.state_file, state)
         except OSError as e:
             self._do(self.protocol.error(f"cannot write learner.state_file {self.state_file}: {e}"))
 
