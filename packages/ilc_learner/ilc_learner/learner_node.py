@@ -20,6 +20,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_interfaces import msg as iface
 from ilc_ros_common import conversions as cv
+from ilc_ros_common import state_file as sf
 from ilc_ros_common import topics as tp
 from ilc_ros_common.cdr_header import cdr_frame_id
 from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
@@ -28,9 +29,6 @@ from ilc_ros_common.joint_state_cdr import JointStateCdr
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
-from ilc_ros_common.state_file import CORRECTION_ENTRY as CORRECTION
-from ilc_ros_common.state_file import NORMAL_EQUATIONS_ENTRY as EQUATIONS
-from ilc_ros_common.state_file import StateFileError, load_states, save_states
 from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock, ClockType
@@ -49,6 +47,7 @@ from ilc_learner import learner_protocol as lp
 from ilc_learner.differentiation import preload as preload_filters
 
 NODE_PARAMS = lparams.NODE_PARAMS  #: the node's own parameters (its run protocol's)
+CORRECTION, EQUATIONS = sf.CORRECTION_ENTRY, sf.NORMAL_EQUATIONS_ENTRY  # its state file's entries
 
 
 class LearnerNode(Node):
@@ -81,9 +80,8 @@ class LearnerNode(Node):
         # Deadlines on the steady clock: a run whose /clock stopped must still be refused.
         self.create_timer(0.1, lambda: self._do(self.protocol.tick(time.monotonic())),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"learner ready: robot '{self.robot.name}', "
-                               f"{self.learner.grid.size} path samples, objective "
-                               f"{self.learner.objective}")
+        self.get_logger().info(f"learner ready: robot '{self.robot.name}', {self.learner.grid.size}"
+                               f" path samples, objective {self.learner.objective}")
         preload_filters()  # scipy.signal, off the start-up path (imported by the first run)
 
     previous = property(lambda self: self.protocol.previous, doc="The newest correction known.")
@@ -93,12 +91,12 @@ class LearnerNode(Node):
         if self.state_file is None:
             return []
         try:
-            state = load_states(self.state_file, {CORRECTION: iface.ModelCorrection,
-                                                  EQUATIONS: Float64MultiArray})
+            state = sf.load_states(self.state_file, {CORRECTION: iface.ModelCorrection,
+                                                     EQUATIONS: Float64MultiArray})
             if not state or CORRECTION not in state:
                 return []
             step = msg_to_model_correction(state[CORRECTION])
-        except (StateFileError, CorrectionError, ParametricError) as e:  # damaged: go on
+        except (sf.StateFileError, CorrectionError, ParametricError) as e:  # damaged: go on
             return self.protocol.error(f"ignoring learner.state_file: {e}")
         equations, problem = None, f"{self.state_file} holds no normal equations"
         if EQUATIONS in state:
@@ -158,7 +156,7 @@ class LearnerNode(Node):
         if a.equations is not None:
             state[EQUATIONS] = cv.normal_equations_to_msg(a.equations)
         try:
-            save_states(self.state_file, state)
+            sf.save_states(self.state_file, state)
         except OSError as e:
             self._do(self.protocol.error(f"cannot write learner.state_file {self.state_file}: {e}"))
 
