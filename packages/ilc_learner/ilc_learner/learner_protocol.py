@@ -11,7 +11,8 @@ Rules:
   needs them to learn the end of the path; :mod:`ilc_learner.run_assembly`). Joint states are
   kept in a rolling buffer of ``buffer_seconds``, so a reference that arrives after its first
   samples still finds them (a replayed bag). Joint states that go back in time (a restarted
-  simulator) drop the buffered samples at or after their stamp.
+  simulator) drop the buffered samples at or after their stamp; joint states of other joints
+  are ignored, the first reported (ERROR).
 * A reference's iteration is its ``ilc_iteration=<k>`` tag, else one more than the newest
   correction known (:mod:`ilc_ros_common.run_identity`). A reference that cannot be used (bad
   points, start 0, longer than the buffer) is refused. A new reference while a run is pending
@@ -28,7 +29,9 @@ Rules:
 * A try of the iteration this learner last learned and published (a retry, or a restarted
   planner's resume, that crossed its correction in flight) is not learned again (WARN): its
   correction is published again, so the correction the planner planned the next run from stays
-  that run's previous alpha. A try of an older iteration (a planner that went back) is learned.
+  that run's previous alpha. In hybrid mode that needs its identification: a step resumed
+  without the normal equations is published alpha only, and a try of its iteration is learned.
+  A try of an older iteration (a planner that went back) is learned.
 * Joint states without a reference: samples after the newest run's window while no run is
   pending are unclaimed. If the robot moves in them (a joint faster than :data:`REST_SPEED`
   between two samples) and they go on for longer than a run (the newest reference's duration
