@@ -340,10 +340,10 @@ def test_hybrid_learns_the_identification_and_resumes_from_its_equations(make_pr
     # without them: the identification starts over, the correction is published alone and a
     # try of its iteration is learned (the planner needs the identification of it too)
     lost = make_protocol(hybrid=True)
-    actions = lost.resume(corr.alpha, "state", None, "state.identification does not exist")
+    actions = lost.resume(corr.alpha, "state", None, "state holds no normal equations")
     [error] = reports(actions, "error")
     assert error.message == ("hybrid identification starts over from the next run: "
-                             "state.identification does not exist")
+                             "state holds no normal equations")
     assert of(actions, Publish)[0].correction.identified is None
     relearned = run_once(lost, synthetic, tag=0)
     assert of(relearned, Publish)[0].correction.identified is not None
