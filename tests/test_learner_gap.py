@@ -5,7 +5,9 @@ states of a real MuJoCo run of it (the planar2 scenario's true plant), doctored 
 a gap (dropped samples) and an incomplete run (states stop early; refused after
 ``learner.run_timeout``) give an ERROR on /diagnostics naming the problem and no correction;
 NaN, wrong-size and wrong-name joint states give an error, no crash; afterwards a clean run is
-learned, and its correction equals the offline learner's on the same data.
+learned, and its correction equals the offline learner's on the same data. A run's joint states
+without their reference are reported (WARN). A learner restarted with its state file holds the
+same step on the topic again, its identification included.
 """
 
 from __future__ import annotations
@@ -18,12 +20,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_learner.learner_node import LearnerNode
 from ilc_learner.learner_params import learner_from_params
-from ilc_ros_common.conversions import (
-    joint_state_msg,
-    msg_to_correction,
-    reference_to_msg,
-    seconds_to_time,
-)
+from ilc_ros_common.conversions import joint_state_msg, reference_to_msg, seconds_to_time
+from ilc_ros_common.correction_msg import msg_to_model_correction
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
 from ilc_ros_common.run_identity import iteration_tag
 from rclpy.parameter import Parameter
@@ -38,6 +36,8 @@ GAP_DOMAIN_ID = 84
 INCOMPLETE_DOMAIN_ID = 85
 BAD_STATES_DOMAIN_ID = 86
 REPEAT_DOMAIN_ID = 98
+UNCLAIMED_DOMAIN_ID = 99
+STATE_DOMAIN_ID = 80
 ERROR = DiagnosticStatus.ERROR
 WARN = DiagnosticStatus.WARN
 OK = DiagnosticStatus.OK
@@ -76,14 +76,15 @@ def run_data() -> RunData:
     return RunData(params, ref, plant.run(ref, settle_time(params)))
 
 
-def start_learner(make_ros, domain_id: int, planar2_file, run_timeout: float = TIMEOUT_S):
+def start_learner(make_ros, domain_id: int, planar2_file, run_timeout: float = TIMEOUT_S,
+                  extra: list | None = None):
     """The learner as in the experiment (``use_sim_time``; no /clock here: it must not need one),
-    with a short ``learner.run_timeout`` (s)."""
+    with a short ``learner.run_timeout`` (s) and the ``extra`` parameters."""
     h = make_ros(domain_id, planar2_file)
     probe = h.probe()
     timeout = [Parameter("learner.run_timeout", Parameter.Type.DOUBLE, run_timeout)]
     learner = h.add(LearnerNode(context=h.context,
-                                parameter_overrides=h.sim_time_on() + timeout))
+                                parameter_overrides=h.sim_time_on() + timeout + (extra or [])))
     h.wait_for(lambda: probe.pub_js.get_subscription_count() >= 1
                and probe.pub_traj.get_subscription_count() >= 1, 5.0, "the learner's subscriptions")
     return h, probe, learner
@@ -132,7 +133,7 @@ def expect_learned(h, probe, data: RunData, start: float, iteration: int, alpha:
     st = probe.wait_report(REPORT, OK, since, 15.0, h)
     assert probe.values(st)["iteration"] == str(iteration)
     h.wait_for(lambda: len(probe.snapshot(probe.corrections)) > n_corr, 5.0, "the correction")
-    corr = msg_to_correction(probe.snapshot(probe.corrections)[-1])
+    corr = msg_to_model_correction(probe.snapshot(probe.corrections)[-1]).alpha
     assert corr.iteration == iteration
     np.testing.assert_allclose(corr.alpha, alpha, rtol=0, atol=1e-6)
     assert not probe.reports(REPORT, ERROR, since)
@@ -243,7 +244,7 @@ def test_learner_does_not_learn_a_run_again_whose_correction_it_published(make_r
     st = probe.wait_report(REPORT, OK, since, 15.0, h)
     assert probe.values(st)["iteration"] == "1"
     h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 3, 5.0, "correction 1")
-    assert msg_to_correction(probe.snapshot(probe.corrections)[-1]).iteration == 1
+    assert msg_to_model_correction(probe.snapshot(probe.corrections)[-1]).alpha.iteration == 1
     # A try of an older iteration comes only from a planner that went back (restarted without
     # its state): it is learned, or that loop could not go on; the newest alpha stays.
     since = len(probe.snapshot(probe.statuses))
@@ -251,4 +252,48 @@ def test_learner_does_not_learn_a_run_again_whose_correction_it_published(make_r
     st = probe.wait_report(REPORT, OK, since, 15.0, h)
     assert probe.values(st)["iteration"] == "0"
     assert not probe.reports(REPORT, WARN, since) and learner.previous.iteration == 1
+    h.assert_alive()
+
+
+def test_learner_reports_a_run_whose_reference_did_not_arrive(make_ros, planar2_file, run_data):
+    h, probe, learner = start_learner(make_ros, UNCLAIMED_DOMAIN_ID, planar2_file)
+    expect_learned(h, probe, run_data, 10.0, 0, run_data.offline_alpha(iteration=0))
+    since = len(probe.snapshot(probe.statuses))
+    publish_run(probe, run_data, 20.0, reference=False)  # run 1's reference lost
+    run = run_data.run
+    end = 20.0 + float(run.t[-1])
+    for k in range(1, 60):  # the robot at rest after it, as a simulator idles
+        probe.pub_js.publish(joint_state_msg(run_data.reference.joint_names, end + 0.02 * k,
+                                             run.q_m[-1], np.zeros(2), run.tau_m[-1]))
+    st = probe.wait_report(REPORT, WARN, since, 10.0, h)
+    assert st.message.startswith("joint_states without a reference: the robot moves in those "
+                                 "stamped from 20.0"), st.message
+    assert probe.values(st)["iteration"] == "-1"
+    assert len(probe.snapshot(probe.corrections)) == 1 and learner.pending is None
+    h.assert_alive()
+
+
+def test_a_restarted_learner_goes_on_from_its_state_file(make_ros, planar2_file, run_data,
+                                                         tmp_path):
+    # hybrid (the scenario's mode): the file holds the step and the normal equations
+    state = [Parameter("learner.state_file", Parameter.Type.STRING, str(tmp_path / "l.state"))]
+    h, probe, learner = start_learner(make_ros, STATE_DOMAIN_ID, planar2_file, extra=state)
+    assert learner.learner.identifier is not None
+    expect_learned(h, probe, run_data, 10.0, 0, run_data.offline_alpha(iteration=0))
+    first = msg_to_model_correction(probe.snapshot(probe.corrections)[-1])
+    assert first.identified is not None and (tmp_path / "l.state").is_file()
+    h.remove(learner)
+    since = len(probe.snapshot(probe.statuses))
+    restarted = h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on() + state))
+    h.wait_for(lambda: len(probe.snapshot(probe.corrections)) == 2, 5.0, "the held step again")
+    again = msg_to_model_correction(probe.snapshot(probe.corrections)[-1])
+    assert restarted.previous.iteration == 0 and again.iteration == 0
+    np.testing.assert_array_equal(again.alpha.alpha, first.alpha.alpha)
+    np.testing.assert_allclose(again.identified.vector(), first.identified.vector(), rtol=0,
+                               atol=1e-12)  # solved again from the restored normal equations
+    assert not probe.reports(REPORT, ERROR, since)
+    # it holds the whole step: a second try of run 0 is not learned again
+    publish_run(probe, run_data, 20.0, tag=0)
+    st = probe.wait_report(REPORT, WARN, since, 10.0, h)
+    assert st.message.startswith("iteration 0: repeated run not learned"), st.message
     h.assert_alive()

@@ -23,11 +23,11 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_learner.learner_node import LearnerNode
 from ilc_recording.recorder import RunRecorder
-from ilc_ros_common.conversions import correction_to_msg, reference_to_msg
+from ilc_ros_common.conversions import reference_to_msg
 from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.run_identity import iteration_tag, reference_iteration, tagged_iteration
-from ilc_ros_common.state_file import load_state, save_state
+from ilc_ros_common.state_file import CORRECTION_ENTRY, load_states, save_states
 from ilc_ros_common.topics import TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -38,7 +38,6 @@ from robot_path.params import load_params_file, path_from_params, robot_from_par
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_sim.sim_node import SimNode
-from std_msgs.msg import Float64MultiArray
 from topt_planner.planner import TimeOptimalPlanner
 from topt_planner.planner_node import PlannerNode
 from topt_planner.planner_params import planner_settings_from_params
@@ -52,12 +51,6 @@ WARN = DiagnosticStatus.WARN
 OK = DiagnosticStatus.OK
 VOLATILE = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-
-
-def correction(robot, iteration: int, value: float = 0.3, m: int = 11) -> Float64MultiArray:
-    return correction_to_msg(PathCorrection(np.linspace(0.0, 1.0, m), np.full((m, robot.dof),
-                                                                               value),
-                                            robot.joint_names, iteration))
 
 
 def step(robot, iteration: int, value: float = 0.3, m: int = 11) -> ModelCorrectionMsg:
@@ -108,7 +101,8 @@ def test_planner_repeats_an_unanswered_reference_and_resumes_after_a_held_correc
     probe.pub_corr.publish(step(robot, 0))
     h.wait_for(lambda: planner.iteration == 1 and state.is_file(), 10.0,
                "iteration 1 planned and persisted")
-    assert msg_to_model_correction(load_state(state, ModelCorrectionMsg)).iteration == 0
+    kept = load_states(state, {CORRECTION_ENTRY: ModelCorrectionMsg})[CORRECTION_ENTRY]
+    assert msg_to_model_correction(kept).iteration == 0
 
     # A later correction is held on the topic (the probe is a transient-local publisher): a
     # planner started now resumes after it instead of starting at iteration 0.
@@ -136,7 +130,7 @@ def test_planner_resumes_from_its_state_file(make_ros, planar2_file, tmp_path, m
             msg_to_model_correction(kept).alpha,
             ParametricCorrection(robot.joint_names, "tool0", np.r_[0.5, np.zeros(9)],
                                  np.full(n, 0.1), np.zeros(n), np.zeros(n), 6)))
-    save_state(state, kept)
+    save_states(state, {CORRECTION_ENTRY: kept})
     h = make_ros(PLANNER_DOMAIN_ID, planar2_file)
     probe = h.probe()
     planner = h.add(PlannerNode(context=h.context, parameter_overrides=planner_params(
@@ -165,7 +159,7 @@ def test_restarted_learner_and_simulator_take_volatile_references(make_ros, plan
     robot = robot_from_params(load_params_file(planar2_file))
     planner_ref = planned_reference(planar2_file)
     state = tmp_path / "learner.state"
-    save_state(state, correction(robot, 2, value=0.7))
+    save_states(state, {CORRECTION_ENTRY: step(robot, 2, value=0.7)})
     h = make_ros(NODES_DOMAIN_ID, planar2_file)
     probe = h.probe()
     learner = h.add(LearnerNode(context=h.context, parameter_overrides=[

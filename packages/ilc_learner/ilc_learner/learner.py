@@ -3,8 +3,8 @@
 Steps of :meth:`ModelCorrectionLearner.learn`:
 
 1. Validate the run and refuse bad data with :class:`RunRejected`: joint names and order, array
-   shapes, finite values, strictly increasing sample times without gaps longer than
-   ``max_gap`` (and 1.5 periods; a gap is reported with its time and size), and coverage of the
+   shapes, finite values, strictly increasing sample times without gaps
+   (:func:`ilc_learner.gaps.gap_limit`; a gap is reported with its time and size), coverage of the
    whole reference. Samples are taken by stamp: jittered, decimated runs with bridged gaps are
    resampled onto a uniform grid at their median period (:mod:`ilc_learner.stamp_resampling`),
    a known ``torque_delay`` of the measured effort is compensated there.
@@ -64,7 +64,8 @@ from robot_path.robot_model import RobotModel
 
 from ilc_learner.correction import CorrectionWeights, solve_correction
 from ilc_learner.correction_socp import PaperCorrectionSolver
-from ilc_learner.differentiation import MIN_SAMPLES, differentiate, lowpass
+from ilc_learner.differentiation import MIN_SAMPLES, check_increasing, differentiate, lowpass
+from ilc_learner.gaps import gap_limit
 from ilc_learner.identification import ParametricIdentifier
 from ilc_learner.path_resampling import (
     path_coordinate_at,
@@ -257,11 +258,11 @@ class ModelCorrectionLearner:
                 i, j = bad[0]
                 raise RunRejected(f"run {name} of sample {i} (t = {t[i]:.4f} s) joint "
                                   f"'{self.joint_names[j]}' is not finite ({arr[i, j]})")
+        try:
+            check_increasing(t, "run times")
+        except ValueError as e:
+            raise RunRejected(str(e)) from None
         step = np.diff(t)
-        if (step <= 0).any():
-            i = int(np.flatnonzero(step <= 0)[0])
-            raise RunRejected(f"run times not strictly increasing at sample {i + 1} "
-                              f"({t[i]:.6f} s -> {t[i + 1]:.6f} s)")
         dt = float(np.median(step))
         if self.cutoff_hz >= 0.5 / dt:
             raise RunRejected(
@@ -269,7 +270,7 @@ class ModelCorrectionLearner:
                 f"learner.cutoff_hz = {self.cutoff_hz:g} Hz (Nyquist {0.5 / dt:.4g} Hz); were "
                 "they a robot at rest (a simulator idles at sim.idle_rate_hz) instead of this "
                 "reference's run?")
-        gap = step > max(1.5 * dt, self.max_gap)
+        gap = step > gap_limit(dt, self.max_gap)
         if gap.any():
             i = int(np.flatnonzero(gap)[0])
             missing = round(step[i] / dt) - 1
