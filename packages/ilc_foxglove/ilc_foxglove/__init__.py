@@ -1,0 +1,1 @@
+"""Live 3D view of the learning loop over the Foxglove WebSocket protocol."""
