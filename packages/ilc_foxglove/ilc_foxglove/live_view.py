@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from robot_path.joint_selection import JointSelection, JointSelectionError
 from robot_path.jtc_interpolation import interpolate_reference
 from robot_path.link_frames import LinkFrames, LinkTransform
 from robot_path.reference import JointReference
@@ -45,29 +46,30 @@ class LiveView:
         self.frames = frames
         self.period_ns = round(1e9 / rate_hz)
         self._next_ns: int | None = None
-        self._index: dict[tuple[str, ...], np.ndarray | None] = {}
+        self.select = JointSelection(frames.joint_names)
         self._reference: tuple[JointReference, int | None] | None = None
         self._static_sent = False
         self._ghost_static_sent = False
 
     def set_reference(self, ref: JointReference, start_ns: int) -> None:
         """The reference now running, from ``start_ns`` (0: from the next joint state on, as a
-        controller starts a trajectory stamped zero)."""
+        controller starts a trajectory stamped zero); its joints in any order (a
+        JointSelectionError names the missing ones)."""
+        if ref.joint_names != self.frames.joint_names:
+            pick = self.select.index(ref.joint_names)
+            ref = JointReference(self.frames.joint_names, ref.t, ref.positions[:, pick],
+                                 None if ref.velocities is None else ref.velocities[:, pick],
+                                 None if ref.accelerations is None
+                                 else ref.accelerations[:, pick])
         self._reference = (ref, start_ns if start_ns > 0 else None)
 
     def _positions(self, names: tuple[str, ...], position) -> np.ndarray | None:
         """The model's joint positions from a message's (names, positions); None if a joint is
-        missing."""
-        index = self._index.get(names, False)
-        if index is False:
-            where = {n: i for i, n in enumerate(names)}
-            wanted = self.frames.joint_names
-            index = (np.array([where[n] for n in wanted]) if all(n in where for n in wanted)
-                     else None)
-            self._index[names] = index
-        if index is None or len(position) != len(names):
+        missing or a value is not finite."""
+        try:
+            q = self.select.select(names, position)
+        except JointSelectionError:
             return None
-        q = np.asarray(position, float)[index]
         return q if np.isfinite(q).all() else None
 
     def on_joint_state(self, stamp_ns: int, names, position) -> Frames | None:
