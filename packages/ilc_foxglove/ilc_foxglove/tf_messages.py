@@ -1,0 +1,53 @@
+"""``tf2_msgs/msg/TFMessage`` and ``std_msgs/msg/String`` as CDR bytes for recordings.
+
+tf2_msgs has no Python wheel for rclpy here, so its messages are built and serialized with the
+``rosbags`` type store (the Jazzy definitions), which also gives the full ``ros2msg`` schema text
+an MCAP channel needs. The bytes are what a ``robot_state_publisher`` would publish: one
+``TransformStamped`` per link, ``header.frame_id`` = the parent link.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+from robot_path.link_frames import LinkTransform
+from rosbags.typesys import Stores, get_typestore
+
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+STRING_TYPE = "std_msgs/msg/String"
+
+
+@cache
+def _store():
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+@cache
+def schema_text(type_name: str) -> str:
+    """The full ``ros2msg`` definition of ``type_name`` (with its dependencies)."""
+    return _store().generate_msgdef(type_name, ros_version=2)[0]
+
+
+def tf_message(stamp_ns: int, transforms: list[LinkTransform]) -> bytes:
+    """CDR bytes of a TFMessage with ``transforms`` stamped ``stamp_ns`` (ns)."""
+    ts = _store()
+    types = ts.types
+    stamp = types["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000,
+                                                 nanosec=stamp_ns % 1_000_000_000)
+    vec, quat = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Quaternion"]
+    out = []
+    for t in transforms:
+        x, y, z = (float(v) for v in t.translation)
+        qx, qy, qz, qw = (float(v) for v in t.rotation)
+        out.append(types["geometry_msgs/msg/TransformStamped"](
+            header=types["std_msgs/msg/Header"](stamp=stamp, frame_id=t.parent),
+            child_frame_id=t.child,
+            transform=types["geometry_msgs/msg/Transform"](
+                translation=vec(x=x, y=y, z=z), rotation=quat(x=qx, y=qy, z=qz, w=qw))))
+    return bytes(ts.serialize_cdr(types[TF_TYPE](transforms=out), TF_TYPE))
+
+
+def string_message(text: str) -> bytes:
+    """CDR bytes of a std_msgs/String."""
+    ts = _store()
+    return bytes(ts.serialize_cdr(ts.types[STRING_TYPE](data=text), STRING_TYPE))
