@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
-PACKAGES := robot_path ilc_ros_common topt_planner robot_sim ilc_learner ilc_recording ilc_experiment ilc_bringup
+PACKAGES := robot_path ilc_ros_common topt_planner robot_sim ilc_learner ilc_recording ilc_experiment ilc_foxglove ilc_bringup
 STAMP := $(VENV)/.installed
 # The interface package (rosidl messages) is built with cmake and installed into the venv, beside
 # the ROS 2 wheels: its Python module in site-packages, its libraries in .venv/lib (on the library

@@ -15,7 +15,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ROOT / "packages"
 PROJECT = ("robot_path", "ilc_ros_common", "topt_planner", "ilc_learner", "robot_sim",
-           "ilc_recording", "ilc_experiment")
+           "ilc_recording", "ilc_experiment", "ilc_foxglove")
 #: Project packages each package may import (besides itself).
 ALLOWED = {
     "robot_path": set(),
@@ -24,7 +24,8 @@ ALLOWED = {
     "ilc_learner": {"robot_path", "ilc_ros_common"},
     "robot_sim": {"robot_path", "ilc_ros_common"},
     "ilc_recording": {"ilc_ros_common", "robot_path"},  # robot_path.stamps only (test_run_router)
-    "ilc_experiment": set(PROJECT) - {"ilc_experiment"},
+    "ilc_experiment": set(PROJECT) - {"ilc_experiment", "ilc_foxglove"},
+    "ilc_foxglove": {"robot_path", "ilc_ros_common", "ilc_recording"},
 }
 #: Modules that are ROS adapters (nodes, ROS commands and plumbing); all others are pure.
 #: (ilc_ros_common is the ROS plumbing package as a whole and is not checked here.)

@@ -1,4 +1,4 @@
-"""The live Foxglove view (``ilc_foxglove``) over its real WebSocket protocol (domain 99).
+"""The live Foxglove view (``ilc_foxglove``) over its real WebSocket protocol (domain 67).
 
 A real client (the ``websockets`` package, subprotocol ``foxglove.sdk.v1``) connects while the
 simulator and the planner run the 2-DOF scenario over DDS, subscribes to every channel and
@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from topt_planner.planner_node import PlannerNode
 
-DOMAIN_ID = 99
+DOMAIN_ID = 67
 SUBPROTOCOL = "foxglove.sdk.v1"
 
 

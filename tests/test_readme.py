@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 
 from ilc_experiment.scenario import EXPERIMENT_PARAMS
+from ilc_foxglove.foxglove_node import FOXGLOVE_PARAMS
 from ilc_learner.learner_node import NODE_PARAMS as LEARNER_NODE_PARAMS
 from ilc_learner.learner_params import LEARNER_PARAMS
 from robot_path.params import ROBOT_PATH_PARAMS
@@ -24,7 +25,7 @@ USAGE = (ROOT / "docs" / "usage.md").read_text()
 
 SPECS = (*ROBOT_PATH_PARAMS, *PLANNER_PARAMS, *PLANNER_NODE_PARAMS, *SIM_PARAMS,
          *SIM_NODE_PARAMS, *LEARNER_PARAMS, *LEARNER_NODE_PARAMS, *EXPERIMENT_PARAMS,
-         *SAFE_START_PARAMS)
+         *SAFE_START_PARAMS, *FOXGLOVE_PARAMS)
 
 
 def test_every_declared_parameter_is_documented():

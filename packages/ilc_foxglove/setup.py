@@ -20,7 +20,6 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "foxglove_node = ilc_foxglove.foxglove_node:main",
             "ilc-foxglove = ilc_foxglove.foxglove_node:main",
         ],
     },

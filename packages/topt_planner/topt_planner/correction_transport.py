@@ -2,7 +2,8 @@
 
 One ``ilc_interfaces/msg/ModelCorrection`` per learning step (:mod:`ilc_ros_common.correction_msg`)
 becomes one :class:`~robot_path.model_correction.ModelCorrection` for the protocol; the state
-file keeps the message of the step (entry ``correction``) the planner last planned from (the identification included).
+file keeps the message of the step the planner last planned from, identification included, as
+its entry ``correction`` (:mod:`ilc_ros_common.state_file`).
 """
 
 from __future__ import annotations
