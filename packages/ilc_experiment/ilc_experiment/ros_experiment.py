@@ -31,12 +31,12 @@ from pathlib import Path
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
-from ilc_ros_common.blas_threads import limit_blas_threads, single_threaded_env
+from ilc_ros_common.speedups.blas_threads import limit_blas_threads, single_threaded_env
 from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
 from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
-from ilc_ros_common.shm_segments import participant_segments, remove_dead_segments
+from ilc_ros_common.speedups.shm_segments import participant_segments, remove_dead_segments
 from ilc_ros_common.topics import (
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
@@ -48,7 +48,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
-from ilc_experiment.cpu_placement import (
+from ilc_ros_common.speedups.cpu_placement import (
     CpuLayout,
     affinity_restored,
     cpu_layout,
@@ -104,7 +104,7 @@ class RosOptions:
     helper_nice: int = 10
     #: With two CPUs or more (of this process's affinity), the simulator runs alone on the first
     #: while a run goes, the other nodes and this process on the rest (this process on the
-    #: simulator's CPU between runs; ilc_experiment.cpu_placement): the readers of its joint
+    #: simulator's CPU between runs; ilc_ros_common.speedups.cpu_placement): the readers of its joint
     #: states then no longer take its core while it steps, nor the recorder the learner's after.
     pin_cpus: bool = True
 
@@ -170,8 +170,8 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
 
 
 def place_processes(layout: CpuLayout, pids: dict[str, int], run_going: bool) -> None:
-    """Each node process (``pids`` by name) on its :func:`~ilc_experiment.cpu_placement.node_cpus`,
-    this process's threads on :func:`~ilc_experiment.cpu_placement.runner_cpus`."""
+    """Each node process (``pids`` by name) on its :func:`~ilc_ros_common.speedups.cpu_placement.node_cpus`,
+    this process's threads on :func:`~ilc_ros_common.speedups.cpu_placement.runner_cpus`."""
     for name, pid in pids.items():
         pin_threads(node_cpus(layout, name), pid)
     pin_threads(runner_cpus(layout, run_going))

@@ -17,44 +17,54 @@ Contract (docs/architecture.md):
   parameters in the payload body frame (kg, kg m, kg m^2 about the body origin), then the extra
   Coulomb (N m), viscous (N m s/rad) friction and armature (kg m^2) per joint;
   ``data_offset`` = the iteration (run) they were identified after.
-* ``diagnostic_msgs/DiagnosticArray``: one DiagnosticStatus per report, figures as key/values.
+* ``diagnostic_msgs/DiagnosticArray``: :mod:`ilc_ros_common.diagnostics`.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from robot_path.parametric import NormalEquations, ParametricCorrection, ParametricError
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference, ReferenceError
-from robot_path.stamps import from_ns, ns_from_sec_nanosec
+from robot_path.stamps import (
+    from_ns,
+    from_ns_int,
+    ns_from_sec_nanosec,
+    ns_from_sec_nanosec_int,
+    ns_int,
+    sec_nanosec_int,
+)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+# Old import path of the diagnostics helpers (the node files still use it).
+from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_msg, diagnostic_values  # noqa: F401
 
 ALPHA_S_LABEL = "s"
 
 
 def seconds_to_duration(t: float) -> Duration:
     """``builtin_interfaces/Duration`` of ``t`` seconds (rounded to the nanosecond)."""
-    ns = round(t * 1e9)
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = sec_nanosec_int(ns_int(t))
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 def duration_to_seconds(d: Duration) -> float:
-    return d.sec + d.nanosec * 1e-9
+    """Seconds of a ``builtin_interfaces/Duration``."""
+    return from_ns_int(ns_from_sec_nanosec_int(d.sec, d.nanosec))
 
 
 def time_to_seconds(t: Time) -> float:
-    return t.sec + t.nanosec * 1e-9
+    """Seconds of a ``builtin_interfaces/Time``."""
+    return from_ns_int(ns_from_sec_nanosec_int(t.sec, t.nanosec))
 
 
 def seconds_to_time(t: float) -> Time:
-    ns = round(t * 1e9)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    """``builtin_interfaces/Time`` of ``t`` seconds (rounded to the nanosecond)."""
+    sec, nanosec = sec_nanosec_int(ns_int(t))
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def reference_to_msg(ref: JointReference, frame_id: str = "") -> JointTrajectory:
@@ -201,35 +211,3 @@ def msg_to_normal_equations(msg: Float64MultiArray) -> NormalEquations:
                               f"{dims[0].size} x {dims[1].size}")
     return NormalEquations.from_label(dims[1].label,
                                       data.reshape(dims[0].size, dims[1].size))
-
-
-LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,
-          "error": DiagnosticStatus.ERROR, "stale": DiagnosticStatus.STALE}
-
-
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return repr(float(v)) if math.isfinite(v) else str(float(v))
-    return str(v)
-
-
-def diagnostic_msg(stamp_s: float, name: str, hardware_id: str, level: str, message: str,
-                   values: dict) -> DiagnosticArray:
-    """DiagnosticArray with one status; ``values`` become KeyValue pairs (floats via repr)."""
-    arr = DiagnosticArray()
-    arr.header.stamp = seconds_to_time(stamp_s)
-    st = DiagnosticStatus(level=LEVELS[level], name=name, message=message, hardware_id=hardware_id)
-    st.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
-    arr.status = [st]
-    return arr
-
-
-def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
-    """Key/value pairs of a DiagnosticStatus as a dict."""
-    return {kv.key: kv.value for kv in status.values}
-
-
-def diagnostic_level(level: bytes | int | DiagnosticStatus) -> int:
-    """A DiagnosticStatus level as an int, 0 OK .. 3 STALE (rclpy gives it as 1-byte ``bytes``)."""
-    lv = level.level if isinstance(level, DiagnosticStatus) else level
-    return int.from_bytes(lv, "little") if isinstance(lv, bytes) else int(lv)

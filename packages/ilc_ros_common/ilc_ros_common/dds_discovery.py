@@ -7,33 +7,34 @@ discovery range unchanged) to the ROS runner and its node processes (``ilc-exper
 the user chose is left alone.
 
 * Participant announcements (``leaseAnnouncement``, :data:`ANNOUNCEMENT_PERIOD_S`): after its
-  first announcements a participant announces itself every 3 s, and one created later was often
-  matched only at the earlier one's next announcement: 1-2.5 s of the start-up (the runner's
-  participant exists seconds before the node processes have imported theirs).
+  first announcements a participant announces itself every 3 s, and one created later is often
+  matched only at the earlier one's next announcement (the runner's participant exists seconds
+  before the node processes have imported theirs).
 * Reliable writers' heartbeats (``heartbeatPeriod``, :data:`HEARTBEAT_PERIOD_S`): a joint state
   lost on the way (a full transport queue while the unpaced simulator publishes tens of
   thousands per second on a loaded machine) is sent again once the reader learns of it from a
-  heartbeat; the learner, which needs every sample of a run, waited up to 3 s for it.
+  heartbeat; the learner, which needs every sample of a run, would wait up to 3 s for it.
 
 * Shared-memory segment (:data:`SHM_SEGMENT_BYTES`, discovery range ``LOCALHOST`` only): with
   that range rmw_fastrtps gives every participant Fast DDS's shared-memory transport with its
   default 512 KB segment (and UDP on the loopback), whatever the environment says. A reference
-  of the default scenario is 627 KB: it did not fit, went out in fragments and reached the
-  simulator 12-20 ms after publication (60-200 KB messages: 1-2 ms). The profile adds a
-  shared-memory transport with a larger segment, which Fast DDS then uses: 1-3 ms.
+  of the default scenario (over 600 KB) does not fit it and goes out in fragments, an order of
+  magnitude slower. The profile adds a shared-memory transport with a larger segment, which
+  Fast DDS then uses.
 
 ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` (:data:`TRANSPORT`, unless the user set it) keeps Fast DDS
-off shared memory where Fast DDS's built-in transports apply (discovery range ``SUBNET``). It was
-meant to keep the runner off shared memory altogether (a SIGKILLed node leaves its shared-memory
-port behind, and a respawned learner once stayed deaf to the simulator for 100 s on the same
-port number), but with the range ``LOCALHOST`` rmw_fastrtps replaces the built-in transports by
-its own shared memory + UDP, so it has no effect there (docs/faults.md).
+off shared memory where Fast DDS's built-in transports apply (discovery range ``SUBNET``; a
+SIGKILLed node leaves its shared-memory port behind). With the range ``LOCALHOST``
+rmw_fastrtps replaces the built-in transports by its own shared memory + UDP, so it has no
+effect there (docs/faults.md).
 """
 
 from __future__ import annotations
 
 from collections.abc import MutableMapping
 from pathlib import Path
+
+from robot_path.stamps import ns_int, sec_nanosec_int
 
 #: Fast DDS 2.x reads its default XML profiles from this variable (3.x: FASTDDS_...).
 PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -67,7 +68,7 @@ _SHM_USE = """      <userTransports><transport_id>ilc_experiment_shm</transport_
 def _duration(tag: str, seconds: float, indent: int) -> str:
     """A Fast DDS duration element ``<tag>`` of ``seconds`` s (whole seconds and nanoseconds),
     indented by ``indent`` spaces."""
-    sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
+    sec, nanosec = sec_nanosec_int(ns_int(seconds))
     pad = " " * indent
     return (f"{pad}<{tag}>\n{pad}  <sec>{sec}</sec>\n{pad}  <nanosec>{nanosec}</nanosec>\n"
             f"{pad}</{tag}>")

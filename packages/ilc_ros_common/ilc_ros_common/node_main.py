@@ -1,25 +1,22 @@
 """How every ILC process runs ROS: init, spin, clean SIGINT/SIGTERM, shutdown, in one place.
 
-rclpy's default signal handling aborted at exit in 3 of 4 runs on the development machine, so
-the processes install their own handler (``SignalHandlerOptions.NO``): a signal only sets a
-flag, the spin loop sees it and the process shuts down in its own ``finally`` (executor, nodes,
-context, in that order), restoring the previous handlers.
+rclpy's default signal handling can abort at exit, so the processes install their own handler
+(``SignalHandlerOptions.NO``): a signal only sets a flag, the spin loop sees it and the process
+shuts down in its own ``finally`` (executor, nodes, context, in that order), restoring the
+previous handlers.
 
 * :func:`run_node`: a node process (simulator, learner, planner, ``ilc-record``,
-  ``ilc-replay``): create the node, spin until a signal (or until its ``body`` returns). Its
-  BLAS runs on one thread (:mod:`ilc_ros_common.blas_threads`), and its malloc keeps the memory
-  an iteration frees for the next one (:mod:`ilc_ros_common.malloc_tuning`).
+  ``ilc-replay``): switch the speed machinery on (:func:`ilc_ros_common.speedups.enable_process`),
+  create the node, spin until a signal (or until its ``body`` returns).
 * :class:`RosSession`: the same init/signal/shutdown path for a process that spins several
   nodes in its own loop (the ROS runner of ``ilc-experiment``).
 
 The executor is rclpy's SingleThreadedExecutor, or with ``events_executor`` its EventsExecutor
-(C++: no Python wait set rebuilt per wake-up), spun in ``spin_once`` steps. The learner uses it
-(it wakes for every batch of joint states: a default-scenario ROS iteration a median 6 %
-shorter over seven alternating rounds) and the simulator (its timer wakes it for every tick:
-idle, 1.4 % of a CPU against 5.4 %, and an iteration shorter in five of six alternating rounds;
-docs/performance.md, "Session 12"). The planner cannot: the EventsExecutor has no guard
-conditions, and its worker wakes the executor with one. ``EventsExecutor.spin()`` itself kept a
-CPU at 100 % and ran no timer callback here (rclpy 7.1.6), hence the steps.
+(C++: no Python wait set rebuilt per wake-up: cheaper for a node woken often, the learner by
+every batch of joint states, the simulator by every tick), spun in ``spin_once`` steps
+(``EventsExecutor.spin()`` itself keeps a CPU busy and runs no timer callback in rclpy 7.1).
+A node that wakes its executor with a guard condition (the planner's worker) cannot use it: the
+EventsExecutor has no guard conditions.
 """
 
 from __future__ import annotations
@@ -39,8 +36,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from robot_path.input_errors import INPUT_ERRORS, report_input_error
 
-from ilc_ros_common.blas_threads import limit_blas_threads
-from ilc_ros_common.malloc_tuning import keep_freed_memory
+from ilc_ros_common import speedups
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_PERIOD_S = 0.05
@@ -141,15 +137,14 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     start otherwise (one line ``<prog>:`` or ``[fatal] <exception type>:`` and the reason).
     """
     name = prog or Path(sys.argv[0]).name
-    keep_freed_memory()  # for the process's life: no page faults for memory used every iteration
-    with limit_blas_threads():  # while the node lives, from before it builds its models
+    with speedups.enable_process():  # before the node builds its models and publishers
         return _run_session(name, factory, args, prog, body, events_executor)
 
 
 def _run_session(name: str, factory: Callable[[], Node], args: Sequence[str] | None,
                  prog: str | None, body: Callable[[Node, RosSession], int] | None,
                  events_executor: bool) -> int:
-    """:func:`run_node` inside its BLAS limit (``name``: the command for error lines)."""
+    """:func:`run_node` with the speed machinery on (``name``: the command for error lines)."""
     try:
         session = RosSession(args, events_executor=events_executor)
     except Exception as e:  # rcl refuses the arguments, e.g. an unparsable --params-file

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from ilc_ros_common.conversions import joint_state_msg, seconds_to_time, time_to_seconds
-from ilc_ros_common.joint_state_cdr import JointStateCdr, clock_cdr
+from ilc_ros_common.speedups.joint_state_cdr import JointStateCdr, clock_cdr
 from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.stamps import to_ns
 from rosgraph_msgs.msg import Clock

@@ -9,7 +9,7 @@ import sys
 import textwrap
 
 import pytest
-from ilc_ros_common.malloc_tuning import (
+from ilc_ros_common.speedups.malloc_tuning import (
     MMAP_THRESHOLD_BYTES,
     TRIM_THRESHOLD_BYTES,
     glibc_mallopt,
@@ -22,7 +22,7 @@ from ilc_ros_common.malloc_tuning import (
 #: glibc's figures (mallinfo2, bytes) while it is held and after it is freed.
 PROBE = textwrap.dedent("""
     import ctypes, json, sys
-    from ilc_ros_common.malloc_tuning import keep_freed_memory
+    from ilc_ros_common.speedups.malloc_tuning import keep_freed_memory
     applied = keep_freed_memory() if sys.argv[1] == "on" else None
     class MallInfo2(ctypes.Structure):
         _fields_ = [(name, ctypes.c_size_t) for name in (

@@ -12,13 +12,13 @@ import time
 
 import pytest
 import rclpy
-from ilc_ros_common.blas_threads import (
+from ilc_ros_common.node_main import RosSession, run_node
+from ilc_ros_common.speedups.blas_threads import (
     THREAD_ENV,
     blas_threads_from_env,
     limit_blas_threads,
     single_threaded_env,
 )
-from ilc_ros_common.node_main import RosSession, run_node
 from rclpy.context import Context
 
 DOMAIN_ID = 76

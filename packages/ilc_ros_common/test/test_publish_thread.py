@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 
 import pytest
-from ilc_ros_common.publish_thread import PublishThread
+from ilc_ros_common.speedups.publish_thread import PublishThread
 
 
 def test_batches_go_out_in_submission_order_and_drain_waits_for_them():

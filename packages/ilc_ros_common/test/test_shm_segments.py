@@ -8,7 +8,7 @@ import os
 import time
 from pathlib import Path
 
-from ilc_ros_common.shm_segments import (
+from ilc_ros_common.speedups.shm_segments import (
     dead_segments,
     mapped_segments,
     participant_segments,

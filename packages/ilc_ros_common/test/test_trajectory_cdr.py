@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from ilc_ros_common.conversions import msg_to_reference, reference_to_msg, seconds_to_time
-from ilc_ros_common.trajectory_cdr import _read_regular, cdr_to_reference, reference_to_cdr
+from ilc_ros_common.speedups.trajectory_cdr import _read_regular, cdr_to_reference, reference_to_cdr
 from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.reference import JointReference, ReferenceError
 from trajectory_msgs.msg import JointTrajectory

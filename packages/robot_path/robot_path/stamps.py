@@ -50,3 +50,26 @@ def since_ns(stamps_s: np.ndarray, start_s: float) -> np.ndarray:
     """Times of stamps ``stamps_s`` since ``start_s`` (all s), taken in whole nanoseconds:
     ``from_ns(to_ns(stamps) - to_ns(start))``."""
     return from_ns(to_ns(stamps_s) - to_ns(start_s))
+
+
+# The same conversions for one stamp, in Python ints (a message at a time, no numpy overhead);
+# they give exactly what the array forms above give.
+
+def ns_int(t_s: float) -> int:
+    """Whole nanoseconds of ``t_s`` (s), rounded half to even, as :func:`to_ns`."""
+    return round(float(t_s) * 1e9)
+
+
+def from_ns_int(ns: int) -> float:
+    """Seconds of whole nanoseconds ``ns``, as :func:`from_ns`."""
+    return int(ns) * 1e-9
+
+
+def sec_nanosec_int(ns: int) -> tuple[int, int]:
+    """``(sec, nanosec)`` of whole nanoseconds ``ns``, as :func:`sec_nanosec`."""
+    return divmod(int(ns), NS_PER_S)
+
+
+def ns_from_sec_nanosec_int(sec: int, nanosec: int) -> int:
+    """Whole nanoseconds of ``(sec, nanosec)``, as :func:`ns_from_sec_nanosec`."""
+    return int(sec) * NS_PER_S + int(nanosec)

@@ -3,15 +3,14 @@
 The loop's stages run one after the other (run, learn, plan), but each run has three busy parties
 at once: the simulator stepping and writing joint states, and the learner and the recorder
 reading them. Left to the scheduler on two cores, the readers land on the simulator's core and
-the simulator moves between cores; its stepping took 0.10-0.12 s per run against 0.06 s offline.
-With the simulator alone on one core and everything else on the others, it took 0.07 s
-(docs/performance.md, "CPU placement"). ros2_control's controller manager pins its real-time
-loop the same way (its ``cpu_affinity`` parameter). Between runs the simulator only ticks, and
-the runner's own threads move to its CPU (:func:`runner_cpus`): the recorder catches up with the
-run's joint states there, while the learner learns and the planner plans on the others, where
-they took the run's data. Left on the learner's CPU, the recorder cost the learning step about
-10 ms of waiting for the CPU (docs/performance.md, "Session 13").
+the simulator moves between cores, and its stepping gets markedly slower than offline. With the
+simulator alone on one core and everything else on the others it is close to offline
+(docs/performance.md); ros2_control's controller manager pins its real-time loop the same way
+(its ``cpu_affinity`` parameter). Between runs the simulator only ticks, and the runner's own
+threads move to its CPU (:func:`runner_cpus`): the recorder catches up with the run's joint
+states there, while the learner learns and the planner plans on the others, undisturbed.
 """
+
 
 from __future__ import annotations
 

@@ -1,23 +1,13 @@
 """One BLAS thread in each process of the ROS loop (no ROS import).
 
 numpy (and scipy, in the learner and the runner) load an OpenBLAS each, with a thread pool of
-one thread per CPU. The loop's linear algebra is small: the learner's normal equations (28 x 28
-from about 20,000 rows in the default scenario: 0.79 ms with one thread, 0.93 ms with two), the
-correction's banded solves on a 201-point grid. The extra pool threads only wait for work,
-spinning, on the CPUs the other nodes need. Measured on this project's 2-CPU machine, default
-scenario:
-
-* the learner's pool thread used 82 ms of CPU per iteration (about 0 with one thread);
-* with ``OPENBLAS_NUM_THREADS=1`` in the nodes' environment (pools of one thread from the
-  start), start-up to the first reference took 2.29 s against 2.59 s (medians of six
-  alternating runs of ``benchmarks/loop.py``; the iteration's wall time did not change
-  measurably: 0.327 s against 0.335 s). Later, with the start-up lighter, again: 1.58 s
-  against 1.73 s (six alternating runs each way).
+one thread per CPU. The loop's linear algebra is small (the learner's normal equations, the
+correction's banded solves on the path grid), and the extra pool threads only wait for work,
+spinning, on the CPUs the other nodes need; one thread is as fast for these sizes.
 
 :func:`limit_blas_threads` sets the sizes at run time, after the imports (every node, however it
-is started: that alone did not shorten the start-up, 1.80 s both ways in six alternating runs);
-:func:`single_threaded_env` sets them for processes still to start, from their first thread
-(``ilc-experiment`` for its nodes).
+is started); :func:`single_threaded_env` sets them for processes still to start, from their
+first thread (``ilc-experiment`` for its nodes: a shorter start-up).
 
 A pool the environment sizes is left as it is: each BLAS reads its own variables
 (:data:`THREAD_ENV_BY_BLAS`: OpenBLAS ``OPENBLAS_NUM_THREADS``, ``GOTO_NUM_THREADS`` or
@@ -26,6 +16,7 @@ or ``OMP_NUM_THREADS``), so ``MKL_NUM_THREADS`` alone leaves numpy's OpenBLAS to
 The limit applies to the libraries loaded when it is set (the nodes load theirs at import,
 before their node is built); a BLAS loaded later keeps its own size.
 """
+
 
 from __future__ import annotations
 

@@ -1,15 +1,12 @@
 """Node processes keep the heap memory they free for the next iteration (glibc; no ROS import).
 
 Each iteration a node does the same work again: the planner builds and solves its problem
-(about 20 MB of short-lived arrays in the default scenario), the learner filters and solves a
-run. glibc's malloc gives freed memory back to the kernel (blocks above its mmap threshold are
-unmapped when freed, the free top of a heap above its trim threshold is released), and the
-next iteration faults every page of it in again. Both thresholds start at 128 KiB and only grow
-with the blocks a process frees; the planner plans on a worker thread of its own, whose heap
-kept shrinking. Measured in the ROS loop, default scenario (docs/performance.md, "Session 13"):
-4,000-5,600 minor page faults per plan in the planner node, against 35 offline, and the plan
-took 47-52 ms of its thread's CPU against 35-37 ms offline; with the thresholds below, 5-86
-faults and 35-37 ms.
+(tens of MB of short-lived arrays), the learner filters and solves a run. glibc's malloc gives
+freed memory back to the kernel (blocks above its mmap threshold are unmapped when freed, the
+free top of a heap above its trim threshold is released), and the next iteration faults every
+page of it in again: thousands of minor page faults per plan, and a plan slower than offline.
+Both thresholds start at 128 KiB and only grow with the blocks a process frees; the planner
+plans on a worker thread of its own, whose heap would keep shrinking.
 
 :func:`keep_freed_memory` raises both thresholds with ``mallopt`` for the process's life. The
 price is memory that stays mapped: the freed top of a heap up to :data:`TRIM_THRESHOLD_BYTES`,
@@ -19,6 +16,7 @@ Settings of the user's (:data:`USER_SETTINGS`: ``GLIBC_TUNABLES`` with a ``glibc
 tunable, or glibc's ``MALLOC_*_`` variables) are left alone, and so is a C library without
 glibc's ``mallopt`` (musl, macOS).
 """
+
 
 from __future__ import annotations
 

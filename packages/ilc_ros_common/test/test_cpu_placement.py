@@ -13,7 +13,7 @@ import threading
 from collections.abc import Iterator
 
 import pytest
-from ilc_experiment.cpu_placement import (
+from ilc_ros_common.speedups.cpu_placement import (
     CpuLayout,
     affinity_restored,
     cpu_layout,
