@@ -32,12 +32,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ilc_experiment.bag_report import read_run
-from ilc_experiment.cpu_placement import thread_ids
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.scenario import load_scenario
 from ilc_experiment.summary import ITERATION_KEYS
 from ilc_recording.bag_io import BagReader
-from ilc_ros_common.shm_segments import (
+from ilc_ros_common.speedups.cpu_placement import thread_ids
+from ilc_ros_common.speedups.shm_segments import (
     mapped_segments,
     participant_segments,
     remove_dead_segments,

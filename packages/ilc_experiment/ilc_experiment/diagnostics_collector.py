@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
+from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_values
 from ilc_ros_common.diagnostics_contract import (
     ITERATION_KEY,
     LEARNER_STATUS,

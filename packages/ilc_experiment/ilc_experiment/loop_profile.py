@@ -1,10 +1,11 @@
 """Where the wall time of a ROS experiment goes, as the runner sees it (no ROS import).
 
 The runner notes the wall time (monotonic, s) at which each reference and each node's report
-arrives, and keeps the figures the nodes report about their own time (``robot_sim: run``:
-``wall_step_s``, ``wall_publish_s``, ``wall_setup_s``, ``wall_run_s``; ``ilc_learner: correction``:
-``wall_learn_s``). An iteration i is the wall time from reference i to reference i+1 at the
-runner (run, learn, re-plan), split into
+arrives, and keeps the figures the nodes give about their own time in their optional profile
+report (:mod:`ilc_ros_common.speedups.profile`; ``robot_sim: run``: ``wall_step_s``,
+``wall_publish_s``, ``wall_setup_s``, ``wall_run_s``; ``ilc_learner: correction``:
+``wall_learn_s``; a figure no node gives makes its part NaN). An iteration i is the wall time
+from reference i to reference i+1 at the runner (run, learn, re-plan), split into
 
 * ``stepping_s``: MuJoCo + controller in the simulator;
 * ``publishing_s``: building and publishing the joint states and /clock, as far as it does not
@@ -28,9 +29,8 @@ import math
 import statistics
 from dataclasses import asdict, dataclass, field
 
-from ilc_ros_common.diagnostics_contract import (
-    LEARNER_STATUS,
-    SIM_STATUS,
+from ilc_ros_common.diagnostics_contract import LEARNER_STATUS, SIM_STATUS
+from ilc_ros_common.speedups.profile import (
     WALL_LEARN_KEY,
     WALL_PUBLISH_KEY,
     WALL_RUN_KEY,
@@ -70,6 +70,8 @@ class LoopProfile:
     oracle_s: float = 0.0
     #: Arrival of each node's newest OK report, whatever its iteration (monotonic s).
     last_report: dict[str, float] = field(default_factory=dict)
+    #: Profile figures of each node's report, by ``(status name, iteration)`` (text values).
+    figures: dict[tuple[str, int], dict[str, str]] = field(default_factory=dict)
 
     def add_reference(self, t: float) -> None:
         """Reference number ``len(references)`` arrived at wall time ``t``."""
@@ -79,6 +81,10 @@ class LoopProfile:
         """A node's OK report for ``iteration`` arrived at ``t`` (the first one counts)."""
         self.reports.setdefault((name, iteration), (t, values))
         self.last_report[name] = t
+
+    def add_figures(self, name: str, iteration: int, values: dict[str, str]) -> None:
+        """A node's profile figures of ``iteration`` (the first ones count)."""
+        self.figures.setdefault((name, iteration), values)
 
     @property
     def run_going(self) -> bool:
@@ -92,8 +98,10 @@ class LoopProfile:
         return self.references[0] - self.started if self.references else math.nan
 
     def _value(self, name: str, iteration: int, key: str) -> float:
+        values = {**self.reports.get((name, iteration), (0.0, {}))[1],
+                  **self.figures.get((name, iteration), {})}
         try:
-            return float(self.reports[(name, iteration)][1][key])
+            return float(values[key])
         except (KeyError, ValueError):
             return math.nan
 

@@ -31,12 +31,12 @@ from pathlib import Path
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
-from ilc_ros_common.speedups.blas_threads import limit_blas_threads, single_threaded_env
-from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
+from ilc_ros_common import speedups
 from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
+from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_values
 from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
-from ilc_ros_common.speedups.shm_segments import participant_segments, remove_dead_segments
+from ilc_ros_common.speedups.profile import PROFILE_TOPIC
 from ilc_ros_common.topics import (
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
@@ -48,15 +48,6 @@ from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
-from ilc_ros_common.speedups.cpu_placement import (
-    CpuLayout,
-    affinity_restored,
-    cpu_layout,
-    lower_thread_priority,
-    node_cpus,
-    pin_threads,
-    runner_cpus,
-)
 from ilc_experiment.diagnostics_collector import DiagnosticsCollector
 from ilc_experiment.loop_profile import SIM, LoopProfile
 from ilc_experiment.process_group import ProcessGroup
@@ -93,19 +84,14 @@ class RosOptions:
     max_respawns: int = 10
     retry_timeout_s: float = 10.0
     #: CPU priority of the learner below the others (``nice`` increment, 0: none; None: 10 when
-    #: the processes are left to the scheduler, else 0). Its intake of joint states is not
-    #: urgent while a run goes (it learns after the run's end), and unplaced on two cores it took
-    #: CPU from the simulator's stepping (10-20 % slower); placed (``pin_cpus``) it is on other
-    #: CPUs than the simulator anyway, and at 0 it comes before the recorder's backlog.
+    #: the processes are left to the scheduler, else 0; ilc_ros_common.speedups.runner).
     learner_nice: int | None = None
     #: The same for this process's threads but its main one (the recorder, the oracle, DDS's):
     #: none is on the loop's critical path; the main thread (monitor, node start) keeps its
     #: priority, and so do the nodes it starts.
     helper_nice: int = 10
-    #: With two CPUs or more (of this process's affinity), the simulator runs alone on the first
-    #: while a run goes, the other nodes and this process on the rest (this process on the
-    #: simulator's CPU between runs; ilc_ros_common.speedups.cpu_placement): the readers of its joint
-    #: states then no longer take its core while it steps, nor the recorder the learner's after.
+    #: With two CPUs or more, the simulator runs alone on the first while a run goes, the other
+    #: nodes and this process on the rest (ilc_ros_common.speedups.cpu_placement).
     pin_cpus: bool = True
 
 
@@ -129,9 +115,11 @@ def revision() -> str:
 
 class Monitor(Node):
     """Collects the nodes' diagnostics into iteration records, and notes for ``profile`` when each
-    reference and report arrives (the reference is taken raw: only its arrival counts)."""
+    reference and report arrives (the reference is taken raw: only its arrival counts); with
+    ``figures``, also the nodes' profile reports."""
 
-    def __init__(self, profile: LoopProfile | None = None, **kwargs) -> None:
+    def __init__(self, profile: LoopProfile | None = None, figures: bool = False,
+                 **kwargs) -> None:
         super().__init__("ilc_experiment_monitor", **kwargs)
         self.collector = DiagnosticsCollector()
         self.profile = profile
@@ -141,6 +129,14 @@ class Monitor(Node):
             self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC,
                                      lambda _b: profile.add_reference(time.monotonic()),
                                      TRAJECTORY_QOS, raw=True)
+            if figures:
+                self.create_subscription(DiagnosticArray, PROFILE_TOPIC, self._on_profile, 10)
+
+    def _on_profile(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            values = diagnostic_values(st)
+            if values.get(ITERATION_KEY, "").isdigit():
+                self.profile.add_figures(st.name, int(values[ITERATION_KEY]), values)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
@@ -167,14 +163,6 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
         argv = [tool, "-n", str(int(nice)), *argv]
     guard = shutil.which("setpriv")
     return [guard, "--pdeathsig", "TERM", *argv] if guard else argv
-
-
-def place_processes(layout: CpuLayout, pids: dict[str, int], run_going: bool) -> None:
-    """Each node process (``pids`` by name) on its :func:`~ilc_ros_common.speedups.cpu_placement.node_cpus`,
-    this process's threads on :func:`~ilc_ros_common.speedups.cpu_placement.runner_cpus`."""
-    for name, pid in pids.items():
-        pin_threads(node_cpus(layout, name), pid)
-    pin_threads(runner_cpus(layout, run_going))
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
@@ -211,9 +199,11 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
 
     ``oracle`` may be a function: it is then computed on a thread once the first reference is
     out (or after the experiment if none came), not on the start-up path.
-    ``profile`` (optional) receives the runner's timing view and the processes' peak memory.
+    ``profile`` (optional) receives the runner's timing view, the processes' peak memory and,
+    given, the nodes' profile reports (:mod:`ilc_ros_common.speedups.profile`).
     ``done``: iterations of an earlier, resumed part (the nodes resume from ``state_dir``).
     """
+    figures = profile is not None
     profile = profile if profile is not None else LoopProfile(time.monotonic())
     pending_oracle = oracle if callable(oracle) else None
     oracle_thread: threading.Thread | None = None
@@ -225,11 +215,9 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_LOG_DIR", str(out_dir / "logs" / "ros"))
     env["PYTHONUNBUFFERED"] = "1"
-    # No node renders (the report's video is rendered by a child process of this one, with a
-    # GL backend of its own): without GL, `import mujoco` skips glfw, 60-150 ms of the
-    # simulator's start-up. Set whatever MUJOCO_GL says here: the nodes never need one.
-    env["MUJOCO_GL"] = "disable"
-    single_threaded_env(env)  # BLAS pools of one thread from their start (blas_threads)
+    speed = speedups.enable_runner(env, pin_cpus=options.pin_cpus,
+                                   learner_nice=options.learner_nice,
+                                   helper_nice=options.helper_nice, profile=figures, echo=echo)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
     # Participants announce every 0.25 s and reliable writers send heartbeats every 0.1 s (not
     # 3 s): the node processes, created seconds after this process's participant, match it at
@@ -240,18 +228,12 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     if TRANSPORT_ENV in env:  # the same transports as the nodes (kept: read at creation only)
         os.environ.setdefault(TRANSPORT_ENV, env[TRANSPORT_ENV])
     group = ProcessGroup(env, out_dir / "logs")
-    segments_before = participant_segments()  # the Fast DDS segments of processes before these
     # One init/signal/shutdown path with the node processes (ilc_ros_common.node_main): a
     # signal sets session.signal and the loop below sees it. The recorder spins on its own
     # executor thread (draining its backlog of joint states must not delay the monitor's view of
     # the experiment), so it is stopped and destroyed here, before the session closes.
-    layout = cpu_layout(os.sched_getaffinity(0)) if options.pin_cpus else None
-    # This process's threads get their CPUs back at the end (run_ros may be called in-process),
-    # and its BLAS pools their sizes (one thread while the loop runs, as in the nodes: the
-    # recorder and the oracle share the CPUs with them).
-    with affinity_restored(), limit_blas_threads(), \
-            RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
-        monitor = session.add(Monitor(profile, context=session.context))
+    with speed, RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
+        monitor = session.add(Monitor(profile, figures, context=session.context))
         if own_profile:  # read when the participant was created: the environment is restored
             os.environ.pop(PROFILES_ENV, None)
         recorder = None
@@ -286,13 +268,9 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # 1 s of the start-up); a respawned planner waits as configured.
             fresh = not done and not (states.is_dir() and any(states.iterdir()))
             first_only = {"topt_planner": ["-p", "planner.recovery_wait:=0.0"]} if fresh else {}
-            learner_nice = options.learner_nice
-            if learner_nice is None:
-                learner_nice = 10 if layout is None else 0
-            nice = {"ilc_learner": learner_nice}
             for name, module, sim_time in NODES:
                 group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, []),
-                                            nice.get(name, 0)),
+                                            speed.nice(name)),
                             first_only.get(name, ()))
                 echo(f"started {name} (pid {group.children[-1].proc.pid})")
             if options.record:
@@ -315,7 +293,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                               name="recorder")
                 rec_thread.start()
             # The recorder's and DDS's threads yield to the nodes (the oracle's lowers itself).
-            lower_thread_priority(options.helper_nice)
+            speed.lower_helpers()
 
             def oracle_into_recordings() -> None:
                 """The known oracle into the metadata of the recordings not finished yet."""
@@ -326,7 +304,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             def take_oracle(compute: Callable[[], OracleRecord | None]) -> None:
                 """Compute the oracle and put it into the recordings' metadata (on a thread:
                 the monitor's view of the experiment must not wait for it)."""
-                lower_thread_priority(options.helper_nice, [threading.get_native_id()])
+                speed.lower_this_thread()
                 t0 = time.monotonic()
                 try:
                     summary.oracle = compute()
@@ -339,19 +317,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             oracle_into_recordings()  # an oracle given as a record
             last_progress = time.monotonic()
             lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
-            placed: tuple[int, bool] | None = None  # (references, run going) when last placed
             while True:
                 session.spin_once()
-                going = profile.run_going
-                if layout is not None and profile.references and \
-                        placed != (len(profile.references), going):
-                    # From the first reference on (start-up, all imports, uses every core): the
-                    # simulator alone on its CPU while a run goes (this process's threads join it
-                    # between runs), again for every reference (a respawned node, threads started
-                    # meanwhile) and every run's end.
-                    placed = (len(profile.references), going)
-                    place_processes(layout, {c.name: c.proc.pid for c in group.children
-                                             if c.proc is not None}, going)
+                speed.place({c.name: c.proc.pid for c in group.children if c.proc is not None},
+                            len(profile.references), profile.run_going)
                 if pending_oracle is not None and profile.references:
                     # The first reference is out (the nodes have started): the oracle runs
                     # beside the experiment from now on.
@@ -431,12 +400,6 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             bad = {k: v for k, v in codes.items() if v not in (0, -2, -15)}
             if bad:
                 echo(f"node exit codes: {codes}")
-            # A node killed meanwhile (and respawned) left its shared-memory segment behind.
-            removed, freed = remove_dead_segments(
-                names=participant_segments() - segments_before)
-            if removed:
-                echo(f"removed {len(removed)} shared-memory segment(s) of killed processes "
-                     f"({freed / 2 ** 20:.0f} MiB in /dev/shm)")
             if oracle_thread is not None:  # into the metadata of the files still open
                 oracle_thread.join()
             if rec_thread is not None:

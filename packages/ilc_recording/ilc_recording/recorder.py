@@ -46,7 +46,7 @@ from functools import partial
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
-from ilc_ros_common.speedups.cdr_header import cdr_frame_id, cdr_stamp_ns
+from ilc_ros_common.cdr_header import cdr_frame_id, cdr_stamp_ns
 from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription

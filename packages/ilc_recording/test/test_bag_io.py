@@ -58,7 +58,7 @@ from ilc_ros_common.conversions import (
     seconds_to_time,
 )
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS, PLANNER_STATUS, SIM_STATUS
-from ilc_ros_common.speedups.shm_segments import mapped_segments, remove_dead_segments
+from ilc_ros_common.shm_segments import mapped_segments, remove_dead_segments
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, HistoryPolicy

@@ -51,11 +51,6 @@ def seconds_to_duration(t: float) -> Duration:
     return Duration(sec=sec, nanosec=nanosec)
 
 
-def duration_to_seconds(d: Duration) -> float:
-    """Seconds of a ``builtin_interfaces/Duration``."""
-    return from_ns_int(ns_from_sec_nanosec_int(d.sec, d.nanosec))
-
-
 def time_to_seconds(t: Time) -> float:
     """Seconds of a ``builtin_interfaces/Time``."""
     return from_ns_int(ns_from_sec_nanosec_int(t.sec, t.nanosec))

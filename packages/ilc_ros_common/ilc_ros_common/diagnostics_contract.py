@@ -32,16 +32,17 @@ RETRY_KEY = "retry"  #: planner, level WARN: how often this iteration's referenc
 START_TIME_KEY = "start_time_s"  #: sim time the run started at, s (simulator)
 END_TIME_KEY = "end_time_s"  #: sim time of the run's last sample, s (simulator)
 
-# Wall-time figures of the nodes' own work (read by ilc_experiment.loop_profile), s.
-WALL_STEP_KEY = "wall_step_s"  #: simulator: MuJoCo + controller stepping
-WALL_PUBLISH_KEY = "wall_publish_s"  #: simulator: publishing joint states, /clock (not overlapped)
-#: simulator: its publish thread's writes of the run's messages (overlapping the stepping and
-#: the final drain in wall_publish_s; reported, not part of loop_profile's breakdown)
-WALL_PUBLISH_THREAD_KEY = "wall_publish_thread_s"
-WALL_SETUP_KEY = "wall_setup_s"  #: simulator: converting, validating, precomputing the reference
-WALL_RUN_KEY = "wall_run_s"  #: simulator: the whole run
-WALL_WAIT_KEY = "wall_wait_s"  #: simulator: from accepting the reference to the run's start
-WALL_LEARN_KEY = "wall_learn_s"  #: learner: assembling the run and learning alpha
+# Old import path of the profile keys (used by the node files; the profile report:
+# ilc_ros_common.speedups.profile).
+from ilc_ros_common.speedups.profile import (  # noqa: E402, F401
+    WALL_LEARN_KEY,
+    WALL_PUBLISH_KEY,
+    WALL_PUBLISH_THREAD_KEY,
+    WALL_RUN_KEY,
+    WALL_SETUP_KEY,
+    WALL_STEP_KEY,
+    WALL_WAIT_KEY,
+)
 
 #: The figures each status carries at level OK (besides :data:`ITERATION_KEY`).
 STATUS_FIGURES: dict[str, tuple[str, ...]] = {

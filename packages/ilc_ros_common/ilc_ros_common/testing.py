@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from ilc_ros_common.conversions import diagnostic_level, diagnostic_values
+from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_values
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,

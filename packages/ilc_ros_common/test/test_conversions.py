@@ -12,7 +12,6 @@ from ilc_ros_common.conversions import (
     correction_to_msg,
     diagnostic_msg,
     diagnostic_values,
-    duration_to_seconds,
     msg_to_correction,
     msg_to_reference,
     reference_to_msg,
@@ -221,7 +220,7 @@ def test_seconds_to_duration_and_time_round_to_the_nanosecond(seconds, sec, nano
 def test_seconds_to_duration_negative_keeps_nanosec_in_range():
     d = seconds_to_duration(-0.25)
     assert (d.sec, d.nanosec) == (-1, 750_000_000)
-    assert duration_to_seconds(d) == pytest.approx(-0.25, abs=1e-12)
+    assert d.sec + d.nanosec * 1e-9 == pytest.approx(-0.25, abs=1e-12)
 
 
 @pytest.mark.parametrize("seconds", [1_700_000_000.25, 2_000_000_000.5, 4_000_000_000.75])
@@ -241,7 +240,8 @@ def test_seconds_to_time_epoch_scale_stamps(seconds):
 
 @pytest.mark.parametrize("seconds", [0.0, 0.001, 1.25, 12.3456789, 86_400.000000001])
 def test_seconds_round_trip(seconds):
-    assert duration_to_seconds(seconds_to_duration(seconds)) == pytest.approx(seconds, abs=1e-9)
+    d = seconds_to_duration(seconds)
+    assert d.sec + d.nanosec * 1e-9 == pytest.approx(seconds, abs=1e-9)
     assert time_to_seconds(seconds_to_time(seconds)) == pytest.approx(seconds, abs=1e-9)
 
 

@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ilc_ros_common.conversions import msg_to_reference, reference_to_msg, seconds_to_time
+from ilc_ros_common.conversions import (
+    msg_to_reference,
+    reference_to_msg,
+    seconds_to_time,
+    time_to_seconds,
+)
 from ilc_ros_common.speedups.trajectory_cdr import _read_regular, cdr_to_reference, reference_to_cdr
 from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.reference import JointReference, ReferenceError
@@ -65,7 +70,7 @@ def test_read_back_equals_msg_to_reference(names, k, fields, frame_id, stamp):
     msg = deserialize_message(data, JointTrajectory)
     want = msg_to_reference(msg)
     assert got.joint_names == want.joint_names
-    assert got_stamp == msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    assert got_stamp == time_to_seconds(msg.header.stamp)
     for f in FIELDS:
         a, b = getattr(got, f), getattr(want, f)
         assert (a is None) == (b is None), f
