@@ -48,11 +48,6 @@ class Profile:
         if self.enabled:
             self._figures[key] = self._figures.get(key, 0.0) + seconds
 
-    def set(self, key: str, seconds: float) -> None:
-        """Figure ``key`` is ``seconds``."""
-        if self.enabled:
-            self._figures[key] = seconds
-
     @contextmanager
     def timed(self, key: str) -> Iterator[None]:
         """Add the wall time of the block to figure ``key``."""
