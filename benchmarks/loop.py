@@ -9,8 +9,8 @@ For each scenario (default: ``ur5e_payload`` and ``planar2_payload``) in one run
   without the first iteration, which holds each process's one-time warm-up (the learner's first
   run imports and builds its filters; offline, the first plan builds the planner); the offline
   mode runs before and after the ROS mode, and with ``--repeat R`` the two alternate (offline,
-  then R times ROS + offline); the medians are over all runs (the machine's speed drifts by
-  10-30 % within minutes here); the motion duration (median reference duration) and the ratios
+  then R times ROS + offline); the medians are over all runs (a machine's speed can drift
+  within minutes); the motion duration (median reference duration) and the ratios
   ROS/motion and ROS/offline;
 * ROS start-up: ``run_ros`` call (node processes, imports, discovery) to the first reference
   (the oracle is computed after it), median over the ROS runs;

@@ -62,7 +62,7 @@ from ilc_experiment.summary import (
 
 #: Start delay of the references when unpaced, s at least: the unpaced simulator jumps through
 #: it at no wall-time cost, and it must cover planning, the reference's delivery and the learner's
-#: and planner's lag behind /clock on a loaded machine (0.5 s was too short under load here).
+#: and planner's lag behind /clock on a loaded machine.
 UNPACED_START_DELAY_S = 2.0
 
 #: (name, module, use_sim_time). The learner reads no ROS clock (its runs are cut by the joint

@@ -1,7 +1,7 @@
 """Subscriptions that keep up with a 1 kHz stream: one executor wake-up takes a batch.
 
-rclpy's executor takes one message per wait (about 0.2 ms of Python per message here), so a
-subscriber of the simulator's joint states fell behind it. :func:`subscribe_draining` hands
+rclpy's executor takes one message per wait (a fraction of a millisecond of Python each), so a
+subscriber of the simulator's joint states would fall behind it. :func:`subscribe_draining` hands
 ``callback`` the message that woke the executor and then the ones already queued, in order, each
 as a normal callback would get it (same message objects, or CDR bytes with ``raw``).
 """

@@ -36,17 +36,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from ilc_ros_common import topics
 from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_values
-from ilc_ros_common.topics import (
-    CORRECTION_QOS,
-    CORRECTION_TOPIC,
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    JOINT_STATES_QOS,
-    JOINT_STATES_TOPIC,
-    TRAJECTORY_QOS,
-    TRAJECTORY_TOPIC,
-)
 
 
 class Probe(Node):
@@ -60,17 +51,20 @@ class Probe(Node):
         self.joint_states: list[JointState] = []
         self.corrections: list[Float64MultiArray] = []
         self.trajectories: list[JointTrajectory] = []
-        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
-                                 DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._keep(self.joint_states),
-                                 JOINT_STATES_QOS)
-        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC,
-                                 self._keep(self.corrections), CORRECTION_QOS)
-        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._keep(self.trajectories),
-                                 TRAJECTORY_QOS)
-        self.pub_traj = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC, TRAJECTORY_QOS)
-        self.pub_js = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
-        self.pub_corr = self.create_publisher(Float64MultiArray, CORRECTION_TOPIC, CORRECTION_QOS)
+        t = topics
+        self.create_subscription(DiagnosticArray, t.DIAGNOSTICS_TOPIC, self._on_diag,
+                                 t.DIAGNOSTICS_QOS)
+        self.create_subscription(JointState, t.JOINT_STATES_TOPIC, self._keep(self.joint_states),
+                                 t.JOINT_STATES_QOS)
+        self.create_subscription(Float64MultiArray, t.CORRECTION_TOPIC,
+                                 self._keep(self.corrections), t.CORRECTION_QOS)
+        self.create_subscription(JointTrajectory, t.TRAJECTORY_TOPIC,
+                                 self._keep(self.trajectories), t.TRAJECTORY_QOS)
+        self.pub_traj = self.create_publisher(JointTrajectory, t.TRAJECTORY_TOPIC,
+                                              t.TRAJECTORY_QOS)
+        self.pub_js = self.create_publisher(JointState, t.JOINT_STATES_TOPIC, t.JOINT_STATES_QOS)
+        self.pub_corr = self.create_publisher(Float64MultiArray, t.CORRECTION_TOPIC,
+                                              t.CORRECTION_QOS)
 
     def _keep(self, store: list) -> Callable:
         def cb(msg) -> None:
