@@ -34,15 +34,7 @@ END_TIME_KEY = "end_time_s"  #: sim time of the run's last sample, s (simulator)
 
 # Old import path of the profile keys (used by the node files; the profile report:
 # ilc_ros_common.speedups.profile).
-from ilc_ros_common.speedups.profile import (  # noqa: E402, F401
-    WALL_LEARN_KEY,
-    WALL_PUBLISH_KEY,
-    WALL_PUBLISH_THREAD_KEY,
-    WALL_RUN_KEY,
-    WALL_SETUP_KEY,
-    WALL_STEP_KEY,
-    WALL_WAIT_KEY,
-)
+from ilc_ros_common.speedups.profile import *  # noqa: E402, F403
 
 #: The figures each status carries at level OK (besides :data:`ITERATION_KEY`).
 STATUS_FIGURES: dict[str, tuple[str, ...]] = {

@@ -73,30 +73,22 @@ def test_run_node_spins_until_sigint_and_exits_cleanly(executor):
     assert "Traceback" not in err
 
 
-def test_a_node_given_bad_input_exits_2_with_one_line():
-    proc = _run("""
+@pytest.mark.parametrize("error,code,line", [
+    ("ValueError(\"robot.description 'nope' is not a shipped robot\")", 2,
+     "some-node: robot.description 'nope' is not a shipped robot"),  # bad input
+    ("RuntimeError('no MuJoCo')", 1, "some-node: no MuJoCo"),  # cannot start otherwise
+])
+def test_a_node_that_cannot_start_exits_with_one_line(error, code, line):
+    proc = _run(f"""
         import sys
         from ilc_ros_common.node_main import run_node
         def make():
-            raise ValueError("robot.description 'nope' is not a shipped robot")
+            raise {error}
         sys.exit(run_node(make, sys.argv, prog="some-node"))
     """)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2
-    assert err.strip() == "some-node: robot.description 'nope' is not a shipped robot"
-
-
-def test_a_node_that_cannot_start_for_another_reason_exits_1_with_one_line():
-    proc = _run("""
-        import sys
-        from ilc_ros_common.node_main import run_node
-        def make():
-            raise RuntimeError("no MuJoCo")
-        sys.exit(run_node(make, sys.argv, prog="some-node"))
-    """)
-    _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 1
-    assert err.strip() == "some-node: no MuJoCo"
+    assert proc.returncode == code
+    assert err.strip() == line
 
 
 def test_run_node_returns_what_the_body_returns(monkeypatch):

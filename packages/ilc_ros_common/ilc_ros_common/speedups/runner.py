@@ -7,15 +7,8 @@ import threading
 from collections.abc import Callable, Mapping, MutableMapping
 from contextlib import ExitStack
 
+from ilc_ros_common.speedups import cpu_placement as placement
 from ilc_ros_common.speedups.blas_threads import limit_blas_threads, single_threaded_env
-from ilc_ros_common.speedups.cpu_placement import (
-    affinity_restored,
-    cpu_layout,
-    lower_thread_priority,
-    node_cpus,
-    pin_threads,
-    runner_cpus,
-)
 from ilc_ros_common.speedups.profile import PROFILE_ENV
 from ilc_ros_common.speedups.shm_segments import participant_segments, remove_dead_segments
 
@@ -50,7 +43,7 @@ class RunnerSpeedups:
         env["MUJOCO_GL"] = "disable"
         if profile:
             env[PROFILE_ENV] = "1"
-        self.layout = cpu_layout(os.sched_getaffinity(0)) if pin_cpus else None
+        self.layout = placement.cpu_layout(os.sched_getaffinity(0)) if pin_cpus else None
         if learner_nice is None:
             learner_nice = UNPLACED_LEARNER_NICE if self.layout is None else 0
         self.learner_nice = learner_nice
@@ -62,7 +55,7 @@ class RunnerSpeedups:
 
     def __enter__(self) -> RunnerSpeedups:
         self._segments_before = participant_segments()
-        self._stack.enter_context(affinity_restored())
+        self._stack.enter_context(placement.affinity_restored())
         self._stack.enter_context(limit_blas_threads())
         return self
 
@@ -80,11 +73,11 @@ class RunnerSpeedups:
 
     def lower_helpers(self) -> None:
         """This process's threads but the calling one yield to the nodes (recorder, DDS)."""
-        lower_thread_priority(self.helper_nice)
+        placement.lower_thread_priority(self.helper_nice)
 
     def lower_this_thread(self) -> None:
         """The calling thread yields to the nodes (e.g. the oracle's)."""
-        lower_thread_priority(self.helper_nice, [threading.get_native_id()])
+        placement.lower_thread_priority(self.helper_nice, [threading.get_native_id()])
 
     def place(self, pids: Mapping[str, int], references: int, run_going: bool) -> None:
         """Place the node processes (``pids`` by name) and this process's threads, from the
@@ -94,5 +87,5 @@ class RunnerSpeedups:
             return
         self._placed = (references, run_going)
         for name, pid in pids.items():
-            pin_threads(node_cpus(self.layout, name), pid)
-        pin_threads(runner_cpus(self.layout, run_going))
+            placement.pin_threads(placement.node_cpus(self.layout, name), pid)
+        placement.pin_threads(placement.runner_cpus(self.layout, run_going))
