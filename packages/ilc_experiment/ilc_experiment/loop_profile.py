@@ -20,7 +20,8 @@ from reference i to reference i+1 at the runner (run, learn, re-plan), split int
 * ``waiting_s``: the rest (message delivery, the simulator's idle ticks up to the start, the
   learner taking the last samples, executor overhead, other processes on the cores).
 
-The last iteration has no next reference and gets no timing.
+A part whose figure no node gives is NaN and its time counts as waiting. The last iteration has
+no next reference and gets no timing.
 """
 
 from __future__ import annotations
@@ -121,7 +122,7 @@ class LoopProfile:
                      "run_waits_s": self._value(SIM, i, WALL_RUN_KEY) - stepping - publishing,
                      "learner_s": self._value(LEARNER, i, WALL_LEARN_KEY),
                      "planner_s": self.references[i + 1] - learned[0]}
-            parts["waiting_s"] = wall - sum(parts.values())
+            parts["waiting_s"] = wall - sum(v for v in parts.values() if not math.isnan(v))
             out.append(IterationTiming(iteration=i, wall_s=wall, **parts))
         return out
 

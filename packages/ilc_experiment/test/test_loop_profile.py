@@ -64,3 +64,15 @@ def test_a_run_goes_from_its_reference_to_the_simulators_next_report():
     assert prof.run_going
     prof.add_report(SIM, 0, 1.9, {})
     assert not prof.run_going and prof.reports[(SIM, 0)][0] == 1.3  # the first report counts
+
+
+def test_a_figure_no_node_gives_is_nan_and_counts_as_waiting():
+    prof = LoopProfile(started=0.0)
+    for i, t_ref in enumerate((1.0, 1.5)):
+        prof.add_reference(t_ref)
+        prof.add_report(SIM, i, t_ref + 0.3, {})
+        prof.add_figures(SIM, i, {"wall_publish_s": "0.1", "iteration": str(i)})
+        prof.add_report(LEARNER, i, t_ref + 0.35, {"wall_learn_s": "0.05"})
+    (t,) = prof.iterations()
+    assert math.isnan(t.stepping_s) and math.isnan(t.run_waits_s) and t.publishing_s == 0.1
+    assert t.waiting_s == pytest.approx(0.5 - 0.1 - 0.05 - 0.15)
