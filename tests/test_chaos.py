@@ -41,7 +41,7 @@ ITER_LINE = re.compile(r"^iter +(\d+) ")
 # robot_path.stamps), and the state files and held messages carry the exact values. A simulator
 # killed in a run's post-roll cuts it short, and the learner refuses that run
 # (``ilc_learner.run_assembly``), so it is repeated whole instead of learned from a shorter
-# post-roll (which moved the identification by 1e-5 relative for good).
+# post-roll (which would move the identification for good).
 
 
 def chaos_scenario(tmp: Path) -> Path:
