@@ -350,7 +350,7 @@ def test_sigint_stops_everything_cleanly_and_writes_the_summary(runner, tmp_path
         seen = {n: set() for n in (*NODES, "runner")}
         end = time.monotonic() + 10.0
         # until the runner was seen in both placements (it restores its threads' CPUs at the
-        # end: sampling on after a 50-iteration run ended saw every CPU)
+        # end, so sampling after the run would see every CPU)
         while time.monotonic() < end and len(seen["runner"]) < 2:
             for n, pid in {**{n: pids[n] for n in NODES}, "runner": r.proc.pid}.items():
                 masks = {frozenset(os.sched_getaffinity(t)) for t in thread_ids(pid)}
