@@ -242,3 +242,52 @@ def test_seconds_round_trip(seconds):
     assert time_to_seconds(seconds_to_time(seconds)) == pytest.approx(seconds, abs=1e-9)
 
 
+def test_identified_parameters_round_trip_and_describe_themselves():
+    from ilc_ros_common.conversions import msg_to_parametric, parametric_to_msg
+    from robot_path.parametric import ParametricCorrection, ParametricError
+
+    joints = ("shoulder", "elbow")
+    p = ParametricCorrection(joints, "tool0", np.arange(10.0), np.array([0.5, 0.3]),
+                             np.array([0.4, 0.2]), np.array([0.02, 0.01]), 3)
+    msg = parametric_to_msg(p)
+    assert msg.layout.data_offset == 3 and msg.layout.dim[0].size == 16
+    labels = msg.layout.dim[0].label.split(",")
+    assert labels[:2] == ["tool0:m", "tool0:mcx"] and labels[10:12] == ["coulomb:shoulder",
+                                                                         "coulomb:elbow"]
+    back = msg_to_parametric(msg)
+    assert back.joint_names == joints and back.payload_body == "tool0" and back.iteration == 3
+    np.testing.assert_array_equal(back.vector(), p.vector())
+    msg.data = msg.data[:-1]
+    with pytest.raises(ParametricError, match="hold 15 values, layout says 16"):
+        msg_to_parametric(msg)
+    msg = parametric_to_msg(p)
+    msg.layout.dim[0].label = msg.layout.dim[0].label.replace("viscous:elbow", "damping:elbow")
+    with pytest.raises(ParametricError, match="joint labels must be"):
+        msg_to_parametric(msg)
+
+
+def test_normal_equations_round_trip_through_a_state_file(tmp_path):
+    from ilc_ros_common.conversions import msg_to_normal_equations, normal_equations_to_msg
+    from ilc_ros_common.state_file import load_state, save_state
+    from robot_path.parametric import NormalEquations, ParametricError
+    from std_msgs.msg import Float64MultiArray
+
+    joints = ("shoulder", "elbow")
+    width = 2 + 16 + 16 * 16
+    blocks = np.random.default_rng(0).normal(size=(3, width))
+    blocks[:, 0] = (1, 2, 3)  # base through run 1, then runs 2 and 3
+    state = NormalEquations(joints, "tool0", blocks)
+    msg = normal_equations_to_msg(state)
+    assert msg.layout.data_offset == 3 and msg.layout.dim[1].label == "tool0;shoulder,elbow"
+    save_state(tmp_path / "learner.state.identification", msg)
+    back = msg_to_normal_equations(load_state(tmp_path / "learner.state.identification",
+                                              Float64MultiArray))
+    assert back.joint_names == joints and back.payload_body == "tool0"
+    np.testing.assert_array_equal(back.blocks, blocks)  # exact: a restart goes on bit for bit
+    msg.data = msg.data[:-1]
+    with pytest.raises(ParametricError, match=f"hold {3 * width - 1} values"):
+        msg_to_normal_equations(msg)
+    with pytest.raises(ParametricError, match="must rise"):
+        NormalEquations(joints, "tool0", blocks[[0, 2, 1]])
+    with pytest.raises(ParametricError, match="need rows of 274 values"):
+        NormalEquations(joints, "tool0", blocks[:, :-1])
