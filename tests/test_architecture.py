@@ -34,7 +34,7 @@ ROS_ROOTS = {"rclpy", "rcl_interfaces", "builtin_interfaces"}  # ament_index: fi
 
 
 #: Modules of ilc_ros_common that import no ROS package (contracts a pure module may use).
-PURE_COMMON = {"ilc_ros_common.diagnostics_contract"}
+PURE_COMMON = {"ilc_ros_common.diagnostics_contract", "ilc_ros_common.speedups.profile"}
 
 
 def imported_modules(path: Path, root: str) -> set[str]:
