@@ -12,6 +12,7 @@
       # rad, 2 values per waypoint
       waypoints: [-1.2, 0.3,  -0.4, -0.6,  0.5, 0.4,  1.2, -0.2]
     plant:                          # what the nominal model does not know
+      payload_body: tool0           # the flange (default: the last link, link2)
       payload_mass: 1.0
       payload_com: [0.0, 0.0, 0.0]
       payload_inertia: [0.0005, 0.0005, 0.0005]
@@ -39,6 +40,7 @@
       effort_scale: 0.95            # 5 % torque headroom for the PD feedback
     learner:
       mode: hybrid                  # identified payload/friction/armature + alpha (or: alpha)
+      payload_body: tool0           # the body the hybrid mode identifies a payload on
       gamma1: 0.0
       gamma2: 0.0
       gamma3: 2.0

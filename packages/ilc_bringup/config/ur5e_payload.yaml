@@ -19,6 +19,7 @@
                    0.60, -0.40,  0.20, -1.00, -1.20,  1.20,
                    1.20, -2.20,  2.00, -1.50, -1.57,  1.60]
     plant:                          # the true plant: what the nominal model does not know
+      payload_body: tool0           # the flange (default: the last link, wrist_3_link)
       payload_mass: 5.0             # kg (the UR5e's rated payload), on body tool0
       payload_com: [0.0, 0.0, 0.06] # m, in the tool0 frame
       payload_inertia: [0.006, 0.006, 0.004]
@@ -57,6 +58,7 @@
                                     # (0.5 s was too short with the machine loaded)
     learner:
       mode: hybrid                  # identified payload/friction/armature + alpha (or: alpha)
+      payload_body: tool0           # the body the hybrid mode identifies a payload on
       gamma1: 0.0
       gamma2: 0.5                   # damps the run-to-run oscillation of the time law
       gamma3: 2.0

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from robot_path.input_errors import INPUT_ERRORS, report_input_error
 
-from ilc_experiment.learning_loop import compute_oracle, run_offline
+from ilc_experiment.learning_loop import compute_oracle, oracle_problem, run_offline
 from ilc_experiment.motion import clip_from_run
 from ilc_experiment.render import add_video_arguments, video_options
 from ilc_experiment.report import torque_trace, write_report
@@ -80,6 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except INPUT_ERRORS as e:
         return report_input_error("ilc-experiment", e)
+    print(scenario.gains.line(), flush=True)
+    for w in scenario.gains.warnings:
+        print(f"warning: {w}", file=sys.stderr, flush=True)
     done = []
     if args.resume is not None:
         from ilc_experiment.resume import resume_point
@@ -108,12 +111,18 @@ def main(argv: list[str] | None = None) -> int:
     def echo(line: str) -> None:
         print(line, flush=True)
 
+    oracle = None
+    if not args.no_oracle:  # before iteration 0: can the controller follow the true plan?
+        oracle, oracle_run = compute_oracle(scenario)
+        problem = oracle_problem(scenario, oracle, oracle_run)
+        if problem:
+            print(f"ilc-experiment: {scenario.file}: {problem}", file=sys.stderr, flush=True)
+            return 2
+        echo(f"oracle (planner with the true plant's model): T* = {oracle.duration_s:.4f} s, "
+             f"max torque ratio on the plant {oracle.max_torque_ratio:.3f}")
+
     def oracle_now():
-        """The oracle T* (None with --no-oracle), printed once computed."""
-        oracle = None if args.no_oracle else compute_oracle(scenario)[0]
-        if oracle:
-            echo(f"oracle (planner with the true plant's model): T* = {oracle.duration_s:.4f} s, "
-                 f"max torque ratio on the plant {oracle.max_torque_ratio:.3f}")
+        """The oracle T* computed before iteration 0 (None with --no-oracle)."""
         return oracle
 
     traces, clips = [], []
@@ -144,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         if summary.iterations:
             runs = first_and_last_runs(out / "bags", [r.iteration for r in summary.iterations])
             traces, clips = traces_of(runs), clips_of(runs, limits)
+    summary.gains = scenario.gains.as_dict()
     files = write_report(out, summary, traces, scenario.robot.joint_names, limits,
                          clips=clips, video=args.video)
     print(table(summary))

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ilc_learner.learner_params import learner_from_params
+from robot_path.description import chain_tip
 from robot_path.measured_run import MeasuredRun
 from robot_path.parametric import ParametricCorrection
 from robot_path.path_correction import PathCorrection
@@ -82,7 +83,8 @@ def oracle_correction(scenario: Scenario, samples: int = 4001) -> PathCorrection
     """The plant's torque ripple along the path as an exact additive torque (the oracle models
     it; it does not model the Stribeck excess, see ``robot_path.true_plant``). None: no ripple."""
     robot, path = scenario.robot, scenario.path
-    load = joint_load(mismatch_from_params(scenario.params, robot.dof), robot.dof)
+    load = joint_load(mismatch_from_params(scenario.params, robot.dof, chain_tip(robot.model)),
+                      robot.dof)
     if not load.ripple_amplitude.any():
         return None
     s = np.linspace(0.0, 1.0, samples)
@@ -92,7 +94,7 @@ def oracle_correction(scenario: Scenario, samples: int = 4001) -> PathCorrection
 def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
     """Plan with the true plant's model and execute that on the plant."""
     p = scenario.params
-    mismatch = mismatch_from_params(p, scenario.robot.dof)
+    mismatch = mismatch_from_params(p, scenario.robot.dof, chain_tip(scenario.robot.model))
     true_robot = true_plant_model(scenario.robot, p.get("robot.limits") or None, mismatch)
     planner = TimeOptimalPlanner(true_robot, scenario.path, planner_settings_from_params(p))
     res = planner.plan(oracle_correction(scenario))
@@ -105,6 +107,38 @@ def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
     m = run_metrics(run, ref, scenario.robot.limits.effort)
     zero = PathCorrection.zero(scenario.robot.joint_names)
     return OracleRecord(res.duration, m["max_torque_ratio"]), RunData(ref, run, zero)
+
+
+#: The oracle's plan may exceed the torque limits on the plant by this much (relative).
+ORACLE_TORQUE_TOLERANCE = 0.02
+
+
+def oracle_problem(scenario: Scenario, oracle: OracleRecord, data: RunData | None) -> str | None:
+    """Why the controller cannot follow even the true model's plan (None: it can): no oracle
+    plan, or its run on the plant commands more than (1 + :data:`ORACLE_TORQUE_TOLERANCE`) x the
+    torque limit, or saturates. Names the worst joint and what to change."""
+    if data is None:
+        return ("the oracle (the planner with the true plant's model) finds no plan along the "
+                "path: the true plant cannot move along it within its limits (raise the limits "
+                "or change path.waypoints)")
+    robot = scenario.robot
+    limit = robot.limits.effort
+    tau = data.run.tau_cmd if data.run.tau_cmd is not None else data.run.tau_m
+    inside = data.run.t <= data.reference.duration + 1e-9
+    ratio = (np.abs(tau[inside]) / limit).max(axis=0)
+    sat = float(np.mean(data.run.saturated[inside])) if data.run.saturated is not None else 0.0
+    if ratio.max() <= 1.0 + ORACLE_TORQUE_TOLERANCE and sat == 0.0:
+        return None
+    j = int(np.argmax(ratio))
+    gains = scenario.gains
+    kp_kd = (f" (kp {gains.kp[j]:.4g} N m/rad, kd {gains.kd[j]:.4g} N m s/rad, "
+             f"{gains.source})" if gains is not None else "")
+    return (f"the controller cannot follow even the true model's plan: on the plant the oracle's "
+            f"plan (T* = {oracle.duration_s:.4f} s) commands {ratio[j]:.3g} x the torque limit "
+            f"{limit[j]:g} N m of joint '{robot.joint_names[j]}' and saturates {100 * sat:.1f} % "
+            f"of the samples; change the gains of that joint{kp_kd} (controller.kp/kd, or "
+            "controller.bandwidth_hz/damping_ratio), raise controller.rate_hz, or give more "
+            "torque headroom (planner.effort_scale, the effort limits)")
 
 
 def run_offline(scenario: Scenario, iterations: int | None = None,

@@ -392,6 +392,7 @@ def render_scenario_motion(scenario_params: dict, clips: list[MotionClip], out_d
     """:func:`render_motion` of the scenario's true plant (robot + ``plant.*`` mismatch, as
     simulated); a note instead when the scenario is unknown or its plant cannot be built."""
     from robot_path.params import robot_from_params
+    from robot_path.description import chain_tip
     from robot_path.true_plant import make_plant_xml
     from robot_sim.sim_params import mismatch_from_params
 
@@ -400,7 +401,8 @@ def render_scenario_motion(scenario_params: dict, clips: list[MotionClip], out_d
                                 "(robot unknown)")
     try:
         robot = robot_from_params(scenario_params)
-        xml = make_plant_xml(robot.description, mismatch_from_params(scenario_params, robot.dof))
+        xml = make_plant_xml(robot.description, mismatch_from_params(scenario_params, robot.dof,
+                                                                     chain_tip(robot.model)))
     except (ValueError, OSError) as e:  # every robot_path error is a ValueError
         return MotionVideo(note=f"motion not rendered: cannot build the plant: {e}")
     return render_motion(xml, clips, out_dir, options)

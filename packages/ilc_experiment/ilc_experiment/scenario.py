@@ -5,10 +5,12 @@ the learning weights. The same file drives the offline mode and the three nodes
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from robot_path.description import body_names, chain_tip
+from robot_path.gains import GainReport
 from robot_path.input_errors import closest_name
 from robot_path.params import (
     ParamsError,
@@ -99,12 +101,14 @@ def check_parameter_names(params: dict[str, Any], source: str | Path) -> None:
 
 @dataclass
 class Scenario:
-    """A loaded scenario: flat parameters plus the nominal robot and the path."""
+    """A loaded scenario: flat parameters plus the nominal robot and the path; ``gains`` the
+    controller gains (given or from the model) once :func:`preflight` has checked them."""
 
     file: Path
     params: dict[str, Any]
     robot: RobotModel
     path: JointPath
+    gains: GainReport | None = field(default=None, repr=False)
 
     @property
     def name(self) -> str:
@@ -132,20 +136,46 @@ def load_scenario(name_or_path: str | None = None) -> Scenario:
         raise ParamsError(f"{f}: {e}") from None
 
 
+def check_body(params: dict[str, Any], name: str, robot: RobotModel) -> str:
+    """The body named by parameter ``name`` ('' or absent: the tip of the controlled chain);
+    ParamsError unless the nominal model has it."""
+    body = str(params.get(name) or "")
+    if not isinstance(params.get(name, ""), str):
+        raise ParamsError(f"parameter '{name}' must be a string, got {params[name]!r}")
+    if not body:
+        return chain_tip(robot.model)
+    known = body_names(robot.model)
+    if body not in known:
+        near = closest_name(body, known)
+        hint = f"; did you mean '{near}'?" if near else ""
+        raise ParamsError(f"{name}: '{body}' is not a link of '{robot.name}' with the controlled "
+                          f"joints (links: {list(known)}){hint}")
+    return body
+
+
 def preflight(scenario: Scenario) -> None:
-    """Raise ParamsError unless the scenario can run: the plant builds (payload body, per-joint
-    vectors, nominal/plant consistency), the sensing settings fit the controller rate and the
-    nominal model finds a feasible time-optimal plan along the path."""
-    from robot_sim.sim_params import check_sensing, plant_from_params
+    """Raise ParamsError unless the scenario can run, before any process, oracle or plan: the
+    payload bodies are links of the model, the gains are stable at the controller rate (and
+    set ``scenario.gains``), the plant builds (per-joint vectors, nominal/plant consistency),
+    the sensing settings fit the controller rate, the learner and the planner accept their
+    parameters and the nominal model finds a feasible time-optimal plan along the path."""
+    from ilc_learner.learner_params import learner_from_params
+    from robot_sim.sim_params import check_sensing, gain_report_from_params, plant_from_params
+    from topt_planner.iteration_planner import safe_start_from_params
     from topt_planner.planner import TimeOptimalPlanner
     from topt_planner.planner_params import planner_settings_from_params
 
     p, f = scenario.params, scenario.file
     try:
+        check_body(p, "plant.payload_body", scenario.robot)
+        check_body(p, "learner.payload_body", scenario.robot)
+        scenario.gains = gain_report_from_params(p, scenario.robot)
         plant = plant_from_params(p, scenario.robot)
         check_sensing(p, plant.dt, plant.dof)
-        res = TimeOptimalPlanner(scenario.robot, scenario.path,
-                                 planner_settings_from_params(p)).plan(None, sample=False)
+        learner_from_params(p, scenario.robot, scenario.path)
+        settings = planner_settings_from_params(p)
+        safe_start_from_params(p)
+        res = TimeOptimalPlanner(scenario.robot, scenario.path, settings).plan(None, sample=False)
     except ValueError as e:
         raise ParamsError(f"{f}: {e}") from None
     if not res.ok:

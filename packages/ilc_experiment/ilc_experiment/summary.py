@@ -9,6 +9,8 @@ summary.json::
                                     "coulomb:<joint>", "viscous:<joint>", "armature:<joint>"}
                                    (hybrid mode; {} otherwise)}, ...],
      "oracle": {"duration_s", "max_torque_ratio"},
+     "gains": {"source": "model" | "scenario", "rate_hz", "bandwidth_hz", "damping_ratio",
+               "joints", "kp", "kd", "inertia_low", "inertia_high", "warnings"},
      "scenario": {...flat scenario parameters...},
      "mode": "offline" | "ros", "converged": bool, "stop_reason": str,
      "stop_kind": one of :class:`ilc_experiment.stop_decision.StopKind` or null,
@@ -90,6 +92,8 @@ class ExperimentSummary:
     retries: list[dict[str, Any]] = field(default_factory=list)
     respawns: list[dict[str, Any]] = field(default_factory=list)
     faults: list[str] = field(default_factory=list)
+    #: the controller gains and their check (``robot_path.gains.GainReport.as_dict``)
+    gains: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -103,6 +107,7 @@ class ExperimentSummary:
             "retries": self.retries,
             "respawns": self.respawns,
             "faults": self.faults,
+            "gains": self.gains,
         }
 
     def write(self, out_dir: Path) -> Path:
@@ -120,7 +125,8 @@ class ExperimentSummary:
         return cls(iterations=[IterationRecord.from_dict(r) for r in d["iterations"]],
                    oracle=OracleRecord(**o) if o else None, scenario=d.get("scenario", {}),
                    mode=d.get("mode", ""), stop=stop, retries=list(d.get("retries", [])),
-                   respawns=list(d.get("respawns", [])), faults=list(d.get("faults", [])))
+                   respawns=list(d.get("respawns", [])), faults=list(d.get("faults", [])),
+                   gains=dict(d.get("gains", {})))
 
 
 def json_default(o: Any) -> Any:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from robot_path.description import chain_tip
 from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
 from robot_path.params import ParamsError, ParamSpec, get
 from robot_path.path import JointPath
@@ -58,7 +59,7 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
     if learner_mode(params) == "hybrid":
         try:
             identifier = ParametricIdentifier(
-                robot, str(get(params, spec["learner.payload_body"])),
+                robot, str(get(params, spec["learner.payload_body"])) or chain_tip(robot.model),
                 float(get(params, spec["learner.id_regularization"])))
         except ValueError as e:
             raise ParamsError(f"learner.mode hybrid: {e}") from None

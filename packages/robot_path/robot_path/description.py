@@ -91,6 +91,26 @@ def movable_joints(model: pin.Model) -> tuple[str, ...]:
     return tuple(model.names[j] for j in range(1, model.njoints) if model.joints[j].nv > 0)
 
 
+def chain_tip(model: pin.Model) -> str:
+    """Name of the link at the tip of the controlled chain: the body frame of the last joint
+    that moves (the deepest joint of the reduced model; the frame at the joint's origin, e.g.
+    ``wrist_3_link``, ``panda_link7``). The payload defaults attach there."""
+    depth = [0] * model.njoints
+    for j in range(1, model.njoints):
+        depth[j] = depth[model.parents[j]] + 1
+    last = max(range(1, model.njoints), key=lambda j: (depth[j], j)) if model.njoints > 1 else 0
+    bodies = [f for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == last]
+    if not bodies:
+        raise DescriptionError(f"joint '{model.names[last]}' carries no link (no body frame)")
+    at_joint = [f for f in bodies if f.placement.isIdentity(1e-12)]
+    return (at_joint or bodies)[0].name
+
+
+def body_names(model: pin.Model) -> tuple[str, ...]:
+    """Names of the model's body frames (links), in model order."""
+    return tuple(f.name for f in model.frames if f.type == pin.FrameType.BODY)
+
+
 def parse_joint_list(value: str | list | tuple | None) -> tuple[str, ...]:
     """Joint names from a list or a comma/whitespace separated string ('' or None: none)."""
     if value is None:

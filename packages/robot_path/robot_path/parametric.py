@@ -38,7 +38,9 @@ MODE_PARAMS = (
     ParamSpec("learner.mode", "alpha",
               "alpha (the paper's nonparametric correction) or hybrid (identified payload, "
               "friction, armature + alpha on the residual)"),
-    ParamSpec("learner.payload_body", "tool0", "body whose payload the hybrid mode identifies"),
+    ParamSpec("learner.payload_body", "",
+              "body whose payload the hybrid mode identifies ('': the tip of the controlled "
+              "chain)"),
 )
 
 

@@ -1,7 +1,9 @@
 """Simulator parameters (``plant.*``, ``controller.*``, ``sim.*``) and the plant they describe.
 
-``plant.*`` is the true-plant mismatch the nominal model does not know (payload on ``tool0``,
-joint damping, frictionloss, armature, link mass scale). Per-joint vectors take one value per
+``plant.*`` is the true-plant mismatch the nominal model does not know (payload on
+``plant.payload_body``, default the tip of the controlled chain; joint damping, frictionloss,
+armature, link mass scale). ``controller.*`` gains: ``robot_path.gains`` (given and checked, or
+designed from the model). Per-joint vectors take one value per
 joint, or a single value for all joints.
 """
 
@@ -10,7 +12,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from robot_path.params import ParamSpec, controller_period, get, vector
+from robot_path.description import chain_tip
+from robot_path.gains import GAIN_PARAMS, GainReport
+from robot_path.gains import gains_from_params as gain_report
+from robot_path.params import ParamSpec, controller_period, get, path_from_params, vector
 from robot_path.robot_model import RobotModel
 from robot_path.true_plant import (
     PlantMismatch,
@@ -29,7 +34,8 @@ SIM_PARAMS = (
     ParamSpec("plant.payload_com", [0.0, 0.0, 0.0], "payload COM in the payload body frame, m"),
     ParamSpec("plant.payload_inertia", [0.0, 0.0, 0.0],
               "payload principal inertia about its COM, kg m^2"),
-    ParamSpec("plant.payload_body", "tool0", "body the payload is attached to"),
+    ParamSpec("plant.payload_body", "",
+              "body the payload is attached to ('': the tip of the controlled chain)"),
     ParamSpec("plant.damping", [0.0], "joint viscous damping, N m s/rad (per joint or one value)"),
     ParamSpec("plant.frictionloss", [0.0], "joint dry friction, N m (per joint or one value)"),
     ParamSpec("plant.armature", [0.0], "joint rotor inertia, kg m^2 (per joint or one value)"),
@@ -43,8 +49,7 @@ SIM_PARAMS = (
     ParamSpec("plant.ripple_amplitude", [0.0],
               "position-dependent torque ripple amplitude, N m (per joint or one value)"),
     ParamSpec("plant.ripple_period", [1.0], "torque ripple period in joint position, rad"),
-    ParamSpec("controller.kp", [400.0], "PD position gains, N m/rad (per joint or one value)"),
-    ParamSpec("controller.kd", [40.0], "PD velocity gains, N m s/rad (per joint or one value)"),
+    *GAIN_PARAMS,
     ParamSpec("sim.noise_q_std", 0.0, "position measurement noise std, rad"),
     ParamSpec("sim.noise_qd_std", 0.0, "velocity measurement noise std, rad/s"),
     ParamSpec("sim.noise_tau_std", 0.0, "torque measurement noise std, N m"),
@@ -65,7 +70,9 @@ SIM_PARAMS = (
 )
 
 
-def mismatch_from_params(params: dict[str, Any], n: int) -> PlantMismatch:
+def mismatch_from_params(params: dict[str, Any], n: int, tip: str = "tool0") -> PlantMismatch:
+    """The plant mismatch for ``n`` joints; ``tip``: the payload body when
+    ``plant.payload_body`` is '' (``robot_path.description.chain_tip``)."""
     spec = {s.name: s for s in SIM_PARAMS}
     return PlantMismatch(
         payload_mass=float(get(params, spec["plant.payload_mass"])),
@@ -75,7 +82,7 @@ def mismatch_from_params(params: dict[str, Any], n: int) -> PlantMismatch:
         frictionloss=vector(params, spec["plant.frictionloss"], n, 0.0),
         armature=vector(params, spec["plant.armature"], n, 0.0),
         mass_scale=float(get(params, spec["plant.mass_scale"])),
-        payload_body=str(get(params, spec["plant.payload_body"])),
+        payload_body=str(get(params, spec["plant.payload_body"])) or tip,
         link_mass_scale=vector(params, spec["plant.link_mass_scale"], n, 1.0),
         stribeck_static=vector(params, spec["plant.stribeck_static"], n, 0.0),
         stribeck_velocity=vector(params, spec["plant.stribeck_velocity"], n, 0.05),
@@ -84,10 +91,16 @@ def mismatch_from_params(params: dict[str, Any], n: int) -> PlantMismatch:
     )
 
 
-def gains_from_params(params: dict[str, Any], n: int) -> ControllerGains:
-    spec = {s.name: s for s in SIM_PARAMS}
-    return ControllerGains(vector(params, spec["controller.kp"], n),
-                           vector(params, spec["controller.kd"], n))
+def gain_report_from_params(params: dict[str, Any], robot: RobotModel) -> GainReport:
+    """The controller gains of a scenario, checked against the inertia along its path (model
+    plus ``plant.armature``): ``robot_path.gains.gains_from_params``."""
+    armature = vector(params, {s.name: s for s in SIM_PARAMS}["plant.armature"], robot.dof, 0.0)
+    return gain_report(params, robot, path_from_params(params, robot), armature)
+
+
+def gains_from_params(params: dict[str, Any], robot: RobotModel) -> ControllerGains:
+    report = gain_report_from_params(params, robot)
+    return ControllerGains(report.kp, report.kd)
 
 
 def noise_from_params(params: dict[str, Any], run_index: int = 0) -> MeasurementNoise:
@@ -111,10 +124,10 @@ def plant_from_params(params: dict[str, Any], robot: RobotModel) -> MujocoPlant:
     Checks first that the plant without mismatch agrees with the nominal model
     (:func:`robot_path.true_plant.check_plant_consistency`)."""
     spec = {s.name: s for s in SIM_PARAMS}
-    mismatch = mismatch_from_params(params, robot.dof)
+    mismatch = mismatch_from_params(params, robot.dof, chain_tip(robot.model))
     check_plant_consistency(robot)  # nominal model vs the plant without mismatch
     xml = make_plant_xml(robot, mismatch)
-    return MujocoPlant(xml, robot.limits, gains_from_params(params, robot.dof),
+    return MujocoPlant(xml, robot.limits, gains_from_params(params, robot),
                        noise_from_params(params, 0), controller_period(params),
                        float(get(params, spec["controller.max_following_error"])),
                        load=joint_load(mismatch, robot.dof))
