@@ -22,6 +22,7 @@ setup(
         "console_scripts": [
             "ilc-experiment = ilc_experiment.experiment:main",
             "ilc-report = ilc_experiment.bag_report:main",
+            "ilc-scenario = ilc_experiment.scenario_new:main",
         ],
     },
 )
