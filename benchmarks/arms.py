@@ -72,9 +72,12 @@ def run_one(arm: Arm, seed: int, out: Path, iterations: int, gain_scale: float =
     from ilc_experiment.scenario import load_scenario, preflight
     from robot_path.input_errors import one_line
 
-    f = write_scenario(arm, seed, out, iterations)
-    scenario = load_scenario(str(f))
     rec: dict = {"arm": arm.name, "seed": seed, "gain_scale": gain_scale}
+    try:
+        scenario = load_scenario(str(write_scenario(arm, seed, out, iterations)))
+    except (RuntimeError, ValueError) as e:
+        rec.update(outcome="error", message=one_line(e), learning_bar=False)
+        return rec
     t0 = time.perf_counter()
     try:
         if gain_scale != 1.0:
@@ -113,6 +116,8 @@ def run_one(arm: Arm, seed: int, out: Path, iterations: int, gain_scale: float =
 
 def passed(rec: dict) -> bool:
     """Scale 1: the learning bar; other scales: refused with the message, or ran below 10x."""
+    if rec["outcome"] == "error":
+        return False
     if rec["gain_scale"] == 1.0:
         return rec["outcome"] == "ran" and rec["learning_bar"]
     return rec["outcome"] == "refused" or rec["max_torque_ratio"] < 10.0
@@ -127,8 +132,8 @@ def table(records: list[dict]) -> str:
             f"{'0.5% at':>7} {'bar':>4}  gains kp | kd")
     lines = [head, "-" * len(head)]
     for r in records:
-        if r["outcome"] == "refused":
-            lines.append(f"{r['arm']:<7} {r['seed']:>4} {r['gain_scale']:>5g} refused: "
+        if r["outcome"] in ("refused", "error"):
+            lines.append(f"{r['arm']:<7} {r['seed']:>4} {r['gain_scale']:>5g} {r['outcome']}: "
                          f"{r['message']}")
             continue
         w = r["first_within_0p5_iteration"]

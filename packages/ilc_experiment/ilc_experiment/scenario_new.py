@@ -73,8 +73,9 @@ def random_waypoints(lower: np.ndarray, upper: np.ndarray, count: int, seed: int
         raise ParamsError(f"--waypoints must be >= 2, got {count}")
     rng = np.random.default_rng(seed)
     finite = np.isfinite(lower) & np.isfinite(upper) & (upper - lower < 2 * np.pi)
-    centre = np.where(finite, 0.5 * (lower + upper), 0.0)
-    half = np.where(finite, np.minimum(0.5 * PATH_FRACTION * (upper - lower), PATH_HALF_WIDTH),
+    lo, hi = np.where(finite, lower, 0.0), np.where(finite, upper, 0.0)
+    centre = 0.5 * (lo + hi)
+    half = np.where(finite, np.minimum(0.5 * PATH_FRACTION * (hi - lo), PATH_HALF_WIDTH),
                     UNLIMITED_HALF_WIDTH)
     return np.round(centre + rng.uniform(-1.0, 1.0, (count, lower.size)) * half, 3)
 

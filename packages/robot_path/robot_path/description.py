@@ -72,11 +72,55 @@ def resolve_package_uri(uri: str) -> Path:
                            f"{[str(d) for d in searched]}")
 
 
+#: Position range given to a URDF continuous joint read as a revolute one, rad.
+CONTINUOUS_RANGE = 1.0e4
+
+
+def urdf_for_pinocchio(path: Path) -> str | None:
+    """The URDF text as the planner needs it, or None when the file is fine as it is: every
+    ``continuous`` joint made ``revolute`` of range +-:data:`CONTINUOUS_RANGE` (one coordinate
+    per joint; pinocchio models a continuous joint by (cos, sin)), and a link named like a
+    joint renamed ``<name>_link`` (pinocchio cannot lock a joint whose name a link shares)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(str(path)).getroot()
+    except ET.ParseError as e:
+        raise DescriptionError(f"{path}: not readable XML: {e}") from None
+    changed = False
+    for j in root.iter("joint"):
+        if j.get("type") != "continuous":
+            continue
+        j.set("type", "revolute")
+        lim = j.find("limit")
+        if lim is None:
+            lim = ET.SubElement(j, "limit")
+        lim.set("lower", str(-CONTINUOUS_RANGE))
+        lim.set("upper", str(CONTINUOUS_RANGE))
+        changed = True
+    joint_names = {j.get("name") for j in root.iter("joint")}
+    clash = {lk.get("name") for lk in root.iter("link")} & joint_names
+    for lk in root.iter("link"):
+        if lk.get("name") in clash:
+            lk.set("name", lk.get("name") + "_link")
+    for j in root.iter("joint"):
+        for tag in ("parent", "child"):
+            e = j.find(tag)
+            if e is not None and e.get("link") in clash:
+                e.set("link", e.get("link") + "_link")
+    changed = changed or bool(clash)
+    return ET.tostring(root, encoding="unicode") if changed else None
+
+
 def read_full_model(path: Path) -> pin.Model:
-    """Fixed-base pinocchio model of every joint of a URDF (``.urdf``) or MJCF (``.xml``) file."""
+    """Fixed-base pinocchio model of every joint of a URDF (``.urdf``) or MJCF (``.xml``) file
+    (URDF continuous joints as revolute ones without position limits, :func:`urdf_for_pinocchio`)."""
     suffix = path.suffix.lower()
     try:
         if suffix == ".urdf":
+            text = urdf_for_pinocchio(path)
+            if text is not None:
+                return pin.buildModelFromXML(text)
             return pin.buildModelFromUrdf(str(path))
         if suffix == ".xml":
             return pin.buildModelFromMJCF(str(path))
