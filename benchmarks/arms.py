@@ -42,15 +42,15 @@ class Arm:
 
 _ERD = "package://example-robot-data/robots/"
 ARMS = (
-    Arm("ur3", _ERD + "ur_description/urdf/ur3_robot.urdf", 1.0),
+    Arm("ur3", _ERD + "ur_description/urdf/ur3_robot.urdf", 3.0),
     Arm("ur5", _ERD + "ur_description/urdf/ur5_robot.urdf", 3.0),
     Arm("ur10", _ERD + "ur_description/urdf/ur10_robot.urdf", 5.0),
     Arm("panda", _ERD + "panda_description/urdf/panda.urdf", 2.0),
     Arm("kinova", _ERD + "kinova_description/robots/kinova.urdf", 1.0),
     Arm("z1", _ERD + "z1_description/urdf/z1.urdf", 1.5),
     Arm("xarm7", _ERD + "xarm_description/urdf/xarm7.urdf", 1.5),
-    Arm("so100", _ERD + "so_arm_description/urdf/so100.urdf", 0.1),
-    Arm("so101", _ERD + "so_arm_description/urdf/so101.urdf", 0.1),
+    Arm("so100", _ERD + "so_arm_description/urdf/so100.urdf", 1.0),
+    Arm("so101", _ERD + "so_arm_description/urdf/so101.urdf", 0.2),
 )
 
 

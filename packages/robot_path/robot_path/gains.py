@@ -26,9 +26,15 @@ from the discrete poles ``z``: ``s = ln(z) / dt``, ``zeta = -Re(s) / |s|``.
 Designed gains place the continuous poles of ``m e'' + kd e' + kp e = 0`` at bandwidth
 ``omega = 2 pi bandwidth_hz`` and damping ratio ``zeta`` for the largest inertia of the joint
 along the path (the largest diagonal ``M_jj(q)``, armature included): ``kp = m_max omega^2``,
-``kd = 2 zeta m_max omega``. Where that pair would use more than :data:`STABILITY_MARGIN` of the
-stable range at the smallest inertia (``kp dt^2 + 2 kd dt <= 4 m_min STABILITY_MARGIN``), both
-gains are scaled down by the same factor, so that twice the chosen gains stay within the bound.
+``kd = 2 zeta sqrt(kp m_max)``, with ``kp`` at least ``effort limit / STIFFNESS_ANGLE`` (a light
+distal joint still holds its position against torque errors that scale with its torque range:
+measurement bias, unmodelled load). Where that pair would use more than
+:data:`STABILITY_MARGIN` of the stable range at the smallest inertia (``a + 2 b > 4
+STABILITY_MARGIN`` there), the joint gets the discrete-time design at the smallest inertia
+instead: a double pole ``z = p`` (critical damping of the discrete loop), ``b = 1 - p^2``,
+``a = (1 - p)^2``, with ``p = sqrt(4 - 4 STABILITY_MARGIN) - 1`` so that ``a + 2 b`` uses exactly
+that share (``kp`` no larger than the continuous design's). Twice the chosen gains therefore stay
+within the bound; at larger inertias the same gains are slower and stay stable.
 
 Units: kp N m/rad, kd N m s/rad, inertia kg m^2, dt s.
 """
@@ -50,7 +56,7 @@ GAIN_PARAMS = (
               "PD position gains, N m/rad (per joint or one value; 0: from the model)"),
     ParamSpec("controller.kd", [0.0],
               "PD velocity gains, N m s/rad (per joint or one value; 0: from the model)"),
-    ParamSpec("controller.bandwidth_hz", 4.0,
+    ParamSpec("controller.bandwidth_hz", 3.0,
               "closed-loop bandwidth of the gains designed from the model, Hz"),
     ParamSpec("controller.damping_ratio", 1.0,
               "damping ratio of the gains designed from the model"),
@@ -60,6 +66,8 @@ GAIN_PARAMS = (
 STABILITY_MARGIN = 0.4
 #: A stable loop whose discrete poles are damped less than this gets a warning.
 POOR_DAMPING = 0.3
+#: Designed gains are at least ``effort limit / STIFFNESS_ANGLE`` N m/rad, rad.
+STIFFNESS_ANGLE = 1.0
 #: Path samples of the inertia range.
 GRID_SAMPLES = 101
 
@@ -157,15 +165,21 @@ class GainReport:
         return f"controller gains kp/kd {what} at {self.rate_hz:g} Hz: {pairs}"
 
 
-def design_gains(inertia: InertiaRange, dt: float, bandwidth_hz: float, damping_ratio: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Gains for ``bandwidth_hz`` and ``damping_ratio`` at the largest inertia, scaled down per
-    joint to :data:`STABILITY_MARGIN` of the stable range at the smallest (module docstring)."""
+def design_gains(inertia: InertiaRange, dt: float, bandwidth_hz: float, damping_ratio: float,
+                 effort: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gains for ``bandwidth_hz`` and ``damping_ratio`` at the largest inertia, at least the
+    stiffness floor ``effort / STIFFNESS_ANGLE``, within :data:`STABILITY_MARGIN` of the stable
+    range at the smallest inertia (module docstring); ``effort`` ``(n,)`` N m."""
     omega = 2.0 * np.pi * bandwidth_hz
-    kp = inertia.high * omega ** 2
-    kd = 2.0 * damping_ratio * inertia.high * omega
-    scale = np.minimum(1.0, STABILITY_MARGIN * 4.0 * inertia.low / stable_sum(kp, kd, dt))
-    return kp * scale, kd * scale
+    m_hi, m_lo = inertia.high, inertia.low
+    kp = np.maximum(m_hi * omega ** 2, np.asarray(effort, float) / STIFFNESS_ANGLE)
+    kd = 2.0 * damping_ratio * np.sqrt(kp * m_hi)
+    budget = 4.0 * STABILITY_MARGIN  # a + 2 b at the smallest inertia
+    # discrete double pole p with (1 - p)^2 + 2 (1 - p^2) = budget
+    p = -1.0 + np.sqrt(4.0 - budget)
+    kp_d, kd_d = (1.0 - p) ** 2 * m_lo / dt ** 2, (1.0 - p * p) * m_lo / dt
+    over = stable_sum(kp, kd, dt) > budget * m_lo
+    return np.where(over, np.minimum(kp, kp_d), kp), np.where(over, kd_d, kd)
 
 
 def check_gains(names: tuple[str, ...], kp: np.ndarray, kd: np.ndarray, inertia: InertiaRange,
@@ -238,7 +252,7 @@ def gains_from_params(params: dict[str, Any], robot: RobotModel, path: JointPath
             raise ParamsError(f"controller.bandwidth_hz must be > 0 Hz, got {bw:g}")
         if not zeta > 0:
             raise ParamsError(f"controller.damping_ratio must be > 0, got {zeta:g}")
-        kp, kd = design_gains(inertia, dt, bw, zeta)
+        kp, kd = design_gains(inertia, dt, bw, zeta, robot.limits.effort)
         source = "model"
     warnings = check_gains(robot.joint_names, kp, kd, inertia, dt)
     report = GainReport(robot.joint_names, kp, kd, source, inertia, 1.0 / dt, warnings=warnings)
