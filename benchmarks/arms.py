@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from learning import evaluate  # noqa: E402  (benchmarks/learning.py: the bar's definitions)
+from learning import evaluate
 
 
 @dataclass(frozen=True)

@@ -114,7 +114,7 @@ def urdf_for_pinocchio(path: Path) -> str | None:
 
 def read_full_model(path: Path) -> pin.Model:
     """Fixed-base pinocchio model of every joint of a URDF (``.urdf``) or MJCF (``.xml``) file
-    (URDF continuous joints as revolute ones without position limits, :func:`urdf_for_pinocchio`)."""
+    (URDF continuous joints as unlimited revolute ones: :func:`urdf_for_pinocchio`)."""
     suffix = path.suffix.lower()
     try:
         if suffix == ".urdf":

@@ -227,8 +227,8 @@ def check_gains(names: tuple[str, ...], kp: np.ndarray, kd: np.ndarray, inertia:
 def gains_from_params(params: dict[str, Any], robot: RobotModel, path: JointPath,
                       armature: np.ndarray | None = None) -> GainReport:
     """The scenario's gains: ``controller.kp``/``kd`` as given (checked), or designed from the
-    model when absent (the default ``[0]``, or ``[]``). ``armature`` ``(n,)`` kg m^2: rotor inertia known beyond the
-    model's (the plant's ``plant.armature``)."""
+    model when absent (the default ``[0]``, or ``[]``). ``armature`` ``(n,)`` kg m^2: rotor
+    inertia beyond the model's (the plant's ``plant.armature``)."""
     spec = {s.name: s for s in GAIN_PARAMS}
     dt = controller_period(params)
     n = robot.dof
