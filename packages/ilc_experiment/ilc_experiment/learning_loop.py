@@ -131,8 +131,9 @@ def oracle_problem(scenario: Scenario, oracle: OracleRecord, data: RunData | Non
         return None
     j = int(np.argmax(ratio))
     gains = scenario.gains
-    kp_kd = (f" (kp {gains.kp[j]:.4g} N m/rad, kd {gains.kd[j]:.4g} N m s/rad, "
-             f"{gains.source})" if gains is not None else "")
+    source = "from the model" if gains is not None and gains.source == "model" else "given"
+    kp_kd = (f" (kp {gains.kp[j]:.4g} N m/rad, kd {gains.kd[j]:.4g} N m s/rad, {source})"
+             if gains is not None else "")
     return (f"the controller cannot follow even the true model's plan: on the plant the oracle's "
             f"plan (T* = {oracle.duration_s:.4f} s) commands {ratio[j]:.3g} x the torque limit "
             f"{limit[j]:g} N m of joint '{robot.joint_names[j]}' and saturates {100 * sat:.1f} % "
