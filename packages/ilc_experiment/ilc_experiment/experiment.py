@@ -10,6 +10,14 @@ iteration 0 and the last), ``DIR/report.html`` (everything in one self-contained
 the motion of iteration 0 beside the last one: ``DIR/motion.webp``, ``DIR/filmstrip.png``); in
 ROS mode also ``DIR/bags/run_XXX.mcap`` (one ROS 2 MCAP per run)
 and ``DIR/logs/<node>.log``.
+
+Before any process, oracle or plan the whole scenario is checked (``scenario.preflight``:
+parameter names and types, payload bodies, the gains' stability at the controller rate, plant,
+sensing, learner, planner, a feasible nominal plan); the controller gains (given, or designed
+from the model: ``robot_path.gains``) are printed and written into summary.json. Then the
+oracle's plan is run on the plant: if the controller cannot follow even that plan (more than
+2 % over a torque limit, or saturated) the experiment stops before iteration 0. Either failure
+is one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
