@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from arms import ARMS, passed, run_one  # noqa: E402
+from arms import ARMS, passed, run_one
 
 SEEDS = (0, 1, 2)
 ITERATIONS = 3
