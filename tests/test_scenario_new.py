@@ -82,3 +82,21 @@ def test_bad_input_one_line_exit_2(tmp_path) -> None:
         assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1, p.stderr
         assert p.stderr.startswith("ilc-scenario: ") and expected in p.stderr, p.stderr
         assert not (tmp_path / "x.yaml").exists()
+
+
+def test_limits_file_fills_the_missing_limits(tmp_path) -> None:
+    """The Panda URDF lacks acceleration limits; a MoveIt-style limits file adds them, the
+    fingers are locked and the payload goes on the last arm link."""
+    panda = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
+    limits = "package://robot_path/models/example_robot_data/panda_joint_limits.yaml"
+    for extra, missing in (([], "missing: acceleration of ['panda_joint1'"),
+                           (["--limits", limits], "none missing")):
+        f = tmp_path / "panda.yaml"
+        p = run("ilc-scenario", "new", "--robot", panda, *extra, "--out", str(f), cwd=tmp_path)
+        assert p.returncode == 0, p.stderr
+        text = f.read_text()
+        assert missing in text, text[:600]
+        params = yaml.safe_load(text)["/**"]["ros__parameters"]
+        assert params["robot"]["joints"].split() == [f"panda_joint{i}" for i in range(1, 8)]
+        assert "panda_finger_joint1" in text.split("\n")[2]  # the locked fingers, named
+        assert params["plant"]["payload_body"] == "panda_link7"
