@@ -41,6 +41,12 @@ def test_z1_scenario_runs_as_written(tmp_path) -> None:
     lim = load_robot(Z1, joints=tuple(params["robot"]["joints"].split())).limits
     assert ((wp >= lim.lower) & (wp <= lim.upper)).all()
     assert params["sim"]["joint_states_rate_hz"] == 500.0 and params["sim"]["drop_rate"] > 0
+    for section in params.values():  # ROS reads a list of one type only: floats, not ints
+        for key, value in section.items():
+            if isinstance(value, list):
+                assert all(type(v) is float for v in value), (key, value)
+            assert not isinstance(value, int) or key in ("seed", "iterations", "grid_samples",
+                                                         "grid_intervals"), (key, value)
     out = tmp_path / "out"
     p = run("ilc-experiment", "--mode", "offline", "--scenario", str(f), "--out", str(out),
             "--no-video", cwd=tmp_path)

@@ -101,7 +101,12 @@ def read_waypoints(path: Path, n: int) -> np.ndarray:
 
 
 def _num(x: float) -> str:
-    return f"{float(x):.6g}"
+    """A YAML float (ROS params need one type per list: ``1.0``, not ``1``; ``1.0e-05``)."""
+    text = f"{float(x):.6g}"
+    mantissa, e, exponent = text.partition("e")
+    if "." not in mantissa and mantissa.lstrip("-").isdigit():
+        mantissa += ".0"
+    return mantissa + (e + exponent if e else "")
 
 
 def _list(xs) -> str:
