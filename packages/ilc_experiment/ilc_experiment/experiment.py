@@ -89,8 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     except INPUT_ERRORS as e:
         return report_input_error("ilc-experiment", e)
     print(scenario.gains.line(), flush=True)
-    for w in scenario.gains.warnings:
-        print(f"warning: {w}", file=sys.stderr, flush=True)
+    for w in scenario.gains.warnings:  # stdout: stderr carries the one line of an error
+        print(f"warning: {w}", flush=True)
     done = []
     if args.resume is not None:
         from ilc_experiment.resume import resume_point
