@@ -12,9 +12,14 @@ error then follows, with ``w = dt de`` and the feed-forward cancelling the rest 
     A = [[1 - a, 1 - b], [-a, 1 - b]],   det(zI - A) = z^2 - (2 - a - b) z + (1 - b)
 
 Jury's conditions for both roots inside the unit circle are ``|1 - b| < 1``, ``a > 0`` and
-``4 - a - 2b > 0``, i.e. (``a`` > 0 implies the second with the third)::
+``4 - a - 2b > 0``; with ``kp, kd > 0`` the first follows from the third, so the loop is stable
+exactly when::
 
-    0 < kp dt^2 + 2 kd dt < 4 m          (stable)
+    kp dt^2 + 2 kd dt < 4 m              (kd = 0: undamped, |z| = 1)
+
+Joint damping (integrated implicitly) and dry friction only add dissipation; the bound leaves
+them out. ``m`` includes the armature: the model's own plus the one the scenario knows
+(``plant.armature``).
 
 The bound is tightest where the joint is lightest, so a gain pair is checked against the
 smallest inertia the joint has along the path: the effective inertia ``1 / (M(q)^-1)_jj`` (the
