@@ -72,11 +72,55 @@ def resolve_package_uri(uri: str) -> Path:
                            f"{[str(d) for d in searched]}")
 
 
+#: Position range given to a URDF continuous joint read as a revolute one, rad.
+CONTINUOUS_RANGE = 1.0e4
+
+
+def urdf_for_pinocchio(path: Path) -> str | None:
+    """The URDF text as the planner needs it, or None when the file is fine as it is: every
+    ``continuous`` joint made ``revolute`` of range +-:data:`CONTINUOUS_RANGE` (one coordinate
+    per joint; pinocchio models a continuous joint by (cos, sin)), and a link named like a
+    joint renamed ``<name>_link`` (pinocchio cannot lock a joint whose name a link shares)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(str(path)).getroot()
+    except ET.ParseError as e:
+        raise DescriptionError(f"{path}: not readable XML: {e}") from None
+    changed = False
+    for j in root.iter("joint"):
+        if j.get("type") != "continuous":
+            continue
+        j.set("type", "revolute")
+        lim = j.find("limit")
+        if lim is None:
+            lim = ET.SubElement(j, "limit")
+        lim.set("lower", str(-CONTINUOUS_RANGE))
+        lim.set("upper", str(CONTINUOUS_RANGE))
+        changed = True
+    joint_names = {j.get("name") for j in root.iter("joint")}
+    clash = {lk.get("name") for lk in root.iter("link")} & joint_names
+    for lk in root.iter("link"):
+        if lk.get("name") in clash:
+            lk.set("name", lk.get("name") + "_link")
+    for j in root.iter("joint"):
+        for tag in ("parent", "child"):
+            e = j.find(tag)
+            if e is not None and e.get("link") in clash:
+                e.set("link", e.get("link") + "_link")
+    changed = changed or bool(clash)
+    return ET.tostring(root, encoding="unicode") if changed else None
+
+
 def read_full_model(path: Path) -> pin.Model:
-    """Fixed-base pinocchio model of every joint of a URDF (``.urdf``) or MJCF (``.xml``) file."""
+    """Fixed-base pinocchio model of every joint of a URDF (``.urdf``) or MJCF (``.xml``) file
+    (URDF continuous joints as unlimited revolute ones: :func:`urdf_for_pinocchio`)."""
     suffix = path.suffix.lower()
     try:
         if suffix == ".urdf":
+            text = urdf_for_pinocchio(path)
+            if text is not None:
+                return pin.buildModelFromXML(text)
             return pin.buildModelFromUrdf(str(path))
         if suffix == ".xml":
             return pin.buildModelFromMJCF(str(path))
@@ -89,6 +133,26 @@ def read_full_model(path: Path) -> pin.Model:
 def movable_joints(model: pin.Model) -> tuple[str, ...]:
     """Names of the model's joints with at least one degree of freedom, in model order."""
     return tuple(model.names[j] for j in range(1, model.njoints) if model.joints[j].nv > 0)
+
+
+def chain_tip(model: pin.Model) -> str:
+    """Name of the link at the tip of the controlled chain: the body frame of the last joint
+    that moves (the deepest joint of the reduced model; the frame at the joint's origin, e.g.
+    ``wrist_3_link``, ``panda_link7``). The payload defaults attach there."""
+    depth = [0] * model.njoints
+    for j in range(1, model.njoints):
+        depth[j] = depth[model.parents[j]] + 1
+    last = max(range(1, model.njoints), key=lambda j: (depth[j], j)) if model.njoints > 1 else 0
+    bodies = [f for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == last]
+    if not bodies:
+        raise DescriptionError(f"joint '{model.names[last]}' carries no link (no body frame)")
+    at_joint = [f for f in bodies if f.placement.isIdentity(1e-12)]
+    return (at_joint or bodies)[0].name
+
+
+def body_names(model: pin.Model) -> tuple[str, ...]:
+    """Names of the model's body frames (links), in model order."""
+    return tuple(f.name for f in model.frames if f.type == pin.FrameType.BODY)
 
 
 def parse_joint_list(value: str | list | tuple | None) -> tuple[str, ...]:
