@@ -56,6 +56,21 @@ ROBOT_PATH_PARAMS = (
     ParamSpec("path.waypoints", [0.0, 0.0, 1.0, 1.0],
               "path waypoints, rad, row-major: n values per waypoint"),
     ParamSpec("controller.rate_hz", 1000.0, "joint controller rate = reference sample rate, Hz"),
+    ParamSpec("controller.command_interface", "effort",
+              "what the joint controller commands, as a JointTrajectoryController claims it: "
+              "effort (torque = feed-forward + PD) or position (the drive's own position servo; "
+              "no effort field may be sent)"),
+    ParamSpec("controller.gravity_compensation", False,
+              "the drive adds g(q) to every torque command itself (Franka, UR torque mode)"),
+    ParamSpec("robot.effort_scale", [1.0],
+              "N m per published joint_states effort unit, per joint or one value (1: N m)"),
+    ParamSpec("sim.teleport_to_start", False,
+              "true: each run starts with the plant reset to the path start at rest (fast "
+              "studies); false: the arm stays where the last motion left it and an approach "
+              "move brings it to the path start"),
+    ParamSpec("experiment.start_tolerance", 0.01,
+              "a learning run starts only with the arm at rest within this of the path start, "
+              "rad (every joint)"),
 )
 
 
