@@ -39,5 +39,5 @@ def test_the_state_file_keeps_the_whole_step(planar2, tmp_path, identified):
 def test_an_unreadable_state_file_is_a_specific_error(planar2, tmp_path):
     path = tmp_path / "topt_planner.state"
     path.write_bytes(b"\x00\x01not a message")
-    with pytest.raises(StateFileError, match="does not hold a ModelCorrection"):
+    with pytest.raises(StateFileError, match="too short to be a state file"):
         transport.load(path)
