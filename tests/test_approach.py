@@ -6,7 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from ilc_experiment.scenario import load_scenario
-from robot_path.approach import ApproachError, blend, plan_approach
+from robot_path.approach import (
+    REST_VELOCITY,
+    ApproachError,
+    at_rest,
+    at_start,
+    blend,
+    plan_approach,
+)
 from robot_path.params import path_from_params, robot_from_params
 from robot_path.reference import JointReference, validate_reference
 
@@ -79,3 +86,28 @@ def test_an_arm_too_heavy_to_hold_is_refused_naming_the_joint():
                             locked=robot.locked)
     with pytest.raises(ApproachError, match="holding joint 'joint1'"):
         plan_approach(heavy, q_end, q_start, DT)
+
+
+def test_the_start_check_needs_rest_and_the_start_within_the_tolerance():
+    names = ("shoulder", "elbow")
+    start = np.array([0.3, -0.2])
+    assert at_start(start + 0.009, np.array([0.0, REST_VELOCITY]), start, 0.01, names) == \
+        (True, "")
+    ok, why = at_start(start, np.array([0.0, -0.03]), start, 0.01, names)
+    assert not ok and why == "joint 'elbow' moves at -0.03 rad/s (at rest: |qd| <= 0.02 rad/s)"
+    ok, why = at_start(start + [0.02, -0.5], np.zeros(2), start, 0.01, names)
+    assert not ok and why == "joint 'elbow' is -0.5000 rad from the path start (tolerance " \
+                             "0.01 rad)"
+    ok, why = at_start(np.array([np.nan, 0.0]), np.zeros(2), start, 0.01)
+    assert not ok and why == "the measured state of joint 0 is not finite"
+    ok, why = at_start(np.zeros(3), np.zeros(3), start, 0.01)
+    assert not ok and "3 positions and 3 velocities for 2 joints" in why
+    assert at_rest(np.array([0.02, -0.02])) and not at_rest(np.array([0.0, 0.021]))
+    assert not at_rest(np.array([np.nan]))
+
+
+def test_an_approach_ends_where_the_start_check_passes():
+    robot, q_end, q_start = _robot_and_ends("ur5e_payload")
+    assert not at_start(q_end, np.zeros(robot.dof), q_start, 0.01)[0]
+    s = plan_approach(robot, q_end, q_start, DT, scale=0.8).samples
+    assert at_start(s.q[-1], s.qd[-1], q_start, 1e-9, robot.joint_names) == (True, "")

@@ -12,6 +12,10 @@ acceleration limits, and whose torque by the model's inverse dynamics
 the motion adds, ``tau - tau(q, 0, 0)``, within ``scale`` times it. Holding the arm against
 gravity is not the move's choice and does not shrink with a longer move: a pose on the way whose
 holding torque alone exceeds the limit is reported as infeasible.
+
+The start check (:func:`at_start`) decides whether a learning run may start from a measured
+state: the arm at rest (every ``|qd| <=`` :data:`REST_VELOCITY`) within a tolerance of the path
+start; otherwise an approach move brings it there.
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ PEAK_VELOCITY = 15.0 / 8.0          # max |p'(x)|
 PEAK_ACCELERATION = 10.0 / np.sqrt(3.0)  # max |p''(x)|
 #: Joint distances below this (rad) need no move.
 STILL = 1e-9
+#: A joint is at rest when its measured speed is at most this, rad/s.
+REST_VELOCITY = 0.02
 
 
 class ApproachError(ValueError):
@@ -41,6 +47,43 @@ class ApproachMove:
     samples: SampledTrajectory
     duration: float
     max_torque_ratio: float
+
+
+def at_rest(qd: np.ndarray) -> bool:
+    """Whether every joint's measured velocity ``qd`` (rad/s) is within :data:`REST_VELOCITY`."""
+    qd = np.asarray(qd, float).ravel()
+    return bool(np.isfinite(qd).all() and (np.abs(qd) <= REST_VELOCITY).all())
+
+
+def at_start(q: np.ndarray, qd: np.ndarray, q_start: np.ndarray, tolerance: float,
+             joint_names: tuple[str, ...] | None = None) -> tuple[bool, str]:
+    """Whether a run may start from the measured position ``q`` (rad) and velocity ``qd``
+    (rad/s): at rest (:func:`at_rest`) and every joint within ``tolerance`` rad of ``q_start``.
+    Returns ``(ok, reason)``; the reason ('' when ok) names the first joint that fails
+    (``joint_names``, else its index)."""
+    q, qd = np.asarray(q, float).ravel(), np.asarray(qd, float).ravel()
+    q_start = np.asarray(q_start, float).ravel()
+    if not q.shape == qd.shape == q_start.shape:
+        return False, (f"the measured state has {q.size} positions and {qd.size} velocities "
+                       f"for {q_start.size} joints")
+
+    def name(j: int) -> str:
+        return f"'{joint_names[j]}'" if joint_names is not None else str(j)
+
+    bad = np.flatnonzero(~(np.isfinite(q) & np.isfinite(qd)))
+    if bad.size:
+        return False, f"the measured state of joint {name(int(bad[0]))} is not finite"
+    fast = np.abs(qd) - REST_VELOCITY
+    if (fast > 0).any():
+        j = int(np.argmax(fast))
+        return False, (f"joint {name(j)} moves at {qd[j]:.3g} rad/s (at rest: |qd| <= "
+                       f"{REST_VELOCITY:g} rad/s)")
+    off = np.abs(q - q_start) - tolerance
+    if (off > 0).any():
+        j = int(np.argmax(off))
+        return False, (f"joint {name(j)} is {q[j] - q_start[j]:+.4f} rad from the path start "
+                       f"(tolerance {tolerance:g} rad)")
+    return True, ""
 
 
 def blend(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
