@@ -95,7 +95,7 @@ def test_the_start_check_needs_rest_and_the_start_within_the_tolerance():
         (True, "")
     ok, why = at_start(start, np.array([0.0, -0.03]), start, 0.01, names)
     assert not ok and why == "joint 'elbow' moves at -0.03 rad/s (at rest: |qd| <= 0.02 rad/s)"
-    ok, why = at_start(start + [0.02, -0.5], np.zeros(2), start, 0.01, names)
+    ok, why = at_start(start + np.array([0.02, -0.5]), np.zeros(2), start, 0.01, names)
     assert not ok and why == "joint 'elbow' is -0.5000 rad from the path start (tolerance " \
                              "0.01 rad)"
     ok, why = at_start(np.array([np.nan, 0.0]), np.zeros(2), start, 0.01)

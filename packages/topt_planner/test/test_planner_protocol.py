@@ -124,12 +124,12 @@ def test_an_unanswered_reference_is_repeated_with_backoff(planner):
         assert p.tick(now + t_end + wait - 0.01) == []
         now = now + t_end + wait
         out = p.tick(now)
-        assert kinds(out) == ["Log", "Report", "Publish", "Log"]
-        warn = out[1]
+        assert kinds(out) == ["Report", "Publish", "Log"]
+        warn = out[0]
         assert warn.level == "warn" and warn.values == {"iteration": 0, "retry": retry}
         assert f"no model correction {wait:g} s after" in warn.message
         assert f"publishing its reference again (retry {retry})" in warn.message
-        assert out[2].iteration == 0 and out[2].retry
+        assert out[1].iteration == 0 and out[1].retry
     assert waits == [10, 20, 40, 80, 160, 160]
     # the correction comes: the deadline is dropped while the next iteration is planned
     corr = alpha(planner.robot, 0)
@@ -176,7 +176,7 @@ def test_a_failed_plan_does_not_consume_the_iteration(planner):
     out = loop.run(plan, 3.0)
     (message,) = errors(out)
     assert message.startswith("iteration 1: planning infeasible: infeasible at s=")
-    assert kinds(out) == ["Log", "Report"] and p.iteration == 0 and p.planned_from is None
+    assert kinds(out) == ["Report"] and p.iteration == 0 and p.planned_from is None
     (plan,) = loop.plans(p.correction(alpha(robot, 0)))
     out = p.plan_finished(RuntimeError("solver crashed"), 0.5, 5.0)
     assert errors(out) == ["iteration 1: planning failed: RuntimeError: solver crashed"]

@@ -135,7 +135,7 @@ class IterationPlanner:
         key = (None if parametric is None else (parametric.iteration,
                                                 parametric.vector().tobytes()), *scales)
         if key != self._key:
-            robot = self._robot(parametric)
+            robot = self.model_for(parametric)
             self.planner = TimeOptimalPlanner(robot, self.path, self.settings_for(iteration))
             self._key = key
         return self.planner
@@ -153,7 +153,7 @@ class IterationPlanner:
         try:
             if self.safe_start is not None and self.safe_start.holds(iteration):
                 result = self.hold(self.safe_start.hold, correction, parametric)
-                robot = self._robot(parametric)
+                robot = self.model_for(parametric)
             else:
                 planner = self.planner_for(iteration, parametric)
                 result, robot = planner.plan(correction), planner.robot
@@ -167,7 +167,7 @@ class IterationPlanner:
                                trajectory=None)
         return result
 
-    def _robot(self, parametric: ParametricCorrection | None) -> RobotModel:
+    def model_for(self, parametric: ParametricCorrection | None) -> RobotModel:
         """The model planned with: nominal, or with the identified parameters."""
         return self.robot if parametric is None else parametric.apply(self.robot)
 
@@ -175,7 +175,7 @@ class IterationPlanner:
              parametric: ParametricCorrection | None = None) -> PlanResult:
         """A reference that stays at the path start (s = 0) for ``duration`` s, sampled at the
         sample period, with the model's holding torque (+ alpha(0)) as feed-forward, N m."""
-        robot = self._robot(parametric)
+        robot = self.model_for(parametric)
         dt = self.settings.sample_period
         t = np.minimum(np.arange(int(np.ceil(duration / dt - 1e-9)) + 1) * dt, duration)
         s = np.zeros(t.size)

@@ -22,8 +22,11 @@ from topt_planner.iteration_planner import (
     IterationPlanner,
     safe_start_from_params,
 )
+from topt_planner.outgoing_reference import FEEDFORWARD_MODES, OutgoingSettings
 from topt_planner.planner import PlannerSettings
 from topt_planner.planner_protocol import ProtocolSettings
+
+COMMAND_INTERFACES = ("effort", "position")
 
 PLANNER_PARAMS = (
     ParamSpec("planner.grid_intervals", 1000, "number N of path grid intervals"),
@@ -57,6 +60,16 @@ NODE_PARAMS = (
     ParamSpec("planner.retry_timeout", 10.0,
               "wall time after a reference's expected end without its correction before it is "
               "published again, s (0: never)"),
+    ParamSpec("planner.feedforward", "full",
+              "effort field of the references: full (inverse dynamics of the corrected model + "
+              "alpha), without_gravity (that minus g(q): the drive adds gravity) or none (no "
+              "effort field)"),
+    ParamSpec("planner.approach_scale", 0.8,
+              "approach moves stay within this fraction of the velocity, acceleration and "
+              "motion-torque limits, (0, 1]"),
+    ParamSpec("planner.reference_rate_hz", 0.0,
+              "points per second of a published reference (the last at the end, at rest); "
+              "0: one per controller period"),
 )
 
 
@@ -92,13 +105,49 @@ def iteration_planner_from_params(params: dict[str, Any]) -> IterationPlanner:
                             planner_settings_from_params(params), safe_start_from_params(params))
 
 
+def outgoing_settings_from_params(params: dict[str, Any]) -> OutgoingSettings:
+    """How references go out (``planner.feedforward``, ``planner.reference_rate_hz``,
+    ``planner.approach_scale``), checked against the drive: a position interface takes no
+    effort field, and a drive that compensates gravity must not get it in a full
+    feed-forward."""
+    spec = {s.name: s for s in (*ROBOT_PATH_PARAMS, *NODE_PARAMS)}
+    feedforward = get(params, spec["planner.feedforward"])
+    interface = get(params, spec["controller.command_interface"])
+    if interface not in COMMAND_INTERFACES:
+        raise ParamsError(f"controller.command_interface must be one of "
+                          f"{list(COMMAND_INTERFACES)}, got '{interface}'")
+    if feedforward not in FEEDFORWARD_MODES:
+        raise ParamsError(f"planner.feedforward must be one of {list(FEEDFORWARD_MODES)}, got "
+                          f"'{feedforward}'")
+    if interface == "position" and feedforward != "none":
+        raise ParamsError(f"planner.feedforward must be none with controller.command_interface "
+                          f"position (a position interface rejects effort fields), got "
+                          f"'{feedforward}'")
+    if get(params, spec["controller.gravity_compensation"]) and feedforward == "full":
+        raise ParamsError("planner.feedforward full with controller.gravity_compensation true "
+                          "counts gravity twice: use without_gravity (or none)")
+    settings = OutgoingSettings(feedforward=feedforward,
+                                rate_hz=float(get(params, spec["planner.reference_rate_hz"])),
+                                period=controller_period(params),
+                                approach_scale=float(get(params, spec["planner.approach_scale"])))
+    problem = settings.problem()
+    if problem:
+        raise ParamsError(problem)
+    return settings
+
+
 def protocol_settings_from_params(params: dict[str, Any]) -> ProtocolSettings:
     """The node's :class:`ProtocolSettings` (``planner.*`` of :data:`NODE_PARAMS`,
-    ``learner.mode``)."""
-    spec = {s.name: s for s in (*NODE_PARAMS, *MODE_PARAMS, *PLANNER_PARAMS)}
+    ``learner.mode``, the start check of ``sim.teleport_to_start`` and
+    ``experiment.start_tolerance``)."""
+    spec = {s.name: s for s in (*NODE_PARAMS, *MODE_PARAMS, *PLANNER_PARAMS,
+                                *ROBOT_PATH_PARAMS)}
     mode = get(params, spec["learner.mode"])
     if mode not in LEARNER_MODES:
         raise ParamsError(f"learner.mode must be one of {list(LEARNER_MODES)}, got '{mode}'")
+    tolerance = float(get(params, spec["experiment.start_tolerance"]))
+    if not tolerance > 0:
+        raise ParamsError(f"experiment.start_tolerance must be > 0 rad, got {tolerance}")
     return ProtocolSettings(
         start_delay=float(get(params, spec["planner.start_delay"])),
         recovery_wait=max(0.0, float(get(params, spec["planner.recovery_wait"]))),
@@ -106,4 +155,7 @@ def protocol_settings_from_params(params: dict[str, Any]) -> ProtocolSettings:
         max_iterations=int(get(params, spec["planner.max_iterations"])),
         hybrid=mode == "hybrid",
         report_values={"grid_intervals": int(get(params, spec["planner.grid_intervals"])),
-                       "scenario": scenario_name(params)})
+                       "scenario": scenario_name(params)},
+        outgoing=outgoing_settings_from_params(params),
+        start_check=not get(params, spec["sim.teleport_to_start"]),
+        start_tolerance=tolerance)

@@ -15,11 +15,16 @@ Events (``now``: a monotonic wall time, s):
 * :meth:`~PlannerProtocol.gate`: the start timer's tick, with what the first reference still
   waits for ('' once the subscribers, the correction publisher and the clock are there).
 * :meth:`~PlannerProtocol.tick`: the retry timer's tick.
+* :meth:`~PlannerProtocol.joint_state`: one measured state of the arm (stamp s on the joint
+  states' clock, positions rad, velocities rad/s, the model's joints in its order).
+* :meth:`~PlannerProtocol.learner_refused`: the learner's ERROR report of run k.
 
 Actions: :class:`Plan` (plan ``iteration`` from ``correction``, then report
-:meth:`~PlannerProtocol.plan_finished`), :class:`Publish` (the plan's reference, start time now +
-start delay on the node clock, tagged with its iteration), :class:`Report` (a ``/diagnostics``
-status), :class:`Persist` (the correction planned from, to the state file) and :class:`Log`.
+:meth:`~PlannerProtocol.plan_finished`), :class:`Publish` (a reference as it goes out, with its
+``header.frame_id`` and ``header.stamp``: a run tagged ``ilc_iteration=<k>``, or an approach move
+tagged ``ilc_approach=<k>``), :class:`Report` (a ``/diagnostics`` status; a WARN or ERROR one is
+logged with it), :class:`Persist` (the correction planned from, to the state file) and
+:class:`Log` (a line for the log only).
 
 Rules:
 
@@ -43,22 +48,52 @@ Rules:
   once the correction comes (a retry during the re-plan would cross the next reference).
 * **Persist**: the correction a published plan was made from is persisted before the reference
   goes out.
+* **Shape**: every reference goes out with the feed-forward and the size of
+  :mod:`topt_planner.outgoing_reference` (``planner.feedforward``,
+  ``planner.reference_rate_hz``).
+* **Start check** (physical runs, ``start_check``: ``sim.teleport_to_start`` false): a reference
+  due to go out (the first, a re-plan, a retry, a repeat) waits for the first measured state at
+  rest (:func:`robot_path.approach.at_rest`) stamped at or after the end of the last motion this
+  planner published (any, before its first). At the path start within ``start_tolerance``
+  (:func:`robot_path.approach.at_start`) the reference goes out stamped that sample's stamp +
+  ``start_delay``; elsewhere an approach move from the measured position to the path start goes
+  out instead (:func:`topt_planner.outgoing_reference.approach_reference` on the model the
+  reference was planned with; stamped the same way, tagged ``ilc_approach=<k>``) and the check
+  repeats after its end. An approach that cannot be planned or fails the check is reported
+  (ERROR) and nothing goes out; after :data:`MAX_APPROACHES` approaches without arriving the run
+  is not started (ERROR). Without the check (teleported runs) a reference goes out at once,
+  stamped now + ``start_delay`` on the node clock (``Publish.stamp`` None).
+* **Repeat**: the learner's refusal of run k, the iteration last published (no plan or check in
+  flight), repeats run k (WARN report with the retry count), through the start check; after
+  :data:`MAX_REFUSALS` refusals of one iteration it is no longer repeated (ERROR). A correction
+  of k drops a repeat of k still waiting for its start check.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from ilc_ros_common.diagnostics_contract import (
     DURATION_KEY,
     ITERATION_KEY,
+    LEARNER_STATUS,
     PLAN_TIME_KEY,
     RETRY_KEY,
 )
+from ilc_ros_common.run_identity import approach_tag, iteration_tag
+from robot_path.approach import ApproachError, at_rest, at_start
 from robot_path.model_correction import ModelCorrection
+from robot_path.reference import JointReference, ReferenceError
 from robot_path.robot_model import RobotModel
 
+from topt_planner.outgoing_reference import (
+    OutgoingSettings,
+    approach_reference,
+    outgoing_reference,
+)
 from topt_planner.plan_checks import model_correction_problem
 from topt_planner.planner import PlanResult
 
@@ -66,6 +101,10 @@ from topt_planner.planner import PlanResult
 WAIT_LOG_S = 5.0
 #: a retry waits at most this many times ``retry_timeout``
 MAX_BACKOFF = 16
+#: approach moves before one run at most
+MAX_APPROACHES = 3
+#: refusals of one iteration by the learner that are answered with a repeat
+MAX_REFUSALS = 3
 
 
 @dataclass(frozen=True)
@@ -78,16 +117,29 @@ class Plan:
 
 @dataclass(frozen=True)
 class Publish:
-    """Publish the reference of ``result`` tagged ``iteration`` (``retry``: again)."""
+    """Publish ``reference`` with ``header.frame_id`` = ``frame_id`` and ``header.stamp`` =
+    ``stamp`` (s on the joint states' clock; None: the node clock's now + start delay).
+
+    ``iteration``: the run it is (or the approach leads to); ``retry``: the run again;
+    ``result``: the plan (None for an approach move)."""
 
     iteration: int
-    result: PlanResult = field(compare=False)
+    reference: JointReference = field(compare=False)
+    frame_id: str
+    stamp: float | None = None
     retry: bool = False
+    result: PlanResult | None = field(default=None, compare=False)
+
+    @property
+    def approach(self) -> bool:
+        """Whether this is an approach move."""
+        return self.result is None
 
 
 @dataclass(frozen=True)
 class Report:
-    """A planner status on ``/diagnostics``: ``level`` "ok", "warn" or "error"."""
+    """A planner status on ``/diagnostics``: ``level`` "ok", "warn" or "error" (the last two
+    are logged too)."""
 
     level: str
     message: str
@@ -124,6 +176,9 @@ class ProtocolSettings:
         max_iterations: iterations planned at most (0: no limit).
         hybrid: corrections carry the identification (``learner.mode: hybrid``).
         report_values: values added to every "solved" report (grid size, scenario).
+        outgoing: feed-forward, size and approach scale of the references.
+        start_check: physical runs: the start check and approach moves before every run.
+        start_tolerance: a run starts within this of the path start, rad.
     """
 
     start_delay: float = 0.5
@@ -132,24 +187,66 @@ class ProtocolSettings:
     max_iterations: int = 0
     hybrid: bool = False
     report_values: dict[str, Any] = field(default_factory=dict)
+    outgoing: OutgoingSettings = field(default_factory=OutgoingSettings)
+    start_check: bool = False
+    start_tolerance: float = 0.01
+
+
+@dataclass(frozen=True)
+class _Ready:
+    """A plan ready to go out: its result, iteration, reference and the model it was planned
+    with."""
+
+    result: PlanResult
+    iteration: int
+    reference: JointReference
+    model: RobotModel
+
+
+@dataclass
+class _Waiting:
+    """A reference waiting for the start check."""
+
+    ready: _Ready
+    retry: bool
+    since: float  # wall s
+    approaches: int = 0
+
+
+def refused_run(status: str, error: bool, values: dict[str, str]) -> int | None:
+    """The run a ``/diagnostics`` status refuses: a learner ERROR (``status``
+    :data:`~ilc_ros_common.diagnostics_contract.LEARNER_STATUS`) with an iteration >= 0 in
+    ``values`` (None: not a refusal)."""
+    k = values.get(ITERATION_KEY, "") if status == LEARNER_STATUS and error else ""
+    return int(k) if k.isdigit() else None
 
 
 class PlannerProtocol:
-    """The rules of the module docstring for ``robot`` (the nominal model: joints and limits)."""
+    """The rules of the module docstring for ``robot`` (the nominal model: joints and limits);
+    ``model_of(correction)`` is the model a plan from ``correction`` is made with (default: the
+    nominal one), for the feed-forward's gravity and the approach moves."""
 
-    def __init__(self, robot: RobotModel, settings: ProtocolSettings) -> None:
+    def __init__(self, robot: RobotModel, settings: ProtocolSettings,
+                 model_of: Callable[[ModelCorrection | None], RobotModel] | None = None
+                 ) -> None:
         self.robot = robot
         self.settings = settings
+        self.model_of = model_of or (lambda corr: robot)
         #: the last iteration planned and published (or resumed to)
         self.iteration = 0
-        self.started = False  #: the first reference went out
+        #: the start gate opened (the first reference went out, or waits for the start check)
+        self.started = False
         self.retries = 0  #: retries published so far
         #: the correction the last published plan (or the resumed one) came from
         self.planned_from: ModelCorrection | None = None
         self._busy: Plan | None = None  # the plan in flight
         self._queued: ModelCorrection | None = None  # a resume waiting for the plan in flight
-        self._first: tuple[PlanResult, int, float] | None = None  # (result, iteration, wall s)
-        self._last: tuple[PlanResult, int] | None = None  # the reference last published
+        self._first: tuple[_Ready | PlanResult, int, float] | None = None  # (plan, k, wall s)
+        self._last: _Ready | None = None  # the run last published (or waiting to be)
+        self._waiting: _Waiting | None = None  # a reference waiting for the start check
+        self._motion_end: float | None = None  # stamp s of the end of the last motion published
+        self._refusals = 0  # learner refusals of the iteration last published
+        self._open = False  # the run last published still waits for its correction
         self._attempt = 0  # retries of the iteration last published
         self._deadline: float | None = None
         self._gate_open_since: float | None = None
@@ -212,10 +309,11 @@ class PlannerProtocol:
         if plan is None:
             raise RuntimeError("plan_finished without a plan in flight")
         k = plan.iteration
-        if isinstance(result, Exception):
-            self._error(f"iteration {k}: planning failed: {type(result).__name__}: {result}", k)
+        ready = self._ready(result, plan) if isinstance(result, PlanResult) else result
+        if isinstance(ready, Exception):
+            self._error(f"iteration {k}: planning failed: {type(ready).__name__}: {ready}", k)
         elif not self.started:
-            self._first = (result, k, plan_time_s)
+            self._first = (ready, k, plan_time_s)
             if plan.correction is not None:  # a resume
                 self._log("info", f"resuming after iteration {plan.correction.iteration}")
                 if result.ok:
@@ -228,7 +326,7 @@ class PlannerProtocol:
             if result.ok:  # a failed plan does not consume the iteration: a retry can answer
                 self.iteration = k
                 self._persist(plan.correction)
-                self._publish(result, k, now)
+                self._publish(ready, now)
         if self._queued is not None and not self.started:
             queued, self._queued = self._queued, None
             self._resume(queued)
@@ -251,27 +349,79 @@ class PlannerProtocol:
         if self._busy is not None or self._first is None:
             self._say_waiting(f"the plan of iteration {self._pending_iteration()}", now)
             return self._take()
-        result, k, plan_time = self._first
+        ready, k, plan_time = self._first
         self._first = None
         self.started = True
-        self._report(result, k, plan_time)
-        self._publish(result, k, now)
+        self._report(ready.result if isinstance(ready, _Ready) else ready, k, plan_time)
+        if isinstance(ready, _Ready):
+            self._publish(ready, now)
         return self._take()
 
     def tick(self, now: float) -> list[Action]:
         """The retry timer's tick: publish the last reference again when its correction is
-        overdue."""
+        overdue (and say what a start check still waits for)."""
+        if self._waiting is not None:
+            self._say_waiting(f"the arm at rest after the motion ending at "
+                              f"{self._motion_end or 0.0:.3f} s (joint_states)", now)
+            return self._take()
         if self._deadline is None or now < self._deadline:
             return []
-        result, k = self._last
-        self.retries += 1
         self._attempt += 1
         waited = self.settings.retry_timeout * self._backoff(self._attempt - 1)
-        message = (f"iteration {k}: no model correction {waited:g} s after the run's expected "
-                   f"end; publishing its reference again (retry {self.retries})")
-        self._log("warn", message)
-        self._emit(Report("warn", message, {ITERATION_KEY: k, RETRY_KEY: self.retries}))
-        self._publish(result, k, now, retry=True)
+        self._repeat(f"iteration {self._last.iteration}: no model correction {waited:g} s "
+                     f"after the run's expected end; publishing its reference again", now)
+        return self._take()
+
+    def joint_state(self, stamp: float, q: np.ndarray, qd: np.ndarray,
+                    now: float) -> list[Action]:
+        """A measured state (``stamp`` s, ``q`` rad, ``qd`` rad/s, model order): decides a
+        waiting start check when it is the first at rest after the last motion's end."""
+        w = self._waiting
+        if w is None or (self._motion_end is not None and stamp < self._motion_end) \
+                or not at_rest(qd):
+            return []
+        ready, k = w.ready, w.ready.iteration
+        q_start = ready.reference.positions[0]
+        ok, reason = at_start(q, qd, q_start, self.settings.start_tolerance,
+                              self.robot.joint_names)
+        start = stamp + self.settings.start_delay
+        if ok:
+            self._waiting = None
+            self._send(ready, now, w.retry, start)
+        elif w.approaches >= MAX_APPROACHES:
+            self._waiting = None
+            self._error(f"iteration {k}: the arm is not at the path start after "
+                        f"{w.approaches} approach moves ({reason}); run {k} is not started", k)
+        else:
+            try:
+                ref = approach_reference(ready.model, np.asarray(q, float), q_start,
+                                         self.settings.outgoing)
+            except (ApproachError, ReferenceError) as e:
+                self._waiting = None
+                self._error(f"iteration {k}: approach move refused: {e}", k)
+                return self._take()
+            w.approaches += 1
+            self._motion_end = start + ref.duration
+            self._emit(Publish(k, ref, approach_tag(k), start))
+            self._log("info", f"iteration {k}: approach move {w.approaches} ({reason}), "
+                              f"{ref.t.size} points, {ref.duration:.3f} s")
+        return self._take()
+
+    def learner_refused(self, iteration: int, message: str, now: float) -> list[Action]:
+        """The learner refused run ``iteration`` (its ERROR report, ``message``): run it again
+        if it is the one last published and nothing newer is under way."""
+        last = self._last
+        if (last is None or iteration != last.iteration or self._busy is not None
+                or self._waiting is not None or not self._open):
+            return []
+        self._refusals += 1
+        if self._refusals > MAX_REFUSALS:
+            self._deadline, self._open = None, False
+            self._error(f"iteration {iteration}: refused by the learner {self._refusals} times "
+                        f"({message}); not repeated again", iteration)
+            return self._take()
+        self._repeat(f"iteration {iteration}: the learner refused the run ({message}); "
+                     f"publishing its reference again", now)
         return self._take()
 
     # -- rules -----------------------------------------------------------------------------------
@@ -300,7 +450,9 @@ class PlannerProtocol:
         if 0 < self.settings.max_iterations <= k:
             self._log("info", f"correction {corr.iteration} received: iteration limit "
                               f"planner.max_iterations = {self.settings.max_iterations} reached")
-            self._deadline = None  # the last run was learned: nothing to repeat
+            # the last run was learned: nothing to repeat
+            self._deadline = self._waiting = None
+            self._open = False
             return
         if self._busy is not None:
             self._log("warn", f"ignoring correction from iteration {corr.iteration}: iteration "
@@ -308,7 +460,11 @@ class PlannerProtocol:
             return
         # The correction came: a retry of its run while the next one is planned would only
         # cross the next reference (and make the simulator run the old one again).
-        self._deadline = None
+        self._deadline, self._open = None, False
+        if self._waiting is not None:
+            self._log("info", f"iteration {corr.iteration}: its correction came, its repeat "
+                              f"is not started")
+            self._waiting = None
         self._plan(Plan(k, corr))
 
     def _plan(self, plan: Plan) -> None:
@@ -323,19 +479,48 @@ class PlannerProtocol:
     def _backoff(self, attempt: int) -> int:
         return min(2 ** attempt, MAX_BACKOFF)
 
-    def _publish(self, result: PlanResult, k: int, now: float, retry: bool = False) -> None:
+    def _ready(self, result: PlanResult, plan: Plan) -> _Ready | PlanResult | Exception:
+        """A successful plan shaped as it goes out (a failed one as it is)."""
         if not result.ok:
-            return
+            return result
+        try:
+            model = self.model_of(plan.correction)
+            ref = outgoing_reference(result.trajectory, model, self.settings.outgoing)
+        except Exception as e:  # a model that does not evaluate: reported, never published
+            return e
+        return _Ready(result, plan.iteration, ref, model)
+
+    def _repeat(self, message: str, now: float) -> None:
+        """Run the reference last published again (a WARN report with the retry count)."""
+        self.retries += 1
+        k = self._last.iteration
+        message = f"{message} (retry {self.retries})"
+        self._emit(Report("warn", message, {ITERATION_KEY: k, RETRY_KEY: self.retries}))
+        self._publish(self._last, now, retry=True)
+
+    def _publish(self, ready: _Ready, now: float, retry: bool = False) -> None:
+        """Send ``ready`` now, or after the start check."""
         if not retry:
-            self._attempt = 0
-        self._emit(Publish(k, result, retry))
-        self._last = (result, k)
-        s = self.settings
-        self._deadline = (now + s.start_delay + result.trajectory.t[-1]
+            self._attempt = self._refusals = 0
+        self._last = ready
+        self._deadline = None
+        if self.settings.start_check:
+            self._waiting = _Waiting(ready, retry, now)
+            self._waiting_since = None
+            return
+        self._send(ready, now, retry, None)
+
+    def _send(self, ready: _Ready, now: float, retry: bool, stamp: float | None) -> None:
+        k, ref, s = ready.iteration, ready.reference, self.settings
+        self._emit(Publish(k, ref, iteration_tag(k), stamp, retry, ready.result))
+        self._open = True
+        if stamp is not None:
+            self._motion_end = stamp + ref.duration
+        self._deadline = (now + s.start_delay + ref.duration
                           + s.retry_timeout * self._backoff(self._attempt)
                           if s.retry_timeout > 0 else None)
-        self._log("info", f"iteration {k}: published reference, {result.trajectory.t.size} "
-                          f"points, {result.duration:.4f} s")
+        self._log("info", f"iteration {k}: published reference, {ref.t.size} points, "
+                          f"{ready.result.duration:.4f} s")
 
     def _report(self, result: PlanResult, k: int, plan_time_s: float) -> None:
         if not result.ok:
@@ -356,7 +541,6 @@ class PlannerProtocol:
                               f"{now - self._waiting_since:.0f} s for {what}")
 
     def _error(self, message: str, k: int) -> None:
-        self._log("error", message)
         self._emit(Report("error", message, {ITERATION_KEY: k}))
 
     def _log(self, level: str, text: str) -> None:
