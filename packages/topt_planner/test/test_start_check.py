@@ -27,6 +27,7 @@ from topt_planner.planner_protocol import (
 
 DELAY, RECOVERY, RETRY, TOL = 0.5, 1.0, 10.0, 0.01
 STILL = np.zeros(2)
+NAMES = ("joint1", "joint2")
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +77,8 @@ def test_a_run_starts_after_an_approach_from_the_measured_position(planner):
     out = loop.open_gate()
     assert p.started and not published(out) and reports(out, "ok")[0].message == "solved"
     # moving, or at rest away from the start: the first sample at rest decides
-    assert p.joint_state(3.0, loop.end, np.array([0.0, 3 * REST_VELOCITY]), 2.0) == []
-    out = p.joint_state(3.1, loop.end, STILL, 2.1)
+    assert p.joint_state(3.0, NAMES, loop.end, np.array([0.0, 3 * REST_VELOCITY]), 2.0) == []
+    out = p.joint_state(3.1, NAMES, loop.end, STILL, 2.1)
     (approach,) = published(out)
     assert approach.approach and approach.frame_id == "ilc_approach=0"
     assert approach.iteration == 0 and approach.stamp == pytest.approx(3.1 + DELAY)
@@ -88,8 +89,8 @@ def test_a_run_starts_after_an_approach_from_the_measured_position(planner):
     assert ref.effort is not None and np.abs(ref.velocities[[0, -1]]).max() < 1e-12
     end = approach.stamp + ref.duration
     # at the start but stamped before the approach's end: not yet
-    assert p.joint_state(end - 0.01, loop.start, STILL, 3.0) == []
-    out = p.joint_state(end, loop.start + 0.5 * TOL, STILL, 3.1)
+    assert p.joint_state(end - 0.01, NAMES, loop.start, STILL, 3.0) == []
+    out = p.joint_state(end, NAMES, loop.start + 0.5 * TOL, STILL, 3.1)
     (run,) = published(out)
     assert not run.approach and run.frame_id == "ilc_iteration=0" and not run.retry
     assert run.stamp == pytest.approx(end + DELAY) and run.result.ok
@@ -98,8 +99,8 @@ def test_a_run_starts_after_an_approach_from_the_measured_position(planner):
     (plan,) = [a for a in p.correction(correction(robot, 0)) if isinstance(a, Plan)]
     assert not published(loop.run(plan, 4.0))
     run_end = run.stamp + run.reference.duration
-    assert p.joint_state(run_end - 1e-3, loop.start, STILL, 5.0) == []
-    (approach,) = published(p.joint_state(run_end, loop.end, STILL, 5.1))
+    assert p.joint_state(run_end - 1e-3, NAMES, loop.start, STILL, 5.0) == []
+    (approach,) = published(p.joint_state(run_end, NAMES, loop.end, STILL, 5.1))
     assert approach.frame_id == "ilc_approach=1"
 
 
@@ -109,16 +110,16 @@ def test_three_approaches_without_arriving_start_no_run(planner):
     loop.open_gate()
     stamp = 1.0
     for _ in range(MAX_APPROACHES):
-        (approach,) = published(p.joint_state(stamp, loop.end, STILL, 2.0))
+        (approach,) = published(p.joint_state(stamp, NAMES, loop.end, STILL, 2.0))
         assert approach.approach
         stamp = approach.stamp + approach.reference.duration
-    out = p.joint_state(stamp, loop.end, STILL, 3.0)
+    out = p.joint_state(stamp, NAMES, loop.end, STILL, 3.0)
     assert not published(out)
     (error,) = reports(out, "error")
     assert error.message.startswith("iteration 0: the arm is not at the path start after 3 "
                                     "approach moves (joint ")
     assert error.values == {"iteration": 0}
-    assert p.joint_state(stamp + 1.0, loop.start, STILL, 4.0) == []  # nothing waits any more
+    assert p.joint_state(stamp + 1.0, NAMES, loop.start, STILL, 4.0) == []  # nothing waits any more
 
 
 def test_an_approach_that_fails_its_check_is_never_published(planner):
@@ -127,7 +128,7 @@ def test_an_approach_that_fails_its_check_is_never_published(planner):
     loop.open_gate()
     outside = loop.end.copy()
     outside[1] = robot.limits.upper[1] + 0.2
-    out = p.joint_state(1.0, outside, STILL, 2.0)
+    out = p.joint_state(1.0, NAMES, outside, STILL, 2.0)
     assert not published(out)
     (error,) = reports(out, "error")
     assert error.message.startswith(f"iteration 0: approach move refused: approach measured "
@@ -138,7 +139,7 @@ def test_a_refused_run_is_repeated_through_the_start_check(planner):
     loop = Loop(planner)
     p = loop.p
     loop.open_gate()
-    (run,) = published(p.joint_state(1.0, loop.start, STILL, 2.0))
+    (run,) = published(p.joint_state(1.0, NAMES, loop.start, STILL, 2.0))
     assert not run.approach
     assert p.learner_refused(1, "iteration 1: refusing to learn: x", 3.0) == []  # not run 1
     out = p.learner_refused(0, "iteration 0: refusing to learn: the run never left the start",
@@ -150,37 +151,56 @@ def test_a_refused_run_is_repeated_through_the_start_check(planner):
                             "again (retry 1)")
     assert p.learner_refused(0, "again", 3.1) == []  # already repeating
     run_end = run.stamp + run.reference.duration
-    (approach,) = published(p.joint_state(run_end + 0.2, loop.end, STILL, 4.0))
+    (approach,) = published(p.joint_state(run_end + 0.2, NAMES, loop.end, STILL, 4.0))
     assert approach.frame_id == "ilc_approach=0"
     start = approach.stamp + approach.reference.duration
-    (again,) = published(p.joint_state(start, loop.start, STILL, 5.0))
+    (again,) = published(p.joint_state(start, NAMES, loop.start, STILL, 5.0))
     assert again.retry and again.frame_id == "ilc_iteration=0"
     for n in range(2, MAX_REFUSALS + 1):
         assert reports(p.learner_refused(0, "no", 6.0), "warn")[0].values["retry"] == n
-        assert published(p.joint_state(1e3 * n, loop.start, STILL, 6.0))[0].retry
+        assert published(p.joint_state(1e3 * n, NAMES, loop.start, STILL, 6.0))[0].retry
     (error,) = reports(p.learner_refused(0, "no", 7.0), "error")
     assert error.message == "iteration 0: refused by the learner 4 times (no); not repeated again"
+
+
+def test_joint_states_in_a_drivers_order_with_extra_joints(planner):
+    loop = Loop(planner)
+    p = loop.p
+    loop.open_gate()
+    # alphabetical with a finger joint: selected by name
+    names = ("finger", "joint1", "joint2")
+    out = p.joint_state(1.0, ("joint1",), loop.start[:1], [0.0], 2.0)
+    (error,) = reports(out, "error")
+    assert error.message.startswith("ignoring joint_states: joint states lack the model's "
+                                    "joints ['joint2']")
+    assert p.joint_state(1.1, ("joint1",), loop.start[:1], [0.0], 2.0) == []  # said once
+    (approach,) = published(p.joint_state(1.2, names[::-1], [*loop.end[::-1], 0.04],
+                                          [0.0, 0.0, 0.0], 2.1))
+    assert np.array_equal(approach.reference.positions[0], loop.end)
+    end = approach.stamp + approach.reference.duration
+    (run,) = published(p.joint_state(end, names, [0.04, *loop.start], [0.5, 0.0, 0.0], 3.0))
+    assert run.frame_id == "ilc_iteration=0"  # the finger's speed is not the arm's
 
 
 def test_a_retry_waits_for_the_check_and_a_correction_drops_it(planner):
     loop = Loop(planner)
     p, robot = loop.p, planner.robot
     loop.open_gate()
-    (run,) = published(p.joint_state(1.0, loop.start, STILL, 2.0))
+    (run,) = published(p.joint_state(1.0, NAMES, loop.start, STILL, 2.0))
     t_due = 2.0 + DELAY + run.reference.duration + RETRY
     out = p.tick(t_due)
     assert reports(out, "warn")[0].values == {"iteration": 0, "retry": 1}
     assert not published(out) and p.tick(t_due + 1e3) == []  # waiting, not repeating again
     out = p.correction(correction(robot, 0))
     assert [a.iteration for a in out if isinstance(a, Plan)] == [1]
-    assert p.joint_state(1e3, loop.start, STILL, t_due + 2.0) == []  # the repeat is dropped
+    assert p.joint_state(1e3, NAMES, loop.start, STILL, t_due + 2.0) == []  # the repeat is dropped
 
 
 def test_without_the_check_references_go_out_at_once(planner):
     loop = Loop(planner, start_check=False)
     (run,) = published(loop.open_gate())
     assert run.stamp is None and run.frame_id == "ilc_iteration=0"
-    assert loop.p.joint_state(1.0, loop.end, STILL, 2.0) == []
+    assert loop.p.joint_state(1.0, NAMES, loop.end, STILL, 2.0) == []
     (again,) = published(loop.p.learner_refused(0, "no", 3.0))
     assert again.retry and again.stamp is None
 
@@ -188,9 +208,9 @@ def test_without_the_check_references_go_out_at_once(planner):
 def test_feedforward_none_has_no_effort_field_in_runs_and_approaches(planner):
     loop = Loop(planner, feedforward="none")
     loop.open_gate()
-    (approach,) = published(loop.p.joint_state(1.0, loop.end, STILL, 2.0))
+    (approach,) = published(loop.p.joint_state(1.0, NAMES, loop.end, STILL, 2.0))
     start = approach.stamp + approach.reference.duration
-    (run,) = published(loop.p.joint_state(start, loop.start, STILL, 3.0))
+    (run,) = published(loop.p.joint_state(start, NAMES, loop.start, STILL, 3.0))
     assert approach.reference.effort is None and run.reference.effort is None
 
 

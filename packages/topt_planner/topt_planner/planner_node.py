@@ -1,9 +1,7 @@
-"""ROS 2 node ``topt_planner``: the shell of :mod:`topt_planner.planner_protocol` (what is
-planned, published, repeated and resumed when; docs/faults.md). Here: the parameters, the
-references (``ilc_ros_common.wire``), ``/diagnostics`` (reports out, the learner's refusals in),
-``ilc/model_correction``, ``joint_states`` (physical runs: the model's joints by name,
-:class:`robot_path.joint_selection.JointSelection`), the state file and the plans on a worker
-thread (the executor keeps taking ``/clock`` meanwhile)."""
+"""ROS 2 node ``topt_planner``: the shell of :mod:`topt_planner.planner_protocol` (docs/faults.md).
+Here: parameters, references (``ilc_ros_common.wire``), ``/diagnostics`` (reports out, the
+learner's refusals in), ``ilc/model_correction``, ``joint_states`` (physical runs), the state
+file and the plans on a worker thread (the executor keeps taking ``/clock`` meanwhile)."""
 
 from __future__ import annotations
 
@@ -24,21 +22,12 @@ from ilc_ros_common.subscriptions import subscribe_draining
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from robot_path.joint_selection import JointSelection, JointSelectionError
-from robot_path.params import ParamsError
 from sensor_msgs.msg import JointState
 
 from topt_planner import correction_transport as transport
 from topt_planner import planner_params as params
+from topt_planner import planner_protocol as proto
 from topt_planner.planner_params import NODE_PARAMS  # noqa: F401 (the scenario's list uses it)
-from topt_planner.planner_protocol import (
-    Persist,
-    Plan,
-    PlannerProtocol,
-    Publish,
-    Report,
-    refused_run,
-)
 
 ERROR = diagnostic_level(DiagnosticStatus.ERROR)
 
@@ -52,8 +41,9 @@ class PlannerNode(Node):
         p = declare_specs(self, params.NODE_SPECS)
         self.planner = params.iteration_planner_from_params(p)
         self.robot = self.planner.robot
-        self.protocol = PlannerProtocol(self.robot, params.protocol_settings_from_params(p),
-                                        lambda c: self.planner.model_for(c and c.identified))
+        self.protocol = proto.PlannerProtocol(
+            self.robot, params.protocol_settings_from_params(p),
+            lambda c: self.planner.model_for(c and c.identified))
         self.min_subscribers = int(p["planner.wait_for_subscribers"])
         self.wait_for_nodes = [n.strip() for n in str(p["planner.wait_for_nodes"]).split(",")
                                if n.strip()]
@@ -63,18 +53,12 @@ class PlannerNode(Node):
         # volatile: the learner's refusals from now on, not the history of its reports
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, self._on_diagnostics,
                                  QoSProfile(depth=topics.DIAGNOSTICS_QOS.depth))
-        if self.protocol.settings.start_check:
-            try:
-                self.selection = JointSelection(self.robot.joint_names, p["robot.effort_scale"])
-            except JointSelectionError as e:
-                raise ParamsError(str(e)) from None
-            # the newest samples only: the start check needs one at rest
+        if self.protocol.settings.start_check:  # the newest samples: the check needs one
             subscribe_draining(self, JointState, topics.JOINT_STATES_TOPIC, self._on_joint_state,
                                QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.sub_corr = transport.subscribe(
             self, lambda corr: self._do(self.protocol.correction(corr)),
             lambda what, reason: self._do(self.protocol.refuse(what, reason)))
-        self._bad_names: set[tuple[str, ...]] = set()
         self._done: tuple | None = None  # (result or exception, plan time s) from the worker
         self._lock = threading.Lock()
         self._plan_done = self.create_guard_condition(self._collect_plan)
@@ -124,16 +108,16 @@ class PlannerNode(Node):
 
     def _do(self, actions) -> None:
         for a in actions:
-            if isinstance(a, Plan):
+            if isinstance(a, proto.Plan):
                 threading.Thread(target=self._plan_in_worker, args=(a,), daemon=True,
                                  name="topt_planner-plan").start()
-            elif isinstance(a, Publish):
+            elif isinstance(a, proto.Publish):
                 stamp = (self._now_s() + self.protocol.settings.start_delay
                          if a.stamp is None else a.stamp)
                 wire.publish_reference(self.pub_traj, a.reference, stamp, a.frame_id)
-            elif isinstance(a, Report):  # logged with the protocol's Log beside it
+            elif isinstance(a, proto.Report):  # the Reporter logs a warning or an error
                 self.reporter.report(a.level, a.message, a.values, self._now_s())
-            elif isinstance(a, Persist):
+            elif isinstance(a, proto.Persist):
                 try:
                     transport.save(self.state_file, a.correction)
                 except OSError as e:
@@ -147,24 +131,16 @@ class PlannerNode(Node):
                 self.get_logger().info(a.text)
 
     def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            q = self.selection.select(msg.name, msg.position)
-            qd = self.selection.select(msg.name, msg.velocity)
-        except JointSelectionError as e:  # said once per name list, not once per sample
-            if tuple(msg.name) not in self._bad_names:
-                self._bad_names.add(tuple(msg.name))
-                self._do(self.protocol.error(f"ignoring joint_states: {e}"))
-            return
-        self._do(self.protocol.joint_state(time_to_seconds(msg.header.stamp), q, qd,
-                                           time.monotonic()))
+        self._do(self.protocol.joint_state(time_to_seconds(msg.header.stamp), msg.name,
+                                           msg.position, msg.velocity, time.monotonic()))
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
-            k = refused_run(st.name, diagnostic_level(st) == ERROR, diagnostic_values(st))
+            k = proto.refused_run(st.name, diagnostic_level(st) == ERROR, diagnostic_values(st))
             if k is not None:
                 self._do(self.protocol.learner_refused(k, st.message, time.monotonic()))
 
-    def _plan_in_worker(self, plan: Plan) -> None:
+    def _plan_in_worker(self, plan: proto.Plan) -> None:
         corr, t0 = plan.correction, time.perf_counter()
         try:  # the wall time of the call, as the offline mode measures it
             result = self.planner.plan(plan.iteration, corr and corr.alpha,

@@ -158,4 +158,5 @@ def protocol_settings_from_params(params: dict[str, Any]) -> ProtocolSettings:
                        "scenario": scenario_name(params)},
         outgoing=outgoing_settings_from_params(params),
         start_check=not get(params, spec["sim.teleport_to_start"]),
-        start_tolerance=tolerance)
+        start_tolerance=tolerance,
+        effort_scale=tuple(get(params, spec["robot.effort_scale"])))

@@ -15,8 +15,10 @@ Events (``now``: a monotonic wall time, s):
 * :meth:`~PlannerProtocol.gate`: the start timer's tick, with what the first reference still
   waits for ('' once the subscribers, the correction publisher and the clock are there).
 * :meth:`~PlannerProtocol.tick`: the retry timer's tick.
-* :meth:`~PlannerProtocol.joint_state`: one measured state of the arm (stamp s on the joint
-  states' clock, positions rad, velocities rad/s, the model's joints in its order).
+* :meth:`~PlannerProtocol.joint_state`: one joint state of the arm as a driver publishes it
+  (stamp s on the joint states' clock; names in its order, extra joints: the model's are
+  selected by name, :class:`robot_path.joint_selection.JointSelection`; positions rad,
+  velocities rad/s).
 * :meth:`~PlannerProtocol.learner_refused`: the learner's ERROR report of run k.
 
 Actions: :class:`Plan` (plan ``iteration`` from ``correction``, then report
@@ -71,11 +73,10 @@ Rules:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 from ilc_ros_common.diagnostics_contract import (
     DURATION_KEY,
     ITERATION_KEY,
@@ -85,6 +86,7 @@ from ilc_ros_common.diagnostics_contract import (
 )
 from ilc_ros_common.run_identity import approach_tag, iteration_tag
 from robot_path.approach import ApproachError, at_rest, at_start
+from robot_path.joint_selection import JointSelection, JointSelectionError
 from robot_path.model_correction import ModelCorrection
 from robot_path.reference import JointReference, ReferenceError
 from robot_path.robot_model import RobotModel
@@ -179,6 +181,7 @@ class ProtocolSettings:
         outgoing: feed-forward, size and approach scale of the references.
         start_check: physical runs: the start check and approach moves before every run.
         start_tolerance: a run starts within this of the path start, rad.
+        effort_scale: N m per published effort unit of the joint states (one, or per joint).
     """
 
     start_delay: float = 0.5
@@ -190,6 +193,7 @@ class ProtocolSettings:
     outgoing: OutgoingSettings = field(default_factory=OutgoingSettings)
     start_check: bool = False
     start_tolerance: float = 0.01
+    effort_scale: tuple[float, ...] = (1.0,)
 
 
 @dataclass(frozen=True)
@@ -232,6 +236,9 @@ class PlannerProtocol:
         self.robot = robot
         self.settings = settings
         self.model_of = model_of or (lambda corr: robot)
+        #: the model's joints out of joint states (raises JointSelectionError for a bad scale)
+        self.selection = JointSelection(robot.joint_names, settings.effort_scale)
+        self._bad_names: set[tuple[str, ...]] = set()
         #: the last iteration planned and published (or resumed to)
         self.iteration = 0
         #: the start gate opened (the first reference went out, or waits for the start check)
@@ -372,13 +379,24 @@ class PlannerProtocol:
                      f"after the run's expected end; publishing its reference again", now)
         return self._take()
 
-    def joint_state(self, stamp: float, q: np.ndarray, qd: np.ndarray,
-                    now: float) -> list[Action]:
-        """A measured state (``stamp`` s, ``q`` rad, ``qd`` rad/s, model order): decides a
-        waiting start check when it is the first at rest after the last motion's end."""
+    def joint_state(self, stamp: float, names: Sequence[str], position: Sequence[float],
+                    velocity: Sequence[float], now: float) -> list[Action]:
+        """A joint state as a driver publishes it (``stamp`` s; ``names`` in its order, extra
+        joints ignored; positions rad, velocities rad/s): decides a waiting start check when
+        it is the first at rest after the last motion's end. Joint states that lack a model
+        joint are reported once per name list."""
         w = self._waiting
-        if w is None or (self._motion_end is not None and stamp < self._motion_end) \
-                or not at_rest(qd):
+        if w is None or (self._motion_end is not None and stamp < self._motion_end):
+            return []
+        try:
+            q = self.selection.select(names, position)
+            qd = self.selection.select(names, velocity)
+        except JointSelectionError as e:
+            if tuple(names) not in self._bad_names:
+                self._bad_names.add(tuple(names))
+                self._error(f"ignoring joint_states: {e}", w.ready.iteration)
+            return self._take()
+        if not at_rest(qd):
             return []
         ready, k = w.ready, w.ready.iteration
         q_start = ready.reference.positions[0]
@@ -394,7 +412,7 @@ class PlannerProtocol:
                         f"{w.approaches} approach moves ({reason}); run {k} is not started", k)
         else:
             try:
-                ref = approach_reference(ready.model, np.asarray(q, float), q_start,
+                ref = approach_reference(ready.model, q, q_start,
                                          self.settings.outgoing)
             except (ApproachError, ReferenceError) as e:
                 self._waiting = None
