@@ -52,6 +52,7 @@ def chaos_scenario(tmp: Path) -> Path:
     # normal equations, a restarted planner both of their messages
     assert params["learner"]["mode"] == "hybrid"
     params["scenario"]["name"] = "planar2_chaos"
+    params["sim"]["teleport_to_start"] = True  # compared with the offline mode bit for bit
     path = tmp / "planar2_chaos.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path

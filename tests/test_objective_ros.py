@@ -23,8 +23,8 @@ PAPER = [Parameter("learner.objective", Parameter.Type.STRING, "paper")]
 
 
 @pytest.fixture(scope="module")
-def offline_paper():
-    sc = load_scenario("planar2_payload")
+def offline_paper(planar2_file):
+    sc = load_scenario(str(planar2_file))
     sc.params["learner.objective"] = "paper"
     return run_offline(sc, ITERATIONS, with_oracle=False)
 

@@ -40,6 +40,7 @@ def experiment(out: Path, *args: str) -> subprocess.CompletedProcess:
 def test_resume_continues_a_stopped_experiment_from_its_recordings(tmp_path):
     data = yaml.safe_load(resolve_scenario("planar2_payload").read_text())
     data["/**"]["ros__parameters"]["learner"]["gamma2"] = 0.5
+    data["/**"]["ros__parameters"]["sim"]["teleport_to_start"] = True  # compared bit for bit
     # hybrid mode (the scenario's): the learner goes on from the normal equations it kept in
     # DIR/state, the planner from the recorded identification
     assert data["/**"]["ros__parameters"]["learner"]["mode"] == "hybrid"

@@ -37,9 +37,9 @@ FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "ma
            "saturated_fraction", "dtau_norm", "alpha_norm")
 
 
-def offline(mode: str, safe_start: bool = False):
-    """The offline mode on the same scenario and learner mode (with the oracle T*)."""
-    scenario = load_scenario("planar2_payload")
+def offline(scenario_file, mode: str, safe_start: bool = False):
+    """The offline mode on the same scenario file and learner mode (with the oracle T*)."""
+    scenario = load_scenario(str(scenario_file))
     scenario.params["learner.mode"] = mode
     scenario.params["experiment.safe_start"] = safe_start
     return run_offline(scenario, ITERATIONS)
@@ -68,7 +68,7 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
     assert not monitor.collector.warnings, monitor.collector.warnings
 
     ros_recs = records[:ITERATIONS]
-    off = offline(mode, safe_start)
+    off = offline(planar2_file, mode, safe_start)
     off_recs = off.summary.iterations
     assert len(off_recs) == ITERATIONS
     for r, o in zip(ros_recs, off_recs):
@@ -84,7 +84,7 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
                 f"iteration {r.iteration} identified {k}: ROS {r.identified[k]!r} vs {b!r}"
     t_star = off.summary.oracle.duration_s
     if safe_start:  # iteration 0 holds the path start; no run saturates or lags; T* by 3
-        p = load_scenario("planar2_payload").params
+        p = load_scenario(str(planar2_file)).params
         assert ros_recs[0].duration_s == pytest.approx(p["experiment.safe_start_hold"], abs=1e-9)
         # the hold's holding torques see the payload
         assert ros_recs[0].identified["payload_mass_kg"] == pytest.approx(p["plant.payload_mass"],
