@@ -76,6 +76,9 @@ def test_a_run_starts_after_an_approach_from_the_measured_position(planner):
     p, robot = loop.p, planner.robot
     out = loop.open_gate()
     assert p.started and not published(out) and reports(out, "ok")[0].message == "solved"
+    assert p.tick(RECOVERY) == []
+    assert [a.text for a in p.tick(RECOVERY + 5.0)] == [
+        "iteration 0: waiting 5 s for a joint state at rest"]
     # moving, or at rest away from the start: the first sample at rest decides
     assert p.joint_state(3.0, NAMES, loop.end, np.array([0.0, 3 * REST_VELOCITY]), 2.0) == []
     out = p.joint_state(3.1, NAMES, loop.end, STILL, 2.1)

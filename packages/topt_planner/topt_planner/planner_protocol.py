@@ -368,8 +368,9 @@ class PlannerProtocol:
         """The retry timer's tick: publish the last reference again when its correction is
         overdue (and say what a start check still waits for)."""
         if self._waiting is not None:
-            self._say_waiting(f"the arm at rest after the motion ending at "
-                              f"{self._motion_end or 0.0:.3f} s (joint_states)", now)
+            after = ("" if self._motion_end is None
+                     else f" stamped from {self._motion_end:.3f} s (the last motion's end)")
+            self._say_waiting(f"a joint state at rest{after}", now)
             return self._take()
         if self._deadline is None or now < self._deadline:
             return []
