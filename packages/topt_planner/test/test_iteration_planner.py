@@ -113,3 +113,13 @@ def test_plans_with_the_identified_parameters(setup):
                                  np.zeros(2))
     bad = planner.plan(1, None, other)
     assert not bad.ok and bad.status == "invalid_input" and "joints" in bad.message
+
+
+def test_a_step_is_planned_timed_and_a_failure_returned(planar2, planar2_path):
+    planner = IterationPlanner(planar2, planar2_path, PlannerSettings(grid_intervals=50))
+    result, seconds = planner.plan_step(0, None)
+    assert result.ok and result.duration > 0 and seconds > 0
+    broken = IterationPlanner(planar2, planar2_path, PlannerSettings(grid_intervals=50))
+    broken.planner = None  # a planner that raises
+    error, seconds = broken.plan_step(0, None)
+    assert isinstance(error, AttributeError) and seconds >= 0

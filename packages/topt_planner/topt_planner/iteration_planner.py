@@ -25,10 +25,12 @@ nothing) and the moving runs use ``experiment.safe_start_effort`` from iteration
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from robot_path.model_correction import ModelCorrection
 from robot_path.parametric import MODE_PARAMS, ParametricCorrection
 from robot_path.params import ParamsError, ParamSpec, get
 from robot_path.path import JointPath
@@ -166,6 +168,18 @@ class IterationPlanner:
                                message=f"planned reference refused: {problem}",
                                trajectory=None)
         return result
+
+    def plan_step(self, iteration: int, step: ModelCorrection | None
+                  ) -> tuple[PlanResult | Exception, float]:
+        """:meth:`plan` of ``iteration`` from one learning step (None: nominal, alpha = 0) and
+        its wall time, s (the call, as the offline mode measures it); an exception it raises
+        is returned: a solver failure never takes a node down."""
+        t0 = time.perf_counter()
+        try:
+            result = self.plan(iteration, step and step.alpha, step and step.identified)
+        except Exception as e:
+            result = e
+        return result, time.perf_counter() - t0
 
     def model_for(self, parametric: ParametricCorrection | None) -> RobotModel:
         """The model planned with: nominal, or with the identified parameters."""

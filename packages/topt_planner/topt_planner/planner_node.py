@@ -141,14 +141,9 @@ class PlannerNode(Node):
                 self._do(self.protocol.learner_refused(k, st.message, time.monotonic()))
 
     def _plan_in_worker(self, plan: proto.Plan) -> None:
-        corr, t0 = plan.correction, time.perf_counter()
-        try:  # the wall time of the call, as the offline mode measures it
-            result = self.planner.plan(plan.iteration, corr and corr.alpha,
-                                       corr and corr.identified)
-        except Exception as e:  # never let a solver failure take the node down
-            result = e
+        done = self.planner.plan_step(plan.iteration, plan.correction)
         with self._lock:
-            self._done = (result, time.perf_counter() - t0)
+            self._done = done
         try:
             self._plan_done.trigger()
         except Exception:  # the node was destroyed while planning (shutdown): nothing to wake
