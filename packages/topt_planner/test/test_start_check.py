@@ -277,3 +277,33 @@ def test_a_refusal_is_a_learner_error_with_an_iteration():
     assert refused_run("ilc_learner: correction", False, {"iteration": "3"}) is None
     assert refused_run("robot_sim: run", True, {"iteration": "3"}) is None
     assert refused_run("ilc_learner: correction", True, {}) is None
+
+
+def test_a_resumed_planner_starts_with_the_check_on_the_model_planned_with(planner):
+    robot = planner.robot
+    seen = []
+
+    def model_of(corr):
+        seen.append(corr)
+        return planner.model_for(corr and corr.identified)
+
+    p = PlannerProtocol(robot, ProtocolSettings(
+        start_delay=DELAY, recovery_wait=RECOVERY, start_check=True,
+        outgoing=OutgoingSettings(feedforward="without_gravity")), model_of)
+    assert p.start() == [Plan(0, None)]
+    held = correction(robot, 4)
+    assert p.correction(held) == []  # queued behind the plan of iteration 0
+    out = p.plan_finished(planner.plan(0, None), 0.01, 0.0)
+    (plan,) = [a for a in out if isinstance(a, Plan)]
+    assert plan == Plan(5, held)
+    p.plan_finished(planner.plan(5, held.alpha), 0.01, 0.1)
+    assert seen == [None, held]
+    p.gate("", 0.2)
+    assert not published(p.gate("", 0.2 + RECOVERY)) and p.started
+    end = planner.path.q(np.array([1.0]))[0]
+    (approach,) = published(p.joint_state(2.0, NAMES, end, STILL, 2.0))
+    assert approach.frame_id == "ilc_approach=5"
+    ref = approach.reference
+    zero = np.zeros_like(ref.positions)
+    full = robot.inverse_dynamics(ref.positions, ref.velocities, ref.accelerations)
+    assert np.allclose(ref.effort, full - robot.rnea(ref.positions, zero, zero), atol=1e-9)
