@@ -1,8 +1,7 @@
-"""ROS 2 node ``topt_planner``: the shell of :mod:`topt_planner.planner_protocol` (what is
-planned, published, repeated and resumed when; docs/faults.md). Here: the parameters, the
-reference (``header.stamp`` = start on the node clock, ``header.frame_id`` =
-``ilc_iteration=<k>``), ``/diagnostics``, ``ilc/model_correction``, the state file and the plans
-on a worker thread (the executor keeps taking ``/clock`` meanwhile)."""
+"""ROS 2 node ``topt_planner``: the shell of :mod:`topt_planner.planner_protocol` (docs/faults.md).
+Here: parameters, references (``ilc_ros_common.wire``), ``/diagnostics`` (reports out, the
+learner's refusals in), ``ilc/model_correction``, ``joint_states`` (physical runs), the state
+file and the plans on a worker thread (the executor keeps taking ``/clock`` meanwhile)."""
 
 from __future__ import annotations
 
@@ -10,25 +9,27 @@ import threading
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
-from ilc_ros_common import topics
-from ilc_ros_common.conversions import diagnostic_msg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ilc_ros_common import topics, wire
+from ilc_ros_common.conversions import time_to_seconds
+from ilc_ros_common.diagnostics import Reporter, diagnostic_level, diagnostic_values
 from ilc_ros_common.diagnostics_contract import PLANNER_STATUS
 from ilc_ros_common.graph import matched_subscriber_nodes
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
-from ilc_ros_common.run_identity import iteration_tag
 from ilc_ros_common.state_file import StateFileError
-from ilc_ros_common.trajectory_cdr import reference_to_cdr
+from ilc_ros_common.subscriptions import subscribe_draining
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from robot_path.reference import JointReference
-from trajectory_msgs.msg import JointTrajectory
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
 from topt_planner import correction_transport as transport
 from topt_planner import planner_params as params
+from topt_planner import planner_protocol as proto
 from topt_planner.planner_params import NODE_PARAMS  # noqa: F401 (the scenario's list uses it)
-from topt_planner.planner_protocol import Persist, Plan, PlannerProtocol, Publish, Report
+
+ERROR = diagnostic_level(DiagnosticStatus.ERROR)
 
 
 class PlannerNode(Node):
@@ -40,15 +41,21 @@ class PlannerNode(Node):
         p = declare_specs(self, params.NODE_SPECS)
         self.planner = params.iteration_planner_from_params(p)
         self.robot = self.planner.robot
-        self.protocol = PlannerProtocol(self.robot, params.protocol_settings_from_params(p))
+        self.protocol = proto.PlannerProtocol(
+            self.robot, params.protocol_settings_from_params(p),
+            lambda c: self.planner.model_for(c and c.identified))
         self.min_subscribers = int(p["planner.wait_for_subscribers"])
         self.wait_for_nodes = [n.strip() for n in str(p["planner.wait_for_nodes"]).split(",")
                                if n.strip()]
         self.state_file = str(p["planner.state_file"])
-        self.pub_traj = self.create_publisher(JointTrajectory, topics.TRAJECTORY_TOPIC,
-                                              topics.TRAJECTORY_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
-                                              topics.DIAGNOSTICS_QOS)
+        self.pub_traj = wire.reference_publisher(self)
+        self.reporter = Reporter(self, PLANNER_STATUS, self.robot.name)
+        # volatile: the learner's refusals from now on, not the history of its reports
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                                 QoSProfile(depth=topics.DIAGNOSTICS_QOS.depth))
+        if self.protocol.settings.start_check:  # the newest samples: the check needs one
+            subscribe_draining(self, JointState, topics.JOINT_STATES_TOPIC, self._on_joint_state,
+                               QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.sub_corr = transport.subscribe(
             self, lambda corr: self._do(self.protocol.correction(corr)),
             lambda what, reason: self._do(self.protocol.refuse(what, reason)))
@@ -101,18 +108,16 @@ class PlannerNode(Node):
 
     def _do(self, actions) -> None:
         for a in actions:
-            if isinstance(a, Plan):
+            if isinstance(a, proto.Plan):
                 threading.Thread(target=self._plan_in_worker, args=(a,), daemon=True,
                                  name="topt_planner-plan").start()
-            elif isinstance(a, Publish):
-                ref = JointReference.from_samples(self.robot.joint_names, a.result.trajectory)
-                stamp = self._now_s() + self.protocol.settings.start_delay
-                self.pub_traj.publish(reference_to_cdr(ref, stamp, iteration_tag(a.iteration)))
-            elif isinstance(a, Report):
-                self.pub_diag.publish(diagnostic_msg(self._now_s(), PLANNER_STATUS,
-                                                     self.robot.name, a.level, a.message,
-                                                     a.values))
-            elif isinstance(a, Persist):
+            elif isinstance(a, proto.Publish):
+                stamp = (self._now_s() + self.protocol.settings.start_delay
+                         if a.stamp is None else a.stamp)
+                wire.publish_reference(self.pub_traj, a.reference, stamp, a.frame_id)
+            elif isinstance(a, proto.Report):  # the Reporter logs a warning or an error
+                self.reporter.report(a.level, a.message, a.values, self._now_s())
+            elif isinstance(a, proto.Persist):
                 try:
                     transport.save(self.state_file, a.correction)
                 except OSError as e:
@@ -125,15 +130,20 @@ class PlannerNode(Node):
             else:
                 self.get_logger().info(a.text)
 
-    def _plan_in_worker(self, plan: Plan) -> None:
-        corr, t0 = plan.correction, time.perf_counter()
-        try:  # the wall time of the call, as the offline mode measures it
-            result = self.planner.plan(plan.iteration, corr and corr.alpha,
-                                       corr and corr.identified)
-        except Exception as e:  # never let a solver failure take the node down
-            result = e
+    def _on_joint_state(self, msg: JointState) -> None:
+        self._do(self.protocol.joint_state(time_to_seconds(msg.header.stamp), msg.name,
+                                           msg.position, msg.velocity, time.monotonic()))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            k = proto.refused_run(st.name, diagnostic_level(st) == ERROR, diagnostic_values(st))
+            if k is not None:
+                self._do(self.protocol.learner_refused(k, st.message, time.monotonic()))
+
+    def _plan_in_worker(self, plan: proto.Plan) -> None:
+        done = self.planner.plan_step(plan.iteration, plan.correction)
         with self._lock:
-            self._done = (result, time.perf_counter() - t0)
+            self._done = done
         try:
             self._plan_done.trigger()
         except Exception:  # the node was destroyed while planning (shutdown): nothing to wake
