@@ -109,7 +109,7 @@ def test_replayed_runs_reproduce_the_live_corrections(make_ros, recorded_experim
         step_live, step_new = msg_to_model_correction(rec), msg_to_model_correction(new)
         a, b = step_live.alpha, step_new.alpha
         assert (a.iteration, b.iteration) == (i, i)
-        assert a.joint_names == b.joint_names == learner.names
+        assert a.joint_names == b.joint_names == learner.robot.joint_names
         assert a.alpha.shape == b.alpha.shape and np.abs(a.alpha).max() > 0.1  # learned
         np.testing.assert_allclose(b.s, a.s, rtol=0.0, atol=1e-12)
         np.testing.assert_allclose(b.alpha, a.alpha, rtol=0.0, atol=1e-9)

@@ -1,13 +1,15 @@
 """ROS 2 node ``ilc_learner``: learns the model correction alpha(s) after every run.
 
 The shell of :class:`ilc_learner.learner_protocol.LearnerProtocol` (parameters, topics,
-conversion, the protocol's actions). In: the reference on
+conversion, the protocol's actions). In, through :mod:`ilc_ros_common.wire`: the reference on
 ``joint_trajectory_controller/joint_trajectory`` (``header.stamp`` = start; transient-local and
-volatile publishers alike), ``joint_states`` (effort = applied torque; batches per wake-up).
+volatile publishers alike), ``joint_states`` (the model's joints in its order, or a driver's
+order with extra joints; effort in the unit ``robot.effort_scale`` turns into N m).
 Out: one ``ilc_interfaces/msg/ModelCorrection`` per learning step on ``ilc/model_correction``
-(:mod:`ilc_ros_common.correction_msg`), reports on ``/diagnostics``, and with
-``learner.state_file`` the newest step and the hybrid normal equations
-(one file, :mod:`ilc_ros_common.state_file`) that a restarted learner goes on from.
+(:mod:`ilc_ros_common.correction_msg`), reports on ``/diagnostics``
+(:class:`ilc_ros_common.diagnostics.Reporter`), and with ``learner.state_file`` the newest step
+and the hybrid normal equations (one file, :mod:`ilc_ros_common.state_file`) that a restarted
+learner goes on from.
 """
 
 from __future__ import annotations
@@ -17,30 +19,23 @@ import time
 from pathlib import Path
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
 from ilc_interfaces import msg as iface
 from ilc_ros_common import conversions as cv
 from ilc_ros_common import state_file as sf
 from ilc_ros_common import topics as tp
-from ilc_ros_common.cdr_header import cdr_frame_id
+from ilc_ros_common import wire
 from ilc_ros_common.correction_msg import model_correction_to_msg, msg_to_model_correction
+from ilc_ros_common.diagnostics import Reporter
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
-from ilc_ros_common.joint_state_cdr import JointStateCdr
 from ilc_ros_common.node_main import run_node
-from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
-from ilc_ros_common.subscriptions import subscribe_draining
-from ilc_ros_common.trajectory_cdr import cdr_to_reference
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from robot_path.parametric import ParametricError
 from robot_path.params import ROBOT_PATH_PARAMS, path_from_params, robot_from_params
 from robot_path.path_correction import CorrectionError
 from robot_path.reference import ReferenceError
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import JointTrajectory
 
 from ilc_learner import learner_params as lparams
 from ilc_learner import learner_protocol as lp
@@ -59,26 +54,24 @@ class LearnerNode(Node):
         p = declare_specs(self, ROBOT_PATH_PARAMS, lparams.LEARNER_PARAMS, NODE_PARAMS)
         self.robot = robot_from_params(p)
         self.learner = lparams.learner_from_params(p, self.robot, path_from_params(p, self.robot))
-        self.protocol = lparams.protocol_from_params(p, self.learner)
-        self.names = self.robot.joint_names
+        self.protocol = proto = lparams.protocol_from_params(p, self.learner)
         self.state_file = Path(p["learner.state_file"]) if p["learner.state_file"] else None
         self.pub_corr = self.create_publisher(iface.ModelCorrection, tp.CORRECTION_TOPIC,
                                               tp.CORRECTION_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, tp.DIAGNOSTICS_TOPIC,
-                                              tp.DIAGNOSTICS_QOS)
+        self.reporter = Reporter(self, LEARNER_STATUS, self.robot.name)
         self._do(self._load_state())
-        create_open_subscription(self, JointTrajectory, tp.TRAJECTORY_TOPIC, self._on_trajectory,
-                                 tp.TRAJECTORY_QOS, raw=True)
+        wire.subscribe_references(self, self._on_reference)
         self.create_subscription(iface.ModelCorrection, tp.CORRECTION_TOPIC, self._on_correction,
                                  tp.CORRECTION_QOS)
         # The reader queue holds as much as the buffer: a lagging learner loses no joint state.
         reader_qos = copy.copy(tp.JOINT_STATES_QOS)
-        reader_qos.depth = max(tp.JOINT_STATES_QOS.depth, self.protocol.buffer.maxlen)
-        self.js_cdr = JointStateCdr(self.names)  # the simulator's layout, read at fixed offsets
-        subscribe_draining(self, JointState, tp.JOINT_STATES_TOPIC, self._on_joint_state,
-                           reader_qos, raw=True)
+        reader_qos.depth = max(tp.JOINT_STATES_QOS.depth, proto.buffer.maxlen)
+        wire.subscribe_joint_states(
+            self, self.robot.joint_names, lambda *s: self._do(proto.joint_states((s,))),
+            reader_qos, on_named=lambda names, *s: self._do(proto.driver_joint_states(names,
+                                                                                      (s,))))
         # Deadlines on the steady clock: a run whose /clock stopped must still be refused.
-        self.create_timer(0.1, lambda: self._do(self.protocol.tick(time.monotonic())),
+        self.create_timer(0.1, lambda: self._do(proto.tick(time.monotonic())),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"learner ready: robot '{self.robot.name}', {self.learner.grid.size}"
                                f" path samples, objective {self.learner.objective}")
@@ -112,34 +105,21 @@ class LearnerNode(Node):
         except (CorrectionError, ParametricError):
             pass  # the planner reports malformed corrections
 
-    def _on_trajectory(self, data: bytes) -> None:
+    def _on_reference(self, incoming: wire.IncomingReference) -> None:
         try:
-            ref, start, problem = *cdr_to_reference(data), ""
+            ref, start, problem = *incoming.decode(), ""
         except ReferenceError as e:
             ref, start, problem = None, 0.0, str(e)
-        self._do(self.protocol.reference(ref, start, cdr_frame_id(data), time.monotonic(),
+        self._do(self.protocol.reference(ref, start, incoming.frame_id, time.monotonic(),
                                          problem))
-
-    def _on_joint_state(self, data: bytes) -> None:
-        sample = self.js_cdr.decode(data)
-        if sample is not None:
-            self._do(self.protocol.joint_states((sample,)))
-            return
-        msg = deserialize_message(data, JointState)  # another layout: rclpy reads it
-        if tuple(msg.name) != self.names:
-            self._do(self.protocol.other_joints(list(msg.name)))
-            return
-        self._do(self.protocol.joint_states(
-            ((cv.time_to_seconds(msg.header.stamp), msg.position, msg.velocity, msg.effort),)))
 
     def _do(self, actions: list[lp.Action]) -> None:
         """Carry out the protocol's actions, in order."""
         for a in actions:
             if isinstance(a, lp.Publish):
                 self.pub_corr.publish(model_correction_to_msg(a.correction, a.stamp))
-            elif isinstance(a, lp.Report):
-                self.pub_diag.publish(cv.diagnostic_msg(a.stamp, LEARNER_STATUS, self.robot.name,
-                                                     a.level, a.message, a.values))
+            elif isinstance(a, lp.Report):  # logged too at warn and error
+                self.reporter.report(a.level, a.message, a.values, a.stamp)
             elif isinstance(a, lp.Persist):
                 self._save_state(a)
             elif a.level == "error":  # one call site per severity: rclpy requires it

@@ -6,7 +6,13 @@ from typing import Any
 
 from robot_path.description import chain_tip
 from robot_path.parametric import LEARNER_MODES, MODE_PARAMS
-from robot_path.params import ParamsError, ParamSpec, controller_period, get
+from robot_path.params import (
+    ROBOT_PATH_PARAMS,
+    ParamsError,
+    ParamSpec,
+    controller_period,
+    get,
+)
 from robot_path.path import JointPath
 from robot_path.robot_model import RobotModel
 
@@ -44,6 +50,9 @@ NODE_PARAMS = (
               "joint states after the reference end used for filtering, s (cut at a gap)"),
     ParamSpec("learner.state_file", "",
               "file the last correction is kept in and resumed from ('' = none)"),
+    ParamSpec("learner.max_tracking_error", 0.0,
+              "a run whose measured motion lags the reference by more, or ends further from its "
+              "end, is refused, rad (0: no lag test; never leaving the start always refuses)"),
 )
 
 
@@ -88,9 +97,13 @@ def learner_from_params(params: dict[str, Any], robot: RobotModel, path: JointPa
 
 def protocol_from_params(params: dict[str, Any], learner: ModelCorrectionLearner
                          ) -> LearnerProtocol:
-    """The run protocol around ``learner`` (:data:`NODE_PARAMS`, the controller period)."""
-    spec = {s.name: s for s in NODE_PARAMS}
+    """The run protocol around ``learner`` (:data:`NODE_PARAMS`, the controller period,
+    ``robot.effort_scale``)."""
+    spec = {s.name: s for s in (*NODE_PARAMS, *ROBOT_PATH_PARAMS)}
     return LearnerProtocol(learner, controller_period(params),
                            run_timeout=float(get(params, spec["learner.run_timeout"])),
                            buffer_seconds=float(get(params, spec["learner.buffer_seconds"])),
-                           post_roll=float(get(params, spec["learner.post_roll"])))
+                           post_roll=float(get(params, spec["learner.post_roll"])),
+                           max_tracking_error=float(get(params,
+                                                        spec["learner.max_tracking_error"])),
+                           effort_scale=get(params, spec["robot.effort_scale"]))

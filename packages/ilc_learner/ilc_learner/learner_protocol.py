@@ -11,8 +11,16 @@ Rules:
   needs them to learn the end of the path; :mod:`ilc_learner.run_assembly`). Joint states are
   kept in a rolling buffer of ``buffer_seconds``, so a reference that arrives after its first
   samples still finds them (a replayed bag). Joint states that go back in time (a restarted
-  simulator) drop the buffered samples at or after their stamp; joint states of other joints
-  are ignored, the first reported (ERROR).
+  simulator) drop the buffered samples at or after their stamp. Joint states as a driver
+  publishes them (its own joint order, extra joints such as gripper fingers) give the model's
+  joints by name (:class:`robot_path.joint_selection.JointSelection`); a message that lacks a
+  model joint, repeats one or holds arrays of another size than its names is ignored, the first
+  reported (ERROR). Efforts are taken in the published unit and turned into N m with
+  ``robot.effort_scale`` when a run is assembled.
+* An approach move (``ilc_approach=<k>``, :mod:`ilc_ros_common.run_identity`: the planner's
+  move from where the arm is to the path start before run k) is never learned: it makes no
+  pending run and leaves a pending one alone, and its joint states (its window plus
+  ``post_roll``) are claimed, not joint states without a reference.
 * A reference's iteration is its ``ilc_iteration=<k>`` tag, else one more than the newest
   correction known (:mod:`ilc_ros_common.run_identity`). A reference that cannot be used (bad
   points, start 0, longer than the buffer) is refused. A new reference while a run is pending
@@ -20,8 +28,11 @@ Rules:
 * The pending run is learned once its post-roll is in; on the deadline (``run_timeout`` wall s
   after its expected end) it is learned if its samples reach the reference end, else refused.
   A run with a gap, missing samples, wrong sizes or non-finite values is refused (ERROR, nothing
-  learned). A learned run gives one :class:`Publish` of its :class:`ModelCorrection` (alpha and,
-  in hybrid mode, the identification of the same run), after a :class:`Persist` of it.
+  learned), and so is a run that did not run (:func:`robot_path.run_acceptance.check_run`: it
+  never left the start, or, with ``max_tracking_error`` > 0 rad, it lagged the reference by more
+  or stopped short of its end). A learned run gives one :class:`Publish` of its
+  :class:`ModelCorrection` (alpha and, in hybrid mode, the identification of the same run),
+  after a :class:`Persist` of it.
 * The previous alpha of run k is the newest correction before k: learned here, seen on the
   correction topic (held by another publisher), or resumed from the state file. A resumed
   correction is published again (hybrid: with its identification recomputed from the restored
@@ -40,31 +51,34 @@ Rules:
   on the samples before its start. A reference replaced before any joint state of its window
   arrived is reported (WARN); one whose deadline passes with none is refused saying so.
 
+Every refusal is a :class:`Report` at level "error" whose message starts with
+``iteration <k>: refusing to learn: `` and whose values are ``{ITERATION_KEY: k}``; a report at
+"warn" or "error" is logged by the node as it publishes it (no :class:`Log` of its own).
+
 Times: ``now`` is a monotonic wall time in s (deadlines are wall time: a run whose clock stopped
 must still end); stamps are s of the joint states' clock; positions rad, velocities rad/s,
-efforts N m, in the model's joint order.
+efforts in the published unit (N m times ``1 / robot.effort_scale``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import time
 from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from ilc_ros_common.diagnostics_contract import (
-    ALPHA_NORM_KEY,
-    DTAU_NORM_KEY,
-    ITERATION_KEY,
-    WALL_LEARN_KEY,
-)
-from ilc_ros_common.run_identity import reference_iteration
+import numpy as np
+from ilc_ros_common.diagnostics_contract import ALPHA_NORM_KEY, DTAU_NORM_KEY, ITERATION_KEY
+from ilc_ros_common.run_identity import reference_iteration, tagged_approach
+from ilc_ros_common.speedups.profile import PROFILE, WALL_LEARN_KEY
+from robot_path.joint_selection import JointSelection, JointSelectionError
 from robot_path.model_correction import ModelCorrection
 from robot_path.parametric import NormalEquations, ParametricError
 from robot_path.params import ParamsError
 from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference
+from robot_path.run_acceptance import check_run
 
 from ilc_learner.learner import ModelCorrectionLearner, RunRejected
 from ilc_learner.run_assembly import JointSample, assemble_run, samples_since, select_run_samples
@@ -89,7 +103,8 @@ class Publish:
 @dataclass(frozen=True)
 class Report:
     """A status on ``/diagnostics``: ``level`` "ok", "warn" or "error", stamped ``stamp`` (s,
-    the newest joint state's, or the run's end), with ``values`` (always the iteration)."""
+    the newest joint state's, or the run's end), with ``values`` (always the iteration); the
+    node logs a "warn" or "error" report as it publishes it."""
 
     level: str
     message: str
@@ -139,18 +154,30 @@ class _Unclaimed:
 
 class LearnerProtocol:
     """The rules of the module docstring around ``learner``; ``dt`` the controller period (s),
-    ``run_timeout`` (wall s), ``buffer_seconds`` (s of samples) and ``post_roll`` (s) as the
-    ``learner.*`` parameters. Every event method returns the actions to carry out, in order.
-    Raises :class:`ParamsError` for a buffer of fewer than :data:`MIN_BUFFER` samples."""
+    ``run_timeout`` (wall s), ``buffer_seconds`` (s of samples), ``post_roll`` (s) and
+    ``max_tracking_error`` (rad, 0: no lag test) as the ``learner.*`` parameters,
+    ``effort_scale`` as ``robot.effort_scale`` (N m per published effort unit: one value or one
+    per joint). Every event method returns the actions to carry out, in order. Raises
+    :class:`ParamsError` for a buffer of fewer than :data:`MIN_BUFFER` samples, a negative
+    ``max_tracking_error`` or a bad ``effort_scale``."""
 
     def __init__(self, learner: ModelCorrectionLearner, dt: float, *, run_timeout: float,
-                 buffer_seconds: float, post_roll: float) -> None:
+                 buffer_seconds: float, post_roll: float, max_tracking_error: float = 0.0,
+                 effort_scale: float | Sequence[float] = 1.0) -> None:
         n_buf = int(buffer_seconds / dt)
         if n_buf < MIN_BUFFER:
             raise ParamsError(f"learner.buffer_seconds = {buffer_seconds} s holds fewer than "
                               f"{MIN_BUFFER} joint states at {1 / dt:g} Hz")
+        if not max_tracking_error >= 0:
+            raise ParamsError(f"learner.max_tracking_error must be >= 0 rad (0: no lag test), "
+                              f"got {max_tracking_error}")
         self.learner = learner
         self.names = learner.joint_names
+        try:
+            self.selection = JointSelection(self.names, effort_scale)
+        except JointSelectionError as e:
+            raise ParamsError(str(e)) from None
+        self.max_tracking_error = float(max_tracking_error)
         self.dt = float(dt)
         self.timeout = float(run_timeout)
         self.buffer_seconds = float(buffer_seconds)
@@ -218,7 +245,11 @@ class LearnerProtocol:
                   now: float, problem: str = "") -> list[Action]:
         """A reference starting at ``start`` (s; 0: on receipt) tagged by ``frame_id`` (its
         ``header.frame_id``), received at wall time ``now``; ``reference`` None: it could not
-        be read (``problem`` says why)."""
+        be read (``problem`` says why). An approach move is not learned (module docstring)."""
+        approach = tagged_approach(frame_id)
+        if approach is not None:
+            self._approach(approach, reference, start)
+            return self._take()
         iteration = reference_iteration(frame_id, self.last_iteration)
         if self._holds_all_for(iteration):
             self._repeated_run(iteration)  # a pending run stays: the robot may still run it
@@ -242,18 +273,33 @@ class LearnerProtocol:
             self._try_complete()
         return self._take()
 
-    def other_joints(self, names: Sequence[str]) -> list[Action]:
-        """Joint states of other joints than the model's (or in another order): ignored, the
-        first reported."""
-        if not self._bad_names_reported:
-            self._bad_names_reported = True
-            self._error(f"joint_states names {list(names)} do not match the model's "
-                        f"{list(self.names)}; ignoring them", -1)
-        return self._take()
+    def driver_joint_states(self, names: Sequence[str], samples: Iterable[JointSample]
+                            ) -> list[Action]:
+        """Joint states ``(stamp, position, velocity, effort)`` of the joints ``names`` in
+        this order (a driver's: another order, extra joints), in arrival order: the model's
+        joints are taken by name; a message that cannot give them is ignored, the first such
+        reported."""
+        sel = self.selection
+        try:
+            index = sel.index(names)
+        except JointSelectionError as e:
+            self._bad_joint_states(f"joint_states names {list(names)} do not give the model's "
+                                   f"joints {list(self.names)} ({e}); ignoring them")
+            return self._take()
+        n = len(names)
+        selected = []
+        for t, q, qd, tau in samples:
+            if not len(q) == len(qd) == len(tau) == n:
+                self._bad_joint_states(f"joint_states of {n} names hold {len(q)}/{len(qd)}/"
+                                       f"{len(tau)} position/velocity/effort values; ignoring "
+                                       "them")
+                continue
+            selected.append((t, *(np.asarray(v, float)[index] for v in (q, qd, tau))))
+        return self.joint_states(selected)  # with what was reported here
 
     def joint_states(self, samples: Iterable[JointSample]) -> list[Action]:
         """Joint states ``(stamp, position, velocity, effort)`` of the model's joints in its
-        order, in arrival order."""
+        order, in arrival order (effort in the published unit)."""
         buf = self.buffer
         for sample in samples:
             t = sample[0]
@@ -345,29 +391,22 @@ class LearnerProtocol:
         if self.buffer[-1][0] < need:
             return
         self._end_pending()
-        w0 = time.perf_counter()
-        learner = self.learner
         try:
-            # The run is at the buffer's end: a long buffer is not scanned every run.
-            rows = select_run_samples(samples_since(self.buffer, p.start - self.dt), p.start,
-                                      p.reference.duration, self.post_roll, self.dt,
-                                      learner.max_gap)
-            run = assemble_run(rows, self.names, p.start, p.reference.duration)
-            result = learner.learn(run, p.reference, self.previous_for(p.iteration), p.iteration)
+            with PROFILE.timed(WALL_LEARN_KEY):  # the profile report's figure, off by default
+                result = self._learn(p)
         except (RunRejected, CorrectionError, ValueError) as e:
             self._refuse(p.iteration, str(e))
             return
         self._keep(result.correction)
         step = ModelCorrection(result.correction, result.parametric)
-        identifier = learner.identifier
+        identifier = self.learner.identifier
         self._emit(Persist(step, None if identifier is None else identifier.state(),
                            self._newest_stamp()))
         d = result.diagnostics
         values = {ITERATION_KEY: p.iteration, DTAU_NORM_KEY: result.dtau_norm,
                   ALPHA_NORM_KEY: result.alpha_norm, "samples_used": d.samples_used,
                   "alpha_change_norm": d.alpha_change_norm,
-                  "reference_duration_s": d.reference_duration_s,
-                  WALL_LEARN_KEY: time.perf_counter() - w0}
+                  "reference_duration_s": d.reference_duration_s}
         if result.parametric is not None:
             values["residual_norm"] = result.residual_norm
             values.update({f"id.{k}": v for k, v in result.parametric.figures().items()})
@@ -376,6 +415,21 @@ class LearnerProtocol:
         self._emit(Log("info", f"iteration {p.iteration}: learned alpha from {d.samples_used} "
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "
                                f"{result.alpha_norm:.3f} N m"))
+
+    def _learn(self, p: PendingRun):
+        """The run of ``p`` assembled from the buffer, checked and learned from; raises
+        :class:`RunRejected` (or the learner's errors) for a run it refuses."""
+        learner = self.learner
+        # The run is at the buffer's end: a long buffer is not scanned every run.
+        rows = select_run_samples(samples_since(self.buffer, p.start - self.dt), p.start,
+                                  p.reference.duration, self.post_roll, self.dt, learner.max_gap)
+        run = assemble_run(rows, self.names, p.start, p.reference.duration)
+        if not self.selection.identity:  # published unit -> N m
+            run = dataclasses.replace(run, tau_m=run.tau_m * self.selection.effort_scale)
+        verdict = check_run(run, p.reference, self.max_tracking_error)
+        if not verdict.accepted:
+            raise RunRejected(f"the run did not follow its reference: {verdict.reason}")
+        return learner.learn(run, p.reference, self.previous_for(p.iteration), p.iteration)
 
     def _publish(self, action: Publish) -> None:
         """Publish a correction and hold it for :meth:`_repeated_run`."""
@@ -417,6 +471,19 @@ class LearnerProtocol:
                                  f"stamped from {p.start:.3f} s arrived", p.iteration)
         self._end_pending()
 
+    def _approach(self, iteration: int, reference: JointReference | None, start: float) -> None:
+        """An approach move before run ``iteration``, starting at ``start`` (s; 0: at the
+        newest joint state): its joint states are claimed, nothing is learned."""
+        self._emit(Log("info", f"approach move before iteration {iteration}: not learned"))
+        if reference is None:
+            return
+        start = start if start > 0 else self._newest_stamp()
+        if self._last_duration is not None:  # motion before it, longer than a run?
+            self._check_unclaimed(start, self._last_duration)
+        self._unclaimed = _Unclaimed()
+        self._claimed_until = max(self._claimed_until,
+                                  start + reference.duration + self.post_roll)
+
     def _watch_unclaimed(self, t: float, position: Sequence[float]) -> None:
         """An unclaimed joint state at stamp ``t``: see the module docstring."""
         u = self._unclaimed
@@ -443,6 +510,12 @@ class LearnerProtocol:
                 self._report_unclaimed(u.moving_since, until, duration)
         self._unclaimed = _Unclaimed()
 
+    def _bad_joint_states(self, message: str) -> None:
+        """Joint states that cannot give the model's joints: the first is reported."""
+        if not self._bad_names_reported:
+            self._bad_names_reported = True
+            self._error(message, -1)
+
     def _report_unclaimed(self, since: float, until: float, duration: float) -> None:
         self._unclaimed.reported = True
         self._status("warn", f"joint_states without a reference: the robot moves in those "
@@ -457,7 +530,6 @@ class LearnerProtocol:
         self._status("error", message, iteration)
 
     def _status(self, level: str, message: str, iteration: int) -> None:
-        """Log ``message`` at ``level`` ("warn" or "error") and report it, stamped with the
-        newest joint state's time."""
-        self._emit(Log(level, message))
+        """Report ``message`` at ``level`` ("warn" or "error"; the node logs it), stamped
+        with the newest joint state's time."""
         self._emit(Report(level, message, {ITERATION_KEY: iteration}, self._newest_stamp()))

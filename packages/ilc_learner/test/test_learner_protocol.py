@@ -107,7 +107,7 @@ def test_a_run_is_learned_once_its_post_roll_is_in(make_protocol, robot, path, s
     np.testing.assert_allclose(corr.alpha.alpha, offline_alpha(robot, path, synthetic),
                                rtol=0, atol=1e-12)
     assert report.level == "ok" and report.message == "learned"
-    assert report.values[ITERATION_KEY] == 0 and report.values[WALL_LEARN_KEY] > 0
+    assert report.values[ITERATION_KEY] == 0 and WALL_LEARN_KEY not in report.values
     assert report.stamp == pytest.approx(START + ref.duration)
     assert log.level == "info" and log.text.startswith("iteration 0: learned alpha from ")
     assert proto.pending is None and proto.previous is corr.alpha
@@ -133,7 +133,7 @@ def test_a_run_with_a_gap_is_refused_and_the_next_one_learned(make_protocol, syn
     assert error.message.startswith("iteration 0: refusing to learn: gap in the run after ")
     assert "about 5 sample(s) missing" in error.message
     assert error.values == {ITERATION_KEY: 0}
-    assert of(actions, Log)[0] == Log("error", error.message)
+    assert not of(actions, Log)  # the node logs the report
     assert not of(actions, Publish) and not of(actions, Persist)
     assert proto.pending is None and proto.previous is None
     assert of(run_once(proto, synthetic, START + 10.0), Publish)
@@ -212,11 +212,11 @@ def test_a_repeated_run_is_published_again_not_learned(make_protocol, robot, pat
     [first] = of(run_once(proto, synthetic), Publish)
     proto.reference(synthetic.reference, START + 30.0, iteration_tag(1), 0.0)  # run 1 pending
     actions = run_once(proto, synthetic, START + 20.0, tag=0)  # a second try of 0, whole
-    assert [type(a) for a in actions] == [Publish, Log, Report]
+    assert [type(a) for a in actions] == [Publish, Report]
     assert actions[0] is first  # the same correction and stamp
-    assert actions[2] == Report("warn", "iteration 0: repeated run not learned: iteration 0 was "
+    assert actions[1] == Report("warn", "iteration 0: repeated run not learned: iteration 0 was "
                                 "learned already; its correction is published again",
-                                {ITERATION_KEY: 0}, actions[2].stamp)
+                                {ITERATION_KEY: 0}, actions[1].stamp)
     assert proto.pending is not None and proto.pending.iteration == 1  # still waits for run 1
     [second] = of(proto.joint_states(samples(synthetic.run, START + 30.0)), Publish)
     assert second.correction.iteration == 1
@@ -248,9 +248,9 @@ def test_unusable_references_are_refused(make_protocol, synthetic, start, proble
     proto = make_protocol()
     ref = None if problem else synthetic.reference
     actions = proto.reference(ref, start, iteration_tag(2), 0.0, problem)
-    assert [type(a) for a in actions] == [Log, Report]
-    assert actions[1].level == "error"
-    assert actions[1].message == f"iteration 2: refusing to learn: {why}"
+    assert [type(a) for a in actions] == [Report]
+    assert actions[0].level == "error"
+    assert actions[0].message == f"iteration 2: refusing to learn: {why}"
     assert proto.pending is None
 
 
@@ -268,13 +268,29 @@ def test_a_buffer_of_too_few_samples_is_a_parameter_error(make_protocol):
         make_protocol(buffer_seconds=0.05)
 
 
-def test_joint_states_of_other_joints_are_reported_once_and_ignored(make_protocol):
+def test_joint_states_without_the_models_joints_are_reported_once_and_ignored(make_protocol):
     proto = make_protocol()
-    [error] = reports(proto.other_joints(["a", "b"]), "error")
-    assert error.message == ("joint_states names ['a', 'b'] do not match the model's "
-                             "['joint1', 'joint2']; ignoring them")
+    rest = (0.0, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+    [error] = reports(proto.driver_joint_states(["a", "b"], [rest]), "error")
+    assert error.message == ("joint_states names ['a', 'b'] do not give the model's joints "
+                             "['joint1', 'joint2'] (joint states lack the model's joints "
+                             "['joint1', 'joint2'] (they name ['a', 'b'])); ignoring them")
     assert error.values == {ITERATION_KEY: -1}
-    assert proto.other_joints(["joint2", "joint1"]) == [] and not proto.buffer
+    assert proto.driver_joint_states(["joint1", "a"], [rest]) == [] and not proto.buffer
+
+
+def test_driver_joint_states_of_another_size_are_reported_once_and_ignored(make_protocol):
+    proto = make_protocol()
+    names = ["joint2", "finger", "joint1"]
+    empty_effort = (1.0, [0.0] * 3, [0.0] * 3, [])  # a drive without an effort interface
+    [error] = reports(proto.driver_joint_states(names, [empty_effort]), "error")
+    assert error.message == ("joint_states of 3 names hold 3/3/0 position/velocity/effort "
+                             "values; ignoring them")
+    assert proto.driver_joint_states(names, [(2.0, [0.0], [0.0] * 3, [0.0] * 3)]) == []
+    assert not proto.buffer
+    proto.driver_joint_states(names, [(3.0, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0])])
+    [(t, q, qd, tau)] = proto.buffer
+    assert t == 3.0 and list(q) == [3.0, 1.0] and list(qd) == [6.0, 4.0] and list(tau) == [9.0, 7.0]
 
 
 def test_joint_states_that_go_back_in_time_drop_the_newer_ones(make_protocol):
@@ -352,7 +368,6 @@ def test_hybrid_learns_the_identification_and_resumes_from_its_equations(make_pr
 
 def test_a_node_error_is_reported_for_no_iteration(make_protocol):
     assert make_protocol().error("cannot write learner.state_file x: disk full") == [
-        Log("error", "cannot write learner.state_file x: disk full"),
         Report("error", "cannot write learner.state_file x: disk full", {ITERATION_KEY: -1},
                0.0)]
 
@@ -374,7 +389,7 @@ def test_motion_without_a_reference_is_reported_once(make_protocol, synthetic):
     assert warn.message.endswith(f"longer than a run ({d:.3f} s + learner.post_roll); was its "
                                  "reference lost?")
     assert warn.values == {ITERATION_KEY: -1}
-    assert of(actions, Log) == [Log("warn", warn.message)]
+    assert len(of(actions, Report)) == 1 and not of(actions, Log)  # reported once
 
 
 def test_motion_before_the_first_reference_is_reported_when_it_arrives(make_protocol, synthetic):

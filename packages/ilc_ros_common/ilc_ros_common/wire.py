@@ -121,16 +121,23 @@ def subscribe_references(node: Node, callback: Callable[[IncomingReference], Non
 # -- joint states ------------------------------------------------------------------------------
 def subscribe_joint_states(node: Node, joint_names: Sequence[str],
                            on_sample: Callable[[float, Any, Any, Any], None], qos: QoSProfile,
-                           on_other: Callable[[list[str]], None] | None = None) -> Subscription:
+                           on_other: Callable[[list[str]], None] | None = None, *,
+                           on_named: Callable[[list[str], float, Any, Any, Any], None] | None
+                           = None) -> Subscription:
     """Subscribe ``joint_states`` with ``qos``: ``on_sample(stamp s, position rad, velocity
     rad/s, effort N m)`` for each message of the joints ``joint_names`` in this order (arrays
     as rclpy's messages hold them, ``array('d')``), ``on_other(names)`` for a message of other
-    joints."""
+    joints or in another order; with ``on_named``, ``on_named(names, stamp, position,
+    velocity, effort)`` gets such a message with its values instead (a driver's, for
+    :class:`robot_path.joint_selection.JointSelection`)."""
     names = tuple(joint_names)
 
     def on_msg(msg: JointState) -> None:
         if tuple(msg.name) != names:
-            if on_other is not None:
+            if on_named is not None:
+                on_named(list(msg.name), time_to_seconds(msg.header.stamp), msg.position,
+                         msg.velocity, msg.effort)
+            elif on_other is not None:
                 on_other(list(msg.name))
             return
         on_sample(time_to_seconds(msg.header.stamp), msg.position, msg.velocity, msg.effort)

@@ -107,6 +107,26 @@ def test_joint_states_of_other_joints_go_to_on_other(ros):
     assert others == [["a", "b"]] and not samples
 
 
+@pytest.mark.parametrize("fast", [True, False])
+def test_joint_states_in_another_order_go_to_on_named_with_their_values(ros, fast):
+    samples, others, named = [], [], []
+    with mode(fast):
+        sub = ros.add(Node(f"wire_named_sub_{int(fast)}", context=ros.context))
+        wire.subscribe_joint_states(sub, NAMES, lambda *a: samples.append(a), JOINT_STATES_QOS,
+                                    others.append,
+                                    on_named=lambda *a: named.append((a[0], a[1],
+                                                                      *map(list, a[2:]))))
+    node = ros.add(Node(f"wire_named_pub_{int(fast)}", context=ros.context))
+    order = ("j3", "finger", "j1", "j2")
+    stream = wire.StateStream(node, order, JOINT_STATES_QOS)
+    ros.wait_for(lambda: stream.subscription_count >= 1, 10.0, "the reader")
+    q, qd, tau = np.arange(4.0), np.arange(4.0) + 10, np.arange(4.0) + 20
+    stream.sample(1.5, q, qd, tau)
+    ros.wait_for(lambda: named, 10.0, "the driver's joint state")
+    assert named == [(list(order), 1.5, list(q), list(qd), list(tau))]
+    assert not samples and not others
+
+
 def test_reporter_logs_publishes_and_sends_the_profile_with_ok_reports(ros):
     statuses, figures = [], []
     probe = ros.add(Node("wire_diag_probe", context=ros.context))
