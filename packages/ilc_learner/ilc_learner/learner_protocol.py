@@ -480,7 +480,7 @@ class LearnerProtocol:
         start = start if start > 0 else self._newest_stamp()
         if self._last_duration is not None:  # motion before it, longer than a run?
             self._check_unclaimed(start, self._last_duration)
-        self._unclaimed = _Unclaimed()
+        # else the first run's reference checks the motion before the approach
         self._claimed_until = max(self._claimed_until,
                                   start + reference.duration + self.post_roll)
 

@@ -1,7 +1,9 @@
 """The learner's protocol on its own (no DDS): events in, actions out, for every path it has.
 
 Runs are synthesized from the planar2 model (conftest) with a planted mismatch, 1 kHz samples
-with 0.2 s at rest before and after the motion; the real learner learns from them.
+with 0.2 s at rest before and after the motion; the real learner learns from them. Joint states
+also come as a driver publishes them (another order, extra joints, effort in its own unit),
+approach moves are interleaved, and runs that did not run (held, lagging) are refused.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from ilc_learner.learner_protocol import (
 )
 from ilc_learner.run_assembly import assemble_run, select_run_samples
 from ilc_ros_common.diagnostics_contract import ITERATION_KEY, WALL_LEARN_KEY
-from ilc_ros_common.run_identity import iteration_tag
+from ilc_ros_common.run_identity import approach_tag, iteration_tag
+from ilc_ros_common.speedups.profile import PROFILE
 from robot_path.params import ParamsError
 from robot_path.path_correction import PathCorrection
 
@@ -415,3 +418,182 @@ def test_slow_drift_and_a_short_settling_are_not_motion(make_protocol, synthetic
     drift = [(t0 + 0.01 * k, (q + 0.5 * REST_SPEED * 0.01 * k).tolist(), [0.0, 0.0],
               [0.0, 0.0]) for k in range(1000)]
     assert proto.joint_states(drift) == []
+
+
+def test_the_learning_time_is_a_profile_figure(make_protocol, synthetic):
+    PROFILE.take()
+    PROFILE.enabled = True
+    try:
+        actions = run_once(make_protocol(), synthetic)
+        figures = PROFILE.take()
+    finally:
+        PROFILE.enabled = False
+    assert of(actions, Publish) and figures[WALL_LEARN_KEY] > 0
+    assert WALL_LEARN_KEY not in of(actions, Report)[0].values
+
+
+# -- joint states as drivers publish them -----------------------------------------------------
+DRIVER_NAMES = ("joint2", "finger_b", "joint1", "finger_a")  # another order, two extra joints
+SCALE = (2.0, 0.5)  # N m per published unit of joint1, joint2 (powers of 2: exact both ways)
+
+
+def driver_samples(run, start: float, scale=SCALE, keep=None) -> list:
+    """The run's joint states as a driver publishes them: :data:`DRIVER_NAMES`, the fingers at
+    fixed positions, effort in its unit (N m / ``scale``)."""
+    out = []
+    for t, q, qd, tau in samples(run, start, keep):
+        e = [tau[0] / scale[0], tau[1] / scale[1]]
+        out.append((t, [q[1], 0.01, q[0], 0.02], [qd[1], 0.0, qd[0], 0.0],
+                    [e[1], 0.3, e[0], -0.3]))
+    return out
+
+
+def test_driver_order_extra_joints_and_effort_scale_learn_the_model_order_correction(
+        make_protocol, synthetic):
+    [model] = of(run_once(make_protocol(), synthetic), Publish)
+    proto = make_protocol(effort_scale=list(SCALE))
+    assert proto.reference(synthetic.reference, START, iteration_tag(0), 0.0) == []
+    actions = proto.driver_joint_states(DRIVER_NAMES, driver_samples(synthetic.run, START))
+    [driver] = of(actions, Publish)
+    assert not reports(actions, "error")
+    np.testing.assert_array_equal(driver.correction.alpha.alpha, model.correction.alpha.alpha)
+    assert driver.correction.alpha.joint_names == model.correction.alpha.joint_names
+
+
+def test_the_effort_scale_applies_to_joint_states_in_the_models_order(make_protocol,
+                                                                      synthetic):
+    [model] = of(run_once(make_protocol(), synthetic), Publish)
+    proto = make_protocol(effort_scale=list(SCALE))
+    proto.reference(synthetic.reference, START, iteration_tag(0), 0.0)
+    published = [(t, q, qd, [tau[0] / SCALE[0], tau[1] / SCALE[1]])
+                 for t, q, qd, tau in samples(synthetic.run, START)]
+    [scaled] = of(proto.joint_states(published), Publish)
+    np.testing.assert_array_equal(scaled.correction.alpha.alpha, model.correction.alpha.alpha)
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    ({"effort_scale": [1.0, 2.0, 3.0]}, "robot.effort_scale needs 1 or 2 values (one per joint), "
+                                        "got 3"),
+    ({"effort_scale": [0.0]}, "robot.effort_scale must be finite and non-zero, got [0.0, 0.0]"),
+    ({"max_tracking_error": -0.1}, "learner.max_tracking_error must be >= 0 rad (0: no lag "
+                                   "test), got -0.1"),
+])
+def test_bad_acceptance_parameters_are_parameter_errors(make_protocol, kw, message):
+    with pytest.raises(ParamsError) as e:
+        make_protocol(**kw)
+    assert str(e.value) == message
+
+
+# -- approach moves -------------------------------------------------------------------------
+def test_an_approach_move_is_not_learned_and_its_motion_is_claimed(make_protocol, synthetic):
+    proto = make_protocol()
+    run_once(proto, synthetic)  # run 0 learned: a run's duration is known
+    later = START + 20.0
+    # the approach before run 1: the same motion, longer than a run with its rest after it
+    actions = proto.reference(synthetic.reference, later, approach_tag(1), 1.0)
+    assert actions == [Log("info", "approach move before iteration 1: not learned")]
+    assert proto.pending is None
+    d = synthetic.reference.duration
+    rest = synthetic.run.q_m[-1].tolist()
+    actions = proto.joint_states(samples(synthetic.run, later))
+    actions += proto.joint_states([(later + d + 0.3 + 0.02 * k, rest, [0.0, 0.0], [0.0, 0.0])
+                                   for k in range(100)])
+    assert actions == []  # nothing learned, no "joint states without a reference"
+    assert proto.tick(1.0 + d + POST_ROLL + TIMEOUT + 1.0) == []  # no run to refuse
+    [publish] = of(run_once(proto, synthetic, later + 10.0, tag=1), Publish)
+    assert publish.correction.iteration == 1
+
+
+def test_an_approach_leaves_a_pending_run_alone(make_protocol, robot, path, synthetic):
+    proto = make_protocol()
+    proto.reference(synthetic.reference, START, iteration_tag(0), 0.0)
+    rows = samples(synthetic.run, START)
+    proto.joint_states(rows[:500])
+    assert of(proto.reference(synthetic.reference, START + 20.0, approach_tag(1), 0.5), Log)
+    assert proto.pending is not None and proto.pending.iteration == 0
+    [publish] = of(proto.joint_states(rows[500:]), Publish)
+    np.testing.assert_allclose(publish.correction.alpha.alpha,
+                               offline_alpha(robot, path, synthetic), rtol=0, atol=1e-12)
+
+
+def test_motion_before_the_first_approach_is_reported_when_the_first_run_arrives(
+        make_protocol, synthetic):
+    proto = make_protocol()
+    d = synthetic.reference.duration
+    assert proto.joint_states(samples(synthetic.run, START)) == []  # no duration known yet
+    rest = synthetic.run.q_m[-1].tolist()
+    t_idle = START + d + 0.2 + 0.02 * np.arange(1, 50)
+    assert proto.joint_states([(t, rest, [0.0, 0.0], [0.0, 0.0]) for t in t_idle]) == []
+    approach = START + 2 * d + 1.0
+    assert not reports(proto.reference(synthetic.reference, approach, approach_tag(0), 0.0),
+                       "warn")
+    assert proto.joint_states(samples(synthetic.run, approach)) == []  # the approach's motion
+    actions = run_once(proto, synthetic, approach + d + 1.0, tag=0)
+    [warn] = reports(actions, "warn")
+    assert f"stamped from {START:.1f}" in warn.message  # the motion before the approach
+    assert of(actions, Publish)[0].correction.iteration == 0
+
+
+# -- runs that did not run ------------------------------------------------------------------
+def held(run, start: float) -> list:
+    """The run's joint states with the arm held at the start (a controller that never started
+    the reference)."""
+    q0 = run.q_m[0].tolist()
+    return [(t, q0, [0.0, 0.0], tau) for t, _, _, tau in samples(run, start)]
+
+
+def test_a_run_that_never_left_the_start_is_refused_and_its_retry_learned(make_protocol,
+                                                                          synthetic):
+    proto = make_protocol()
+    proto.reference(synthetic.reference, START, iteration_tag(0), 0.0)
+    actions = proto.joint_states(held(synthetic.run, START))
+    [error] = reports(actions, "error")
+    excursion = np.abs(synthetic.reference.positions - synthetic.reference.positions[0]).max(0)
+    assert error.message == ("iteration 0: refusing to learn: the run did not follow its "
+                             "reference: the arm never left the start: joint 'joint1' moved "
+                             f"0.0000 rad of the reference's {excursion[0]:.4f} rad")
+    assert error.values == {ITERATION_KEY: 0}
+    assert not of(actions, Publish) and proto.pending is None and proto.previous is None
+    # the planner repeats run 0 after a new approach
+    later = START + 10.0
+    assert of(proto.reference(synthetic.reference, later, approach_tag(0), 0.0), Log)
+    [publish] = of(run_once(proto, synthetic, later + 5.0, tag=0), Publish)
+    assert publish.correction.iteration == 0
+
+
+def lagging(run, start: float, lag: float) -> list:
+    """The run's joint states with the measured motion ``lag`` s behind the reference."""
+    k = round(lag / DT)
+    q = np.vstack([np.repeat(run.q_m[:1], k, 0), run.q_m[:-k]])
+    return [(t, q[i].tolist(), qd, tau)
+            for i, (t, _, qd, tau) in enumerate(samples(run, start))]
+
+
+def test_a_run_that_lags_is_refused_only_with_the_lag_test_on(make_protocol, synthetic):
+    late = lagging(synthetic.run, START, 0.05)
+    off = make_protocol()
+    off.reference(synthetic.reference, START, iteration_tag(0), 0.0)
+    assert of(off.joint_states(late), Publish)  # max_tracking_error 0: no lag test
+    on = make_protocol(max_tracking_error=0.01)
+    on.reference(synthetic.reference, START, iteration_tag(0), 0.0)
+    actions = on.joint_states(late)
+    [error] = reports(actions, "error")
+    assert error.message.startswith("iteration 0: refusing to learn: the run did not follow its "
+                                    "reference: the arm lagged the reference by ")
+    assert error.message.endswith(" s (limit 0.01 rad)") and error.values == {ITERATION_KEY: 0}
+    assert not of(actions, Publish)
+    # a tracked run passes the same test
+    assert of(run_once(on, synthetic, START + 10.0), Publish)
+
+
+def test_a_run_held_part_way_is_refused_with_the_lag_test_on(make_protocol, synthetic):
+    run = synthetic.run
+    stop = np.searchsorted(run.t, 0.5 * synthetic.reference.duration)
+    hold = [(t, (q if k < stop else run.q_m[stop].tolist()), qd, tau)
+            for k, (t, q, qd, tau) in enumerate(samples(run, START))]
+    proto = make_protocol(max_tracking_error=0.05)
+    proto.reference(synthetic.reference, START, iteration_tag(3), 0.0)
+    [error] = reports(proto.joint_states(hold), "error")
+    assert error.message.startswith("iteration 3: refusing to learn: the run did not follow its "
+                                    "reference: the arm lagged the reference by ")
+    assert error.values == {ITERATION_KEY: 3}
