@@ -7,7 +7,9 @@ a gap (dropped samples) and an incomplete run (states stop early; refused after
 NaN, wrong-size and wrong-name joint states give an error, no crash; afterwards a clean run is
 learned, and its correction equals the offline learner's on the same data. A run's joint states
 without their reference are reported (WARN). A learner restarted with its state file holds the
-same step on the topic again, its identification included.
+same step on the topic again, its identification included. Joint states as a driver publishes
+them (alphabetical, two extra finger joints, effort in A with ``robot.effort_scale``) give the
+same correction as the model's order in N m, and a run held at the start is refused.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from ilc_learner.learner_node import LearnerNode
 from ilc_learner.learner_params import learner_from_params
+from ilc_ros_common import speedups
 from ilc_ros_common.conversions import joint_state_msg, reference_to_msg, seconds_to_time
 from ilc_ros_common.correction_msg import msg_to_model_correction
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
@@ -28,6 +31,7 @@ from rclpy.parameter import Parameter
 from robot_path.measured_run import MeasuredRun
 from robot_path.params import load_params_file, path_from_params, robot_from_params
 from robot_path.reference import JointReference
+from robot_path.run_acceptance import check_run
 from robot_sim.sim_params import plant_from_params, run_seed, settle_time
 from topt_planner.planner import TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
@@ -38,6 +42,7 @@ BAD_STATES_DOMAIN_ID = 86
 REPEAT_DOMAIN_ID = 98
 UNCLAIMED_DOMAIN_ID = 99
 STATE_DOMAIN_ID = 80
+DRIVER_DOMAIN_ID = 88
 ERROR = DiagnosticStatus.ERROR
 WARN = DiagnosticStatus.WARN
 OK = DiagnosticStatus.OK
@@ -201,8 +206,8 @@ def test_learner_survives_nan_and_wrong_size_joint_states(make_ros, planar2_file
     stranger = joint_state_msg(("a", "b"), 25.0, np.zeros(2), np.zeros(2), np.zeros(2))
     for _ in range(3):
         probe.pub_js.publish(stranger)
-    expect_refusal(h, probe, since, "joint_states names ['a', 'b'] do not match the model's "
-                   f"{names}; ignoring them")
+    expect_refusal(h, probe, since, "ignoring joint_states: joint states lack the model's "
+                   f"joints {names} (they name ['a', 'b'])")
     time.sleep(0.2)
     assert len(probe.reports(REPORT, ERROR, since)) == 1, "the wrong names were reported twice"
     assert not probe.snapshot(probe.corrections) and learner.previous is None
@@ -296,4 +301,70 @@ def test_a_restarted_learner_goes_on_from_its_state_file(make_ros, planar2_file,
     publish_run(probe, run_data, 20.0, tag=0)
     st = probe.wait_report(REPORT, WARN, since, 10.0, h)
     assert st.message.startswith("iteration 0: repeated run not learned"), st.message
+    h.assert_alive()
+
+
+FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+AMPERE_SCALE = [2.0, 0.5]  # N m per A of joint1, joint2 (powers of 2: A and back exactly)
+
+
+def as_driver(js, scale: dict[str, float]) -> None:
+    """Turn a model-order JointState in N m into what a joint_state_broadcaster publishes:
+    names in alphabetical order with the gripper's finger joints, effort in A."""
+    values = {n: (q, v, e / scale[n]) for n, q, v, e in zip(js.name, js.position, js.velocity,
+                                                            js.effort)}
+    values.update({f: (0.04, 0.0, 1.5) for f in FINGERS})
+    order = sorted(values)
+    js.name = order
+    js.position, js.velocity, js.effort = ([values[n][i] for n in order] for i in range(3))
+
+
+def test_learner_takes_joint_states_as_a_driver_publishes_them(make_ros, planar2_file, run_data):
+    # The model's order in N m: the correction to compare with.
+    h, probe, learner = start_learner(make_ros, DRIVER_DOMAIN_ID, planar2_file)
+    expect_learned(h, probe, run_data, 10.0, 0, run_data.offline_alpha(iteration=0))
+    model_order = msg_to_model_correction(probe.snapshot(probe.corrections)[-1]).alpha
+    h.remove(learner)
+    # A driver's joint states: the same run, alphabetical with two finger joints, effort in A.
+    names = run_data.reference.joint_names
+    scale = dict(zip(names, AMPERE_SCALE))
+    lag = check_run(run_data.run, run_data.reference, 0.0).max_tracking_error
+    params = [Parameter("robot.effort_scale", Parameter.Type.DOUBLE_ARRAY, AMPERE_SCALE),
+              Parameter("learner.max_tracking_error", Parameter.Type.DOUBLE, 2.0 * lag),
+              Parameter("learner.run_timeout", Parameter.Type.DOUBLE, TIMEOUT_S)]
+    with speedups.enable_process():  # the wire's fast path reads the simulator's layout only
+        driver = h.add(LearnerNode(context=h.context,
+                                   parameter_overrides=h.sim_time_on() + params))
+    def matched(topic: str) -> bool:
+        return any(sub.get_publisher_count() >= 1 for sub in driver.subscriptions
+                   if sub.topic_name == topic)
+
+    h.wait_for(lambda: matched(probe.pub_js.topic_name) and matched(probe.pub_traj.topic_name),
+               5.0, "the driver learner's subscriptions")
+    since = len(probe.snapshot(probe.statuses))
+    n_corr = len(probe.snapshot(probe.corrections))
+    publish_run(probe, run_data, 10.0, tag=0, edit=lambda k, js: as_driver(js, scale))
+    st = probe.wait_report(REPORT, OK, since, 15.0, h)
+    assert probe.values(st)["iteration"] == "0"
+    h.wait_for(lambda: len(probe.snapshot(probe.corrections)) > n_corr, 5.0, "the correction")
+    from_driver = msg_to_model_correction(probe.snapshot(probe.corrections)[-1]).alpha
+    assert from_driver.iteration == 0 and from_driver.joint_names == model_order.joint_names
+    np.testing.assert_array_equal(from_driver.alpha, model_order.alpha)
+    assert not probe.reports(REPORT, ERROR, since)
+    # A run the controller held at the start (it kept publishing joint states): refused.
+    q0 = list(run_data.run.q_m[0])
+
+    def held(k, js):
+        js.position, js.velocity = q0, [0.0] * len(q0)
+        as_driver(js, scale)
+
+    since = len(probe.snapshot(probe.statuses))
+    publish_run(probe, run_data, 20.0, tag=1, edit=held)
+    st = probe.wait_report(REPORT, ERROR, since, 10.0, h)
+    assert st.message.startswith("iteration 1: refusing to learn: the run did not follow its "
+                                 "reference: the arm never left the start: joint "), st.message
+    assert probe.values(st) == {"iteration": "1"}
+    time.sleep(0.3)
+    assert len(probe.snapshot(probe.corrections)) == n_corr + 1, "a held run was learned"
+    assert driver.previous.iteration == 0 and driver.pending is None
     h.assert_alive()

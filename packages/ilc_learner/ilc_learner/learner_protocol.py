@@ -283,16 +283,14 @@ class LearnerProtocol:
         try:
             index = sel.index(names)
         except JointSelectionError as e:
-            self._bad_joint_states(f"joint_states names {list(names)} do not give the model's "
-                                   f"joints {list(self.names)} ({e}); ignoring them")
+            self._bad_joint_states(f"ignoring joint_states: {e}")
             return self._take()
         n = len(names)
         selected = []
         for t, q, qd, tau in samples:
             if not len(q) == len(qd) == len(tau) == n:
-                self._bad_joint_states(f"joint_states of {n} names hold {len(q)}/{len(qd)}/"
-                                       f"{len(tau)} position/velocity/effort values; ignoring "
-                                       "them")
+                self._bad_joint_states(f"ignoring joint_states: {n} names, {len(q)}/{len(qd)}/"
+                                       f"{len(tau)} position/velocity/effort values")
                 continue
             selected.append((t, *(np.asarray(v, float)[index] for v in (q, qd, tau))))
         return self.joint_states(selected)  # with what was reported here

@@ -275,9 +275,8 @@ def test_joint_states_without_the_models_joints_are_reported_once_and_ignored(ma
     proto = make_protocol()
     rest = (0.0, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
     [error] = reports(proto.driver_joint_states(["a", "b"], [rest]), "error")
-    assert error.message == ("joint_states names ['a', 'b'] do not give the model's joints "
-                             "['joint1', 'joint2'] (joint states lack the model's joints "
-                             "['joint1', 'joint2'] (they name ['a', 'b'])); ignoring them")
+    assert error.message == ("ignoring joint_states: joint states lack the model's joints "
+                             "['joint1', 'joint2'] (they name ['a', 'b'])")
     assert error.values == {ITERATION_KEY: -1}
     assert proto.driver_joint_states(["joint1", "a"], [rest]) == [] and not proto.buffer
 
@@ -287,8 +286,8 @@ def test_driver_joint_states_of_another_size_are_reported_once_and_ignored(make_
     names = ["joint2", "finger", "joint1"]
     empty_effort = (1.0, [0.0] * 3, [0.0] * 3, [])  # a drive without an effort interface
     [error] = reports(proto.driver_joint_states(names, [empty_effort]), "error")
-    assert error.message == ("joint_states of 3 names hold 3/3/0 position/velocity/effort "
-                             "values; ignoring them")
+    assert error.message == ("ignoring joint_states: 3 names, 3/3/0 position/velocity/effort "
+                             "values")
     assert proto.driver_joint_states(names, [(2.0, [0.0], [0.0] * 3, [0.0] * 3)]) == []
     assert not proto.buffer
     proto.driver_joint_states(names, [(3.0, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0])])
