@@ -80,7 +80,7 @@ from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference
 from robot_path.run_acceptance import check_run
 
-from ilc_learner.learner import ModelCorrectionLearner, RunRejected
+from ilc_learner.learner import LearnResult, ModelCorrectionLearner, RunRejected
 from ilc_learner.run_assembly import JointSample, assemble_run, samples_since, select_run_samples
 
 #: Joint speed (rad/s, between two unclaimed samples) above which the robot counts as moving.
@@ -414,7 +414,7 @@ class LearnerProtocol:
                                f"samples, |dtau| {result.dtau_norm:.3f} N m, |alpha| "
                                f"{result.alpha_norm:.3f} N m"))
 
-    def _learn(self, p: PendingRun):
+    def _learn(self, p: PendingRun) -> LearnResult:
         """The run of ``p`` assembled from the buffer, checked and learned from; raises
         :class:`RunRejected` (or the learner's errors) for a run it refuses."""
         learner = self.learner
