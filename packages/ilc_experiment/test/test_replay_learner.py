@@ -25,8 +25,8 @@ from ilc_learner.learner_node import LearnerNode
 from ilc_learner.learner_params import LEARNER_PARAMS
 from ilc_recording.bag_io import BagReader
 from ilc_recording.replay import BagPlayer
-from ilc_ros_common.conversions import diagnostic_values
 from ilc_ros_common.correction_msg import msg_to_model_correction
+from ilc_ros_common.diagnostics import diagnostic_values
 from ilc_ros_common.topics import (
     CORRECTION_QOS,
     CORRECTION_TOPIC,

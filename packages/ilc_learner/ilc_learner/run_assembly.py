@@ -1,10 +1,12 @@
 """Assemble one run from streamed joint-state samples (what a robot publishes), by stamp.
 
 A sample is ``(stamp, position, velocity, effort)``: stamp in s (the publisher's clock, sim
-time in the simulator), joint arrays rad, rad/s, N m in the model's joint order. The run of a
-reference that starts at ``start`` (its ``header.stamp``) and lasts ``duration`` is every sample
-stamped in ``[start, start + duration]``, plus up to ``post_roll`` s after the end that the
-zero-phase filter uses at the path end. A gap is a step longer than
+time in the simulator), joint arrays rad, rad/s and effort in the model's joint order (the
+effort as given: the learner's protocol turns a driver's unit into N m after assembly, with
+``robot.effort_scale``). The run of a reference that starts at ``start`` (its
+``header.stamp``) and lasts ``duration`` is every sample stamped in ``[start, start +
+duration]``, plus up to ``post_roll`` s after the end that the zero-phase filter uses at the
+path end. A gap is a step longer than
 :func:`ilc_learner.gaps.gap_limit` of the median step (the joint_states period, which may be
 longer than the controller period) and ``max_gap``. The selection stops at the first gap after
 ``start + duration + post_roll`` (where a simulator's hold ends and its idle ticks begin). A gap

@@ -24,9 +24,9 @@ from ilc_learner.learner_protocol import (
     Report,
 )
 from ilc_learner.run_assembly import assemble_run, select_run_samples
-from ilc_ros_common.diagnostics_contract import ITERATION_KEY, WALL_LEARN_KEY
+from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.run_identity import approach_tag, iteration_tag
-from ilc_ros_common.speedups.profile import PROFILE
+from ilc_ros_common.speedups.profile import PROFILE, WALL_LEARN_KEY
 from robot_path.params import ParamsError
 from robot_path.path_correction import PathCorrection
 
