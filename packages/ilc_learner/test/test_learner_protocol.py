@@ -596,3 +596,16 @@ def test_a_run_held_part_way_is_refused_with_the_lag_test_on(make_protocol, synt
     assert error.message.startswith("iteration 3: refusing to learn: the run did not follow its "
                                     "reference: the arm lagged the reference by ")
     assert error.values == {ITERATION_KEY: 3}
+
+
+def test_the_parameters_reach_the_protocol(robot, path):
+    from ilc_learner.learner_params import protocol_from_params
+
+    proto = protocol_from_params({"learner.max_tracking_error": 0.02,
+                                  "robot.effort_scale": [2.0, 0.5]}, make_learner(robot, path))
+    assert proto.max_tracking_error == 0.02
+    np.testing.assert_array_equal(proto.selection.effort_scale, [2.0, 0.5])
+    default = protocol_from_params({}, make_learner(robot, path))
+    assert default.max_tracking_error == 0.0 and default.selection.identity
+    with pytest.raises(ParamsError, match=r"robot\.effort_scale needs 1 or 2 values"):
+        protocol_from_params({"robot.effort_scale": [1.0, 1.0, 1.0]}, make_learner(robot, path))
