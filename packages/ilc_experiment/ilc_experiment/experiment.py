@@ -3,13 +3,15 @@
     ilc-experiment [--mode ros|offline] [--scenario FILE|NAME] [--iterations K] [--out DIR]
                    [--no-video] [--video-size WxH] [--video-fps F] [--video-budget S]
                    [--no-respawn] [--retry-timeout S] [--resume DIR]
+                   [--model-from FILE_OR_DIR ...]
 
 Writes ``DIR/summary.json``, ``DIR/table.txt``, ``DIR/convergence.png`` (duration and tracking
 error per iteration with the oracle T*), ``DIR/torque.png`` (worst joint's torque vs its limit,
 iteration 0 and the last), ``DIR/report.html`` (everything in one self-contained page, with
 the motion of iteration 0 beside the last one: ``DIR/motion.webp``, ``DIR/filmstrip.png``); in
 ROS mode also ``DIR/bags/run_XXX.mcap`` (one ROS 2 MCAP per run)
-and ``DIR/logs/<node>.log``.
+and ``DIR/logs/<node>.log``. In hybrid mode (offline) also ``DIR/robot_model.yaml``
+(``ilc_experiment.robot_model_file``), which ``--model-from`` starts a later experiment from.
 """
 
 from __future__ import annotations
@@ -57,6 +59,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "the simulator alone on the first CPU while a run goes)")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the stopped ROS experiment in DIR from its recordings")
+    p.add_argument("--model-from", nargs="+", default=None, metavar="FILE_OR_DIR",
+                   help="start from robot model file(s) (merged): iteration 0 plans with the "
+                        "identified parameters, the identification goes on from their data")
     args = p.parse_args(argv)
     args.video = video_options(p, args)
     if args.learner_nice is not None and not 0 <= args.learner_nice <= 19:
@@ -76,6 +81,14 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
         rule = scenario.stop_rule(args.iterations)
         preflight(scenario)
+        start = None
+        if args.model_from:
+            from ilc_experiment.robot_model_file import start_from
+
+            if args.mode != "offline":
+                raise ValueError("--model-from needs --mode offline (the ROS nodes do not take "
+                                 "a robot model file yet)")
+            start = start_from(args.model_from, scenario)
         out: Path = args.out
         out.mkdir(parents=True, exist_ok=True)
     except INPUT_ERRORS as e:
@@ -121,7 +134,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.mode == "offline":
         oracle = oracle_now()
         res = run_offline(scenario, rule.max_iterations,
-                          on_record=lambda r, o: echo(progress_line(r, o)), with_oracle=False)
+                          on_record=lambda r, o: echo(progress_line(r, o)), with_oracle=False,
+                          identification=None if start is None else start.identification,
+                          margin=None if start is None else start.margin)
+        from ilc_experiment.robot_model_file import write_after
+
+        model_file = write_after(out, scenario, res, start)
+        if model_file is not None:
+            echo(f"wrote robot model {model_file}")
         summary: ExperimentSummary = res.summary
         summary.oracle = oracle
         if res.runs:

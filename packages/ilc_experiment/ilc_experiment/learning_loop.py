@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from ilc_learner.learner_params import learner_from_params
 from robot_path.measured_run import MeasuredRun
-from robot_path.parametric import ParametricCorrection
+from robot_path.parametric import NormalEquations, ParametricCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_path.run_metrics import run_metrics
@@ -62,6 +62,8 @@ class OfflineResult:
     summary: ExperimentSummary
     runs: dict[int, RunData] = field(default_factory=dict)
     oracle_run: RunData | None = None
+    #: hybrid mode: the identification's normal equations after the last run
+    identification: NormalEquations | None = None
 
 
 def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: dict[str, float],
@@ -109,8 +111,13 @@ def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
 
 def run_offline(scenario: Scenario, iterations: int | None = None,
                 on_record: Callable[[IterationRecord, OracleRecord | None], None] | None = None,
-                with_oracle: bool = True) -> OfflineResult:
-    """Run the learning loop on ``scenario``; ``on_record`` is called after every iteration."""
+                with_oracle: bool = True, identification: NormalEquations | None = None,
+                margin: np.ndarray | None = None) -> OfflineResult:
+    """Run the learning loop on ``scenario``; ``on_record`` is called after every iteration.
+
+    ``identification`` (hybrid mode): normal equations of earlier runs (a robot model file) the
+    identification starts from; iteration 0 then plans with their identified parameters.
+    ``margin``: ``(n,)`` N m taken off the torque limits while no alpha is known for the path."""
     p = scenario.params
     rule = scenario.stop_rule(iterations)
     robot, path = scenario.robot, scenario.path
@@ -119,11 +126,14 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
     if with_oracle:
         summary.oracle, result.oracle_run = compute_oracle(scenario)
     planner = IterationPlanner(robot, path, planner_settings_from_params(p),
-                               safe_start_from_params(p))
+                               safe_start_from_params(p), margin=margin)
     plant = plant_from_params(p, robot)
     learner = learner_from_params(p, robot, path)
     correction: PathCorrection | None = None
     parametric: ParametricCorrection | None = None
+    if identification is not None and learner.identifier is not None:
+        learner.identifier.restore(identification)
+        parametric = learner.identifier.solve()
     for i in range(rule.max_iterations):
         t0 = time.perf_counter()
         plan = planner.plan(i, correction, parametric)
@@ -159,4 +169,6 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
         summary.stop = rule.should_stop(summary.iterations)
         if summary.stop is not None:
             break
+    if learner.identifier is not None:
+        result.identification = learner.identifier.state()
     return result

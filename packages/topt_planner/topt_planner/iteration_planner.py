@@ -21,6 +21,13 @@ with the identified model, effort fractions ``experiment.safe_start_hold_effort`
 holds the payload, so the slow run may use most of the torque) and the same velocity fractions.
 In alpha mode there is no hold (alpha is a function of the path coordinate; a hold teaches it
 nothing) and the moving runs use ``experiment.safe_start_effort`` from iteration 0.
+
+**Model margin** (``margin``, N m per joint; from ``planner.model_margin`` standard deviations of
+a robot model file's prediction, ``ilc_experiment.robot_model_file.torque_margin``): while no
+correction alpha is known for the path (iteration 0 of a path the model has not seen), the plan
+keeps that much torque off each joint's planned limit (``effort_scale * effort - margin``, at
+least 10 % of the limit): the torque the identified model cannot predict there then stays inside
+the limits. Once alpha has measured the path, the plan uses the full limits.
 """
 
 from __future__ import annotations
@@ -111,13 +118,28 @@ class IterationPlanner:
     when the model or the limits change."""
 
     def __init__(self, robot: RobotModel, path: JointPath, settings: PlannerSettings,
-                 safe_start: SafeStart | None = None) -> None:
+                 safe_start: SafeStart | None = None, margin: np.ndarray | None = None) -> None:
         self.robot = robot
         self.path = path
         self.settings = settings
         self.safe_start = safe_start
+        self.margin = None if margin is None else np.asarray(margin, float)
+        if self.margin is not None and (self.margin.shape != (robot.dof,)
+                                        or not (self.margin >= 0).all()):
+            raise ValueError(f"model margin must be {robot.dof} torques >= 0 N m, got "
+                             f"{self.margin.tolist()}")
         self.planner = TimeOptimalPlanner(robot, path, settings)
-        self._key: tuple = (None, 1.0, 1.0)  # (identified parameters, effort, velocity fraction)
+        # (identified parameters, effort, velocity fraction, margin on)
+        self._key: tuple = (None, 1.0, 1.0, False)
+
+    def with_margin(self, robot: RobotModel) -> RobotModel:
+        """``robot`` with its torque limits lowered by the margin (see the module docstring)."""
+        lim = robot.limits
+        scale = self.settings.effort_scale
+        effort = np.maximum(lim.effort - self.margin / scale, 0.1 * lim.effort)
+        return RobotModel(robot.name, robot.model, replace(lim, effort=effort),
+                          coulomb=robot.coulomb, viscous=robot.viscous,
+                          description=robot.description, locked=dict(robot.locked))
 
     def settings_for(self, iteration: int) -> PlannerSettings:
         """Settings of ``iteration`` (safe-start fractions applied)."""
@@ -128,13 +150,16 @@ class IterationPlanner:
         return replace(s, effort_scale=s.effort_scale * e, velocity_scale=s.velocity_scale * v,
                        acceleration_scale=s.acceleration_scale * v)
 
-    def planner_for(self, iteration: int, parametric: ParametricCorrection | None
-                    ) -> TimeOptimalPlanner:
+    def planner_for(self, iteration: int, parametric: ParametricCorrection | None,
+                    margin: bool = False) -> TimeOptimalPlanner:
         scales = (1.0, 1.0) if self.safe_start is None else self.safe_start.scales(iteration)
+        margin = margin and self.margin is not None and bool(self.margin.any())
         key = (None if parametric is None else (parametric.iteration,
-                                                parametric.vector().tobytes()), *scales)
+                                                parametric.vector().tobytes()), *scales, margin)
         if key != self._key:
             robot = self.robot if parametric is None else parametric.apply(self.robot)
+            if margin:
+                robot = self.with_margin(robot)
             self.planner = TimeOptimalPlanner(robot, self.path, self.settings_for(iteration))
             self._key = key
         return self.planner
@@ -146,7 +171,7 @@ class IterationPlanner:
         try:
             if self.safe_start is not None and self.safe_start.holds(iteration):
                 return self.hold(self.safe_start.hold, correction, parametric)
-            planner = self.planner_for(iteration, parametric)
+            planner = self.planner_for(iteration, parametric, margin=correction is None)
         except ValueError as e:
             return PlanResult(False, "invalid_input", f"rejected identified parameters: {e}")
         return planner.plan(correction)

@@ -19,7 +19,19 @@ PLANNER_PARAMS = (
     ParamSpec("planner.max_duration", 600.0, "longest plan accepted, s"),
     ParamSpec("planner.torque_rate_limit", [0.0],
               "bound on the feed-forward torque rate, N m/s (per joint or one value; 0: off)"),
+    ParamSpec("planner.model_margin", 0.0,
+              "planning from a robot model file: torque kept off the limits on a path without "
+              "alpha yet, in standard deviations of the model's torque prediction"),
 )
+
+
+def model_margin_sigmas(params: dict[str, Any]) -> float:
+    """``planner.model_margin`` (standard deviations, >= 0)."""
+    k = float(get(params, {s.name: s for s in PLANNER_PARAMS}["planner.model_margin"]))
+    if not (k >= 0 and k < float("inf")):
+        raise ParamsError(f"planner.model_margin must be a finite number >= 0 of standard "
+                          f"deviations, got {k}")
+    return k
 
 
 def planner_settings_from_params(params: dict[str, Any]) -> PlannerSettings:
