@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
-PACKAGES := robot_path ilc_ros_common topt_planner robot_sim ilc_learner ilc_recording ilc_experiment ilc_bringup
+PACKAGES := robot_path ilc_ros_common topt_planner robot_sim ilc_learner ilc_recording ilc_experiment ilc_bringup ilc_sweep
 STAMP := $(VENV)/.installed
 
 # DDS discovery stays on this machine, on a private domain (override for a real network).

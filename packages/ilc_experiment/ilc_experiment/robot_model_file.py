@@ -339,6 +339,11 @@ def start_from(paths: list[str | Path], scenario) -> ModelStart:
     """Load (and merge) the model files ``paths`` for ``scenario``
     (:class:`ilc_experiment.scenario.Scenario`); raises :class:`ModelFileError` when they do
     not fit its robot or the scenario is not in hybrid mode."""
+    return start_with(load(paths), scenario, ", ".join(str(p) for p in paths))
+
+
+def start_with(model: RobotModelFile, scenario, source: str = "") -> ModelStart:
+    """:class:`ModelStart` of ``model`` for ``scenario`` (see :func:`start_from`)."""
     from ilc_learner.learner_params import LEARNER_PARAMS, learner_mode
     from robot_path.params import get
     from topt_planner.planner_params import model_margin_sigmas
@@ -347,16 +352,17 @@ def start_from(paths: list[str | Path], scenario) -> ModelStart:
         raise ModelFileError("--model-from needs learner.mode hybrid (the identification "
                              "goes on from the model file)")
     body = str(get(scenario.params, {s.name: s for s in LEARNER_PARAMS}["learner.payload_body"]))
-    model = load(paths)
-    model.check(scenario.robot, body, ", ".join(str(p) for p in paths))
+    model.check(scenario.robot, body, source)
     margin = torque_margin(model, scenario.robot, scenario.path,
                            model_margin_sigmas(scenario.params))
     return ModelStart(model, model.normal_equations(), margin)
 
 
-def write_after(out: Path, scenario, result, start: ModelStart | None) -> Path | None:
-    """Write ``out/robot_model.yaml`` after an offline hybrid experiment (``result``: its
-    :class:`~ilc_experiment.learning_loop.OfflineResult`); None when it identified nothing."""
+def model_after(scenario, result, previous: RobotModelFile | None = None
+                ) -> RobotModelFile | None:
+    """The model after an offline hybrid experiment on ``scenario`` (``result``: its
+    :class:`~ilc_experiment.learning_loop.OfflineResult`, started from ``previous`` or not);
+    None when it identified nothing."""
     from ilc_learner.learner_params import LEARNER_PARAMS
     from robot_path.params import get
 
@@ -366,7 +372,13 @@ def write_after(out: Path, scenario, result, start: ModelStart | None) -> Path |
     rho = float(get(scenario.params,
                     {s.name: s for s in LEARNER_PARAMS}["learner.id_regularization"]))
     last = result.runs[max(result.runs)]
-    model = model_from_identification(
-        scenario.robot, state, rho, last.correction.alpha, scenario.name,
-        scenario.path.waypoints, len(result.runs), None if start is None else start.model)
-    return save(model, Path(out) / MODEL_FILE, scenario.robot)
+    return model_from_identification(scenario.robot, state, rho, last.correction.alpha,
+                                     scenario.name, scenario.path.waypoints, len(result.runs),
+                                     previous)
+
+
+def write_after(out: Path, scenario, result, start: ModelStart | None) -> Path | None:
+    """Write ``out/robot_model.yaml`` after an offline hybrid experiment (:func:`model_after`);
+    None when it identified nothing."""
+    model = model_after(scenario, result, None if start is None else start.model)
+    return None if model is None else save(model, Path(out) / MODEL_FILE, scenario.robot)

@@ -1,0 +1,1 @@
+"""Studies of many offline learning experiments (``ilc-sweep``)."""
