@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import tempfile
 import time
 import traceback
@@ -64,8 +65,9 @@ def case_task(case: dict[str, Any], cache_dir: str) -> dict[str, Any]:
     return out
 
 
-def connect(address: str | None, cpus: int | None) -> None:
-    """``ray.init`` on loopback: a local instance (``address`` None) or an existing cluster."""
+def connect(address: str | None, cpus: int | None) -> Path | None:
+    """``ray.init`` on loopback: a local instance (``address`` None; returns its temp dir, to
+    remove after ``ray.shutdown``) or an existing cluster."""
     import ray
 
     os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
@@ -73,11 +75,13 @@ def connect(address: str | None, cpus: int | None) -> None:
         tmp = tempfile.mkdtemp(prefix="ilc_ray_")  # short: Ray's socket paths must fit
         ray.init(num_cpus=cpus, include_dashboard=False, _node_ip_address=LOOPBACK,
                  _temp_dir=tmp, log_to_driver=False, configure_logging=False)
-    elif address.startswith("ray://"):
+        return Path(tmp)
+    if address.startswith("ray://"):
         ray.init(address=address, log_to_driver=False, configure_logging=False)
     else:
         ray.init(address=address, _node_ip_address=LOOPBACK, log_to_driver=False,
                  configure_logging=False)
+    return None
 
 
 def node_labels() -> dict[str, str]:
@@ -161,7 +165,7 @@ def run_cases(args: argparse.Namespace, name: str, todo: list[Case], already: in
     """Submit ``todo`` and record each case as it finishes; returns (ok, failed)."""
     import ray
 
-    connect(args.address, args.cpus)
+    tmp = connect(args.address, args.cpus)
     try:
         task = ray.remote(num_cpus=1, max_retries=args.max_retries)(case_task)
         cache = str(out / "models")
@@ -211,3 +215,5 @@ def run_cases(args: argparse.Namespace, name: str, todo: list[Case], already: in
         return ok, failed
     finally:
         ray.shutdown()
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
