@@ -4,7 +4,8 @@
 1 CPU, no dashboard) and a worker (``127.0.0.2``, another loopback address so that the driver's
 ``ray.init(_node_ip_address=127.0.0.1)`` attaches to the head; resource ``worker_node``, 1 CPU)
 as separate ``ray start --block`` processes, each in its own process group and temp dir, with
-``RAY_USAGE_STATS_ENABLED=0``. Teardown kills both process groups (even when the test failed);
+``RAY_USAGE_STATS_ENABLED=0``; the head also serves Ray Client (``client_address``,
+``ray://``). Teardown kills both process groups (even when the test failed);
 :meth:`RayCluster.kill_worker` kills the worker's group mid-test (a node lost).
 """
 
@@ -45,6 +46,7 @@ def ray_env() -> dict[str, str]:
 @dataclass
 class RayCluster:
     address: str
+    client_address: str = ""
     env: dict[str, str] = field(default_factory=ray_env)
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
     dirs: list[Path] = field(default_factory=list)
@@ -113,7 +115,8 @@ def ray_cluster(tmp_path: Path):
     """A head and a worker node (see the module docstring); stopped afterwards."""
     port = free_port()
     address = f"127.0.0.1:{port}"
-    cluster = RayCluster(address)
+    client_port = free_port()
+    cluster = RayCluster(address, f"ray://127.0.0.1:{client_port}")
     logs = tmp_path / "ray_logs"
     logs.mkdir()
     try:
@@ -125,6 +128,7 @@ def ray_cluster(tmp_path: Path):
         cluster.procs["head"] = _start("head", [
             "--head", "--node-ip-address", "127.0.0.1", "--port", str(port),
             "--include-dashboard", "false", "--resources", '{"head_node": 1}',
+            "--ray-client-server-port", str(client_port),
             "--dashboard-agent-listen-port", str(free_port()),
             "--min-worker-port", "20000", "--max-worker-port", "20999", *common],
             head_tmp, logs / "head.log")

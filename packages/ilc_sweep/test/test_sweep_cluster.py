@@ -66,6 +66,16 @@ def test_cases_run_on_head_and_worker(ray_cluster, tmp_path: Path) -> None:
     assert "finished" in html and "data:image/png;base64," in html
 
 
+def test_ray_client_address(ray_cluster, tmp_path: Path) -> None:
+    spec = write_spec(tmp_path / "spec.yaml", count=1, iterations=2)
+    out = tmp_path / "out"
+    r = subprocess.run([str(SWEEP), str(spec), "--out", str(out), "--address",
+                        ray_cluster.client_address], capture_output=True, text=True,
+                       env=ray_cluster.env, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    check_table(out, in_process(spec))
+
+
 def test_worker_killed_mid_sweep(ray_cluster, tmp_path: Path) -> None:
     spec = write_spec(tmp_path / "spec.yaml", count=6, iterations=3)
     out = tmp_path / "out"
