@@ -5,10 +5,13 @@ The spec: ``--cases`` random paths of ``--scenario`` in hybrid mode, ``--iterati
 Measured: the cases run in this process (``ilc_sweep.cases.run_case``, wall s), then
 ``ilc-sweep`` as a command with a local Ray instance of 1 CPU (the same serial work: its extra
 time is the overhead, Ray's start included) and of ``--cpus`` CPUs (throughput). Reported
-(``--json PATH``): the wall times, the overhead per case (s and % of a case), the speedup.
+(``--json PATH``): the wall times, the overhead per case (s and % of the in-process time), the
+time the 1-CPU sweep spent outside its tasks (Ray's start and stop, worker start-up and
+imports, table and page: a fixed cost) and inside them against the in-process run, the
+speedup of ``--cpus`` CPUs over 1.
 
 Usage: ``python benchmarks/sweep.py [--json PATH] [--cases 16] [--iterations 3]
-[--scenario planar2_payload] [--cpus 2]``
+[--scenario planar2_payload] [--cpus 2] [--spread 1.0]``
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=3)
     p.add_argument("--scenario", default="planar2_payload")
     p.add_argument("--cpus", type=int, default=2)
+    p.add_argument("--spread", type=float, default=1.0, help="rad, random paths' spread")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="ilc_sweep_bench_") as d:
         tmp = Path(d)
@@ -52,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         spec.write_text(json.dumps({"sweep": {
             "name": "overhead", "seed": 0, "scenarios": [args.scenario],
             "iterations": args.iterations, "modes": ["hybrid"],
-            "paths": [{"random": {"count": args.cases, "waypoints": 4, "spread": 0.6}}]}}))
+            "paths": [{"random": {"count": args.cases, "waypoints": 4, "spread": args.spread}}]}}))
         cases = expand(load_spec(spec))
         t0 = time.perf_counter()
         for c in cases:
@@ -71,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
               "overhead_per_case_s": (one - in_process) / n,
               "overhead_per_case_percent": 100.0 * (one - in_process) / in_process,
               "overhead_in_tasks_percent": 100.0 * (task_s - in_process) / in_process,
+              "outside_tasks_s": one - task_s,
               "case_s": per_case, "speedup": one / many}
     print(json.dumps(result, indent=1))
     if args.json:

@@ -4,7 +4,8 @@ Per robot scenario (UR5e and Panda by default): hybrid experiments on K random l
 (``--learn-iterations`` runs each, every path starting from the model of the ones before, so the
 models for K = 1, 3, 5 are the same chain's snapshots), then, from the model of K paths, an
 experiment (``--iterations`` runs, with the oracle T*) on each of ``--paths`` new random paths,
-with ``planner.model_margin`` = each of ``--margins``. Random paths are those of the sweep spec
+with ``planner.model_margin`` = each of ``--margins``. K = 0 is the baseline: the nominal model
+(hybrid mode without a model file). Random paths are those of the sweep spec
 (``ilc_sweep.spec``: ``--waypoints`` points within ``--spread`` rad of the scenario path's mean
 pose, inside the position limits), learning and test paths from disjoint seeds.
 
@@ -61,7 +62,9 @@ def random_paths(sc: Scenario, count: int, role: str, args: argparse.Namespace
 
 def learned_models(sc: Scenario, ks: list[int], args: argparse.Namespace) -> dict:
     """{K: model learned on the first K learning paths} (one chain)."""
-    models, model = {}, None
+    models, model = {0: None}, None
+    if not ks:
+        return models
     for i, (_, wp) in enumerate(random_paths(sc, max(ks), "learn", args), start=1):
         s = on_path(sc, wp)
         start = None if model is None else start_with(model, s)
@@ -131,18 +134,19 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     for name in args.robots:
         sc = load_scenario(name)
-        models = learned_models(sc, sorted(set(args.k)), args)
-        print(f"{name}: learned on {max(args.k)} paths ({time.monotonic() - t0:.0f} s)",
+        models = learned_models(sc, sorted(set(args.k) - {0}), args)
+        print(f"{name}: learned on {max(args.k, default=0)} paths ({time.monotonic() - t0:.0f} s)",
               flush=True)
         tests = random_paths(sc, args.paths, "case", args)
         for k in sorted(set(args.k)):
-            for margin in args.margins:
+            for margin in args.margins if k else [0.0]:
                 for seed, wp in tests:
                     s = on_path(sc, wp, margin)
-                    start = start_with(models[k], s)
+                    start = None if models[k] is None else start_with(models[k], s)
                     try:
-                        res = run_offline(s, args.iterations, identification=start.identification,
-                                          margin=start.margin)
+                        res = run_offline(s, args.iterations,
+                                          identification=start and start.identification,
+                                          margin=start and start.margin)
                     except ValueError as e:
                         print(f"{name} K={k} path {seed}: {e}", file=sys.stderr)
                         continue

@@ -84,8 +84,9 @@ def plot_reach(cases: dict[str, list[dict[str, Any]]]) -> str:
             firsts = [first_iteration(rs, test) for rs in cs]
             frac = [sum(1 for f in firsts if f is not None and f <= i) / len(cs)
                     for i in range(n_it)]
-            ax.step(range(n_it), frac, where="post", label=f"{mode} ({len(cs)})")
+            ax.plot(range(n_it), frac, marker="o", label=f"{mode} ({len(cs)})")
         ax.set_title(f"cases {title} by iteration")
+        ax.set_xticks(range(n_it))
         ax.set_xlabel("iteration")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
