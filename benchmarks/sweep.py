@@ -16,6 +16,12 @@ Usage: ``python benchmarks/sweep.py [--json PATH] [--cases 16] [--iterations 3]
 
 from __future__ import annotations
 
+import os
+
+# A Ray task of 1 CPU runs with OMP_NUM_THREADS=1 (Ray sets it to the task's CPUs): the cases
+# run here with the same, before pinocchio's OpenMP runtime starts.
+os.environ["OMP_NUM_THREADS"] = "1"
+
 import argparse
 import json
 import subprocess
