@@ -2,10 +2,10 @@
 
 :func:`run_case` builds the case's scenario (the scenario file, the variant's parameters, the
 case's waypoints and ``learner.mode``), runs the learning loop of ``ilc_experiment`` and returns
-one row per iteration. In transfer mode it first learns a robot model file on the case's
-learning paths (hybrid runs chained through the model, :func:`learn_model`), cached in
-``cache_dir`` by the hash of what it learned from (the same model for every case that shares
-those paths).
+one row per iteration. In transfer mode it starts from the spec's robot model files, or first
+learns one on the case's learning paths (hybrid runs chained through the model,
+:func:`learn_model`), cached in ``cache_dir`` by the hash of what it learned from (the same
+model for every case that shares those paths).
 
 Row fields (the table's columns, units as in ``summary.json``): ``case_id``, ``iteration``,
 ``duration_s``, ``oracle_duration_s`` (T*), ``duration_error`` (T/T* - 1), ``max_torque_ratio``,
@@ -27,6 +27,7 @@ from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.robot_model_file import (
     RobotModelFile,
     from_dict,
+    load,
     model_after,
     start_with,
     to_dict,
@@ -92,7 +93,8 @@ def run_case(case: Case, cache_dir: Path | None = None) -> list[dict[str, Any]]:
     base = load_scenario(case.scenario)
     start = None
     if case.mode == "transfer":
-        model = learn_model(case, cache_dir, base)
+        model = (load(list(case.transfer.model_from)) if case.transfer.model_from
+                 else learn_model(case, cache_dir, base))
         sc = case_scenario(case, case.waypoints, "hybrid", case.transfer.model_margin, base)
         start = start_with(model, sc)
     else:

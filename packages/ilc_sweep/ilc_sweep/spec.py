@@ -12,7 +12,8 @@
         - random: {count: 5, waypoints: 4, spread: 0.6}
         - waypoints: [[-1.0, 0.2], [0.0, -0.5], [1.0, 0.3]]   # rad, one list per waypoint
       modes: [alpha, hybrid, transfer]
-      transfer: {learn_paths: 3, learn_iterations: 3, model_margin: 2.0}
+      transfer: {learn_paths: 3, learn_iterations: 3, model_margin: 1.0}
+                                    # or {model_from: [runs/a, runs/b], model_margin: 1.0}
       variants:                     # parameter sets (objectives, sensing ...); default: one
         - {name: base, params: {}}
         - {name: paper, params: {learner.objective: paper}}
@@ -25,7 +26,8 @@ path index): the same spec gives the same paths.
 **Modes**: ``alpha`` (``learner.mode: alpha``), ``hybrid`` (identification + alpha from the
 nominal model), ``transfer`` (hybrid, starting from a robot model file learned in the same
 case on ``learn_paths`` other random paths of the same family parameters, ``learn_iterations``
-runs each, and planning iteration 0 with ``planner.model_margin`` = ``model_margin``).
+runs each, or from the given files ``model_from`` (relative to the spec's folder, merged), and
+planning iteration 0 with ``planner.model_margin`` = ``model_margin``).
 
 Every case has an id that hashes what it runs (scenario, waypoints, mode, variant, iterations,
 transfer settings): a rerun recognises the cases done.
@@ -59,6 +61,9 @@ class Transfer:
     learn_paths: int = 3
     learn_iterations: int = 3
     model_margin: float = 0.0
+    #: robot model files (absolute) used instead of learning, and the SHA-256 of their content
+    model_from: tuple[str, ...] = ()
+    model_digest: str = ""
 
 
 @dataclass(frozen=True)
@@ -98,7 +103,8 @@ class Case:
     def from_dict(cls, d: dict[str, Any]) -> Case:
         d = dict(d)
         t = d.get("transfer")
-        d["transfer"] = None if t is None else Transfer(**t)
+        d["transfer"] = None if t is None else Transfer(**{
+            **t, "model_from": tuple(t.get("model_from", ()))})
         return cls(**d)
 
 
@@ -120,8 +126,9 @@ def _require(cond: bool, msg: str) -> None:
         raise SpecError(msg)
 
 
-def parse_spec(data: Any, source: str = "spec") -> SweepSpec:
-    """:class:`SweepSpec` of the YAML content ``data``; raises :class:`SpecError`."""
+def parse_spec(data: Any, source: str = "spec", base: Path | None = None) -> SweepSpec:
+    """:class:`SweepSpec` of the YAML content ``data`` (``base``: the folder relative paths
+    start from; default the current one); raises :class:`SpecError`."""
     _require(isinstance(data, dict) and isinstance(data.get("sweep"), dict),
              f"{source}: needs a top-level 'sweep:' mapping")
     s = data["sweep"]
@@ -148,10 +155,16 @@ def parse_spec(data: Any, source: str = "spec") -> SweepSpec:
                      f"{{waypoints: [[...], ...]}}, got {fam!r}")
     t = s.get("transfer") or {}
     _require(isinstance(t, dict) and set(t) <= {"learn_paths", "learn_iterations",
-                                                 "model_margin"},
-             f"{source}: sweep.transfer takes learn_paths, learn_iterations, model_margin")
+                                                 "model_margin", "model_from"},
+             f"{source}: sweep.transfer takes learn_paths, learn_iterations, model_margin, "
+             "model_from")
+    files = t.get("model_from") or []
+    _require(isinstance(files, list) and all(isinstance(f, str) for f in files),
+             f"{source}: sweep.transfer.model_from must be a list of robot model files or "
+             "experiment folders")
+    model_from, digest = model_files(files, base or Path.cwd(), source)
     transfer = Transfer(int(t.get("learn_paths", 3)), int(t.get("learn_iterations", 3)),
-                        float(t.get("model_margin", 0.0)))
+                        float(t.get("model_margin", 0.0)), model_from, digest)
     _require(transfer.learn_paths >= 1 and transfer.learn_iterations >= 1
              and transfer.model_margin >= 0,
              f"{source}: sweep.transfer needs learn_paths, learn_iterations >= 1 and "
@@ -171,9 +184,25 @@ def parse_spec(data: Any, source: str = "spec") -> SweepSpec:
                      tuple(paths), tuple(modes), transfer, tuple(variants), data)
 
 
+def model_files(files: list[str], base: Path, source: str) -> tuple[tuple[str, ...], str]:
+    """(absolute model files, SHA-256 of their contents) of ``files`` (files or folders)."""
+    from ilc_experiment.robot_model_file import ModelFileError, resolve
+
+    out, h = [], hashlib.sha256()
+    for f in files:
+        p = Path(f).expanduser()
+        try:
+            r = resolve(p if p.is_absolute() else base / p)
+        except ModelFileError as e:
+            raise SpecError(f"{source}: sweep.transfer.model_from: {e}") from None
+        out.append(str(r.resolve()))
+        h.update(r.read_bytes())
+    return tuple(out), (h.hexdigest() if files else "")
+
+
 def load_spec(path: str | Path) -> SweepSpec:
     p = Path(path)
-    return parse_spec(yaml.safe_load(p.read_text()), str(p))
+    return parse_spec(yaml.safe_load(p.read_text()), str(p), p.resolve().parent)
 
 
 def random_waypoints(center: np.ndarray, lower: np.ndarray, upper: np.ndarray, count: int,
@@ -245,6 +274,7 @@ def expand(spec: SweepSpec) -> list[Case]:
                         transfer = None
                         if mode == "transfer":
                             transfer = spec.transfer
+                        if mode == "transfer" and not transfer.model_from:
                             lfam = fam if isinstance(fam, dict) and "random" in fam else {
                                 "random": {}}
                             learn = [w.tolist() for _, _, w in family_paths(

@@ -116,3 +116,31 @@ def test_bad_spec_one_line_exit_2(tmp_path: Path, text: str, needle: str) -> Non
     assert len(lines) == 1 and lines[0].startswith("ilc-sweep: ") and needle in lines[0], lines
     with pytest.raises(SpecError):
         expand(parse_spec(__import__("yaml").safe_load(text)))
+
+
+def test_transfer_from_model_files(tmp_path: Path) -> None:
+    from ilc_experiment.learning_loop import run_offline
+    from ilc_experiment.robot_model_file import model_after, save
+
+    sc = load_scenario("planar2_payload")
+    (tmp_path / "learned").mkdir()
+    save(model_after(sc, run_offline(sc, 2, with_oracle=False)), tmp_path / "learned",
+         sc.robot)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("""\
+sweep:
+  scenarios: [planar2_payload, ur5e_payload]
+  iterations: 1
+  paths: [{random: {count: 1, waypoints: 3, spread: 0.5}}]
+  modes: [transfer]
+  transfer: {model_from: [learned], model_margin: 1.0}
+""")
+    out = tmp_path / "out"
+    r = sweep(spec, out)
+    assert r.returncode == 1, r.stdout + r.stderr
+    rows = {r["scenario"]: r for r in pq.read_table(out / "results.parquet").to_pylist()}
+    planar, ur5e = rows["planar2_payload"], rows["ur5e_payload"]
+    assert planar["status"] == "ok" and planar["learn_paths"] == 0
+    assert planar["saturated_fraction"] == 0.0 and planar["max_torque_ratio"] <= 1.0
+    assert ur5e["status"] == "failed"
+    assert "robot model refused: it is a model of robot 'planar2', not 'ur5e'" in ur5e["error"]
