@@ -15,13 +15,15 @@ Records (``--json PATH``), one per (robot, K, margin, path)::
      "iteration0_saturated_fraction", "iteration0_duration_error", "iteration1_duration_error",
      "first_within_0p5_iteration"}
 
-``duration_error`` = T / T* - 1; ``first_within_0p5_iteration``: first run with no saturated
-sample, torque ratio <= 1 and |T / T* - 1| <= 0.5 % (null: none). The summary printed per
-(robot, K, margin): the share of paths whose iteration 0 saturates no sample, the median
-|iteration 0 duration error|, the share within 0.5 % at iteration 1.
+A path whose experiment cannot run (no feasible plan) is recorded with ``error`` instead, and
+left out of the summary. ``duration_error`` = T / T* - 1; ``first_within_0p5_iteration``: first
+run with no saturated sample, torque ratio <= 1 and |T / T* - 1| <= 0.5 % (null: none). The
+summary printed per (robot, K, margin): the share of paths whose iteration 0 saturates no
+sample, the median |iteration 0 duration error|, the share within 0.5 % at iteration 1.
 
 Usage: ``python benchmarks/transfer.py [--json PATH] [--robots ur5e_payload panda_urdf]
-[--k 1 3 5] [--paths 30] [--margins 0 1] [--iterations 2] [--learn-iterations 3]``
+[--k 0 1 3 5] [--paths 30] [--margins 0 1] [--iterations 2] [--learn-iterations 3]
+[--spread 0.8]``
 """
 
 from __future__ import annotations
@@ -84,6 +86,9 @@ def record(robot: str, k: int, margin: float, seed: int, res) -> dict:
     summary = res.summary
     t_star = summary.oracle.duration_s
     recs = summary.iterations
+    if not recs:
+        return {"robot": robot, "k_paths": k, "model_margin": margin, "path_seed": seed,
+                "error": summary.stop_reason}
     rows = [{"saturated_fraction": r.saturated_fraction, "max_torque_ratio": r.max_torque_ratio,
              "duration_error": row_error(r, t_star)} for r in recs]
     return {"robot": robot, "k_paths": k, "model_margin": margin, "path_seed": seed,
@@ -98,6 +103,8 @@ def record(robot: str, k: int, margin: float, seed: int, res) -> dict:
 def summarize(records: list[dict]) -> list[dict]:
     groups: dict[tuple, list[dict]] = {}
     for r in records:
+        if "error" in r:
+            continue
         groups.setdefault((r["robot"], r["k_paths"], r["model_margin"]), []).append(r)
     out = []
     for (robot, k, margin), rs in groups.items():
@@ -121,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--robots", nargs="+", default=["ur5e_payload", "panda_urdf"])
-    p.add_argument("--k", nargs="+", type=int, default=[1, 3, 5])
+    p.add_argument("--k", nargs="+", type=int, default=[0, 1, 3, 5])
     p.add_argument("--paths", type=int, default=30)
     p.add_argument("--margins", nargs="+", type=float, default=[0.0, 1.0])
     p.add_argument("--iterations", type=int, default=2)
@@ -151,9 +158,10 @@ def main(argv: list[str] | None = None) -> int:
                         print(f"{name} K={k} path {seed}: {e}", file=sys.stderr)
                         continue
                     records.append(record(sc.robot.name, k, margin, seed, res))
-                print(json.dumps(summarize([r for r in records if r["robot"] == sc.robot.name
-                                            and r["k_paths"] == k
-                                            and r["model_margin"] == margin])[0]), flush=True)
+                done = [r for r in records if r["robot"] == sc.robot.name
+                        and r["k_paths"] == k and r["model_margin"] == margin]
+                failed = sum("error" in r for r in done)
+                print(json.dumps([*summarize(done), {"errors": failed}]), flush=True)
     summary = summarize(records)
     if args.json:
         args.json.write_text(json.dumps({"records": records, "summary": summary,

@@ -1,7 +1,7 @@
 """``ilc-sweep SPEC.yaml --out DIR [--address ADDR]``: a study, every case a Ray task.
 
     ilc-sweep SPEC.yaml --out DIR [--address auto|HOST:PORT|ray://HOST:PORT] [--cpus N]
-              [--retry-failed] [--max-retries N]
+              [--node-ip-address IP] [--retry-failed] [--max-retries N]
 
 Expands the spec (``ilc_sweep.spec``) into cases, skips those ``DIR`` holds already (a rerun
 goes on where a stopped sweep ended), runs the others as Ray tasks of one CPU each
@@ -11,9 +11,10 @@ A case that raises is recorded with its error; one whose node died is run again 
 (``--max-retries``) and recorded once.
 
 Without ``--address`` the command starts a local Ray instance (``--cpus``, default all) and
-stops it at the end. Every Ray process it starts binds to 127.0.0.1 (``_node_ip_address``), with
-no dashboard and ``RAY_USAGE_STATS_ENABLED=0``: nothing leaves the machine. Exit 0 when every
-case succeeded, 1 when some failed, 2 for a bad spec or option.
+stops it at the end. Every Ray process it starts binds to 127.0.0.1 (``_node_ip_address``;
+``--node-ip-address`` for a driver on a real network), with no dashboard and
+``RAY_USAGE_STATS_ENABLED=0``: nothing leaves the machine. Exit 0 when every case succeeded,
+1 when some failed, 2 for a bad spec or option.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ def case_task(case: dict[str, Any], cache_dir: str) -> dict[str, Any]:
     return out
 
 
-def connect(address: str | None, cpus: int | None) -> Path | None:
+def connect(address: str | None, cpus: int | None, node_ip: str = LOOPBACK) -> Path | None:
     """``ray.init`` on loopback: a local instance (``address`` None; returns its temp dir, to
     remove after ``ray.shutdown``) or an existing cluster."""
     import ray
@@ -73,13 +74,13 @@ def connect(address: str | None, cpus: int | None) -> Path | None:
     os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
     if address is None:
         tmp = tempfile.mkdtemp(prefix="ilc_ray_")  # short: Ray's socket paths must fit
-        ray.init(num_cpus=cpus, include_dashboard=False, _node_ip_address=LOOPBACK,
+        ray.init(num_cpus=cpus, include_dashboard=False, _node_ip_address=node_ip,
                  _temp_dir=tmp, log_to_driver=False, configure_logging=False)
         return Path(tmp)
     if address.startswith("ray://"):
         ray.init(address=address, log_to_driver=False, configure_logging=False)
     else:
-        ray.init(address=address, _node_ip_address=LOOPBACK, log_to_driver=False,
+        ray.init(address=address, _node_ip_address=node_ip, log_to_driver=False,
                  configure_logging=False)
     return None
 
@@ -103,6 +104,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--address", default=None,
                    help="existing Ray cluster: auto, HOST:PORT (GCS) or ray://HOST:PORT "
                         "(default: start a local instance)")
+    p.add_argument("--node-ip-address", default=LOOPBACK, metavar="IP",
+                   help="address this machine's Ray processes bind to (default 127.0.0.1: "
+                        "nothing leaves the machine)")
     p.add_argument("--cpus", type=int, default=None,
                    help="CPUs of the local instance (default: all)")
     p.add_argument("--retry-failed", action="store_true",
@@ -165,7 +169,7 @@ def run_cases(args: argparse.Namespace, name: str, todo: list[Case], already: in
     """Submit ``todo`` and record each case as it finishes; returns (ok, failed)."""
     import ray
 
-    tmp = connect(args.address, args.cpus)
+    tmp = connect(args.address, args.cpus, args.node_ip_address)
     try:
         task = ray.remote(num_cpus=1, max_retries=args.max_retries)(case_task)
         cache = str(out / "models")
