@@ -21,7 +21,8 @@
 **Random paths** (``random``): ``waypoints`` points drawn uniformly, per joint, within
 ``spread`` rad of the scenario path's mean pose and inside the position limits (5 % of the
 range kept off each limit), from a generator seeded by (sweep seed, scenario, family index,
-path index): the same spec gives the same paths.
+path index): the same spec gives the same paths. A draw whose spline through the points leaves
+the position limits between them is drawn again (from the same generator).
 
 **Modes**: ``alpha`` (``learner.mode: alpha``), ``hybrid`` (identification + alpha from the
 nominal model), ``transfer`` (hybrid, starting from a robot model file learned in the same
@@ -205,15 +206,29 @@ def load_spec(path: str | Path) -> SweepSpec:
     return parse_spec(yaml.safe_load(p.read_text()), str(p), p.resolve().parent)
 
 
+#: Draws of a random path before giving up on one that stays within the position limits.
+MAX_DRAWS = 100
+
+
 def random_waypoints(center: np.ndarray, lower: np.ndarray, upper: np.ndarray, count: int,
                      spread: float, rng: np.random.Generator) -> np.ndarray:
     """``(count, n)`` rad: uniform within ``spread`` of ``center`` per joint, inside the
-    position limits less :data:`LIMIT_MARGIN` of their range."""
+    position limits less :data:`LIMIT_MARGIN` of their range, the spline through them inside
+    the limits (redrawn otherwise); raises :class:`SpecError` after :data:`MAX_DRAWS`."""
+    from robot_path.path import JointPath
+
     span = upper - lower
     lo = np.maximum(center - spread, lower + LIMIT_MARGIN * span)
     hi = np.minimum(center + spread, upper - LIMIT_MARGIN * span)
     hi = np.maximum(hi, lo)
-    return lo + (hi - lo) * rng.random((count, center.size))
+    s = np.linspace(0.0, 1.0, 2001)
+    for _ in range(MAX_DRAWS):
+        wp = lo + (hi - lo) * rng.random((count, center.size))
+        q = JointPath(wp).q(s)
+        if (q >= lower).all() and (q <= upper).all():
+            return wp
+    raise SpecError(f"no random path of {count} waypoints within {spread} rad of the mean pose "
+                    f"stays inside the position limits after {MAX_DRAWS} draws")
 
 
 def path_rng(seed: int, scenario: str, family: int, index: int, role: str = "case"

@@ -14,6 +14,7 @@ import pyarrow.parquet as pq
 import pytest
 from ilc_experiment.scenario import load_scenario
 from ilc_sweep.spec import SpecError, expand, parse_spec
+from robot_path.path import JointPath
 
 SWEEP = Path(sys.executable).with_name("ilc-sweep")
 SPEC = """\
@@ -80,20 +81,22 @@ def comparable(table: Path) -> list[dict]:
 
 def test_random_paths_within_limits_and_seeded() -> None:
     def paths(seed: int) -> list[np.ndarray]:
-        spec = parse_spec({"sweep": {"seed": seed, "scenarios": ["ur5e_payload"],
-                                     "paths": [{"random": {"count": 4, "spread": 0.8}}],
+        spec = parse_spec({"sweep": {"seed": seed, "scenarios": ["panda_urdf"],
+                                     "paths": [{"random": {"count": 6, "spread": 1.6}}],
                                      "modes": ["alpha"]}})
         return [np.asarray(c.waypoints) for c in expand(spec)]
 
-    sc = load_scenario("ur5e_payload")
+    sc = load_scenario("panda_urdf")
     lim = sc.robot.limits
     center = sc.path.waypoints.mean(axis=0)
     a = paths(1)
-    assert len(a) == 4
+    assert len(a) == 6
     for wp in a:
         assert wp.shape == (4, sc.robot.dof)
         assert (wp > lim.lower).all() and (wp < lim.upper).all()
-        assert (np.abs(wp - center) <= 0.8 + 1e-12).all()
+        q = JointPath(wp).q(np.linspace(0.0, 1.0, 4001))  # between the waypoints too
+        assert (q >= lim.lower).all() and (q <= lim.upper).all()
+        assert (np.abs(wp - center) <= 1.6 + 1e-12).all()
     assert all(np.array_equal(x, y) for x, y in zip(a, paths(1)))
     assert not np.array_equal(a[0], paths(2)[0])
 
