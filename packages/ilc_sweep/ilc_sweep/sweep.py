@@ -10,10 +10,12 @@ goes on where a stopped sweep ended), runs the others as Ray tasks of one CPU ea
 A case that raises is recorded with its error; one whose node died is run again by Ray
 (``--max-retries``) and recorded once.
 
-Without ``--address`` the command starts a local Ray instance (``--cpus``, default all) and
-stops it at the end. Every Ray process it starts binds to 127.0.0.1 (``_node_ip_address``;
-``--node-ip-address`` for a driver on a real network), with no dashboard and
-``RAY_USAGE_STATS_ENABLED=0``: nothing leaves the machine. Exit 0 when every case succeeded,
+Without ``--address`` the command starts a local single-node Ray instance (``--cpus``, default
+all) and stops it at the end: every Ray process it starts binds to 127.0.0.1 only
+(``_node_ip_address``, and Ray's single-node setting ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``
+without which its servers listen on every interface and it asks an outside route for its own
+address), with no dashboard and ``RAY_USAGE_STATS_ENABLED=0``: nothing leaves the machine.
+``--node-ip-address`` is the driver's address on a real cluster. Exit 0 when every case succeeded,
 1 when some failed, 2 for a bad spec or option.
 """
 
@@ -23,6 +25,8 @@ import argparse
 import json
 import os
 import shutil
+import socket
+import sys
 import tempfile
 import time
 import traceback
@@ -71,7 +75,8 @@ def connect(address: str | None, cpus: int | None, node_ip: str = LOOPBACK) -> P
     remove after ``ray.shutdown``) or an existing cluster."""
     import ray
 
-    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+    if address not in (None, "auto"):
+        reachable(address.removeprefix("ray://"))
     if address is None:
         tmp = tempfile.mkdtemp(prefix="ilc_ray_")  # short: Ray's socket paths must fit
         ray.init(num_cpus=cpus, include_dashboard=False, _node_ip_address=node_ip,
@@ -83,6 +88,18 @@ def connect(address: str | None, cpus: int | None, node_ip: str = LOOPBACK) -> P
         ray.init(address=address, _node_ip_address=node_ip, log_to_driver=False,
                  configure_logging=False)
     return None
+
+
+def reachable(host_port: str, timeout: float = 10.0) -> None:
+    """Raise ConnectionError unless ``HOST:PORT`` accepts a TCP connection (``ray.init``
+    retries an unreachable cluster for minutes)."""
+    host, sep, port = host_port.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ConnectionError(f"address must be HOST:PORT, got '{host_port}'")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as e:
+        raise ConnectionError(f"nothing answers at {host_port} ({e.strerror or e})") from None
 
 
 def node_labels() -> dict[str, str]:
@@ -123,6 +140,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+class RayConnectError(RuntimeError):
+    """Ray could not be started or reached."""
+
+
 def unique(cases: list[Case]) -> list[Case]:
     """``cases`` without repeats of the same case id (first kept)."""
     seen: dict[str, Case] = {}
@@ -150,8 +171,13 @@ def main(argv: list[str] | None = None) -> int:
           f"{len(todo)} to run, output {out}", flush=True)
     n_ok = n_failed = 0
     if todo:
-        n_ok, n_failed = run_cases(args, spec.name, todo, len(cases) - len(todo), len(cases),
-                                   out, spec_text, spec_json, versions_json, order)
+        try:
+            n_ok, n_failed = run_cases(args, spec.name, todo, len(cases) - len(todo),
+                                       len(cases), out, spec_text, spec_json, versions_json,
+                                       order)
+        except RayConnectError as e:
+            print(f"ilc-sweep: {e}", file=sys.stderr, flush=True)
+            return 2
     table = assemble(out, order)
     rows = table.to_pylist()
     failed = sum(1 for r in rows if r.get("status") == "failed")
@@ -167,9 +193,20 @@ def run_cases(args: argparse.Namespace, name: str, todo: list[Case], already: in
               out: Path, spec_text: str, spec_json: str, versions_json: str,
               order: list[str]) -> tuple[int, int]:
     """Submit ``todo`` and record each case as it finishes; returns (ok, failed)."""
+    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+    if args.address is None:
+        # A single-node instance: Ray then binds every server to the node address (loopback)
+        # instead of all interfaces, and asks no outside route for its own address. Read when
+        # ray is imported.
+        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
     import ray
 
-    tmp = connect(args.address, args.cpus, args.node_ip_address)
+    try:
+        tmp = connect(args.address, args.cpus, args.node_ip_address)
+    except Exception as e:  # Ray's errors for an unreachable cluster vary: one line, exit 2
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise RayConnectError(f"cannot start or reach Ray at {args.address or 'a local instance'}"
+                            f": {first}") from None
     try:
         task = ray.remote(num_cpus=1, max_retries=args.max_retries)(case_task)
         cache = str(out / "models")

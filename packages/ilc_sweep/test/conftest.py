@@ -4,9 +4,11 @@
 1 CPU, no dashboard) and a worker (``127.0.0.2``, another loopback address so that the driver's
 ``ray.init(_node_ip_address=127.0.0.1)`` attaches to the head; resource ``worker_node``, 1 CPU)
 as separate ``ray start --block`` processes, each in its own process group and temp dir, with
-``RAY_USAGE_STATS_ENABLED=0``; the head also serves Ray Client (``client_address``,
-``ray://``). Teardown kills both process groups (even when the test failed);
-:meth:`RayCluster.kill_worker` kills the worker's group mid-test (a node lost).
+``RAY_USAGE_STATS_ENABLED=0``; the head with Ray's single-node setting
+(``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``: its servers listen on 127.0.0.1 only). The head also
+serves Ray Client (``client_address``, ``ray://``). Teardown stops both process groups (even
+when the test failed); :meth:`RayCluster.kill_worker` kills the worker's group mid-test (a node
+lost).
 """
 
 from __future__ import annotations
@@ -65,15 +67,26 @@ class RayCluster:
         self.kill("worker")
 
     def stop(self) -> None:
+        """SIGTERM to each node's process group (``ray start --block`` then stops its
+        processes and reaps them), SIGKILL after 15 s."""
         for name in ("worker", "head"):
+            p = self.procs.get(name)
+            if p is None or p.poll() is not None:
+                continue
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+                p.wait(timeout=15)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                pass
             self.kill(name)
         for d in self.dirs:
             shutil.rmtree(d, ignore_errors=True)
 
 
-def _start(name: str, args: list[str], temp: Path, log: Path) -> subprocess.Popen:
+def _start(name: str, args: list[str], temp: Path, log: Path, env: dict[str, str]
+           ) -> subprocess.Popen:
     return subprocess.Popen([str(RAY), "start", "--block", "--temp-dir", str(temp), *args],
-                            env=ray_env(), stdout=log.open("w"), stderr=subprocess.STDOUT,
+                            env=env, stdout=log.open("w"), stderr=subprocess.STDOUT,
                             start_new_session=True)
 
 
@@ -110,6 +123,18 @@ def _wait_nodes(address: str, n: int, timeout: float, cluster: RayCluster) -> No
     raise RuntimeError(f"the Ray cluster did not have {n} nodes after {timeout} s: {last}")
 
 
+def _wait_port(port: int, timeout: float) -> None:
+    """Until something listens on 127.0.0.1:``port`` (the head's Ray Client server starts
+    after the node)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.5)
+    raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {timeout} s")
+
+
 @pytest.fixture
 def ray_cluster(tmp_path: Path):
     """A head and a worker node (see the module docstring); stopped afterwards."""
@@ -131,7 +156,7 @@ def ray_cluster(tmp_path: Path):
             "--ray-client-server-port", str(client_port),
             "--dashboard-agent-listen-port", str(free_port()),
             "--min-worker-port", "20000", "--max-worker-port", "20999", *common],
-            head_tmp, logs / "head.log")
+            head_tmp, logs / "head.log", {**ray_env(), "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"})
         _wait_started(logs / "head.log", 120, cluster)
         _wait_nodes(address, 1, 120, cluster)
         cluster.procs["worker"] = _start("worker", [
@@ -139,9 +164,10 @@ def ray_cluster(tmp_path: Path):
             "--resources", '{"worker_node": 1}',
             "--dashboard-agent-listen-port", str(free_port()),
             "--min-worker-port", "21000", "--max-worker-port", "21999", *common],
-            worker_tmp, logs / "worker.log")
+            worker_tmp, logs / "worker.log", ray_env())
         _wait_started(logs / "worker.log", 120, cluster)
         _wait_nodes(address, 2, 120, cluster)
+        _wait_port(client_port, 60)
         yield cluster
     finally:
         cluster.stop()

@@ -5,6 +5,7 @@ table; the spec's random paths stay within the limits; bad specs are refused in 
 from __future__ import annotations
 
 import math
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -147,3 +148,17 @@ sweep:
     assert planar["saturated_fraction"] == 0.0 and planar["max_torque_ratio"] <= 1.0
     assert ur5e["status"] == "failed"
     assert "robot model refused: it is a model of robot 'planar2', not 'ur5e'" in ur5e["error"]
+
+
+def test_unreachable_cluster_one_line_exit_2(tmp_path: Path) -> None:
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    r = subprocess.run([str(SWEEP), str(spec), "--out", str(tmp_path / "o"), "--address",
+                        f"127.0.0.1:{port}"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        f"ilc-sweep: cannot start or reach Ray at 127.0.0.1:{port}: nothing answers at "
+        f"127.0.0.1:{port} (Connection refused)"]
