@@ -29,8 +29,8 @@ import numpy as np
 from ilc_experiment.learning_loop import RunData, run_offline
 from ilc_experiment.scenario import Scenario, load_scenario
 from robot_path.run_metrics import run_metrics
-from robot_path.true_plant import true_plant_model
 from robot_sim.sim_params import mismatch_from_params
+from robot_sim.true_plant import true_plant_model
 
 VARIANTS = {
     "base": {},

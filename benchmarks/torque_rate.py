@@ -39,8 +39,8 @@ from robot_path.reference import JointReference
 from robot_path.robot_model import load_robot
 from robot_path.run_metrics import run_metrics
 from robot_path.smooth_time_law import SmoothTimeLaw
-from robot_path.true_plant import true_plant_model
 from robot_sim.sim_params import mismatch_from_params, plant_from_params, settle_time
+from robot_sim.true_plant import true_plant_model
 from topt_planner.planner import PlannerSettings, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
 from topt_planner.torque_rate import RateSCP

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 import re
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -92,6 +93,59 @@ def test_shared_core_imports_no_ros_at_all():
     bad = [f"{m.name}: {r}" for m in modules("robot_path") for r in imported_roots(m)
            if r in ROS_ROOTS or r.endswith("_msgs")]
     assert bad == []
+
+
+#: Packages that must work without the simulator's engine: the core and the two algorithms.
+WITHOUT_MUJOCO = ("robot_path", "topt_planner", "ilc_learner")
+
+
+def package_files(package: str) -> list[Path]:
+    """Every Python file of a package, its tests included."""
+    return sorted(p for p in (PACKAGES / package).rglob("*.py") if ".egg-info" not in str(p))
+
+
+def declared_dependencies(package: str) -> set[str]:
+    """The package.xml dependencies of ``package``, followed through the project's packages."""
+    seen: set[str] = set()
+    todo = [package]
+    while todo:
+        name = todo.pop()
+        xml = ET.parse(PACKAGES / name / "package.xml").getroot()
+        for dep in xml:
+            if dep.tag.endswith("depend") and dep.text and dep.text.strip() not in seen:
+                seen.add(dep.text.strip())
+                if (PACKAGES / dep.text.strip() / "package.xml").is_file():
+                    todo.append(dep.text.strip())
+    return seen
+
+
+def install_requires(package: str) -> list[str]:
+    """The ``install_requires`` strings of a package's setup.py."""
+    tree = ast.parse((PACKAGES / package / "setup.py").read_text())
+    return [elt.value for node in ast.walk(tree) if isinstance(node, ast.keyword)
+            and node.arg == "install_requires" for elt in ast.walk(node.value)
+            if isinstance(elt, ast.Constant) and isinstance(elt.value, str)]
+
+
+@pytest.mark.parametrize("package", WITHOUT_MUJOCO)
+def test_core_and_algorithms_need_no_mujoco(package):
+    """robot_path, topt_planner and ilc_learner (their tests included) import neither MuJoCo nor
+    the simulator, and declare no MuJoCo dependency, not even through another package."""
+    bad = [f"{m.relative_to(ROOT)} imports {r}" for m in package_files(package)
+           for r in imported_roots(m) if r in {"mujoco", "robot_sim"}]
+    bad += [f"{package} depends on {d}" for d in sorted(declared_dependencies(package))
+            if "mujoco" in d.lower() or d == "robot_sim"]
+    bad += [f"{package}/setup.py requires {r}" for r in install_requires(package)
+            if "mujoco" in r.lower()]
+    assert bad == []
+
+
+def test_the_mujoco_rule_is_not_vacuous():
+    """The check above sees what it looks for: the simulator imports and declares MuJoCo."""
+    assert any("mujoco" in imported_roots(m) for m in package_files("robot_sim"))
+    assert "mujoco-pip" in declared_dependencies("robot_sim")
+    assert "mujoco-pip" in declared_dependencies("ilc_experiment")  # through robot_sim
+    assert install_requires("robot_path") == ["setuptools"]
 
 
 def test_nothing_cites_files_outside_the_repository():

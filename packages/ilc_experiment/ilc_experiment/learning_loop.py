@@ -29,7 +29,6 @@ from robot_path.parametric import ParametricCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
 from robot_path.run_metrics import run_metrics
-from robot_path.true_plant import joint_load, ripple_torque, true_plant_model
 from robot_sim.sim_params import (
     mismatch_from_params,
     plant_from_params,
@@ -37,6 +36,7 @@ from robot_sim.sim_params import (
     sensor_stream,
     settle_time,
 )
+from robot_sim.true_plant import joint_load, ripple_torque, true_plant_model
 from topt_planner.iteration_planner import IterationPlanner, safe_start_from_params
 from topt_planner.planner import PlanResult, TimeOptimalPlanner
 from topt_planner.planner_params import planner_settings_from_params
@@ -80,7 +80,7 @@ def record_from(iteration: int, plan: PlanResult, plan_time_s: float, metrics: d
 
 def oracle_correction(scenario: Scenario, samples: int = 4001) -> PathCorrection | None:
     """The plant's torque ripple along the path as an exact additive torque (the oracle models
-    it; it does not model the Stribeck excess, see ``robot_path.true_plant``). None: no ripple."""
+    it; it does not model the Stribeck excess, see ``robot_sim.true_plant``). None: no ripple."""
     robot, path = scenario.robot, scenario.path
     load = joint_load(mismatch_from_params(scenario.params, robot.dof), robot.dof)
     if not load.ripple_amplitude.any():

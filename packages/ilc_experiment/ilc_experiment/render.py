@@ -392,8 +392,8 @@ def render_scenario_motion(scenario_params: dict, clips: list[MotionClip], out_d
     """:func:`render_motion` of the scenario's true plant (robot + ``plant.*`` mismatch, as
     simulated); a note instead when the scenario is unknown or its plant cannot be built."""
     from robot_path.params import robot_from_params
-    from robot_path.true_plant import make_plant_xml
     from robot_sim.sim_params import mismatch_from_params
+    from robot_sim.true_plant import make_plant_xml
 
     if not scenario_params:
         return MotionVideo(note="motion not rendered: the recording names no scenario "

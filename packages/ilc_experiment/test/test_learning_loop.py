@@ -115,8 +115,8 @@ def test_alpha_is_tied_to_the_path_not_to_time():
 def test_default_path_is_torque_limited_on_30_percent_of_the_grid():
     """The default scenario is not a speed-limited path: for the true plant, some joint torque
     limit is active on >= 30 % of the planner's grid intervals."""
-    from robot_path.true_plant import true_plant_model
     from robot_sim.sim_params import mismatch_from_params
+    from robot_sim.true_plant import true_plant_model
     from topt_planner.planner import TimeOptimalPlanner
     from topt_planner.planner_params import planner_settings_from_params
 
@@ -140,8 +140,8 @@ def test_a_learned_plan_shorter_than_t_star_needs_more_torque_than_planned():
     within the planned torque. A learned plan shorter than T* is not such a plan: evaluated
     with the true model (the oracle's) its reference needs more than the planned torque. On
     this scenario iterations 4 and 7 end below T*."""
-    from robot_path.true_plant import true_plant_model
     from robot_sim.sim_params import mismatch_from_params
+    from robot_sim.true_plant import true_plant_model
 
     sc = load_scenario("planar2_payload")
     res = run_offline(sc, 8)

@@ -11,7 +11,7 @@ environment (where the ``example-robot-data`` wheel puts its robots);
 Joint selection: ``joints`` (default every movable joint) are the controlled joints; every other
 joint is locked at its ``locked_positions`` value (rad or m; default 0) with
 ``pinocchio.buildReducedModel``, which merges the locked links' inertias into their parents, so
-the nominal model and the plant built from it (``robot_path.mjcf_from_model``) agree.
+the nominal model and the plant built from it (``robot_sim.mjcf_from_model``) agree.
 """
 
 from __future__ import annotations

@@ -47,13 +47,12 @@ def test_inverse_dynamics_adds_friction():
 
 
 def test_xml_text_variant_changes_the_dynamics():
-    import mujoco
-
-    spec = mujoco.MjSpec.from_file(str(models_dir() / "planar2" / "planar2.xml"))
-    body = spec.body("tool0").add_body(name="payload")
-    body.mass, body.ipos, body.inertia = 1.0, [0.0, 0.0, 0.0], [1e-3, 1e-3, 1e-3]
-    body.explicitinertial = True
-    heavy = load_robot("planar2", xml_text=spec.to_xml())
+    src = (models_dir() / "planar2" / "planar2.xml").read_text()
+    site = '<site name="tool0_site"'
+    assert src.count(site) == 1
+    payload = ('<body name="payload"><inertial pos="0 0 0" mass="1" '
+               'diaginertia="1e-3 1e-3 1e-3"/></body>\n            ')
+    heavy = load_robot("planar2", xml_text=src.replace(site, payload + site))
     light = load_robot("planar2")
     zero = np.zeros(2)
     extra = heavy.rnea(zero, zero, zero) - light.rnea(zero, zero, zero)

@@ -32,10 +32,10 @@ from robot_path.jtc_interpolation import interpolate_effort, interpolate_referen
 from robot_path.limits import JointLimits
 from robot_path.measured_run import MeasuredRun
 from robot_path.reference import JointReference, validate_reference
-from robot_path.true_plant import JointLoad
 
 from robot_sim.controller import ControllerGains, control_law, saturated_rows
 from robot_sim.noise import MeasurementNoise
+from robot_sim.true_plant import JointLoad
 
 #: Controller steps per chunk of :meth:`Execution.advance` (bounds its per-step Python lists).
 CHUNK = 256
@@ -70,7 +70,7 @@ class MujocoPlant:
     """MuJoCo true plant + PD/feed-forward controller with saturation and measurement noise.
 
     Args:
-        xml: MJCF text of the plant (e.g. ``robot_path.true_plant.make_plant_xml``).
+        xml: MJCF text of the plant (e.g. ``robot_sim.true_plant.make_plant_xml``).
         limits: datasheet limits in the plant's joint order (``limits.names`` must equal the MJCF
             hinge/slide joints in order); effort saturates the torque, positions validate
             references.
@@ -79,7 +79,7 @@ class MujocoPlant:
         dt: controller period = MuJoCo timestep, s.
         max_following_error: protective stop threshold on ``|q_r - q_m|``, rad (0: off).
         load: joint load torques beyond MuJoCo's joint model (Stribeck excess, ripple;
-            ``robot_path.true_plant.joint_load``): the plant applies ``tau - load(q, qd)`` at
+            ``robot_sim.true_plant.joint_load``): the plant applies ``tau - load(q, qd)`` at
             the true state every step (deterministic). None: none.
     """
 

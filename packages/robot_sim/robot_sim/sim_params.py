@@ -12,17 +12,17 @@ from typing import Any
 import numpy as np
 from robot_path.params import ParamSpec, controller_period, get, vector
 from robot_path.robot_model import RobotModel
-from robot_path.true_plant import (
-    PlantMismatch,
-    check_plant_consistency,
-    joint_load,
-    make_plant_xml,
-)
 
 from robot_sim.controller import ControllerGains
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import MujocoPlant
 from robot_sim.sensing import Sensing, SensorStream
+from robot_sim.true_plant import (
+    PlantMismatch,
+    check_plant_consistency,
+    joint_load,
+    make_plant_xml,
+)
 
 SIM_PARAMS = (
     ParamSpec("plant.payload_mass", 0.0, "payload mass on the payload body, kg"),
@@ -109,7 +109,7 @@ def plant_from_params(params: dict[str, Any], robot: RobotModel) -> MujocoPlant:
     """The MuJoCo true plant of a scenario (``robot`` = nominal model, for names and limits).
 
     Checks first that the plant without mismatch agrees with the nominal model
-    (:func:`robot_path.true_plant.check_plant_consistency`)."""
+    (:func:`robot_sim.true_plant.check_plant_consistency`)."""
     spec = {s.name: s for s in SIM_PARAMS}
     mismatch = mismatch_from_params(params, robot.dof)
     check_plant_consistency(robot)  # nominal model vs the plant without mismatch

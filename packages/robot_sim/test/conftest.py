@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from robot_path.reference import JointReference
-from robot_path.true_plant import PlantMismatch, make_plant_xml, true_plant_model
 from robot_sim.controller import ControllerGains
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import MujocoPlant
+from robot_sim.true_plant import PlantMismatch, make_plant_xml, true_plant_model
 
 # A planar2 plant with payload, armature and heavier links, but no damping/frictionloss (the
 # plant's inverse dynamics is then exactly pinocchio's rnea on the same XML).

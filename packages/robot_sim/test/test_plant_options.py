@@ -7,15 +7,15 @@ import mujoco
 import numpy as np
 import pytest
 from robot_path.robot_model import load_robot
-from robot_path.true_plant import (
+from robot_sim.controller import ControllerGains
+from robot_sim.plant import MujocoPlant
+from robot_sim.true_plant import (
     PlantMismatch,
     PlantMismatchError,
     joint_load,
     make_plant_xml,
     true_plant_model,
 )
-from robot_sim.controller import ControllerGains
-from robot_sim.plant import MujocoPlant
 
 GAINS = ControllerGains.uniform(2, kp=400.0, kd=40.0)
 

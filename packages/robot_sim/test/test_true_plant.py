@@ -1,4 +1,4 @@
-"""True plant (robot_path.true_plant): MJCF variant, oracle model, MuJoCo friction in motion."""
+"""True plant (robot_sim.true_plant): MJCF variant, oracle model, MuJoCo friction in motion."""
 
 from __future__ import annotations
 
@@ -10,15 +10,15 @@ import pinocchio as pin
 import pytest
 from robot_path.reference import JointReference
 from robot_path.robot_model import load_robot, models_dir
-from robot_path.true_plant import (
+from robot_sim.controller import ControllerGains
+from robot_sim.plant import MujocoPlant
+from robot_sim.true_plant import (
     PlantMismatch,
     PlantMismatchError,
     make_plant_xml,
     mismatch_from_dict,
     true_plant_model,
 )
-from robot_sim.controller import ControllerGains
-from robot_sim.plant import MujocoPlant
 
 G = 9.81
 

@@ -49,9 +49,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-
-from robot_path.mjcf_from_model import spec_from_model
 from robot_path.robot_model import RobotModel, load_robot, resolve_description
+
+from robot_sim.mjcf_from_model import spec_from_model
 
 
 class PlantMismatchError(ValueError):
@@ -305,7 +305,7 @@ def plant_spec(description: str | Path | RobotModel) -> tuple[mujoco.MjSpec, str
 
     An MJCF with every joint controlled is loaded as it is (all its attributes kept); a URDF, or
     an MJCF with locked joints, is built from the nominal pinocchio model
-    (:func:`robot_path.mjcf_from_model.spec_from_model`), so the locked joints are locked alike.
+    (:func:`robot_sim.mjcf_from_model.spec_from_model`), so the locked joints are locked alike.
     """
     robot = description if isinstance(description, RobotModel) else None
     path = robot.description if robot is not None else resolve_description(str(description))[0]
