@@ -29,5 +29,5 @@ def test_protective_stop_is_reported_and_not_learned(make_ros, planar2_file):
     assert "iteration 0: refusing to learn" in refusal.message
     time.sleep(0.5)
     assert not probe.snapshot(probe.corrections), "a correction was learned from a stopped run"
-    assert sim.runs == 1
+    assert sim.protocol.runs == 1
     h.assert_alive()

@@ -173,7 +173,7 @@ def test_restarted_learner_and_simulator_take_volatile_references(make_ros, plan
                                       "header.stamp 0"), refused.message
     done = h.wait_for(lambda: probe.reports(SIM_REPORT, OK, since), 30.0, "the run")[0]
     assert probe.values(done)["iteration"] == "9", probe.values(done)
-    assert sim.iteration == 9
+    assert sim.protocol.iteration == 9
     h.assert_alive()
 
 

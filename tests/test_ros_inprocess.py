@@ -63,7 +63,7 @@ def test_three_nodes_in_one_executor_learn_like_the_offline_mode(make_ros, plana
     assert [r.iteration for r in records[:ITERATIONS]] == list(range(ITERATIONS))
     # The planner re-plans on the last correction just after the learner's report: wait for it.
     h.wait_for(lambda: planner.iteration >= ITERATIONS, 10.0, "the planner to use correction 3")
-    assert sim.runs >= ITERATIONS
+    assert sim.protocol.runs >= ITERATIONS
     assert learner.previous is not None and learner.previous.iteration >= ITERATIONS - 1
     assert not monitor.collector.warnings, monitor.collector.warnings
 
@@ -125,10 +125,10 @@ def test_simulator_clock_waits_for_its_joint_state_subscribers(make_ros, planar2
     gate = [Parameter("sim.wait_for_subscribers", Parameter.Type.INTEGER, 2)]
     sim = h.add(SimNode(context=h.context, parameter_overrides=gate))
     time.sleep(0.5)  # 25 idle ticks
-    assert not sim.clock_started and sim.sim_time == 0.0
+    assert not sim.protocol.clock_started and sim.protocol.sim_time == 0.0
     assert not probe.snapshot(probe.joint_states)
     second = h.add(Node("second_consumer", context=h.context))
     second.create_subscription(JointState, JOINT_STATES_TOPIC, lambda _m: None, JOINT_STATES_QOS)
     h.wait_for(lambda: probe.snapshot(probe.joint_states), 5.0, "joint states once 2 listen")
-    assert sim.clock_started and sim.sim_time > 0.0
+    assert sim.protocol.clock_started and sim.protocol.sim_time > 0.0
     h.assert_alive()

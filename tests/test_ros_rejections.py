@@ -124,8 +124,9 @@ def test_simulator_rejects_every_invalid_trajectory_and_then_runs_a_valid_one(
     h = make_ros(SIM_DOMAIN_ID, planar2_file)
     probe = h.probe()
     sim = h.add(SimNode(context=h.context))
-    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
-               10.0, "the simulator's trajectory subscription and a running clock")
+    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1
+               and sim.protocol.sim_time > 0.05, 10.0,
+               "the simulator's trajectory subscription and a running clock")
     good = reference_to_msg(valid_reference(robot, path))
 
     for what, expected, mutate in _bad_trajectories(robot):
@@ -136,7 +137,8 @@ def test_simulator_rejects_every_invalid_trajectory_and_then_runs_a_valid_one(
         st = probe.wait_report(SIM_REPORT, ERROR, since, 5.0, h)
         assert st.message.startswith("rejected trajectory: "), (what, st.message)
         assert expected in st.message, (what, st.message)
-        assert sim.runs == 0 and sim.pending is None and sim.execution is None, what
+        protocol = sim.protocol
+        assert protocol.runs == 0 and protocol.pending is None and protocol.execution is None, what
     h.assert_alive()
     # Nothing was executed: only the idle hold pose at rest was published.
     idle = probe.snapshot(probe.joint_states)
@@ -148,7 +150,7 @@ def test_simulator_rejects_every_invalid_trajectory_and_then_runs_a_valid_one(
     n_idle = len(idle)
     probe.pub_traj.publish(good)
     done = probe.wait_report(SIM_REPORT, OK, since, 20.0, h)
-    assert done.message == "run 0 done" and sim.runs == 1
+    assert done.message == "run 0 done" and sim.protocol.runs == 1
     vals = probe.values(done)
     assert int(vals["samples"]) >= len(good.points)
     assert float(vals["rms_tracking_error_rad"]) < 0.05

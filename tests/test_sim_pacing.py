@@ -8,6 +8,7 @@ real time; /clock has its own rate; joint states keep one message per sample wit
   ``sim.clock_wall_rate_hz`` at most that many per wall second, the run's last sample included.
 * Paced at ``sim.realtime_factor`` 1: the start delay and the run take their real time.
 * Idle: the held state at ``sim.idle_rate_hz`` of wall time (one timer wake-up per tick).
+* ``sim.profile``: each run's wall-time figures in a report of their own after the run's.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ CAPPED_DOMAIN_ID = 78
 IDLE_DOMAIN_ID = 77
 PARAMS_DOMAIN_ID = 70
 SIM_REPORT = "robot_sim: run"
+PROFILE_REPORT = "robot_sim: profile"
+PROFILE = Parameter("sim.profile", Parameter.Type.BOOL, True)
 OK = DiagnosticStatus.OK
 DT = 1e-3
 
@@ -72,15 +75,17 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, p
     probe = h.probe()
     clock, clock_lock = clock_recorder(h)
     rate = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 50.0),
-            Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, 0.0)]  # no wall limit
+            Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, 0.0),  # no wall limit
+            PROFILE]
     sim = h.add(SimNode(context=h.context, parameter_overrides=rate))
-    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
-               10.0, "the simulator's subscription and a running clock")
+    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1
+               and sim.protocol.sim_time > 0.05, 10.0,
+               "the simulator's subscription and a running clock")
     ref = quintic_reference(planar2_file)
     msg = reference_to_msg(ref)
-    start = round(sim.sim_time + 20.0, 3)
+    start = round(sim.protocol.sim_time + 20.0, 3)
     msg.header.stamp = seconds_to_time(start)
-    published_at = sim.sim_time
+    published_at = sim.protocol.sim_time
     t0 = time.monotonic()
     probe.pub_traj.publish(msg)
     done = probe.wait_report(SIM_REPORT, OK, 0, 15.0, h)
@@ -91,9 +96,15 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, p
     n = int(vals["samples"])
     end = float(vals["end_time_s"])
     assert abs(end - (start + (n - 1) * DT)) < 1e-6
+    # sim.profile: the run's wall-time figures follow its report, same run and iteration
+    profile = probe.values(probe.wait_report(PROFILE_REPORT, OK, 0, 5.0, h))
+    assert (profile["run"], profile["iteration"]) == (vals["run"], vals["iteration"])
     for key in ("wall_step_s", "wall_publish_s", "wall_setup_s", "wall_run_s",
-                "wall_publish_thread_s"):
-        assert 0.0 < float(vals[key]) < wall, (key, vals[key])
+                "wall_publish_thread_s", "wall_wait_s"):
+        assert 0.0 < float(profile[key]) < wall, (key, profile[key])
+    assert float(profile["wall_step_s"]) + float(profile["wall_publish_s"]) <= \
+        float(profile["wall_run_s"]), profile
+    assert not any(key.startswith("wall_") for key in vals), vals  # not in the run report
 
     # The probe takes one message per executor wake-up, next to the simulator's ticks: on a
     # loaded machine it can trail the simulator's report by seconds.
@@ -127,16 +138,17 @@ def test_unpaced_clock_is_limited_in_wall_time_and_keeps_the_run_end(make_ros, p
     clock, clock_lock = clock_recorder(h)
     wall_rate = 20.0  # /clock per wall second at most; 1000 Hz of sim time asked for
     rates = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 1000.0),
-             Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, wall_rate)]
+             Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, wall_rate), PROFILE]
     sim = h.add(SimNode(context=h.context, parameter_overrides=rates))
-    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
-               10.0, "the simulator's subscription and a running clock")
+    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1
+               and sim.protocol.sim_time > 0.05, 10.0,
+               "the simulator's subscription and a running clock")
     msg = reference_to_msg(quintic_reference(planar2_file, duration=2.0))
-    start = round(sim.sim_time + 1.0, 3)
+    start = round(sim.protocol.sim_time + 1.0, 3)
     msg.header.stamp = seconds_to_time(start)
     probe.pub_traj.publish(msg)
-    vals = probe.values(probe.wait_report(SIM_REPORT, OK, 0, 15.0, h))
-    end, wall_run = float(vals["end_time_s"]), float(vals["wall_run_s"])
+    end = float(probe.values(probe.wait_report(SIM_REPORT, OK, 0, 15.0, h))["end_time_s"])
+    wall_run = float(probe.values(probe.wait_report(PROFILE_REPORT, OK, 0, 5.0, h))["wall_run_s"])
     def ticks() -> np.ndarray:
         with clock_lock:
             return np.array(clock)
@@ -156,20 +168,21 @@ def test_unpaced_clock_is_limited_in_wall_time_and_keeps_the_run_end(make_ros, p
 def test_simulator_at_realtime_factor_one_keeps_real_time(make_ros, planar2_file):
     h = make_ros(PACED_DOMAIN_ID, planar2_file)
     probe = h.probe()
-    paced = [Parameter("sim.realtime_factor", Parameter.Type.DOUBLE, 1.0)]
+    paced = [Parameter("sim.realtime_factor", Parameter.Type.DOUBLE, 1.0), PROFILE]
     sim = h.add(SimNode(context=h.context, parameter_overrides=paced))
-    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1 and sim.sim_time > 0.05,
-               10.0, "the simulator's subscription and a running clock")
+    h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1
+               and sim.protocol.sim_time > 0.05, 10.0,
+               "the simulator's subscription and a running clock")
     ref = quintic_reference(planar2_file)
     msg = reference_to_msg(ref)
     delay = 0.5
-    msg.header.stamp = seconds_to_time(sim.sim_time + delay)
+    msg.header.stamp = seconds_to_time(sim.protocol.sim_time + delay)
     t0 = time.monotonic()
     probe.pub_traj.publish(msg)
     done = probe.wait_report(SIM_REPORT, OK, 0, 15.0, h)
     wall = time.monotonic() - t0
-    vals = probe.values(done)
-    motion = int(vals["samples"]) * DT  # reference + settle time
+    motion = int(probe.values(done)["samples"]) * DT  # reference + settle time
+    vals = probe.values(probe.wait_report(PROFILE_REPORT, OK, 0, 5.0, h))
     # Real time: the start delay and the motion each take (at least) their duration.
     assert wall >= 0.95 * (delay + motion), (wall, delay, motion)
     assert float(vals["wall_run_s"]) >= 0.95 * motion, vals["wall_run_s"]
@@ -183,8 +196,8 @@ def test_idle_ticks_keep_their_rate_in_wall_time(make_ros, planar2_file):
     h = make_ros(IDLE_DOMAIN_ID, planar2_file)
     probe = h.probe()
     sim = h.add(SimNode(context=h.context))
-    h.wait_for(lambda: sim.clock_started and len(probe.snapshot(probe.joint_states)) > 5, 10.0,
-               "the idle joint states")
+    h.wait_for(lambda: sim.protocol.clock_started
+               and len(probe.snapshot(probe.joint_states)) > 5, 10.0, "the idle joint states")
     n0, t0 = len(probe.snapshot(probe.joint_states)), time.monotonic()
     time.sleep(3.0)
     n1, t1 = len(probe.snapshot(probe.joint_states)), time.monotonic()
