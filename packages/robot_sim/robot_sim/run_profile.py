@@ -86,7 +86,7 @@ class RunProfile:
             self._figures[WALL_STEP_KEY] += t1 - t0
             self._counting = True
         elif not running and self._protocol.running:  # started in this tick
-            self._start, self._thread_start, self._counting = t1, self._output.busy_s, False
+            self._start, self._counting = t1, False
             self._figures = {WALL_SETUP_KEY: self._setup + t1 - t0,
                              WALL_WAIT_KEY: t1 - self._accepted, WALL_STEP_KEY: 0.0,
                              WALL_PUBLISH_KEY: 0.0}
@@ -95,7 +95,10 @@ class RunProfile:
     def _publish(self, actions: Sequence[Action]) -> None:
         t0 = self._now()
         self._output.publish(actions)
-        if self._figures is None or not self._counting:
+        if self._figures is None:
+            return
+        if not self._counting:  # the start tick's: the idle ticks before the run
+            self._thread_start = self._output.busy_s
             return
         self._figures[WALL_PUBLISH_KEY] += self._now() - t0
         end = next((a for a in actions if isinstance(a, Report) and a.end_of_run), None)

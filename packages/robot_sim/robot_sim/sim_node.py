@@ -108,10 +108,12 @@ class SimNode(Node):
     def _apply(self, actions: list[Action]) -> None:
         self.out.publish(actions)  # joint states, /clock and reports, in order
         for action in actions:
-            if isinstance(action, Log):
-                log = self.get_logger()
-                {"info": log.info, "warn": log.warning, "error": log.error}[action.level](
-                    action.text)
+            if isinstance(action, Log) and action.level == "error":  # one call per severity
+                self.get_logger().error(action.text)
+            elif isinstance(action, Log) and action.level == "warn":
+                self.get_logger().warning(action.text)
+            elif isinstance(action, Log):
+                self.get_logger().info(action.text)
             elif isinstance(action, Persist):
                 self._save_state(action.sim_time)
             elif isinstance(action, SetTimer):

@@ -254,12 +254,14 @@ class SimProtocol:
         skip = cfg.realtime_factor <= 0.0 and self.pending is not None and self.clock_started
         if not skip:
             if self._last_idle_wall is None:  # the first idle tick: now
-                self._last_idle_wall = wall - cfg.idle_dt
-            if wall - self._last_idle_wall < cfg.idle_dt:
+                self._last_idle_wall = wall
+            elif wall - self._last_idle_wall < cfg.idle_dt:
                 return
-            # One idle tick per idle_dt on average (the timer wakes late by up to a period),
-            # without a burst after a stall.
-            self._last_idle_wall = max(self._last_idle_wall + cfg.idle_dt, wall - cfg.idle_dt)
+            else:
+                # One idle tick per idle_dt on average (the timer wakes late by up to a period),
+                # without a burst after a stall.
+                self._last_idle_wall = max(self._last_idle_wall + cfg.idle_dt,
+                                           wall - cfg.idle_dt)
         if not self.clock_started:
             if subscribers < cfg.min_subscribers:
                 return
