@@ -27,10 +27,12 @@ ALLOWED = {
     "ilc_recording": {"ilc_ros_common"},
     "ilc_experiment": set(PROJECT) - {"ilc_experiment"},
 }
-#: Modules that are ROS adapters (nodes, ROS commands and plumbing); all others are pure.
+#: Modules that are ROS adapters (nodes, their publishers, ROS commands and plumbing); all others
+#: are pure.
 #: (ilc_ros_common is the ROS plumbing package as a whole and is not checked here.)
-ROS_MODULE = re.compile(r"(_node|recorder|replay|ros_experiment|bag_report|diagnostics_collector"
-                        r"|bag_io|bag_qos|msg_definitions|foxglove_layout|resume)\.py$")
+ROS_MODULE = re.compile(r"(_node|_output|recorder|replay|ros_experiment|bag_report"
+                        r"|diagnostics_collector|bag_io|bag_qos|msg_definitions|foxglove_layout"
+                        r"|resume)\.py$")
 ROS_ROOTS = {"rclpy", "rcl_interfaces", "builtin_interfaces"}  # ament_index: file lookup only
 
 

@@ -227,7 +227,7 @@ class Execution:
 
         The steps go in chunks of :data:`CHUNK`: each step computes the measured state, the
         control law (:func:`robot_sim.controller.control_law`) and the joint load with Python
-        floats (numpy's per-call cost on 6-vectors was most of a step; only the protective
+        floats (numpy's per-call cost on 6-vectors would be most of a step; only the protective
         stop's check, when on, uses numpy), and the chunk's records (measured state, commanded
         and applied torque) are then written at once; the values are the ones a per-step numpy
         loop gives (``test_plant_options.py``). A diverged state raises :class:`PlantError`
