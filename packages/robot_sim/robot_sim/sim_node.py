@@ -47,8 +47,6 @@ from robot_sim.sim_output import SimOutput
 from robot_sim.sim_params import SIM_PARAMS, check_sensing, plant_from_params
 from robot_sim.sim_protocol import NODE_PARAMS, SimConfig, SimProtocol
 
-__all__ = ["NODE_PARAMS", "SimNode", "main"]
-
 
 class SimNode(Node):
     """The simulator node; ``node_kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``,

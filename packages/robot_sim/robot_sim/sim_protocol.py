@@ -148,7 +148,7 @@ class SimProtocol:
         self.stream: SensorStream | None = None
         self.run_start = 0.0
         self.clock_started = config.min_subscribers <= 0
-        self.timer_period_s = RUN_TICK_S  #: the period the node's timer starts with
+        self.timer_period_s = RUN_TICK_S  #: the timer period asked for last, s (the first one)
         self._q_hold = np.array(q_hold, dtype=float)
         self._effort_hold = np.zeros(plant.dof)
         self._next_clock = 0.0  # sim s
