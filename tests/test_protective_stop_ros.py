@@ -1,5 +1,6 @@
 """The protective stop in ROS mode: the simulator stops the run, reports it at level ERROR on
-/diagnostics, and the learner publishes no correction from it (issue 10, item 5)."""
+/diagnostics, the learner publishes no correction from it, and the planner repeats that
+run."""
 
 from __future__ import annotations
 
@@ -29,5 +30,8 @@ def test_protective_stop_is_reported_and_not_learned(make_ros, planar2_file):
     assert "iteration 0: refusing to learn" in refusal.message
     time.sleep(0.5)
     assert not probe.snapshot(probe.corrections), "a correction was learned from a stopped run"
-    assert sim.protocol.runs == 1
+    # the planner repeats the refused run (the same iteration), never the next one
+    tags = {t.header.frame_id for t in probe.snapshot(probe.trajectories)}
+    assert tags == {"ilc_iteration=0"}, tags
+    assert sim.protocol.runs >= 1
     h.assert_alive()

@@ -22,8 +22,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ilc_interfaces.msg import ModelCorrection
 from ilc_ros_common.cdr_header import cdr_frame_id
-from ilc_ros_common.conversions import msg_to_correction, seconds_to_time, time_to_seconds
+from ilc_ros_common.conversions import seconds_to_time, time_to_seconds
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
@@ -35,10 +36,8 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from robot_path.params import ROBOT_PATH_PARAMS, path_from_params, robot_from_params
-from robot_path.path_correction import CorrectionError
 from robot_path.reference import ReferenceError
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_sim.run_profile import RunProfile
@@ -71,7 +70,7 @@ class SimNode(Node):
         # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
         create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
                                  TRAJECTORY_QOS, raw=True)
-        self.create_subscription(Float64MultiArray, CORRECTION_TOPIC, self._on_correction,
+        self.create_subscription(ModelCorrection, CORRECTION_TOPIC, self._on_correction,
                                  CORRECTION_QOS)
         # The simulator is the time source: its timer runs on the steady clock, so use_sim_time
         # (set for every node by the launch files) cannot stall it.
@@ -91,11 +90,9 @@ class SimNode(Node):
             return
         self._apply(self.protocol.on_reference(reference, stamp, iteration))
 
-    def _on_correction(self, msg: Float64MultiArray) -> None:
-        try:
-            k = msg_to_correction(msg).iteration
-        except CorrectionError:
-            return
+    def _on_correction(self, msg: ModelCorrection) -> None:
+        """The iteration a correction was learned from (run identity of untagged references)."""
+        k = int(msg.iteration)
         self.last_correction = k if self.last_correction is None else max(k, self.last_correction)
 
     def _tick(self) -> None:
