@@ -6,17 +6,9 @@ Contract (docs/architecture.md):
   velocities, accelerations and effort = feed-forward torque (N m); ``header.stamp`` zero = start
   now; strictly increasing ``time_from_start``; last point at rest.
 * joint states: ``sensor_msgs/JointState``; effort = applied torque, N m.
-* model correction alpha(s): ``std_msgs/Float64MultiArray``, self-describing through its layout:
-  ``dim[0]`` = path samples (label ``"s"``, size M), ``dim[1]`` = columns (label
-  ``"s,<joint_1>,...,<joint_n>"``, size n+1; column 0 is the path coordinate s in [0, 1], the
-  others alpha in N m); ``data_offset`` = learning iteration the correction was computed from
-  (the run it is tied to). Row-major data, ``M * (n + 1)`` values.
-* identified parameters (hybrid mode): ``std_msgs/Float64MultiArray`` with one dimension whose
-  label lists the entries (``"<body>:m,<body>:mcx,...,<body>:izz,coulomb:<joint_1>,...,
-  viscous:<joint_1>,...,armature:<joint_1>,..."``, size 10 + 3n): the payload's dynamic
-  parameters in the payload body frame (kg, kg m, kg m^2 about the body origin), then the extra
-  Coulomb (N m), viscous (N m s/rad) friction and armature (kg m^2) per joint;
-  ``data_offset`` = the iteration (run) they were identified after.
+* the hybrid learner's state (normal equations): ``std_msgs/Float64MultiArray``
+  (:func:`normal_equations_to_msg`).
+* model corrections: :mod:`ilc_ros_common.correction_msg`.
 * ``diagnostic_msgs/DiagnosticArray``: :mod:`ilc_ros_common.diagnostics`.
 """
 
@@ -24,8 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from robot_path.parametric import NormalEquations, ParametricCorrection, ParametricError
-from robot_path.path_correction import CorrectionError, PathCorrection
+from robot_path.parametric import NormalEquations, ParametricError
 from robot_path.reference import JointReference, ReferenceError
 from robot_path.stamps import (
     from_ns,
@@ -38,11 +29,6 @@ from robot_path.stamps import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
-# Old import path of the diagnostics helpers (the node files still use it).
-from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_msg, diagnostic_values  # noqa: F401
-
-ALPHA_S_LABEL = "s"
 
 
 def seconds_to_duration(t: float) -> Duration:
@@ -123,62 +109,6 @@ def joint_state_msg(names: tuple[str, ...], stamp_s: float, q: np.ndarray, qd: n
     msg.velocity = qd.tolist()
     msg.effort = effort.tolist()
     return msg
-
-
-def correction_to_msg(corr: PathCorrection) -> Float64MultiArray:
-    """Float64MultiArray of a correction (layout in the module docstring)."""
-    m, n = corr.alpha.shape
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label=ALPHA_S_LABEL, size=m, stride=m * (n + 1)),
-        MultiArrayDimension(label=",".join(["s", *corr.joint_names]), size=n + 1, stride=n + 1),
-    ]
-    msg.layout.data_offset = max(int(corr.iteration), 0)
-    msg.data = np.column_stack([corr.s, corr.alpha]).ravel().tolist()
-    return msg
-
-
-def msg_to_correction(msg: Float64MultiArray) -> PathCorrection:
-    """PathCorrection of a Float64MultiArray; raises CorrectionError on a malformed layout."""
-    dims = msg.layout.dim
-    if len(dims) != 2 or dims[0].label != ALPHA_S_LABEL:
-        raise CorrectionError("model correction needs a 2-D layout with dim[0].label 's' "
-                              f"(got {[d.label for d in dims]})")
-    cols = dims[1].label.split(",")
-    if cols[0] != "s" or len(cols) != dims[1].size or dims[1].size < 2:
-        raise CorrectionError(f"model correction dim[1] label '{dims[1].label}' must list 's' and "
-                              f"the joint names ({dims[1].size} columns)")
-    m, w = dims[0].size, dims[1].size
-    data = np.asarray(msg.data, dtype=float)
-    if data.size != m * w:
-        raise CorrectionError(f"model correction holds {data.size} values, layout says {m}x{w}")
-    table = data.reshape(m, w)
-    return PathCorrection(table[:, 0], table[:, 1:], tuple(cols[1:]), int(msg.layout.data_offset))
-
-
-def parametric_to_msg(corr: ParametricCorrection) -> Float64MultiArray:
-    """Float64MultiArray of identified parameters (layout in the module docstring)."""
-    values = corr.vector()
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=",".join(corr.labels()), size=values.size,
-                                          stride=values.size)]
-    msg.layout.data_offset = max(int(corr.iteration), 0)
-    msg.data = values.tolist()
-    return msg
-
-
-def msg_to_parametric(msg: Float64MultiArray) -> ParametricCorrection:
-    """ParametricCorrection of a Float64MultiArray; raises ParametricError on a bad layout."""
-    dims = msg.layout.dim
-    if len(dims) != 1:
-        raise ParametricError(f"identified parameters need a 1-D layout, got {len(dims)} "
-                              "dimensions")
-    labels = dims[0].label.split(",")
-    data = np.asarray(msg.data, dtype=float)
-    if dims[0].size != data.size:
-        raise ParametricError(f"identified parameters hold {data.size} values, layout says "
-                              f"{dims[0].size}")
-    return ParametricCorrection.from_labels(labels, data, int(msg.layout.data_offset))
 
 
 def normal_equations_to_msg(state: NormalEquations) -> Float64MultiArray:

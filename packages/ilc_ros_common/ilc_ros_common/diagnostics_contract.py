@@ -32,10 +32,6 @@ RETRY_KEY = "retry"  #: planner, level WARN: how often this iteration's referenc
 START_TIME_KEY = "start_time_s"  #: sim time the run started at, s (simulator)
 END_TIME_KEY = "end_time_s"  #: sim time of the run's last sample, s (simulator)
 
-# Old import path of the profile keys (used by the node files; the profile report:
-# ilc_ros_common.speedups.profile).
-from ilc_ros_common.speedups.profile import *  # noqa: E402, F403
-
 #: The figures each status carries at level OK (besides :data:`ITERATION_KEY`).
 STATUS_FIGURES: dict[str, tuple[str, ...]] = {
     PLANNER_STATUS: (DURATION_KEY, PLAN_TIME_KEY),

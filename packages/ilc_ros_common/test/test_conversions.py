@@ -1,4 +1,4 @@
-"""conversions: arrays <-> standard ROS messages (references, corrections, times)."""
+"""conversions: arrays <-> standard ROS messages (references, times, the learner's state)."""
 
 from __future__ import annotations
 
@@ -8,17 +8,13 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration, Time
 from ilc_ros_common.conversions import (
-    correction_to_msg,
-    msg_to_correction,
     msg_to_reference,
     reference_to_msg,
     seconds_to_duration,
     seconds_to_time,
     time_to_seconds,
 )
-from robot_path.path_correction import CorrectionError, PathCorrection
 from robot_path.reference import JointReference, ReferenceError
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 NAMES = ("shoulder", "elbow")
@@ -110,91 +106,6 @@ def test_msg_to_reference_reads_time_from_start():
     assert ref.velocities is None and ref.accelerations is None and ref.effort is None
 
 
-# --- model corrections ------------------------------------------------------------------------
-
-def _correction(iteration: int = 7) -> PathCorrection:
-    s = np.array([0.0, 0.3, 0.75, 1.0])
-    alpha = np.array([[0.5, -1.0], [0.25, 2.0], [-3.5, 0.125], [1e-3, -7.0]])
-    return PathCorrection(s, alpha, NAMES, iteration)
-
-
-def test_correction_round_trip_keeps_grid_values_names_and_iteration():
-    corr = _correction(iteration=7)
-    msg = correction_to_msg(corr)
-    d0, d1 = msg.layout.dim
-    assert (d0.label, d0.size, d0.stride) == ("s", 4, 12)
-    assert (d1.label, d1.size, d1.stride) == ("s,shoulder,elbow", 3, 3)
-    assert msg.layout.data_offset == 7
-    assert len(msg.data) == 12
-    # Row-major: row k is (s_k, alpha_k...).
-    assert list(msg.data[3:6]) == [0.3, 0.25, 2.0]
-
-    back = msg_to_correction(msg)
-    assert back.joint_names == NAMES
-    assert back.iteration == 7
-    np.testing.assert_array_equal(back.s, corr.s)
-    np.testing.assert_array_equal(back.alpha, corr.alpha)
-
-
-def test_correction_without_iteration_is_sent_as_iteration_zero():
-    # data_offset is unsigned: "no iteration" (-1) cannot be carried and becomes 0.
-    msg = correction_to_msg(PathCorrection.zero(NAMES, samples=3))
-    assert msg.layout.data_offset == 0
-    back = msg_to_correction(msg)
-    assert back.iteration == 0
-    np.testing.assert_array_equal(back.alpha, np.zeros((3, 2)))
-
-
-def _correction_msg(dims, data, offset=1) -> Float64MultiArray:
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=lab, size=size, stride=0) for lab, size in dims]
-    msg.layout.data_offset = offset
-    msg.data = [float(v) for v in data]
-    return msg
-
-
-GOOD_DATA = [0.0, 1.0, 2.0, 1.0, 3.0, 4.0]  # two rows: s, shoulder, elbow
-
-
-def test_correction_msg_helper_builds_a_valid_message():
-    corr = msg_to_correction(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], GOOD_DATA))
-    np.testing.assert_array_equal(corr.alpha, [[1.0, 2.0], [3.0, 4.0]])
-
-
-@pytest.mark.parametrize("dims, data, message", [
-    ([("s", 6)], GOOD_DATA, r"needs a 2-D layout with dim\[0\]\.label 's' \(got \['s'\]\)"),
-    ([], [], r"needs a 2-D layout .*\(got \[\]\)"),
-    ([("s", 1), ("s,shoulder,elbow", 3), ("x", 2)], GOOD_DATA,
-     r"2-D layout .*\(got \['s', 's,shoulder,elbow', 'x'\]\)"),
-    ([("t", 2), ("s,shoulder,elbow", 3)], GOOD_DATA,
-     r"dim\[0\]\.label 's' \(got \['t', 's,shoulder,elbow'\]\)"),
-    ([("s", 2), ("q,shoulder,elbow", 3)], GOOD_DATA,
-     r"dim\[1\] label 'q,shoulder,elbow' must list 's' and the joint names \(3 columns\)"),
-    ([("s", 2), ("s,shoulder", 3)], GOOD_DATA,
-     r"dim\[1\] label 's,shoulder' must list 's' and the joint names \(3 columns\)"),
-    ([("s", 3), ("s,shoulder,elbow", 2)], GOOD_DATA,
-     r"dim\[1\] label 's,shoulder,elbow' must list 's' .*\(2 columns\)"),
-    ([("s", 6), ("s", 1)], GOOD_DATA, r"dim\[1\] label 's' must list 's' .*\(1 columns\)"),
-    ([("s", 3), ("s,shoulder,elbow", 3)], GOOD_DATA,
-     r"holds 6 values, layout says 3x3"),
-    ([("s", 2), ("s,shoulder,elbow", 3)], GOOD_DATA[:-1],
-     r"holds 5 values, layout says 2x3"),
-])
-def test_msg_to_correction_rejects_malformed_layouts(dims, data, message):
-    with pytest.raises(CorrectionError, match=message):
-        msg_to_correction(_correction_msg(dims, data))
-
-
-def test_msg_to_correction_rejects_bad_contents_by_joint():
-    data = list(GOOD_DATA)
-    data[5] = math.nan  # elbow at the second sample
-    with pytest.raises(CorrectionError, match=r"alpha of joint 'elbow' at path sample 1"):
-        msg_to_correction(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], data))
-    data = [0.5, 1.0, 2.0, 0.2, 3.0, 4.0]  # s decreasing
-    with pytest.raises(CorrectionError, match="increase strictly"):
-        msg_to_correction(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], data))
-
-
 # --- times ------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("seconds, sec, nanosec", [
@@ -240,30 +151,6 @@ def test_seconds_round_trip(seconds):
     d = seconds_to_duration(seconds)
     assert d.sec + d.nanosec * 1e-9 == pytest.approx(seconds, abs=1e-9)
     assert time_to_seconds(seconds_to_time(seconds)) == pytest.approx(seconds, abs=1e-9)
-
-
-def test_identified_parameters_round_trip_and_describe_themselves():
-    from ilc_ros_common.conversions import msg_to_parametric, parametric_to_msg
-    from robot_path.parametric import ParametricCorrection, ParametricError
-
-    joints = ("shoulder", "elbow")
-    p = ParametricCorrection(joints, "tool0", np.arange(10.0), np.array([0.5, 0.3]),
-                             np.array([0.4, 0.2]), np.array([0.02, 0.01]), 3)
-    msg = parametric_to_msg(p)
-    assert msg.layout.data_offset == 3 and msg.layout.dim[0].size == 16
-    labels = msg.layout.dim[0].label.split(",")
-    assert labels[:2] == ["tool0:m", "tool0:mcx"] and labels[10:12] == ["coulomb:shoulder",
-                                                                         "coulomb:elbow"]
-    back = msg_to_parametric(msg)
-    assert back.joint_names == joints and back.payload_body == "tool0" and back.iteration == 3
-    np.testing.assert_array_equal(back.vector(), p.vector())
-    msg.data = msg.data[:-1]
-    with pytest.raises(ParametricError, match="hold 15 values, layout says 16"):
-        msg_to_parametric(msg)
-    msg = parametric_to_msg(p)
-    msg.layout.dim[0].label = msg.layout.dim[0].label.replace("viscous:elbow", "damping:elbow")
-    with pytest.raises(ParametricError, match="joint labels must be"):
-        msg_to_parametric(msg)
 
 
 def test_normal_equations_round_trip_through_a_state_file(tmp_path):

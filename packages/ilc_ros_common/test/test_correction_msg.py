@@ -3,12 +3,15 @@ and over real DDS (the message type built from packages/ilc_interfaces by ``make
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import rclpy
 from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_ros_common.correction_msg import (
     MODEL_CORRECTION_TYPE,
+    legacy_alpha,
     model_correction_to_msg,
     msg_stamp_s,
     msg_to_model_correction,
@@ -19,6 +22,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from robot_path.model_correction import ModelCorrection
 from robot_path.parametric import ParametricCorrection, ParametricError
 from robot_path.path_correction import CorrectionError, PathCorrection
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 DOMAIN_ID = 73
 NAMES = ("shoulder", "elbow", "wrist")
@@ -190,3 +194,55 @@ def test_older_form_decoders_name_what_is_wrong():
                      array([(",".join(labels), 13)], list(np.arange(13.0)))) is None
     step = join.take("/ilc/model_correction", good)
     assert step.identified is not None and step.identified.armature.tolist() == [12.0]
+
+
+# --- the older form's alpha: layouts and contents -------------------------------------------
+
+def _correction_msg(dims, data, offset=1) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=lab, size=size, stride=0) for lab, size in dims]
+    msg.layout.data_offset = offset
+    msg.data = [float(v) for v in data]
+    return msg
+
+
+GOOD_DATA = [0.0, 1.0, 2.0, 1.0, 3.0, 4.0]  # two rows: s, shoulder, elbow
+
+
+def test_older_form_alpha_of_a_valid_message():
+    corr = legacy_alpha(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], GOOD_DATA))
+    np.testing.assert_array_equal(corr.alpha, [[1.0, 2.0], [3.0, 4.0]])
+
+
+@pytest.mark.parametrize("dims, data, message", [
+    ([("s", 6)], GOOD_DATA, r"needs a 2-D layout with dim\[0\]\.label 's' \(got \['s'\]\)"),
+    ([], [], r"needs a 2-D layout .*\(got \[\]\)"),
+    ([("s", 1), ("s,shoulder,elbow", 3), ("x", 2)], GOOD_DATA,
+     r"2-D layout .*\(got \['s', 's,shoulder,elbow', 'x'\]\)"),
+    ([("t", 2), ("s,shoulder,elbow", 3)], GOOD_DATA,
+     r"dim\[0\]\.label 's' \(got \['t', 's,shoulder,elbow'\]\)"),
+    ([("s", 2), ("q,shoulder,elbow", 3)], GOOD_DATA,
+     r"dim\[1\] label 'q,shoulder,elbow' must list 's' and the joint names \(3 columns\)"),
+    ([("s", 2), ("s,shoulder", 3)], GOOD_DATA,
+     r"dim\[1\] label 's,shoulder' must list 's' and the joint names \(3 columns\)"),
+    ([("s", 3), ("s,shoulder,elbow", 2)], GOOD_DATA,
+     r"dim\[1\] label 's,shoulder,elbow' must list 's' .*\(2 columns\)"),
+    ([("s", 6), ("s", 1)], GOOD_DATA, r"dim\[1\] label 's' must list 's' .*\(1 columns\)"),
+    ([("s", 3), ("s,shoulder,elbow", 3)], GOOD_DATA,
+     r"holds 6 values, layout says 3x3"),
+    ([("s", 2), ("s,shoulder,elbow", 3)], GOOD_DATA[:-1],
+     r"holds 5 values, layout says 2x3"),
+])
+def test_older_form_alpha_rejects_malformed_layouts(dims, data, message):
+    with pytest.raises(CorrectionError, match=message):
+        legacy_alpha(_correction_msg(dims, data))
+
+
+def test_older_form_alpha_rejects_bad_contents_by_joint():
+    data = list(GOOD_DATA)
+    data[5] = math.nan  # elbow at the second sample
+    with pytest.raises(CorrectionError, match=r"alpha of joint 'elbow' at path sample 1"):
+        legacy_alpha(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], data))
+    data = [0.5, 1.0, 2.0, 0.2, 3.0, 4.0]  # s decreasing
+    with pytest.raises(CorrectionError, match="increase strictly"):
+        legacy_alpha(_correction_msg([("s", 2), ("s,shoulder,elbow", 3)], data))

@@ -4,7 +4,8 @@ Off unless the process environment has :data:`PROFILE_ENV` = ``1`` (``ilc-experi
 for its nodes when the runner profiles the loop, e.g. ``benchmarks/loop.py``); then
 :func:`enable_process <ilc_ros_common.speedups.enable_process>` turns it on. The fast paths
 (:mod:`ilc_ros_common.wire`) add their own figures (publishing, the publish thread's writes),
-code that wants a figure of its own wraps the work in ``with PROFILE.timed(key):``; the
+code that wants a figure of its own wraps the work in ``with PROFILE.timed(key):``, or marks
+the start of a span across events with :meth:`Profile.begin` (it ends at the next report); the
 :class:`ilc_ros_common.diagnostics.Reporter` of a node publishes what was added since its
 previous report with its next OK report of an iteration, on :data:`PROFILE_TOPIC`
 (``diagnostic_msgs/DiagnosticArray``: the report's status name, ``iteration`` and the figures,
@@ -30,9 +31,9 @@ WALL_STEP_KEY = "wall_step_s"  #: simulator: MuJoCo + controller stepping
 WALL_PUBLISH_KEY = "wall_publish_s"
 #: simulator: its publish thread's writes of the run's messages (overlapping the stepping)
 WALL_PUBLISH_THREAD_KEY = "wall_publish_thread_s"
-WALL_SETUP_KEY = "wall_setup_s"  #: simulator: converting, validating, precomputing the reference
-WALL_RUN_KEY = "wall_run_s"  #: simulator: the whole run
-WALL_WAIT_KEY = "wall_wait_s"  #: simulator: from accepting the reference to the run's start
+#: simulator: converting, validating, precomputing the reference (up to the run's start)
+WALL_SETUP_KEY = "wall_setup_s"
+WALL_RUN_KEY = "wall_run_s"  #: simulator: the whole run, its start to its report
 WALL_LEARN_KEY = "wall_learn_s"  #: learner: assembling the run and learning alpha
 
 
@@ -42,6 +43,7 @@ class Profile:
     def __init__(self, enabled: bool = False) -> None:
         self.enabled = enabled
         self._figures: dict[str, float] = {}
+        self._begun: dict[str, float] = {}  # span key -> its start, perf_counter s
 
     def add(self, key: str, seconds: float) -> None:
         """Add ``seconds`` to figure ``key``."""
@@ -60,9 +62,18 @@ class Profile:
         finally:
             self.add(key, time.perf_counter() - t0)
 
+    def begin(self, key: str) -> None:
+        """Time figure ``key`` from now to the next :meth:`take` (a span across events, e.g. a
+        run up to its report)."""
+        if self.enabled:
+            self._begun[key] = time.perf_counter()
+
     def take(self) -> dict[str, float]:
-        """The figures added since the last take (cleared)."""
-        out, self._figures = self._figures, {}
+        """The figures added since the last take, the spans begun ending now (cleared)."""
+        now = time.perf_counter()
+        for key, t0 in self._begun.items():
+            self.add(key, now - t0)
+        out, self._figures, self._begun = self._figures, {}, {}
         return out
 
 
