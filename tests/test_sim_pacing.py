@@ -8,7 +8,7 @@ real time; /clock has its own rate; joint states keep one message per sample wit
   ``sim.clock_wall_rate_hz`` at most that many per wall second, the run's last sample included.
 * Paced at ``sim.realtime_factor`` 1: the start delay and the run take their real time.
 * Idle: the held state at ``sim.idle_rate_hz`` of wall time (one timer wake-up per tick).
-* ``sim.profile``: each run's wall-time figures in a report of their own after the run's.
+* The profile (``ilc/profile``, on in this process): each run's wall-time figures with its report.
 """
 
 from __future__ import annotations
@@ -18,8 +18,10 @@ import time
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from ilc_ros_common.conversions import reference_to_msg, seconds_to_time, time_to_seconds
+from ilc_ros_common.diagnostics import diagnostic_values
+from ilc_ros_common.speedups.profile import PROFILE, PROFILE_TOPIC
 from ilc_ros_common.topics import CLOCK_TOPIC
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -34,8 +36,6 @@ CAPPED_DOMAIN_ID = 78
 IDLE_DOMAIN_ID = 77
 PARAMS_DOMAIN_ID = 70
 SIM_REPORT = "robot_sim: run"
-PROFILE_REPORT = "robot_sim: profile"
-PROFILE = Parameter("sim.profile", Parameter.Type.BOOL, True)
 OK = DiagnosticStatus.OK
 DT = 1e-3
 
@@ -56,6 +56,31 @@ def quintic_reference(planar2_file, duration: float = 0.4) -> JointReference:
                           effort=robot.inverse_dynamics(q, qd, qdd))
 
 
+@pytest.fixture
+def profile_on():
+    """The profile on in this process (its nodes' Reporters publish it), off afterwards."""
+    PROFILE.enabled = True
+    yield
+    PROFILE.enabled = False
+    PROFILE.take()
+
+
+def profile_recorder(h):
+    """Every status published on the profile topic (a probe node on the harness)."""
+    figures: list[DiagnosticStatus] = []
+    node = h.add(Node("profile_probe", context=h.context))
+    node.create_subscription(DiagnosticArray, PROFILE_TOPIC, lambda m: figures.extend(m.status),
+                             10)
+    return figures
+
+
+def wait_profile(h, figures: list[DiagnosticStatus]) -> dict[str, str]:
+    """The first run's profile figures."""
+    h.wait_for(lambda: figures, 5.0, "the run's profile")
+    assert figures[0].name == SIM_REPORT
+    return diagnostic_values(figures[0])
+
+
 def clock_recorder(h):
     """A node on the harness that keeps every /clock time (s)."""
     times: list[float] = []
@@ -70,13 +95,14 @@ def clock_recorder(h):
     return times, lock
 
 
-def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, planar2_file):
+def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, planar2_file,
+                                                                     profile_on):
     h = make_ros(UNPACED_DOMAIN_ID, planar2_file)
     probe = h.probe()
+    figures = profile_recorder(h)
     clock, clock_lock = clock_recorder(h)
     rate = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 50.0),
-            Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, 0.0),  # no wall limit
-            PROFILE]
+            Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, 0.0)]  # no wall limit
     sim = h.add(SimNode(context=h.context, parameter_overrides=rate))
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1
                and sim.protocol.sim_time > 0.05, 10.0,
@@ -96,11 +122,10 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, p
     n = int(vals["samples"])
     end = float(vals["end_time_s"])
     assert abs(end - (start + (n - 1) * DT)) < 1e-6
-    # sim.profile: the run's wall-time figures follow its report, same run and iteration
-    profile = probe.values(probe.wait_report(PROFILE_REPORT, OK, 0, 5.0, h))
-    assert (profile["run"], profile["iteration"]) == (vals["run"], vals["iteration"])
-    for key in ("wall_step_s", "wall_publish_s", "wall_setup_s", "wall_run_s",
-                "wall_publish_thread_s", "wall_wait_s"):
+    # the profile: the run's wall-time figures beside its report, same iteration
+    profile = wait_profile(h, figures)
+    assert profile["iteration"] == vals["iteration"]
+    for key in ("wall_step_s", "wall_publish_s", "wall_setup_s", "wall_run_s"):
         assert 0.0 < float(profile[key]) < wall, (key, profile[key])
     assert float(profile["wall_step_s"]) + float(profile["wall_publish_s"]) <= \
         float(profile["wall_run_s"]), profile
@@ -132,13 +157,15 @@ def test_unpaced_simulator_jumps_to_the_start_and_keeps_every_sample(make_ros, p
     h.assert_alive()
 
 
-def test_unpaced_clock_is_limited_in_wall_time_and_keeps_the_run_end(make_ros, planar2_file):
+def test_unpaced_clock_is_limited_in_wall_time_and_keeps_the_run_end(make_ros, planar2_file,
+                                                                     profile_on):
     h = make_ros(CAPPED_DOMAIN_ID, planar2_file)
     probe = h.probe()
+    figures = profile_recorder(h)
     clock, clock_lock = clock_recorder(h)
     wall_rate = 20.0  # /clock per wall second at most; 1000 Hz of sim time asked for
     rates = [Parameter("sim.clock_rate_hz", Parameter.Type.DOUBLE, 1000.0),
-             Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, wall_rate), PROFILE]
+             Parameter("sim.clock_wall_rate_hz", Parameter.Type.DOUBLE, wall_rate)]
     sim = h.add(SimNode(context=h.context, parameter_overrides=rates))
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1
                and sim.protocol.sim_time > 0.05, 10.0,
@@ -148,7 +175,7 @@ def test_unpaced_clock_is_limited_in_wall_time_and_keeps_the_run_end(make_ros, p
     msg.header.stamp = seconds_to_time(start)
     probe.pub_traj.publish(msg)
     end = float(probe.values(probe.wait_report(SIM_REPORT, OK, 0, 15.0, h))["end_time_s"])
-    wall_run = float(probe.values(probe.wait_report(PROFILE_REPORT, OK, 0, 5.0, h))["wall_run_s"])
+    wall_run = float(wait_profile(h, figures)["wall_run_s"])
     def ticks() -> np.ndarray:
         with clock_lock:
             return np.array(clock)
@@ -165,10 +192,11 @@ def test_unpaced_clock_is_limited_in_wall_time_and_keeps_the_run_end(make_ros, p
     h.assert_alive()
 
 
-def test_simulator_at_realtime_factor_one_keeps_real_time(make_ros, planar2_file):
+def test_simulator_at_realtime_factor_one_keeps_real_time(make_ros, planar2_file, profile_on):
     h = make_ros(PACED_DOMAIN_ID, planar2_file)
     probe = h.probe()
-    paced = [Parameter("sim.realtime_factor", Parameter.Type.DOUBLE, 1.0), PROFILE]
+    figures = profile_recorder(h)
+    paced = [Parameter("sim.realtime_factor", Parameter.Type.DOUBLE, 1.0)]
     sim = h.add(SimNode(context=h.context, parameter_overrides=paced))
     h.wait_for(lambda: probe.pub_traj.get_subscription_count() >= 1
                and sim.protocol.sim_time > 0.05, 10.0,
@@ -182,11 +210,10 @@ def test_simulator_at_realtime_factor_one_keeps_real_time(make_ros, planar2_file
     done = probe.wait_report(SIM_REPORT, OK, 0, 15.0, h)
     wall = time.monotonic() - t0
     motion = int(probe.values(done)["samples"]) * DT  # reference + settle time
-    vals = probe.values(probe.wait_report(PROFILE_REPORT, OK, 0, 5.0, h))
+    vals = wait_profile(h, figures)
     # Real time: the start delay and the motion each take (at least) their duration.
     assert wall >= 0.95 * (delay + motion), (wall, delay, motion)
     assert float(vals["wall_run_s"]) >= 0.95 * motion, vals["wall_run_s"]
-    assert float(vals["wall_wait_s"]) >= 0.9 * delay, vals["wall_wait_s"]
     h.assert_alive()
 
 

@@ -17,7 +17,6 @@ on the wire and the same values to the node. Topics and QoS: :mod:`ilc_ros_commo
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -43,11 +42,7 @@ from ilc_ros_common.conversions import (
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.speedups.cdr_header import cdr_frame_id
 from ilc_ros_common.speedups.joint_state_cdr import JointStateCdr, clock_cdr
-from ilc_ros_common.speedups.profile import (
-    PROFILE,
-    WALL_PUBLISH_KEY,
-    WALL_PUBLISH_THREAD_KEY,
-)
+from ilc_ros_common.speedups.profile import PROFILE, WALL_PUBLISH_THREAD_KEY
 from ilc_ros_common.speedups.publish_thread import PublishThread
 from ilc_ros_common.speedups.trajectory_cdr import cdr_to_reference, reference_to_cdr
 from ilc_ros_common.subscriptions import subscribe_draining
@@ -182,7 +177,6 @@ class StateStream:
         """Joint states of K samples (stamps ``(K,)`` whole ns ``int64``; position rad,
         velocity rad/s, effort N m ``(K, n)``) and ``/clock`` messages: ``(i, t s)`` goes out
         just before joint state i (i = K: after the last)."""
-        t0 = time.perf_counter()
         k = len(stamps_ns)
         order = sorted(clocks, key=lambda c: c[0])
         if self._fast:
@@ -208,7 +202,6 @@ class StateStream:
                     msg.header.stamp.sec, msg.header.stamp.nanosec = \
                         sec_nanosec_int(int(stamps_ns[i]))
                     self._js.publish(msg)
-        PROFILE.add(WALL_PUBLISH_KEY, time.perf_counter() - t0)
 
     def sample(self, stamp_s: float, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> None:
         """One joint state (stamp s), in line."""
@@ -226,14 +219,10 @@ class StateStream:
 
     def drain(self) -> Exception | None:
         """Wait until everything given is published; the first publish error since the last
-        drain (None: none)."""
+        drain (None: none). The profile gets the publish thread's writes since then."""
         if self._thread is None:
             return None
-        t0 = time.perf_counter()
-        pending = self._thread.pending
         self._thread.drain()
-        if pending:
-            PROFILE.add(WALL_PUBLISH_KEY, time.perf_counter() - t0)
         busy = self._thread.busy_s
         PROFILE.add(WALL_PUBLISH_THREAD_KEY, busy - self._thread_busy)
         self._thread_busy = busy

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from ilc_ros_common.diagnostics_contract import SIM_STATUS
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,14 +33,14 @@ class Clock:
 
 @dataclass(frozen=True)
 class Report:
-    """Publish a diagnostics status ``name`` at ``level`` ("ok", "warn", "error"), stamped with
-    sim time ``stamp`` (s); ``end_of_run``: the report of a run's last sample."""
+    """Publish a ``robot_sim: run`` status at ``level`` ("ok", "warn", "error"), stamped with
+    sim time ``stamp`` (s); ``end_of_run``: the report of a run's last sample. A warning or an
+    error is logged as it is published."""
 
     level: str
     message: str
     values: dict[str, Any] = field(default_factory=dict)
     stamp: float = 0.0
-    name: str = SIM_STATUS
     end_of_run: bool = False
 
 

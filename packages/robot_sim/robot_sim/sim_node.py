@@ -13,7 +13,6 @@ turns messages into its events and carries out its actions.
   clock either way) and ``/diagnostics`` (``robot_sim: run``), through
   :class:`robot_sim.sim_output.SimOutput`.
 * ``sim.state_file``: the sim time is kept there (a ``rosgraph_msgs/Clock``) and resumed from it.
-* ``sim.profile``: each run's wall-time figures follow its report (:mod:`robot_sim.run_profile`).
 """
 
 from __future__ import annotations
@@ -23,24 +22,21 @@ from pathlib import Path
 from typing import Any
 
 from ilc_interfaces.msg import ModelCorrection
-from ilc_ros_common.cdr_header import cdr_frame_id
 from ilc_ros_common.conversions import seconds_to_time, time_to_seconds
 from ilc_ros_common.node_main import run_node
-from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.run_identity import reference_iteration
+from ilc_ros_common.speedups import profile as prof
 from ilc_ros_common.state_file import StateFileError, load_state, save_state
-from ilc_ros_common.topics import CORRECTION_QOS, CORRECTION_TOPIC, TRAJECTORY_QOS, TRAJECTORY_TOPIC
-from ilc_ros_common.trajectory_cdr import cdr_to_reference
+from ilc_ros_common.topics import CORRECTION_QOS, CORRECTION_TOPIC
+from ilc_ros_common.wire import IncomingReference, subscribe_references
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from robot_path.params import ROBOT_PATH_PARAMS, path_from_params, robot_from_params
 from robot_path.reference import ReferenceError
 from rosgraph_msgs.msg import Clock
-from trajectory_msgs.msg import JointTrajectory
 
-from robot_sim.run_profile import RunProfile
 from robot_sim.sim_actions import Action, Log, Persist, SetTimer
 from robot_sim.sim_output import SimOutput
 from robot_sim.sim_params import SIM_PARAMS, check_sensing, plant_from_params
@@ -61,15 +57,9 @@ class SimNode(Node):
         config = SimConfig.from_params(params)
         self.state_file = Path(params["sim.state_file"]) if config.keeps_state else None
         self.protocol = SimProtocol(plant, config, sensing, path.q(0.0), self._load_state())
-        self.out = SimOutput(self, robot.joint_names, robot.name, self.protocol.max_run_samples,
-                             self.get_logger().error)
-        if params["sim.profile"]:
-            profile = RunProfile(self.protocol, self.out)
-            self.protocol, self.out = profile.protocol, profile.output
+        self.out = SimOutput(self, robot.joint_names, robot.name, self.protocol.max_run_samples)
         self.last_correction: int | None = None
-        # Raw: the reference is read from its CDR bytes with numpy (ilc_ros_common.trajectory_cdr).
-        create_open_subscription(self, JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
-                                 TRAJECTORY_QOS, raw=True)
+        subscribe_references(self, self._on_trajectory)
         self.create_subscription(ModelCorrection, CORRECTION_TOPIC, self._on_correction,
                                  CORRECTION_QOS)
         # The simulator is the time source: its timer runs on the steady clock, so use_sim_time
@@ -81,14 +71,16 @@ class SimNode(Node):
             f"{1.0 / plant.dt:.0f} Hz, realtime factor {config.realtime_factor:g}")
 
     # -- events ------------------------------------------------------------------------------
-    def _on_trajectory(self, data: bytes) -> None:
-        iteration = reference_iteration(cdr_frame_id(data), self.last_correction)
-        try:
-            reference, stamp = cdr_to_reference(data)
-        except ReferenceError as e:
-            self._apply(self.protocol.on_bad_reference(str(e), iteration))
-            return
-        self._apply(self.protocol.on_reference(reference, stamp, iteration))
+    def _on_trajectory(self, incoming: IncomingReference) -> None:
+        iteration = reference_iteration(incoming.frame_id, self.last_correction)
+        with prof.PROFILE.timed(prof.WALL_SETUP_KEY):  # the profile's figure (off: a no-op)
+            try:
+                reference, stamp = incoming.decode()
+            except ReferenceError as e:
+                actions = self.protocol.on_bad_reference(str(e), iteration)
+            else:
+                actions = self.protocol.on_reference(reference, stamp, iteration)
+        self._apply(actions)
 
     def _on_correction(self, msg: ModelCorrection) -> None:
         """The iteration a correction was learned from (run identity of untagged references)."""
@@ -96,8 +88,17 @@ class SimNode(Node):
         self.last_correction = k if self.last_correction is None else max(k, self.last_correction)
 
     def _tick(self) -> None:
-        subscribers = 0 if self.protocol.clock_started else self.out.subscribers
-        self._apply(self.protocol.on_tick(time.monotonic(), subscribers))
+        proto = self.protocol
+        subscribers = 0 if proto.clock_started else self.out.subscribers
+        # profile (off: no-ops): a run's ticks step and publish it, a waiting reference's set it up
+        running = proto.running
+        step = prof.WALL_STEP_KEY if running else prof.WALL_SETUP_KEY if proto.pending else None
+        with prof.PROFILE.timed(step):
+            actions = proto.on_tick(time.monotonic(), subscribers)
+        if proto.running and not running:
+            prof.PROFILE.begin(prof.WALL_RUN_KEY)  # the run's span, up to its report
+        with prof.PROFILE.timed(prof.WALL_PUBLISH_KEY if running else None):
+            self._apply(actions)
 
     # -- actions -----------------------------------------------------------------------------
     def _apply(self, actions: list[Action]) -> None:

@@ -1,12 +1,10 @@
-"""The simulator's publications: joint states, /clock and diagnostics, in the protocol's order.
+"""The simulator's publications: the protocol's joint states, /clock and reports, in order.
 
-:class:`SimOutput` publishes the :class:`~robot_sim.sim_protocol.JointStates`,
-:class:`~robot_sim.sim_protocol.Clock` and :class:`~robot_sim.sim_protocol.Report` actions of one
-event in order. How is its own business: joint states and /clock go out as CDR bytes written
-from a template (:mod:`ilc_ros_common.joint_state_cdr`) by a publish thread of their own
-(:mod:`ilc_ros_common.publish_thread`), which writes while the next steps are computed; a report
-is published once everything before it is out, so it follows the run's last sample. At most
-:data:`PUBLISH_BACKLOG` messages wait: the stepping does not run far ahead of the writes.
+:class:`SimOutput` maps the :class:`~robot_sim.sim_actions.JointStates`,
+:class:`~robot_sim.sim_actions.Clock` and :class:`~robot_sim.sim_actions.Report` actions of one
+event onto the wire (:class:`ilc_ros_common.wire.StateStream`: joint states and /clock) and the
+diagnostics (:class:`ilc_ros_common.diagnostics.Reporter`: ``robot_sim: run``). A report goes
+out once everything before it is written, so it follows the run's last sample.
 
 The joint-state writer keeps ``history`` messages (a whole run): a sample lost on the way (a full
 transport queue while the unpaced simulator publishes tens of thousands per second) is repaired
@@ -16,85 +14,68 @@ from the writer's history.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray
-from ilc_ros_common.conversions import diagnostic_msg
-from ilc_ros_common.joint_state_cdr import JointStateCdr, clock_cdr
-from ilc_ros_common.publish_thread import PublishThread
-from ilc_ros_common.topics import (
-    CLOCK_TOPIC,
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    JOINT_STATES_QOS,
-    JOINT_STATES_TOPIC,
-)
+import numpy as np
+from ilc_ros_common.diagnostics import Reporter
+from ilc_ros_common.diagnostics_contract import SIM_STATUS
+from ilc_ros_common.topics import JOINT_STATES_QOS
+from ilc_ros_common.wire import StateStream
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
 
-from robot_sim.sim_protocol import Action, Clock, JointStates, Report
-
-#: Joint states and /clock messages queued for writing at most.
-PUBLISH_BACKLOG = 2000
+from robot_sim.sim_actions import Action, Clock, JointStates, Report
 
 
 class SimOutput:
     """The publishers of ``node`` for joints ``names`` (``hardware_id`` names the robot in the
-    reports; ``history``: joint states the writer keeps); ``log_error`` gets a failed write."""
+    reports; ``history``: joint states the writer keeps)."""
 
-    def __init__(self, node: Node, names: Sequence[str], hardware_id: str, history: int,
-                 log_error: Callable[[str], None]) -> None:
-        self._hardware_id = hardware_id
-        self._log_error = log_error
-        js_qos = copy.copy(JOINT_STATES_QOS)
-        js_qos.depth = max(JOINT_STATES_QOS.depth, history)
-        self._js = node.create_publisher(JointState, JOINT_STATES_TOPIC, js_qos)
-        self._clock = node.create_publisher(ClockMsg, CLOCK_TOPIC, 10)
-        self._diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self._cdr = JointStateCdr(names)
-        self._writer = PublishThread("robot_sim-publish", max_pending=PUBLISH_BACKLOG)
+    def __init__(self, node: Node, names: Sequence[str], hardware_id: str, history: int) -> None:
+        qos = copy.copy(JOINT_STATES_QOS)
+        qos.depth = max(JOINT_STATES_QOS.depth, history)
+        self.stream = StateStream(node, names, qos)
+        self.reporter = Reporter(node, SIM_STATUS, hardware_id)
+        self._log_error = node.get_logger().error
+        self._dof = len(names)
 
     @property
     def subscribers(self) -> int:
         """Subscribers of joint_states now."""
-        return self._js.get_subscription_count()
-
-    @property
-    def busy_s(self) -> float:
-        """Wall time spent writing joint states and /clock so far, s."""
-        return self._writer.busy_s
+        return self.stream.subscription_count
 
     def publish(self, actions: Sequence[Action]) -> None:
         """Publish the joint states, /clock messages and reports among ``actions``, in order."""
-        batch = []
-        js, clock = self._js.publish, self._clock.publish
+        rows: list[JointStates] = []
+        clocks: list[tuple[int, float]] = []  # (joint state it precedes, sim time s)
+        count = 0
         for action in actions:
             if isinstance(action, JointStates):
-                rows = self._cdr.encode(action.stamps_ns, action.position, action.velocity,
-                                        action.effort)
-                batch += [(js, row.tobytes()) for row in rows]
+                rows.append(action)
+                count += len(action.stamps_ns)
             elif isinstance(action, Clock):
-                batch.append((clock, clock_cdr(action.t)))
+                clocks.append((count, action.t))
             elif isinstance(action, Report):
-                self._writer.submit(batch)
-                batch = []
-                self._drain()
-                self._diag.publish(diagnostic_msg(action.stamp, action.name, self._hardware_id,
-                                                  action.level, action.message, action.values))
-        self._writer.submit(batch)
-        self._check()
+                self._samples(rows, clocks)
+                rows, clocks, count = [], [], 0
+                error = self.stream.drain()
+                if error is not None:
+                    self._log_error(f"publishing joint_states or /clock failed: "
+                                    f"{type(error).__name__}: {error}")
+                self.reporter.report(action.level, action.message, action.values, action.stamp)
+        self._samples(rows, clocks)
 
-    def _drain(self) -> None:
-        """Wait until everything submitted is written."""
-        self._writer.drain()
-        self._check()
-
-    def _check(self) -> None:
-        if self._writer.error is not None:
-            error, self._writer.error = self._writer.error, None
-            self._log_error(f"publishing joint_states or /clock failed: "
-                            f"{type(error).__name__}: {error}")
+    def _samples(self, rows: list[JointStates], clocks: list[tuple[int, float]]) -> None:
+        """One batch of joint states with the /clock messages between them."""
+        if len(rows) == 1:
+            a = rows[0]
+            self.stream.samples(a.stamps_ns, a.position, a.velocity, a.effort, clocks)
+        elif rows:
+            self.stream.samples(*(np.concatenate([getattr(a, f) for a in rows]) for f in
+                                  ("stamps_ns", "position", "velocity", "effort")), clocks)
+        elif clocks:
+            empty = np.empty((0, self._dof))
+            self.stream.samples(np.empty(0, np.int64), empty, empty, empty, clocks)
 
     def close(self) -> None:
-        self._writer.close()
+        """Publish what is queued and stop the writer."""
+        self.stream.close()

@@ -77,8 +77,6 @@ NODE_PARAMS = (
               "most /clock messages per wall second, Hz (0: no limit; binds above real time)"),
     ParamSpec("sim.state_file", "",
               "file the simulated time is kept in and resumed from ('' = start at 0)"),
-    ParamSpec("sim.profile", False,
-              "also report each run's wall-time figures (robot_sim.run_profile)"),
 )
 #: Timer period while a run goes or waits to start, s (steady time).
 RUN_TICK_S = 0.002
@@ -234,8 +232,8 @@ class SimProtocol:
 
     def _report(self, level: str, message: str, values: dict[str, Any],
                 end_of_run: bool = False) -> list[Action]:
-        report = Report(level, message, values, self.sim_time, end_of_run=end_of_run)
-        return [Log(level, message), report] if level != "ok" else [report]
+        # a warning or an error is logged as it is reported (the node's Reporter)
+        return [Report(level, message, values, self.sim_time, end_of_run=end_of_run)]
 
     def _clock_due(self, t: float, wall: float) -> bool:
         return t >= self._next_clock and wall >= self._next_clock_wall

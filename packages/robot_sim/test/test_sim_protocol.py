@@ -16,7 +16,6 @@ from robot_path.stamps import to_ns
 from robot_sim.controller import ControllerGains
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import MujocoPlant
-from robot_sim.run_profile import PROFILE_STATUS, RunProfile
 from robot_sim.sensing import Sensing, SensorStream
 from robot_sim.sim_actions import Clock, JointStates, Log, Persist, Report, SetTimer
 from robot_sim.sim_protocol import NODE_PARAMS, RUN_TICK_S, SimConfig, SimProtocol
@@ -161,7 +160,7 @@ def test_rejected_references_are_reported_and_not_run(plant, reference, rigid_pl
         (rejected,) = reports(out, "error")
         assert rejected.message.startswith("rejected trajectory: ") and why in rejected.message
         assert rejected.values == {"run": 0, "iteration": 4}
-        assert Log("error", rejected.message) in out
+        assert not [a for a in out if isinstance(a, Log)]  # the node logs the report
         assert p.pending is None and not p.running
     (bad,) = reports(p.on_bad_reference("3 points but 2 time stamps", 5))
     assert bad.message == "rejected trajectory: 3 points but 2 time stamps"
@@ -297,52 +296,3 @@ def test_settings_come_from_the_parameters_and_bad_ones_are_named():
                                  ("sim.realtime_factor", -2.0, "must be >= 0, got -2")):
         with pytest.raises(ParamsError, match=f"{name} {message}"):
             SimConfig.from_params({**defaults, name: value})
-
-
-class Output:
-    """What a node's output does with the publications: keeps them (``busy_s``: a fixed 1 ms per
-    call, as a publish thread's writes)."""
-
-    def __init__(self) -> None:
-        self.published: list = []
-        self.busy_s = 0.0
-
-    def publish(self, actions) -> None:
-        self.published += [a for a in actions if isinstance(a, (JointStates, Clock, Report))]
-        self.busy_s += 1e-3
-
-
-def test_the_profile_reports_each_run_after_its_report(plant, reference):
-    inner, output = protocol(plant), Output()
-    wall = iter(np.arange(0.0, 1000.0, 0.25))  # the profile's clock: 0.25 s per reading
-    profile = RunProfile(inner, output, now=lambda: float(next(wall)))
-    p, out = profile.protocol, profile.output
-    out.publish(p.on_tick(0.0))
-    out.publish(p.on_reference(reference, p.sim_time + 0.1, iteration=2))
-    for k in range(1, 1000):
-        out.publish(p.on_tick(k * 0.002))
-        if inner.runs:
-            break
-    run_report, prof = reports(output.published)[-2:]
-    assert run_report.name == "robot_sim: run" and prof.name == PROFILE_STATUS
-    assert prof.values["run"] == 0 and prof.values["iteration"] == 2
-    assert prof.stamp == run_report.stamp and prof.level == "ok"
-    v = prof.values
-    ticks = round((reference.duration + 0.05) / DT / 200 + 0.5)  # ticks of the run (200 steps)
-    assert v["wall_step_s"] == pytest.approx(0.25 * ticks)
-    assert v["wall_publish_s"] == pytest.approx(0.25 * ticks)
-    assert v["wall_publish_thread_s"] == pytest.approx(1e-3 * ticks)
-    assert v["wall_run_s"] >= v["wall_step_s"] + v["wall_publish_s"]
-    assert v["wall_setup_s"] == pytest.approx(0.5) and v["wall_wait_s"] > 0
-    assert p.sim_time == inner.sim_time and p.runs == 1  # the proxy reads through
-    # a preempted run gets no profile
-    out.publish(p.on_reference(reference, 0.0, iteration=3))
-    out.publish(p.on_tick(10.0))
-    out.publish(p.on_tick(10.002))
-    out.publish(p.on_reference(reference, 0.0, iteration=4))
-    for k in range(2, 1000):
-        out.publish(p.on_tick(10.0 + k * 0.002))
-        if inner.runs == 3:
-            break
-    names = [(r.name, r.values.get("iteration")) for r in reports(output.published)[2:]]
-    assert names == [("robot_sim: run", 3), ("robot_sim: run", 4), (PROFILE_STATUS, 4)]

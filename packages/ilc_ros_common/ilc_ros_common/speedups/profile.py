@@ -2,14 +2,14 @@
 
 Off unless the process environment has :data:`PROFILE_ENV` = ``1`` (``ilc-experiment`` sets it
 for its nodes when the runner profiles the loop, e.g. ``benchmarks/loop.py``); then
-:func:`enable_process <ilc_ros_common.speedups.enable_process>` turns it on. The fast paths
-(:mod:`ilc_ros_common.wire`) add their own figures (publishing, the publish thread's writes),
-code that wants a figure of its own wraps the work in ``with PROFILE.timed(key):``, or marks
-the start of a span across events with :meth:`Profile.begin` (it ends at the next report); the
-:class:`ilc_ros_common.diagnostics.Reporter` of a node publishes what was added since its
-previous report with its next OK report of an iteration, on :data:`PROFILE_TOPIC`
-(``diagnostic_msgs/DiagnosticArray``: the report's status name, ``iteration`` and the figures,
-s). ``ilc_experiment.loop_profile`` reads them. Off, every call is a no-op.
+:func:`enable_process <ilc_ros_common.speedups.enable_process>` turns it on. Code that wants a
+figure wraps the work in ``with PROFILE.timed(key):`` or marks the start of a span across events
+with :meth:`Profile.begin` (it ends at the next report); the simulator's publish thread
+(:mod:`ilc_ros_common.wire`) adds its writes. The :class:`ilc_ros_common.diagnostics.Reporter`
+of a node publishes what was added since its previous report with its next OK report of an
+iteration, on :data:`PROFILE_TOPIC` (``diagnostic_msgs/DiagnosticArray``: the report's status
+name, ``iteration`` and the figures, s). ``ilc_experiment.loop_profile`` reads them. Off, every
+call is a no-op.
 """
 
 from __future__ import annotations
@@ -51,9 +51,9 @@ class Profile:
             self._figures[key] = self._figures.get(key, 0.0) + seconds
 
     @contextmanager
-    def timed(self, key: str) -> Iterator[None]:
-        """Add the wall time of the block to figure ``key``."""
-        if not self.enabled:
+    def timed(self, key: str | None) -> Iterator[None]:
+        """Add the wall time of the block to figure ``key`` (None: to none)."""
+        if not self.enabled or key is None:
             yield
             return
         t0 = time.perf_counter()
