@@ -16,12 +16,15 @@ from reference i to reference i+1 at the runner (run, learn, re-plan), split int
   holds it) and for its next timer tick; paced, also the pacing;
 * ``learner_s``: assembling the run and learning alpha (after the run's last sample is in);
 * ``planner_s``: from the learner's report to reference i+1 at the runner (correction delivery,
-  planning, building and delivering the reference);
+  planning, the approach move to the path's start if the arm is elsewhere, building and
+  delivering the reference);
 * ``waiting_s``: the rest (message delivery, the simulator's idle ticks up to the start, the
   learner taking the last samples, executor overhead, other processes on the cores).
 
 A part whose figure no node gives is NaN and its time counts as waiting. The last iteration has
-no next reference and gets no timing.
+no next reference and gets no timing. An approach move (``ilc_approach=<k>``, before run k) is no
+reference here: the simulator's report and figures that follow it are its own, not a run's, and
+its time is the planner's part (the planner sends it before the reference).
 """
 
 from __future__ import annotations
@@ -73,25 +76,39 @@ class LoopProfile:
     last_report: dict[str, float] = field(default_factory=dict)
     #: Profile figures of each node's report, by ``(status name, iteration)`` (text values).
     figures: dict[tuple[str, int], dict[str, str]] = field(default_factory=dict)
+    #: Arrival of the newest reference or approach move (monotonic s; -inf: none yet).
+    last_motion: float = -math.inf
+    #: The newest motion is an approach move.
+    approaching: bool = False
 
-    def add_reference(self, t: float) -> None:
-        """Reference number ``len(references)`` arrived at wall time ``t``."""
-        self.references.append(t)
+    def add_reference(self, t: float, approach: bool = False) -> None:
+        """Reference number ``len(references)`` arrived at wall time ``t``; ``approach``: an
+        approach move did (no reference)."""
+        self.last_motion, self.approaching = t, approach
+        if not approach:
+            self.references.append(t)
+
+    def _approach_of(self, name: str) -> bool:
+        return name == SIM and self.approaching
 
     def add_report(self, name: str, iteration: int, t: float, values: dict[str, str]) -> None:
-        """A node's OK report for ``iteration`` arrived at ``t`` (the first one counts)."""
-        self.reports.setdefault((name, iteration), (t, values))
+        """A node's OK report for ``iteration`` arrived at ``t`` (the first one counts; the
+        simulator's after an approach move is not a run's)."""
+        if not self._approach_of(name):
+            self.reports.setdefault((name, iteration), (t, values))
         self.last_report[name] = t
 
     def add_figures(self, name: str, iteration: int, values: dict[str, str]) -> None:
-        """A node's profile figures of ``iteration`` (the first ones count)."""
-        self.figures.setdefault((name, iteration), values)
+        """A node's profile figures of ``iteration`` (the first ones count; not an approach
+        move's)."""
+        if not self._approach_of(name):
+            self.figures.setdefault((name, iteration), values)
 
     @property
     def run_going(self) -> bool:
-        """True from a reference's arrival until the simulator's next run report (its run)."""
-        return bool(self.references) and \
-            self.last_report.get(SIM, -math.inf) < self.references[-1]
+        """True from a reference's (or an approach move's) arrival until the simulator's next
+        run report (its motion)."""
+        return self.last_report.get(SIM, -math.inf) < self.last_motion
 
     @property
     def startup_s(self) -> float:

@@ -36,6 +36,8 @@ from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_
 from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_values
 from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
 from ilc_ros_common.node_main import RosSession
+from ilc_ros_common.run_identity import tagged_approach
+from ilc_ros_common.speedups.cdr_header import cdr_frame_id
 from ilc_ros_common.speedups.profile import PROFILE_TOPIC
 from ilc_ros_common.topics import (
     DIAGNOSTICS_QOS,
@@ -126,11 +128,14 @@ class Monitor(Node):
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
         if profile is not None:
-            self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC,
-                                     lambda _b: profile.add_reference(time.monotonic()),
+            self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_reference,
                                      TRAJECTORY_QOS, raw=True)
             if figures:
                 self.create_subscription(DiagnosticArray, PROFILE_TOPIC, self._on_profile, 10)
+
+    def _on_reference(self, data: bytes) -> None:
+        approach = tagged_approach(cdr_frame_id(data)) is not None
+        self.profile.add_reference(time.monotonic(), approach)
 
     def _on_profile(self, msg: DiagnosticArray) -> None:
         for st in msg.status:

@@ -76,3 +76,23 @@ def test_a_figure_no_node_gives_is_nan_and_counts_as_waiting():
     (t,) = prof.iterations()
     assert math.isnan(t.stepping_s) and math.isnan(t.run_waits_s) and t.publishing_s == 0.1
     assert t.waiting_s == pytest.approx(0.5 - 0.1 - 0.05 - 0.15)
+
+
+def test_an_approach_move_is_no_reference_and_its_simulator_report_no_runs():
+    prof = LoopProfile(started=0.0)
+    for i, t_ref in enumerate((1.0, 2.0)):
+        prof.add_reference(t_ref - 0.4, approach=True)  # the approach move before run i
+        assert prof.run_going
+        prof.add_report(SIM, i, t_ref - 0.2, {"wall_run_s": "9"})
+        prof.add_figures(SIM, i, {"wall_step_s": "9", "iteration": str(i)})
+        assert not prof.run_going
+        prof.add_reference(t_ref)
+        assert prof.run_going
+        prof.add_report(SIM, i, t_ref + 0.3, {})
+        prof.add_figures(SIM, i, {"wall_step_s": "0.05", "wall_publish_s": "0.02",
+                                  "wall_setup_s": "0.01", "wall_run_s": "0.2"})
+        prof.add_report(LEARNER, i, t_ref + 0.35, {"wall_learn_s": "0.05"})
+    assert prof.references == [1.0, 2.0]
+    (t,) = prof.iterations()
+    assert t.wall_s == 1.0 and t.stepping_s == 0.05 and t.run_waits_s == pytest.approx(0.13)
+    assert t.planner_s == pytest.approx(0.65)  # the approach's time is the planner's part
