@@ -3,8 +3,7 @@
 A real planar2 MuJoCo plant under the protocol, driven by reference events and timer ticks with
 a wall time the test chooses: run scheduling at the reference's stamp, idle ticks and the jump
 to a start, preemption, rejections, the held reference of a resumed simulator, pacing, /clock in
-sim and wall time, the kept sim time, failed and stopped runs, the timer period; and the
-profile proxies (robot_sim.run_profile).
+sim and wall time, the kept sim time, failed and stopped runs, the timer period.
 """
 
 from __future__ import annotations
