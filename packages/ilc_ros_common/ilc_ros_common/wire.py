@@ -153,9 +153,8 @@ def subscribe_joint_states(node: Node, joint_names: Sequence[str],
 
 class StateStream:
     """The simulator's ``joint_states`` (``qos``) and ``/clock``, published by ``node`` in the
-    order given. With the speed machinery on, a run's batches go out from a thread of their
-    own (:mod:`ilc_ros_common.speedups.publish_thread`); single messages go out in line, after
-    what is queued."""
+    order given. With the speed machinery on, the batches go out from a thread of their own
+    (:mod:`ilc_ros_common.speedups.publish_thread`) while the simulator steps on."""
 
     def __init__(self, node: Node, joint_names: Sequence[str], qos: QoSProfile) -> None:
         self.names = tuple(joint_names)
@@ -203,20 +202,6 @@ class StateStream:
                         sec_nanosec_int(int(stamps_ns[i]))
                     self._js.publish(msg)
 
-    def sample(self, stamp_s: float, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> None:
-        """One joint state (stamp s), in line."""
-        self._wait_queue()
-        if self._fast:
-            self._js.publish(self._cdr.encode_one(stamp_s, q, qd, effort))
-        else:
-            self._js.publish(joint_state_msg(self.names, stamp_s, np.asarray(q), np.asarray(qd),
-                                             np.asarray(effort)))
-
-    def clock(self, t_s: float) -> None:
-        """One ``/clock`` message of sim time ``t_s`` (s), in line."""
-        self._wait_queue()
-        self._clock.publish(clock_cdr(t_s) if self._fast else _clock_msg(t_s))
-
     def drain(self) -> Exception | None:
         """Wait until everything given is published; the first publish error since the last
         drain (None: none). The profile gets the publish thread's writes since then."""
@@ -228,10 +213,6 @@ class StateStream:
         self._thread_busy = busy
         error, self._thread.error = self._thread.error, None
         return error
-
-    def _wait_queue(self) -> None:
-        if self._thread is not None and self._thread.pending:
-            self._thread.drain()
 
     def close(self) -> None:
         """Publish what is queued and stop the publish thread."""

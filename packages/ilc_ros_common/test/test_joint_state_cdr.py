@@ -46,10 +46,10 @@ def test_encode_equals_rclpy_serialization(names):
         assert deserialize_message(ours, JointState) == msg
 
 
-def test_encode_one_and_frame_id():
+def test_frame_id():
     q, qd, tau = samples(3, 1, seed=2)
     cdr = JointStateCdr(("j1", "j2", "j3"), frame_id="base_link")
-    ours = cdr.encode_one(4.5, q[0], qd[0], tau[0])
+    ours = bytes(cdr.encode(np.array([4_500_000_000]), q, qd, tau)[0])
     msg = joint_state_msg(("j1", "j2", "j3"), 4.5, q[0], qd[0], tau[0])
     msg.header.frame_id = "base_link"
     assert_same_bytes(ours, serialize_message(msg))

@@ -78,8 +78,7 @@ def test_joint_states_and_clock_keep_their_order_and_values(ros, fast):
         stream.samples(stamps, q, qd, tau, clocks=[(0, 1.000000001), (2, 1.004000001),
                                                    (4, 1.006000001)])
         assert stream.drain() is None
-        stream.sample(2.5, q[0], qd[0], tau[0])
-        stream.clock(2.5)
+        stream.samples(np.array([2_500_000_000]), q[:1], qd[:1], tau[:1], clocks=[(1, 2.5)])
     ros.wait_for(lambda: len(events) >= 9, 10.0, "the messages")
     stream.close()
     kinds = [e[0] for e in events]
@@ -102,7 +101,8 @@ def test_joint_states_of_other_joints_go_to_on_other(ros):
     node = ros.add(Node("wire_other_pub", context=ros.context))
     stream = wire.StateStream(node, ("a", "b"), JOINT_STATES_QOS)
     ros.wait_for(lambda: stream.subscription_count >= 1, 10.0, "the reader")
-    stream.sample(1.0, np.zeros(2), np.zeros(2), np.zeros(2))
+    stream.samples(np.array([1_000_000_000]), np.zeros((1, 2)), np.zeros((1, 2)),
+                   np.zeros((1, 2)))
     ros.wait_for(lambda: others, 10.0, "the foreign joint state")
     assert others == [["a", "b"]] and not samples
 
@@ -121,7 +121,7 @@ def test_joint_states_in_another_order_go_to_on_named_with_their_values(ros, fas
     stream = wire.StateStream(node, order, JOINT_STATES_QOS)
     ros.wait_for(lambda: stream.subscription_count >= 1, 10.0, "the reader")
     q, qd, tau = np.arange(4.0), np.arange(4.0) + 10, np.arange(4.0) + 20
-    stream.sample(1.5, q, qd, tau)
+    stream.samples(np.array([1_500_000_000]), q[None], qd[None], tau[None])
     ros.wait_for(lambda: named, 10.0, "the driver's joint state")
     assert named == [(list(order), 1.5, list(q), list(qd), list(tau))]
     assert not samples and not others

@@ -80,8 +80,6 @@ class JointStateCdr:
             pad += [True] * (8 * n)  # not compared: the values
         self.size = len(out)  # payload bytes of one message
         self._template = np.frombuffer(bytes(out), dtype=np.uint8)
-        self._message = _HEADER_LE + bytes(out)
-        self._doubles = f"<{n}d"
         self._data_at = tuple(data_at)
         # The bytes after the stamp that are neither padding nor values (frame, names, counts)
         # identify a message that fits: runs [a, b) of payload offsets.
@@ -113,15 +111,6 @@ class JointStateCdr:
             arr = np.ascontiguousarray(np.asarray(values, dtype="<f8").reshape(k, self.n))
             payload[:, at:at + 8 * self.n] = arr.view(np.uint8).reshape(k, 8 * self.n)
         return buf
-
-    def encode_one(self, stamp_s: float, q: np.ndarray, qd: np.ndarray, effort: np.ndarray
-                   ) -> bytes:
-        """The serialized message of one sample (``q``, ``qd``, ``effort`` ``(n,)``)."""
-        buf = bytearray(self._message)
-        struct.pack_into("<iI", buf, 4, *sec_nanosec_int(ns_int(stamp_s)))
-        for at, values in zip(self._data_at, (q, qd, effort)):
-            struct.pack_into(self._doubles, buf, 4 + at, *np.asarray(values, dtype=float).tolist())
-        return bytes(buf)
 
     def decode(self, data: bytes) -> tuple[float, array, array, array] | None:
         """``(stamp s, position, velocity, effort)`` of a serialized JointState that fits the
