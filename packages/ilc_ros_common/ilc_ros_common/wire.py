@@ -180,14 +180,14 @@ class StateStream:
         order = sorted(clocks, key=lambda c: c[0])
         if self._fast:
             rows = self._cdr.encode(stamps_ns, q, qd, effort)
-            items, c = [], 0
+            items, a = [], 0
             js, clock = self._js.publish, self._clock.publish
-            for i in range(k + 1):
-                while c < len(order) and order[c][0] <= i:
-                    items.append((clock, clock_cdr(order[c][1])))
-                    c += 1
-                if i < k:
-                    items.append((js, rows[i].tobytes()))
+            for i, t in order:
+                i = min(int(i), k)
+                items += [(js, row.tobytes()) for row in rows[a:i]]
+                items.append((clock, clock_cdr(t)))
+                a = i
+            items += [(js, row.tobytes()) for row in rows[a:]]
             self._thread.submit(items)
         else:
             c = 0
