@@ -19,8 +19,8 @@ from robot_path.gains import (
 from robot_path.params import ParamsError
 from robot_path.path import JointPath
 from robot_path.robot_model import load_robot
-from robot_path.true_plant import PlantMismatch, make_plant_xml
 from robot_sim.controller import ControllerGains, control_law
+from robot_sim.true_plant import PlantMismatch, make_plant_xml
 
 Z1 = "package://example-robot-data/robots/z1_description/urdf/z1.urdf"
 Z1_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
