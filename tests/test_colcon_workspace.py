@@ -39,7 +39,10 @@ ALIVE_S = 2.0  # a started node must stay up this long after it joined the graph
 SHUTDOWN_TIMEOUT_S = 15.0
 # Nodes whose executable does not end in ``_node``: name -> positional arguments before --ros-args
 # (``{tmp}`` is the test's temporary directory).
-NODE_POSITIONALS = {"ilc-record": ["{tmp}/mcap"]}  # ilc-record OUTPUT_DIR
+NODE_POSITIONALS = {"ilc-record": ["{tmp}/mcap"],  # ilc-record OUTPUT_DIR
+                    "ilc-foxglove": []}
+#: Parameters a node needs in the test beyond the scenario: the Foxglove server on any free port.
+NODE_PARAMETERS = {"ilc-foxglove": ["-p", "foxglove.port:=0"]}
 INTERFACE_PACKAGE = "ilc_interfaces"  # rosidl messages, ament_cmake
 
 
@@ -343,7 +346,8 @@ def test_node_starts_with_ros_args_and_stops_on_sigint(workspace, ep, graph_prob
     assert path is not None
     name = f"colcon_probe_{ep.exe.replace('-', '_')}_{os.getpid()}"
     positionals = [a.format(tmp=tmp_path) for a in NODE_POSITIONALS.get(ep.exe, [])]
-    cmd = [path, *positionals, "--ros-args", "-r", f"__node:={name}", "-p", "use_sim_time:=true"]
+    cmd = [path, *positionals, "--ros-args", "-r", f"__node:={name}", "-p", "use_sim_time:=true",
+           *NODE_PARAMETERS.get(ep.exe, [])]
     scenario = Path(get_package_share_directory("ilc_bringup")) / "config" / TEST_SCENARIO
     if scenario.is_file():
         cmd += ["--params-file", str(scenario)]
