@@ -1,9 +1,12 @@
 """Assemble per-iteration records from the nodes' ``/diagnostics`` reports.
 
-Each iteration's figures come from three nodes: the planner, the simulator and the learner, each
-status keyed by its iteration (names and value keys:
+Each iteration's figures come from three statuses: the planner's, the simulator's and the
+learner's, each keyed by its iteration (names and value keys:
 :mod:`ilc_ros_common.diagnostics_contract`); in hybrid mode the learner's status also carries
-the identified parameters as ``id.<name>``.
+the identified parameters as ``id.<name>``. Against an external robot the run figures come from
+the runner's own status instead of the simulator's (``figures``:
+:data:`EXTERNAL_STATUS_FIGURES`, :mod:`ilc_experiment.recorded_figures`). The learner's refusals
+of runs (ERROR with an iteration) are kept with their reasons (:attr:`refusals`).
 The same collector serves the live runner and the report rebuilt from recorded MCAP files.
 """
 
@@ -18,18 +21,30 @@ from ilc_ros_common.diagnostics_contract import (
     LEARNER_STATUS,
     PLANNER_STATUS,
     RETRY_KEY,
+    SIM_STATUS,
     STATUS_FIGURES,
 )
 
+from ilc_experiment.recorded_figures import RECORDED_RUN_STATUS
 from ilc_experiment.summary import IterationRecord
 
 ERROR = 2
 
+#: The statuses and figures of an iteration against an external robot: the run figures from
+#: the runner's recordings (:data:`RECORDED_RUN_STATUS`), not from a simulator.
+EXTERNAL_STATUS_FIGURES: dict[str, tuple[str, ...]] = {
+    **{k: v for k, v in STATUS_FIGURES.items() if k != SIM_STATUS},
+    RECORDED_RUN_STATUS: STATUS_FIGURES[SIM_STATUS],
+}
+
 
 @dataclass(kw_only=True)
 class DiagnosticsCollector:
-    """Feed it statuses with :meth:`add`; completed iterations come out of :meth:`pop_completed`."""
+    """Feed it statuses with :meth:`add`; completed iterations come out of :meth:`pop_completed`.
+    ``figures``: the statuses an iteration needs and the figures each carries (others are
+    ignored)."""
 
+    figures: dict[str, tuple[str, ...]] = field(default_factory=lambda: dict(STATUS_FIGURES))
     partial: dict[int, dict] = field(default_factory=dict)
     sources: dict[int, set[str]] = field(default_factory=dict)
     completed: list[IterationRecord] = field(default_factory=list)
@@ -39,6 +54,8 @@ class DiagnosticsCollector:
     retries: list[dict] = field(default_factory=list)
     #: Iterations emitted without all reports (see :meth:`add`), one line each.
     lost: list[str] = field(default_factory=list)
+    #: The learner's refusals of runs: ``{"iteration", "reason"}`` each, in arrival order.
+    refusals: list[dict] = field(default_factory=list)
     _emitted: set[int] = field(default_factory=set)
 
     def add_status(self, status: DiagnosticStatus) -> None:
@@ -47,10 +64,13 @@ class DiagnosticsCollector:
 
     def add(self, name: str, level: int, message: str, values: dict[str, str]) -> None:
         """One DiagnosticStatus (``level`` as int: 0 OK, 1 WARN, 2 ERROR)."""
-        if name not in STATUS_FIGURES:
+        if name not in self.figures:
             return
         if level >= ERROR:
             self.errors.append(f"{name}: {message}")
+            if name == LEARNER_STATUS and values.get(ITERATION_KEY, "").isdigit():
+                self.refusals.append({"iteration": int(values[ITERATION_KEY]),
+                                      "reason": message})
             return
         if level == 1:
             self.warnings.append(f"{name}: {message}")
@@ -60,7 +80,7 @@ class DiagnosticsCollector:
             return
         try:
             it = int(values[ITERATION_KEY])
-            figures = {k: float(values[k]) for k in STATUS_FIGURES[name]}
+            figures = {k: float(values[k]) for k in self.figures[name]}
             if name == LEARNER_STATUS:
                 identified = {k[3:]: float(v) for k, v in values.items() if k.startswith("id.")}
                 if identified:
@@ -70,7 +90,7 @@ class DiagnosticsCollector:
             return
         self.partial.setdefault(it, {}).update(figures)
         self.sources.setdefault(it, set()).add(name)
-        if self.sources[it] == set(STATUS_FIGURES) and it not in self._emitted:
+        if self.sources[it] == set(self.figures) and it not in self._emitted:
             self._emit_lost_before(it)
             self._emitted.add(it)
             self.completed.append(IterationRecord(iteration=it, **self.partial[it]))
@@ -81,8 +101,8 @@ class DiagnosticsCollector:
         iteration just before may still be on its way): emit it with NaN for the missing
         figures and say which report was lost (:attr:`lost`)."""
         for j in sorted(k for k in self.partial if k < it - 1 and k not in self._emitted):
-            missing = sorted(set(STATUS_FIGURES) - self.sources[j])
-            figures = {k: float("nan") for name in missing for k in STATUS_FIGURES[name]}
+            missing = sorted(set(self.figures) - self.sources[j])
+            figures = {k: float("nan") for name in missing for k in self.figures[name]}
             self._emitted.add(j)
             self.completed.append(IterationRecord(iteration=j, **{**figures, **self.partial[j]}))
             self.lost.append(f"iteration {j}: report lost ({', '.join(missing)}); its figures "

@@ -4,6 +4,7 @@
                    [--no-video] [--video-size WxH] [--video-fps F] [--video-budget S]
                    [--no-respawn] [--retry-timeout S] [--resume DIR]
                    [--model-from FILE_OR_DIR ...]
+                   [--robot sim|external] [--yes] [--robot-timeout S]
 
 Writes ``DIR/summary.json``, ``DIR/table.txt``, ``DIR/convergence.png`` (duration and tracking
 error per iteration with the oracle T*), ``DIR/torque.png`` (worst joint's torque vs its limit,
@@ -20,6 +21,13 @@ from the model: ``robot_path.gains``) are printed and written into summary.json.
 oracle's plan is run on the plant: if the controller cannot follow even that plan (more than
 2 % over a torque limit, or saturated) the experiment stops before iteration 0. Either failure
 is one line on stderr and exit code 2.
+
+``--robot external`` commands a robot on the ROS graph instead of the simulator (ROS mode: the
+learner, the planner and the recorder only; :mod:`ilc_experiment.ros_experiment`). Safe start is
+then on unless the scenario sets ``experiment.safe_start``; before the first motion the runner
+shows it and asks once (``--yes`` skips the question; without a terminal and without ``--yes`` it
+refuses to start: one line, exit code 2). No robot within ``--robot-timeout`` s, or a refusal,
+is one line and exit code 2 as well.
 """
 
 from __future__ import annotations
@@ -29,10 +37,13 @@ import sys
 import time
 from pathlib import Path
 
+from robot_path.approach import ApproachError
 from robot_path.input_errors import INPUT_ERRORS, report_input_error
 
+from ilc_experiment.external_robot import NoRobotError, external_defaults
 from ilc_experiment.learning_loop import compute_oracle, oracle_problem, run_offline
 from ilc_experiment.motion import clip_from_run
+from ilc_experiment.motion_consent import ConsentRefusedError
 from ilc_experiment.render import add_video_arguments, video_options
 from ilc_experiment.report import torque_trace, write_report
 from ilc_experiment.scenario import load_scenario, preflight
@@ -70,8 +81,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--model-from", nargs="+", default=None, metavar="FILE_OR_DIR",
                    help="start from robot model file(s) (merged): iteration 0 plans with the "
                         "identified parameters, the identification goes on from their data")
+    p.add_argument("--robot", choices=("sim", "external"), default="sim",
+                   help="the simulator (default), or a robot on the ROS graph (its joint_states "
+                        "and trajectory controller; ROS mode, no simulator started)")
+    p.add_argument("--yes", action="store_true",
+                   help="external robot: move it without asking")
+    p.add_argument("--robot-timeout", type=float, default=60.0, metavar="S",
+                   help="external robot: wall s to wait for it (default 60)")
     args = p.parse_args(argv)
     args.video = video_options(p, args)
+    if args.robot == "external" and args.mode != "ros":
+        p.error("--robot external needs --mode ros")
     if args.learner_nice is not None and not 0 <= args.learner_nice <= 19:
         p.error(f"--learner-nice must be in 0..19, got {args.learner_nice}")
     if not args.retry_timeout >= 0.0:
@@ -85,8 +105,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    external = args.robot == "external"
+    if external and not args.yes and not sys.stdin.isatty():
+        print("ilc-experiment: the robot would move, but there is no terminal to ask on: run "
+              "in a terminal, or pass --yes", file=sys.stderr)
+        return 2
     try:  # bad input: one line on stderr, exit 2
         scenario = load_scenario(args.scenario)
+        if external:
+            scenario.params.update(external_defaults(scenario.params))
         rule = scenario.stop_rule(args.iterations)
         preflight(scenario)
         start = None
@@ -127,6 +154,9 @@ def main(argv: list[str] | None = None) -> int:
             p.unlink()
     print(f"scenario '{scenario.name}' ({scenario.file}), robot '{scenario.robot.name}', "
           f"{rule.max_iterations} iteration(s), mode {args.mode}, output {out}", flush=True)
+    if external:
+        safe = "on" if scenario.params["experiment.safe_start"] else "off"
+        print(f"external robot: safe start {safe} (experiment.safe_start)", flush=True)
     t0 = time.monotonic()
 
     def echo(line: str) -> None:
@@ -174,10 +204,15 @@ def main(argv: list[str] | None = None) -> int:
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
                           args.realtime_factor, respawn=not args.no_respawn,
                           retry_timeout_s=args.retry_timeout, learner_nice=args.learner_nice,
-                          pin_cpus=not args.no_pin_cpus)
+                          pin_cpus=not args.no_pin_cpus, robot=args.robot, yes=args.yes,
+                          robot_timeout_s=args.robot_timeout)
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
         # The oracle is computed on a thread once the first reference is out.
-        summary = run_ros(scenario, rule, out, opts, oracle_now, echo, done=done)
+        try:
+            summary = run_ros(scenario, rule, out, opts, oracle_now, echo, done=done)
+        except (ConsentRefusedError, NoRobotError, ApproachError) as e:
+            print(f"ilc-experiment: {e}", file=sys.stderr, flush=True)
+            return 2
         if summary.iterations:
             runs = first_and_last_runs(out / "bags", [r.iteration for r in summary.iterations])
             traces, clips = traces_of(runs), clips_of(runs, limits)

@@ -12,6 +12,14 @@ node keeps its state in ``OUT/state/<node>.state``, so a respawned node goes on 
 Every child is then stopped (SIGINT, SIGTERM, SIGKILL). The oracle can be computed on a thread
 once the first reference is out, so that it does not compete with the node processes' start-up
 (progress lines show the gap to T* once it is known).
+
+Against an external robot (``RosOptions.robot == "external"``) no simulator is started: the
+runner waits for the robot (a ``joint_states`` publisher and a subscriber on the trajectory
+topic), shows the first motion and asks once (:mod:`ilc_experiment.motion_consent`), then starts
+the learner and the planner. The run figures come from the joint states and references
+(:mod:`ilc_experiment.recorded_figures`), the planner runs on the robot's ``/clock`` when it
+publishes one and on system time otherwise, and safe start is on unless the scenario says
+otherwise (:mod:`ilc_experiment.external_robot`).
 """
 
 from __future__ import annotations
@@ -34,23 +42,45 @@ from ilc_recording.recorder import RunRecorder
 from ilc_ros_common import speedups
 from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
 from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_values
-from ilc_ros_common.diagnostics_contract import END_TIME_KEY, ITERATION_KEY, PLANNER_STATUS
+from ilc_ros_common.diagnostics_contract import (
+    END_TIME_KEY,
+    ITERATION_KEY,
+    LEARNER_STATUS,
+    PLANNER_STATUS,
+)
 from ilc_ros_common.node_main import RosSession
 from ilc_ros_common.speedups.profile import PROFILE_TOPIC
+from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
+    CLOCK_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
+    JOINT_STATES_QOS,
+    JOINT_STATES_TOPIC,
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
+from ilc_ros_common.wire import IncomingReference, subscribe_references
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from robot_path.joint_selection import JointSelectionError
+from robot_path.params import controller_period
+from robot_path.reference import ReferenceError
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ilc_experiment.convergence import StopRule
-from ilc_experiment.diagnostics_collector import DiagnosticsCollector
+from ilc_experiment.diagnostics_collector import EXTERNAL_STATUS_FIGURES, DiagnosticsCollector
+from ilc_experiment.external_robot import (
+    EXTERNAL_DEFAULTS,
+    NoRobotError,
+    first_motion_preview,
+    robot_ready,
+)
 from ilc_experiment.loop_profile import SIM, LoopProfile
+from ilc_experiment.motion_consent import ask_once
 from ilc_experiment.process_group import ProcessGroup
+from ilc_experiment.recorded_figures import RECORDED_RUN_STATUS, RecordedRunFigures
 from ilc_experiment.scenario import Scenario
 from ilc_experiment.stop_decision import StopDecision, StopKind
 from ilc_experiment.summary import (
@@ -70,6 +100,12 @@ UNPACED_START_DELAY_S = 2.0
 NODES = (("robot_sim", "robot_sim.sim_node", False),
          ("ilc_learner", "ilc_learner.learner_node", False),
          ("topt_planner", "topt_planner.planner_node", True))
+#: The nodes started against an external robot (the robot is not started): the planner's
+#: use_sim_time is true only when the robot publishes /clock.
+EXTERNAL_NODES = NODES[1:]
+#: Wall s after the learner's report on a run within which the joint states must reach the
+#: run's end (else its figures are taken from what came).
+FIGURES_WAIT_S = 5.0
 
 
 @dataclass
@@ -93,6 +129,12 @@ class RosOptions:
     #: With two CPUs or more, the simulator runs alone on the first while a run goes, the other
     #: nodes and this process on the rest (ilc_ros_common.speedups.cpu_placement).
     pin_cpus: bool = True
+    #: "sim": start the simulator; "external": command the robot on the ROS graph.
+    robot: str = "sim"
+    #: external robot: move without asking (``--yes``).
+    yes: bool = False
+    #: external robot: wall s to wait for it before giving up.
+    robot_timeout_s: float = 60.0
 
 
 def default_domain_id() -> int:
@@ -119,10 +161,22 @@ class Monitor(Node):
     ``figures``, also the nodes' profile reports."""
 
     def __init__(self, profile: LoopProfile | None = None, figures: bool = False,
-                 **kwargs) -> None:
+                 external: RecordedRunFigures | None = None, **kwargs) -> None:
         super().__init__("ilc_experiment_monitor", **kwargs)
-        self.collector = DiagnosticsCollector()
+        self.collector = DiagnosticsCollector(
+            figures=dict(EXTERNAL_STATUS_FIGURES)) if external is not None else \
+            DiagnosticsCollector()
         self.profile = profile
+        #: external robot: the run figures from joint states and references, the iterations the
+        #: learner reported on whose figures are due (iteration -> wall time of the report) and
+        #: the problems with the robot's joint states (one line each, once).
+        self.external = external
+        self.figures_due: dict[int, float] = {}
+        self.joint_state_problems: list[str] = []
+        if external is not None:
+            subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state,
+                               JOINT_STATES_QOS)
+            self._reference_subs = subscribe_references(self, self._on_reference)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
         if profile is not None:
@@ -138,11 +192,39 @@ class Monitor(Node):
             if values.get(ITERATION_KEY, "").isdigit():
                 self.profile.add_figures(st.name, int(values[ITERATION_KEY]), values)
 
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            self.external.joint_state(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                                      msg.name, msg.position, msg.velocity, msg.effort)
+        except JointSelectionError as e:
+            if str(e) not in self.joint_state_problems:
+                self.joint_state_problems.append(str(e))
+
+    def _on_reference(self, incoming: IncomingReference) -> None:
+        try:
+            ref, start = incoming.decode()
+        except (ReferenceError, ValueError):
+            return  # the learner refuses it, saying why
+        self.external.reference(ref, start, incoming.frame_id)
+
+    def due_figures(self, now: float) -> None:
+        """External robot: the run figures of each iteration the learner reported on, once
+        the joint states reach the run's end (or :data:`FIGURES_WAIT_S` after the report)."""
+        for k, t in sorted(self.figures_due.items()):
+            if self.external.complete(k) or now - t > FIGURES_WAIT_S:
+                del self.figures_due[k]
+                values = {k2: repr(v) for k2, v in self.external.figures(k).items()}
+                self.collector.add(RECORDED_RUN_STATUS, 0, "figures from the joint states",
+                                   {ITERATION_KEY: str(k), **values})
+
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
         for st in msg.status:
             self.collector.add_status(st)
             values = diagnostic_values(st)
+            if (self.external is not None and st.name == LEARNER_STATUS
+                    and diagnostic_level(st) == 0 and values.get(ITERATION_KEY, "").isdigit()):
+                self.figures_due.setdefault(int(values[ITERATION_KEY]), now)
             if (self.profile is not None and diagnostic_level(st) == 0
                     and values.get(ITERATION_KEY, "").isdigit()):
                 self.profile.add_report(st.name, int(values[ITERATION_KEY]), now, values)
@@ -175,6 +257,37 @@ def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
     return session.spin_until(lambda: recorder.run_recorded(iteration, until_ns), timeout_s)
 
 
+def wait_for_robot(session: RosSession, monitor: Monitor, timeout_s: float, echo=print
+                   ) -> bool:
+    """Spin until the external robot is on the graph (:func:`robot_ready`) and a joint state of
+    the model's joints has come; raise :class:`NoRobotError` after ``timeout_s`` wall s (or on a
+    signal) saying what is missing. Returns True when the robot publishes ``/clock``."""
+    own = {monitor.get_name(), RECORDER_NODE}
+    trajectory = monitor.resolve_topic_name(TRAJECTORY_TOPIC)
+    joint_states = monitor.resolve_topic_name(JOINT_STATES_TOPIC)
+    echo(f"waiting for the robot: a {joint_states} publisher and a subscriber on {trajectory} "
+         f"(at most {timeout_s:g} s)")
+    deadline = time.monotonic() + timeout_s
+    missing = ""
+    while time.monotonic() < deadline and session.signal is None:
+        session.spin_once(0.05)
+        ready, missing = robot_ready(
+            [i.node_name for i in monitor.get_publishers_info_by_topic(joint_states)],
+            [i.node_name for i in monitor.get_subscriptions_info_by_topic(trajectory)], own)
+        if ready and monitor.external.latest_position() is not None:
+            clock = bool(monitor.get_publishers_info_by_topic(CLOCK_TOPIC))
+            echo(f"robot found: joint states at {monitor.external.newest_stamp():.3f} s, "
+                 + ("on its /clock" if clock else "no /clock: system time"))
+            return clock
+        if ready:
+            missing = "a joint state of the model's joints " + (
+                f"({monitor.joint_state_problems[-1]})" if monitor.joint_state_problems
+                else "(none received)")
+    if session.signal is not None:
+        raise NoRobotError(f"interrupted by signal {session.signal} while waiting for the robot")
+    raise NoRobotError(f"no robot within {timeout_s:g} s: missing {missing}")
+
+
 def _spin(executor: SingleThreadedExecutor) -> None:
     try:
         executor.spin()
@@ -204,6 +317,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     ``done``: iterations of an earlier, resumed part (the nodes resume from ``state_dir``).
     """
     figures = profile is not None
+    external = options.robot == "external"
     profile = profile if profile is not None else LoopProfile(time.monotonic())
     pending_oracle = oracle if callable(oracle) else None
     oracle_thread: threading.Thread | None = None
@@ -215,7 +329,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("ROS_LOG_DIR", str(out_dir / "logs" / "ros"))
     env["PYTHONUNBUFFERED"] = "1"
-    speed = speedups.enable_runner(env, pin_cpus=options.pin_cpus,
+    # Against an external robot there is no simulator of this machine to give a CPU of its own.
+    speed = speedups.enable_runner(env, pin_cpus=options.pin_cpus and not external,
                                    learner_nice=options.learner_nice,
                                    helper_nice=options.helper_nice, profile=figures, echo=echo)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
@@ -233,7 +348,14 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
     # executor thread (draining its backlog of joint states must not delay the monitor's view of
     # the experiment), so it is stopped and destroyed here, before the session closes.
     with speed, RosSession(domain_id=options.domain_id, context=rclpy.Context()) as session:
-        monitor = session.add(Monitor(profile, figures, context=session.context))
+        recorded_figures = None
+        if external:
+            p = scenario.params
+            recorded_figures = RecordedRunFigures(
+                scenario.robot.joint_names, scenario.robot.limits.effort, controller_period(p),
+                p.get("robot.effort_scale", [1.0]), float(p.get("learner.buffer_seconds", 120.0)))
+        monitor = session.add(Monitor(profile, figures, recorded_figures,
+                                      context=session.context))
         if own_profile:  # read when the participant was created: the environment is restored
             os.environ.pop(PROFILES_ENV, None)
         recorder = None
@@ -247,7 +369,17 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # planner.wait_for_nodes. The planner plans the iteration limit and no more, so no
             # run starts while the runner stops the nodes.
             n_rec = 1 if options.record else 0
-            gate = ",".join(["robot_sim", "ilc_learner"] + ([RECORDER_NODE] if n_rec else []))
+            nodes, robot_clock = NODES, True
+            if external:
+                # Nothing moves before the robot is there and the user agreed (or --yes).
+                robot_clock = wait_for_robot(session, monitor, options.robot_timeout_s, echo)
+                ask_once(first_motion_preview(scenario, recorded_figures.latest_position()),
+                         scenario.robot.limits, yes=options.yes)
+                nodes = EXTERNAL_NODES
+            # The planner gates on the nodes started here; the robot's controller is counted
+            # among the reference's subscribers (the simulator's, or the external robot's).
+            gate = ",".join((["ilc_learner"] if external else ["robot_sim", "ilc_learner"])
+                            + ([RECORDER_NODE] if n_rec else []))
             states = state_dir(out_dir)
             extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
                                    "-p", f"sim.wait_for_subscribers:={1 + n_rec}",
@@ -259,7 +391,11 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                       "-p", f"planner.retry_timeout:={options.retry_timeout_s}",
                                       "-p", f"planner.state_file:={states / 'topt_planner.state'}",
                                       "-p", f"planner.max_iterations:={int(rule.max_iterations)}"]}
-            if options.realtime_factor <= 0.0:
+            if external:
+                for k, v in EXTERNAL_DEFAULTS.items():
+                    value = scenario.params.get(k, v)
+                    extra["topt_planner"] += ["-p", f"{k}:={str(value).lower()}"]
+            elif options.realtime_factor <= 0.0:
                 delay = max(float(scenario.params.get("planner.start_delay", 0.0)),
                             UNPACED_START_DELAY_S)
                 extra["topt_planner"] += ["-p", f"planner.start_delay:={delay}"]
@@ -268,8 +404,9 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # 1 s of the start-up); a respawned planner waits as configured.
             fresh = not done and not (states.is_dir() and any(states.iterdir()))
             first_only = {"topt_planner": ["-p", "planner.recovery_wait:=0.0"]} if fresh else {}
-            for name, module, sim_time in NODES:
-                group.start(name, node_argv(module, scenario.file, sim_time, extra.get(name, []),
+            for name, module, sim_time in nodes:
+                group.start(name, node_argv(module, scenario.file, sim_time and robot_clock,
+                                            extra.get(name, []),
                                             speed.nice(name)),
                             first_only.get(name, ()))
                 echo(f"started {name} (pid {group.children[-1].proc.pid})")
@@ -317,6 +454,7 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             oracle_into_recordings()  # an oracle given as a record
             last_progress = time.monotonic()
             lost_seen = 0  # lines of monitor.collector.lost already in summary.faults
+            js_problems_seen = 0  # lines of monitor.joint_state_problems already in faults
             while True:
                 session.spin_once()
                 speed.place({c.name: c.proc.pid for c in group.children if c.proc is not None},
@@ -329,6 +467,14 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     oracle_thread.start()
                     pending_oracle = None
                 col = monitor.collector
+                if external:
+                    monitor.due_figures(time.monotonic())
+                    for line in monitor.joint_state_problems[js_problems_seen:]:
+                        summary.faults.append(f"joint_states: {line}")
+                        echo(f"fault: joint_states: {line}")
+                    js_problems_seen = len(monitor.joint_state_problems)
+                for refusal in col.refusals[len(summary.refusals):]:
+                    summary.refusals.append(refusal)
                 for rec in col.pop_completed():
                     summary.iterations.append(rec)
                     echo(progress_line(rec, summary.oracle))
@@ -357,8 +503,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                     if recorder is not None and summary.iterations:
                         last = summary.iterations[-1].iteration
                         sim_report = profile.reports.get((SIM, last), (0.0, {}))[1]
-                        recorded = finish_recording(session, recorder, last,
-                                                    float(sim_report.get(END_TIME_KEY, "nan")))
+                        end = float(sim_report.get(END_TIME_KEY, "nan"))
+                        if external:
+                            end = recorded_figures.run_end(last) or float("nan")
+                        recorded = finish_recording(session, recorder, last, end)
                     break
                 dead = group.dead()
                 if dead and options.respawn and all(

@@ -16,6 +16,7 @@ summary.json::
      "stop_kind": one of :class:`ilc_experiment.stop_decision.StopKind` or null,
      "retries": [{"iteration", "retry", "reason"}, ...],   # references the planner repeated
      "respawns": [{"node", "exit_code", "respawn"}, ...],  # nodes the runner restarted
+     "refusals": [{"iteration", "reason"}, ...],           # runs the learner refused to learn
      "faults": [str, ...]}                                 # non-fatal error reports
 
 Units: durations and times s, tracking errors rad, torques as ratios of the effort limit,
@@ -92,6 +93,8 @@ class ExperimentSummary:
     retries: list[dict[str, Any]] = field(default_factory=list)
     respawns: list[dict[str, Any]] = field(default_factory=list)
     faults: list[str] = field(default_factory=list)
+    #: runs the learner refused to learn (``{"iteration", "reason"}``; the planner repeats them)
+    refusals: list[dict[str, Any]] = field(default_factory=list)
     #: the controller gains and their check (``robot_path.gains.GainReport.as_dict``)
     gains: dict[str, Any] = field(default_factory=dict)
 
@@ -106,6 +109,7 @@ class ExperimentSummary:
             "stop_kind": str(self.stop.kind) if self.stop is not None else None,
             "retries": self.retries,
             "respawns": self.respawns,
+            "refusals": self.refusals,
             "faults": self.faults,
             "gains": self.gains,
         }
@@ -126,6 +130,7 @@ class ExperimentSummary:
                    oracle=OracleRecord(**o) if o else None, scenario=d.get("scenario", {}),
                    mode=d.get("mode", ""), stop=stop, retries=list(d.get("retries", [])),
                    respawns=list(d.get("respawns", [])), faults=list(d.get("faults", [])),
+                   refusals=list(d.get("refusals", [])),
                    gains=dict(d.get("gains", {})))
 
 
@@ -165,6 +170,8 @@ def table(summary: ExperimentSummary) -> str:
             com = ",".join(f"{d.get(f'payload_com_{a}_m', float('nan')):.4f}" for a in "xyz")
             line += f" {d.get('payload_mass_kg', float('nan')):>9.3f} {com:>24}"
         lines.append(line)
+    for r in summary.refusals:
+        lines.append(f"learner refused run {r['iteration']}: {r['reason']}")
     if summary.oracle:
         lines.append(f"oracle T* = {summary.oracle.duration_s:.4f} s, max tau/lim on the plant = "
                      f"{summary.oracle.max_torque_ratio:.3f}")
