@@ -6,7 +6,8 @@
 ``generate_launch_description()``; every package it names is a workspace package, every executable
 a console script that package declares, every installed file it points to exists in the source
 package, every ``LaunchConfiguration`` is declared; each node gets the scenario's params file and
-``use_sim_time``.
+``use_sim_time``. ``ilc_robot.launch.py`` (against a real arm) starts no simulator and runs on
+system time by default.
 """
 
 from __future__ import annotations
@@ -26,6 +27,11 @@ EXPERIMENT_NODES = {("robot_sim", "robot_sim_node"), ("ilc_learner", "ilc_learne
 SINGLE_NODE_FILES = {"robot_sim.launch.py": ("robot_sim", "robot_sim_node"),
                      "ilc_learner.launch.py": ("ilc_learner", "ilc_learner_node"),
                      "topt_planner.launch.py": ("topt_planner", "topt_planner_node")}
+ROBOT_NODES = EXPERIMENT_NODES - {("robot_sim", "robot_sim_node")}
+#: Default params file and use_sim_time of each launch file (others: the default scenario, true).
+DEFAULTS = {"ilc_robot.launch.py": ("ur_position_template.yaml", "false")}
+#: The files whose planner gates on the nodes they launch.
+GATED_FILES = ("ilc_experiment.launch.py", "ilc_robot.launch.py")
 LAUNCH_FILES = sorted(LAUNCH_DIR.glob("*.launch.py"))
 
 
@@ -86,7 +92,7 @@ def parse(path: Path) -> ast.Module:
 
 def test_the_launch_files_exist():
     names = {p.name for p in LAUNCH_FILES}
-    assert {"ilc_experiment.launch.py", *SINGLE_NODE_FILES} <= names
+    assert {"ilc_experiment.launch.py", "ilc_robot.launch.py", *SINGLE_NODE_FILES} <= names
 
 
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
@@ -120,6 +126,27 @@ def test_experiment_starts_sim_learner_planner_and_recorder():
     assert "output_dir" in declared_arguments(tree)
 
 
+def test_robot_starts_learner_planner_and_recorder_without_a_simulator():
+    tree = parse(LAUNCH_DIR / "ilc_robot.launch.py")
+    assert set(launch_nodes(tree)) == ROBOT_NODES
+    (recorder,) = [c for c in calls(tree, "Node")
+                   if literal(keyword(c, "executable"), "") == "ilc-record"]
+    args = keyword(recorder, "arguments")  # ilc-record OUTPUT_DIR
+    assert isinstance(args, ast.List) and len(args.elts) == 1
+    assert "output_dir" in declared_arguments(tree)
+
+
+def test_robot_planner_waits_for_the_arms_controller():
+    """Against a real arm the planner counts the arm's trajectory controller among the
+    reference's subscribers (learner, recorder, controller) before its first motion."""
+    (planner,) = [c for c in calls(parse(LAUNCH_DIR / "ilc_robot.launch.py"), "Node")
+                  if literal(keyword(c, "executable"), "") == "topt_planner_node"]
+    count = next(v for d in keyword(planner, "parameters").elts if isinstance(d, ast.Dict)
+                 for k, v in zip(d.keys, d.values)
+                 if literal(k, "") == "planner.wait_for_subscribers")
+    assert isinstance(count, ast.Constant) and count.value == 3
+
+
 @pytest.mark.parametrize("name", sorted(SINGLE_NODE_FILES))
 def test_single_node_file_starts_its_node(name):
     assert launch_nodes(parse(LAUNCH_DIR / name)) == [SINGLE_NODE_FILES[name]]
@@ -145,8 +172,9 @@ def test_params_file_argument_defaults_to_the_default_scenario(path):
     default = args["params_file"]
     assert isinstance(default, ast.Call) and _name(default.func) == "PathJoinSubstitution"
     (package, parts), = share_paths(default)
-    assert (package, parts) == ("ilc_bringup", ["config", DEFAULT_SCENARIO])
-    assert literal(args["use_sim_time"], "use_sim_time default") == "true"
+    scenario, sim_time = DEFAULTS.get(path.name, (DEFAULT_SCENARIO, "true"))
+    assert (package, parts) == ("ilc_bringup", ["config", scenario])
+    assert literal(args["use_sim_time"], "use_sim_time default") == sim_time
 
 
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
@@ -187,9 +215,10 @@ def test_every_node_is_respawned(path):
             f"{path.name} line {call.lineno}: no respawn_delay"
 
 
-def test_experiment_planner_waits_for_the_recorder_it_launches():
+@pytest.mark.parametrize("name", GATED_FILES)
+def test_planner_waits_for_the_recorder_it_launches(name):
     """The planner's start gate names the launched nodes, so no run precedes the recorder."""
-    tree = parse(LAUNCH_DIR / "ilc_experiment.launch.py")
+    tree = parse(LAUNCH_DIR / name)
     names = {literal(keyword(c, "name"), "Node name") for c in calls(tree, "Node")}
     (planner,) = [c for c in calls(tree, "Node")
                   if literal(keyword(c, "executable"), "") == "topt_planner_node"]

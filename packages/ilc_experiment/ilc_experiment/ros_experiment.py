@@ -386,7 +386,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                    "-p", f"sim.state_file:={states / 'robot_sim.state'}"],
                      "ilc_learner": ["-p",
                                      f"learner.state_file:={states / 'ilc_learner.state'}"],
-                     "topt_planner": ["-p", f"planner.wait_for_subscribers:={2 + n_rec}",
+                     # the learner, the robot (and the recorder); against an external robot
+                     # also this monitor, so that the robot's controller is among them
+                     "topt_planner": ["-p", "planner.wait_for_subscribers:="
+                                      f"{(3 if external else 2) + n_rec}",
                                       "-p", f"planner.wait_for_nodes:={gate}",
                                       "-p", f"planner.retry_timeout:={options.retry_timeout_s}",
                                       "-p", f"planner.state_file:={states / 'topt_planner.state'}",
