@@ -103,6 +103,10 @@ NODES = (("robot_sim", "robot_sim.sim_node", False),
 #: The nodes started against an external robot (the robot is not started): the planner's
 #: use_sim_time is true only when the robot publishes /clock.
 EXTERNAL_NODES = NODES[1:]
+#: Wall s given to an external robot's joint_states writer to match the learner's reader once
+#: the learner is on the graph (a robot's participant, configured as its vendor ships it,
+#: repairs a missed match on its heartbeat, about 3 s by default), before the planner starts.
+LEARNER_MATCH_S = 3.0
 #: Wall s after the learner's report on a run within which the joint states must reach the
 #: run's end (else its figures are taken from what came).
 FIGURES_WAIT_S = 5.0
@@ -288,6 +292,23 @@ def wait_for_robot(session: RosSession, monitor: Monitor, timeout_s: float, echo
     raise NoRobotError(f"no robot within {timeout_s:g} s: missing {missing}")
 
 
+def learner_listens(session: RosSession, monitor: Monitor, timeout_s: float, echo=print
+                    ) -> None:
+    """Spin until the learner subscribes ``joint_states`` on the graph, then
+    :data:`LEARNER_MATCH_S` s more; raise :class:`NoRobotError` after ``timeout_s`` s."""
+    topic = monitor.resolve_topic_name(JOINT_STATES_TOPIC)
+
+    def listens() -> bool:
+        return any(i.node_name == "ilc_learner"
+                   for i in monitor.get_subscriptions_info_by_topic(topic))
+
+    if not session.spin_until(listens, timeout_s):
+        raise NoRobotError(f"the learner did not subscribe {topic} within {timeout_s:g} s")
+    end = time.monotonic() + LEARNER_MATCH_S
+    session.spin_until(lambda: time.monotonic() >= end)
+    echo(f"ilc_learner subscribes {topic}")
+
+
 def _spin(executor: SingleThreadedExecutor) -> None:
     try:
         executor.spin()
@@ -408,6 +429,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             fresh = not done and not (states.is_dir() and any(states.iterdir()))
             first_only = {"topt_planner": ["-p", "planner.recovery_wait:=0.0"]} if fresh else {}
             for name, module, sim_time in nodes:
+                if external and name == "topt_planner":
+                    # The robot does not wait for the learner (a simulator started here does):
+                    # no motion before the learner takes its joint states.
+                    learner_listens(session, monitor, options.robot_timeout_s, echo)
                 group.start(name, node_argv(module, scenario.file, sim_time and robot_clock,
                                             extra.get(name, []),
                                             speed.nice(name)),
