@@ -50,7 +50,7 @@ RUNNER_KILL_DOMAIN_ID = 68
 NODES = ("robot_sim", "ilc_learner", "topt_planner")
 STARTED = re.compile(r"started (\w+) \(pid (\d+)\)")
 SUMMARY_KEYS = {"iterations", "oracle", "scenario", "mode", "converged", "stop_reason",
-                "stop_kind", "retries", "respawns", "faults", "gains"}
+                "stop_kind", "retries", "respawns", "refusals", "faults", "gains"}
 FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "max_torque_ratio",
            "saturated_fraction", "dtau_norm", "alpha_norm")
 
