@@ -41,7 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.recorder import RunRecorder
 from ilc_ros_common import speedups
 from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
-from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_values
+from ilc_ros_common.diagnostics import diagnostic_level, diagnostic_msg, diagnostic_values
 from ilc_ros_common.diagnostics_contract import (
     END_TIME_KEY,
     ITERATION_KEY,
@@ -181,6 +181,8 @@ class Monitor(Node):
             subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state,
                                JOINT_STATES_QOS)
             self._reference_subs = subscribe_references(self, self._on_reference)
+            self._figures_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                                      DIAGNOSTICS_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
                                  DIAGNOSTICS_QOS)
         if profile is not None:
@@ -213,13 +215,17 @@ class Monitor(Node):
 
     def due_figures(self, now: float) -> None:
         """External robot: the run figures of each iteration the learner reported on, once
-        the joint states reach the run's end (or :data:`FIGURES_WAIT_S` after the report)."""
+        the joint states reach the run's end (or :data:`FIGURES_WAIT_S` after the report),
+        into the collector and on ``/diagnostics`` (so that the run's recording holds them,
+        stamped with the run's end)."""
         for k, t in sorted(self.figures_due.items()):
             if self.external.complete(k) or now - t > FIGURES_WAIT_S:
                 del self.figures_due[k]
-                values = {k2: repr(v) for k2, v in self.external.figures(k).items()}
-                self.collector.add(RECORDED_RUN_STATUS, 0, "figures from the joint states",
-                                   {ITERATION_KEY: str(k), **values})
+                msg = diagnostic_msg(self.external.run_end(k) or 0.0, RECORDED_RUN_STATUS,
+                                     self.get_name(), "ok", "run figures from the joint states",
+                                     {ITERATION_KEY: k, **self.external.figures(k)})
+                self.collector.add_status(msg.status[0])
+                self._figures_pub.publish(msg)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
