@@ -107,6 +107,8 @@ EXTERNAL_NODES = NODES[1:]
 #: the learner is on the graph (a robot's participant, configured as its vendor ships it,
 #: repairs a missed match on its heartbeat, about 3 s by default), before the planner starts.
 LEARNER_MATCH_S = 3.0
+#: Wall s the recorder is given for the runner's figures of the last run before it stops.
+RECORD_OWN_STATUS_S = 0.5
 #: Wall s after the learner's report on a run within which the joint states must reach the
 #: run's end (else its figures are taken from what came).
 FIGURES_WAIT_S = 5.0
@@ -541,6 +543,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                         if external:
                             end = recorded_figures.run_end(last) or float("nan")
                         recorded = finish_recording(session, recorder, last, end)
+                        if external:  # the runner's own figures of it, published just now
+                            session.spin_until(lambda: False, RECORD_OWN_STATUS_S)
                     break
                 dead = group.dead()
                 if dead and options.respawn and all(
