@@ -107,6 +107,9 @@ EXTERNAL_NODES = NODES[1:]
 #: the learner is on the graph (a robot's participant, configured as its vendor ships it,
 #: repairs a missed match on its heartbeat, about 3 s by default), before the planner starts.
 LEARNER_MATCH_S = 3.0
+#: Joint states stamped further than this (s) from system time come from a robot on a clock of
+#: its own: the runner waits for its /clock.
+SYSTEM_CLOCK_SKEW_S = 60.0
 #: Wall s the recorder is given for the runner's figures of the last run before it stops.
 RECORD_OWN_STATUS_S = 0.5
 #: Wall s after the learner's report on a run within which the joint states must reach the
@@ -286,11 +289,17 @@ def wait_for_robot(session: RosSession, monitor: Monitor, timeout_s: float, echo
         ready, missing = robot_ready(
             [i.node_name for i in monitor.get_publishers_info_by_topic(joint_states)],
             [i.node_name for i in monitor.get_subscriptions_info_by_topic(trajectory)], own)
+        stamp = monitor.external.newest_stamp()
         if ready and monitor.external.latest_position() is not None:
             clock = bool(monitor.get_publishers_info_by_topic(CLOCK_TOPIC))
-            echo(f"robot found: joint states at {monitor.external.newest_stamp():.3f} s, "
-                 + ("on its /clock" if clock else "no /clock: system time"))
-            return clock
+            if clock or abs(stamp - time.time()) <= SYSTEM_CLOCK_SKEW_S:
+                echo(f"robot found: joint states at {stamp:.3f} s, "
+                     + ("on its /clock" if clock else "no /clock: system time"))
+                return clock
+            # Stamped on another clock than this machine's: the robot's /clock must be seen.
+            missing = (f"the robot's /clock: its joint states are stamped {stamp:.3f} s, "
+                       f"{stamp - time.time():+.0f} s from system time")
+            continue
         if ready:
             missing = "a joint state of the model's joints " + (
                 f"({monitor.joint_state_problems[-1]})" if monitor.joint_state_problems
