@@ -51,6 +51,7 @@ TEMPLATES = ("ur_position_template", "franka_torque_template")
 ITERATIONS = 4  # the learning bar is checked at iteration 3
 ROBOT_DOMAIN_IDS = {"ur_position_template": 61, "franka_torque_template": 62}
 NO_ROBOT_DOMAIN_ID = 63
+PROMPT_DOMAIN_ID = 64
 #: The parameters of the parts of issue 26 other engineers build (planner: approach moves and
 #: feed-forward; learner: run acceptance; simulator: driver-like joint states).
 CONTRACT_PARAMS = ("planner.feedforward", "planner.approach_scale", "planner.reference_rate_hz",
@@ -154,6 +155,31 @@ def test_external_mode_waits_for_the_robot_and_gives_up_naming_what_is_missing(t
     assert "no robot within 3 s" in lines[0] and "joint_states publisher" in lines[0] \
         and "trajectory topic" in lines[0], lines[0]
     assert "started ilc_learner" not in res.stdout  # nothing started, nothing moved
+
+
+def test_external_mode_shows_the_motion_and_asks_once_on_a_terminal(tmp_path):
+    """With the robot there and a terminal on stdin, the runner shows the first motion and
+    asks; "n" is a refusal: one line, exit code 2, no node started."""
+    import pty
+
+    name = "ur_position_template"
+    robot = start_robot(CONFIG / f"{name}.yaml", PROMPT_DOMAIN_ID, tmp_path / "robot.log")
+    master, slave = pty.openpty()
+    try:
+        os.write(master, b"n\n")  # typed ahead: read by the one question
+        res = runner(loadable(name, tmp_path), tmp_path / "out", PROMPT_DOMAIN_ID,
+                     "--no-oracle", timeout=120, stdin=slave)
+    finally:
+        os.close(slave)
+        os.close(master)
+        stop(robot)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "robot found" in res.stdout and "approach to the path start" in res.stdout
+    assert res.stdout.count("Move the robot? [y/N]") == 1
+    assert "|qd| max" in res.stdout and "shoulder_pan_joint" in res.stdout  # the preview table
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "not moving the robot" in lines[0], res.stderr
+    assert "started ilc_learner" not in res.stdout
 
 
 # -- against the simulator as the robot ---------------------------------------------------------
