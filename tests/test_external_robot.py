@@ -13,7 +13,7 @@ learning run starts at the path start (after an approach move tagged ``ilc_appro
 the arm is elsewhere), no effort field reaches a position interface, and the learning bar holds.
 The last three need the planner's approach moves and the simulator's physical runs and driver
 behaviour: they are expected to fail (not strictly) until the parameters of those parts are
-declared.
+declared; until then the templates run in a form the simulator can follow (:func:`loadable`).
 
 Run inside a private network namespace (``/work/bin/isolated``); discovery on localhost.
 """
@@ -56,6 +56,8 @@ PROMPT_DOMAIN_ID = 64
 #: feed-forward; learner: run acceptance; simulator: driver-like joint states).
 CONTRACT_PARAMS = ("planner.feedforward", "planner.approach_scale", "planner.reference_rate_hz",
                    "learner.max_tracking_error", "sim.joint_states_order", "sim.extra_joints")
+#: The simulator's part (driver-like joint states: order, extra joints, effort unit).
+SIM_PARAMS = ("sim.joint_states_order", "sim.extra_joints")
 CONTRACT_PARTS = set(CONTRACT_PARAMS) <= set(known_parameter_names())
 contract = pytest.mark.xfail(not CONTRACT_PARTS, strict=False,
                              reason="needs the planner's approach moves and feed-forward modes, "
@@ -68,8 +70,12 @@ def topic(name: str) -> str:
 
 
 def loadable(name: str, tmp: Path) -> Path:
-    """The shipped template ``name``; where a parameter of :data:`CONTRACT_PARAMS` is not
-    declared yet, a copy without it (the runner refuses parameters no node declares)."""
+    """The shipped template ``name``, for the robot and the runner alike; where a part of the
+    contract is not there yet, a copy that runs without it: without the parameters of
+    :data:`CONTRACT_PARAMS` not declared yet (the runner refuses parameters no node declares)
+    and, while the simulator cannot act as the arm's driver (:data:`SIM_PARAMS` undeclared:
+    no drive position servo, no gravity compensation, effort published in N m), on the effort
+    interface with the full feed-forward and the effort in N m."""
     path = CONFIG / f"{name}.yaml"
     known = set(known_parameter_names())
     unknown = [k for k in load_params_file(path) if k not in known]
@@ -81,6 +87,11 @@ def loadable(name: str, tmp: Path) -> Path:
     for k in unknown:
         group, key = k.split(".", 1)
         params[group].pop(key)
+    if not set(SIM_PARAMS) <= known:
+        params["robot"]["effort_scale"] = [1.0]
+        params["controller"].update(command_interface="effort", gravity_compensation=False)
+        if "planner.feedforward" in known:
+            params["planner"]["feedforward"] = "full"
     out = tmp / path.name
     out.write_text(yaml.safe_dump(tree))
     return out
@@ -163,7 +174,7 @@ def test_external_mode_shows_the_motion_and_asks_once_on_a_terminal(tmp_path):
     import pty
 
     name = "ur_position_template"
-    robot = start_robot(CONFIG / f"{name}.yaml", PROMPT_DOMAIN_ID, tmp_path / "robot.log")
+    robot = start_robot(loadable(name, tmp_path), PROMPT_DOMAIN_ID, tmp_path / "robot.log")
     master, slave = pty.openpty()
     try:
         os.write(master, b"n\n")  # typed ahead: read by the one question
@@ -212,7 +223,7 @@ class ExternalRun:
 
     @property
     def params(self) -> dict:
-        return load_params_file(CONFIG / f"{self.name}.yaml")
+        return load_params_file(self.scenario)  # what the runner ran with
 
     def run_file(self, iteration: int) -> RecordedRunFile:
         path = run_file(self.out / "bags", iteration)
@@ -241,9 +252,9 @@ def external_run(request, tmp_path_factory) -> ExternalRun:
     name = request.param
     tmp = tmp_path_factory.mktemp(name)
     domain = ROBOT_DOMAIN_IDS[name]
-    robot = start_robot(CONFIG / f"{name}.yaml", domain, tmp / "robot.log")
+    scenario = loadable(name, tmp)
+    robot = start_robot(scenario, domain, tmp / "robot.log")
     try:
-        scenario = loadable(name, tmp)
         res = runner(scenario, tmp / "out", domain, "--yes", "--iterations", str(ITERATIONS),
                      timeout=900)
     finally:
