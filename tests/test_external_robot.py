@@ -62,7 +62,8 @@ CONTRACT_PARTS = set(CONTRACT_PARAMS) <= set(known_parameter_names())
 contract = pytest.mark.xfail(not CONTRACT_PARTS, strict=False,
                              reason="needs the planner's approach moves and feed-forward modes, "
                                     "the learner's run acceptance and the simulator's physical "
-                                    "runs and driver-like joint states (issue 26)")
+                                    "runs and driver-like joint states, the recorder's "
+                                    "approach in the file of its run (issue 26)")
 
 
 def topic(name: str) -> str:
