@@ -27,9 +27,13 @@ replaces its first try instead of counting twice, and :meth:`ParametricIdentifie
 :meth:`~ParametricIdentifier.restore` carry everything to a restarted learner
 (:class:`~robot_path.parametric.NormalEquations`, constant size).
 
-**Physical consistency.** When the unconstrained minimizer has a pseudo-inertia that is not
-positive semidefinite or a negative friction/armature, the same quadratic is minimized under the
-constraints (a convex problem: a quadratic over the 4x4 PSD cone and the nonnegative orthant),
+**Physical consistency.** The payload's pseudo-inertia must be positive semidefinite, and each
+joint's friction and armature, nominal + identified, must stay >= 0: an identified coefficient
+may be negative down to minus the nominal one (a description's friction the plant does not show,
+e.g. MuJoCo's soft ``frictionloss`` on a light joint, is then taken off instead of being pushed
+into the payload's COM). When the unconstrained minimizer breaks a constraint, the same quadratic
+is minimized under the constraints (a convex problem: a quadratic over the 4x4 PSD cone and a
+shifted nonnegative orthant),
 solved by a small primal barrier (interior-point) method with Newton steps
 (:meth:`ParametricIdentifier._constrained`), started from the eigenvalue-clipped unconstrained
 solution. It is exact to ~1e-13 of the objective's scale, deterministic (the same optimum to
@@ -85,6 +89,10 @@ class ParametricIdentifier:
         self._joint, self._placement = payload_joint(self._model, payload_body)
         n = robot.dof
         self.n_params = 10 + 3 * n
+        #: lower bounds of the joint parameters (N m, N m s/rad, kg m^2): minus the nominal
+        #: model's, so that nominal + identified stays >= 0
+        self._lower = -np.concatenate([robot.coulomb, robot.viscous,
+                                       np.asarray(self._model.armature, float)])
         self._weight = 1.0 / np.where(np.isfinite(robot.limits.effort) & (robot.limits.effort > 0),
                                       robot.limits.effort, 1.0)
         p = self.n_params
@@ -200,7 +208,7 @@ class ParametricIdentifier:
         h = ata + (self.regularization * scale + 1e-12 * scale) * np.eye(self.n_params)
         theta = cho_solve(cho_factor(h), atb)
         phi, joint = self._split(theta)
-        if np.linalg.eigvalsh(phi_to_pseudo(phi))[0] < 0 or (joint < 0).any():
+        if np.linalg.eigvalsh(phi_to_pseudo(phi))[0] < 0 or (joint < self._lower).any():
             theta = self._constrained(h, atb, theta)
             phi, joint = self._split(theta)
         phi_body = transform_phi(phi, self._placement.inverse())
@@ -208,18 +216,20 @@ class ParametricIdentifier:
                                     joint[:n], joint[n:2 * n], joint[2 * n:], int(iteration))
 
     def _constrained(self, h: np.ndarray, g: np.ndarray, theta0: np.ndarray) -> np.ndarray:
-        """min 0.5 theta' h theta - g' theta (g = A'b) s.t. J(phi) PSD, joint parameters >= 0, by a
-        small primal barrier method: Newton steps on the objective
-        ``- mu (logdet J + sum log joint)`` for mu falling by 10 per stage (exact to ~1e-12 of
-        the objective's scale). Its line search evaluates only the objective; the barrier's
-        derivatives are computed once per Newton step."""
+        """min 0.5 theta' h theta - g' theta (g = A'b) s.t. J(phi) PSD, joint parameters >= their
+        bounds (minus the nominal ones), by a small primal barrier method: Newton steps on the
+        objective ``- mu (logdet J + sum log (joint - bound))`` for mu falling by 10 per stage
+        (exact to ~1e-12 of the objective's scale). Its line search evaluates only the
+        objective; the barrier's derivatives are computed once per Newton step."""
         basis = np.array([phi_to_pseudo(e) for e in np.eye(10)])  # J = sum phi_k E_k
         nj = self.n_params - 10
         phi0, joint0 = self._split(theta0)
         w, v = np.linalg.eigh(phi_to_pseudo(phi0))
         floor = _START * max(float(np.abs(w).max()), 1e-12)
         phi = pseudo_to_phi(v @ np.diag(np.maximum(w, floor)) @ v.T)
-        joint = np.maximum(joint0, _START * max(float(np.abs(joint0).max()), 1e-12))
+        lower = self._lower
+        slack0 = joint0 - lower
+        joint = lower + np.maximum(slack0, _START * max(float(np.abs(slack0).max()), 1e-12))
         theta = np.concatenate([phi, joint])
         scale = max(abs(float(g @ theta0)), 1e-300)
         nu = 4 + nj  # barrier parameter: the duality gap is nu * mu
@@ -230,11 +240,11 @@ class ParametricIdentifier:
                 c = np.linalg.cholesky(phi_to_pseudo(th[:10]))
             except np.linalg.LinAlgError:
                 return None
-            return None if (th[10:] <= 0).any() else c
+            return None if (th[10:] <= lower).any() else c
 
         def objective(th: np.ndarray, c: np.ndarray, mu: float) -> float:
             """The objective at ``th`` (``c``: its :func:`factor`)."""
-            log_barrier = 2.0 * np.log(np.diag(c)).sum() + np.log(th[10:]).sum()
+            log_barrier = 2.0 * np.log(np.diag(c)).sum() + np.log(th[10:] - lower).sum()
             return 0.5 * th @ h @ th - g @ th - mu * log_barrier
 
         def derivatives(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -244,8 +254,9 @@ class ParametricIdentifier:
             m = ji @ basis  # J^-1 E_k
             hb = np.zeros((self.n_params, self.n_params))
             hb[:10, :10] = np.einsum("kij,lji->kl", m, m)
-            hb[10:, 10:] = np.diag(1.0 / th[10:] ** 2)
-            return np.concatenate([a, 1.0 / th[10:]]), hb
+            slack = th[10:] - lower
+            hb[10:, 10:] = np.diag(1.0 / slack ** 2)
+            return np.concatenate([a, 1.0 / slack]), hb
 
         # The line search only needs the objective's value: the derivatives are computed once
         # per Newton step, at the accepted point.

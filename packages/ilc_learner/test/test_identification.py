@@ -216,3 +216,26 @@ def test_a_restored_identifier_goes_on_exactly_and_a_repeated_run_replaces_its_f
     with pytest.raises(ValueError, match="folded into the identification already"):
         straight.identifier.add(np.zeros((1, robot.dof)), np.zeros((1, robot.dof)),
                                 np.zeros((1, robot.dof)), np.zeros((1, robot.dof)), iteration=0)
+
+
+def test_friction_the_plant_lacks_is_taken_off_the_nominal_model(ur5e, synthesize_for):
+    """A nominal model with more friction than the plant (a description's friction the plant does
+    not show): the identified friction goes negative down to minus the nominal one, so the
+    payload is identified as it is instead of absorbing the friction, and the total stays >= 0."""
+    robot, path = ur5e
+    n = robot.dof
+    nominal = robot.with_friction(np.full(n, 2.0), np.full(n, 1.0))  # the plant: robot + payload
+    truth = ParametricCorrection(robot.joint_names, "tool0",
+                                 pin.Inertia(MASS, COM, np.diag([0.006, 0.005, 0.004]))
+                                 .toDynamicParameters(), np.zeros(n), np.zeros(n), np.zeros(n))
+    plant = truth.apply(robot)
+    learner = hybrid_learner(nominal, path)
+    for i, scale in enumerate((0.5, 1.0)):
+        syn = synthesize_for(plant, path, scale=scale)
+        res = learner.learn(syn.run, syn.reference, None, i)
+    p = res.parametric
+    assert (p.coulomb < -1.0).all(), p.coulomb  # most of the nominal 2 N m taken off
+    assert (nominal.coulomb + p.coulomb >= 0).all() and (nominal.viscous + p.viscous >= 0).all()
+    assert (p.armature >= 0).all()  # the nominal armature is 0: its bound stays 0
+    assert abs(p.payload_mass / MASS - 1.0) < 0.01, p.payload_mass
+    assert np.linalg.norm(p.payload_com - COM) < 0.02 * np.linalg.norm(COM), p.payload_com
