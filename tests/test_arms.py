@@ -16,10 +16,27 @@ from arms import ARMS, passed, run_one
 
 SEEDS = (0, 1, 2)
 ITERATIONS = 3
-#: (arm, seed) that miss the bar today, and why (the test fails when one starts to pass).
+#: (arm, seed) that miss the bar, and why (the test fails when one starts to pass).
+#:
+#: xarm7 seed 1: the learner learns from the measured effort, which the scenario's sensing block
+#: scales by 1 + torque_scale_error (+-0.3 %, alternating: -0.3 % on joint2). Its fixed point
+#: keeps the *measured* torque at planner.effort_scale x the limit, i.e. the applied torque at
+#: 0.95 / 0.997 of it: a plan that is feasible on the plant and shorter than T* (the true
+#: model's plan at 0.95). How much shorter is the path's sensitivity of T* to the binding
+#: joint's torque limit, dT/T per dL/L: on this path joint2 binds with -1.93 (xArm7's URDF
+#: damping, 10 N m s/rad, and gravity leave little of the 50 N m for acceleration; the other
+#: arms' paths have 0 to -0.64), so the scale error alone moves the fixed point -0.61 % from T*
+#: (xarm7 seeds 0 and 2: -0.47 % and -0.43 % through joint4, also at -0.3 %). The learned
+#: durations are -0.98 %, -0.69 % at iterations 1, 2 and stay within -0.3..-0.98 % up to
+#: iteration 9 (torque ratio 0.96-0.98, no saturation); with torque_scale_error 0 they are
+#: -0.40 %, -0.20 %, with the signs swapped +0.20 %, +0.49 %. The payload is identified well
+#: (1.50 kg, COM within 5 mm of the flange), and T*'s model agrees with MuJoCo's
+#: inverse dynamics on its binding arcs to 1e-15 of the limit: no learner that takes the torque
+#: from the effort sensor alone meets 0.5 % here.
 KNOWN_MISSES = {
-    ("xarm7", 1): "the learned duration settles 0.9 % below T* by iteration 2 and reaches "
-                  "0.5 % only at iteration 3 (the identified payload COM still moving)",
+    ("xarm7", 1): "the effort sensor's -0.3 % scale error on joint2, the binding joint of a path "
+                  "whose T* moves 1.93 % per % of that joint's torque, puts the learner's fixed "
+                  "point 0.61 % below T* (feasible on the plant; 0.69 % below at iteration 2)",
 }
 
 
