@@ -23,7 +23,7 @@ import pytest
 import websockets
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from ilc_foxglove.foxglove_node import FoxgloveNode
-from ilc_foxglove.live_view import REFERENCE_PREFIX
+from ilc_recording.robot_view import REFERENCE_PREFIX
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from robot_path.link_frames import LinkTransform, chain_poses

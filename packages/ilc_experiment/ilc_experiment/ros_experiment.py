@@ -282,7 +282,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 recorder = RunRecorder(out_dir / "bags", scenario=scenario.name,
                                        revision=revision(),
                                        metadata=recording_metadata(summary.scenario, None, rule),
-                                       node_name=RECORDER_NODE, context=session.context)
+                                       robot=scenario.robot, node_name=RECORDER_NODE,
+                                       context=session.context)
                 if pending_oracle is not None:
                     # The oracle is computed later: runs that end before it keep their files
                     # open, so that its figures reach every recording.

@@ -5,10 +5,10 @@ arrive, their CDR bytes untouched (``ros2msg`` schemas: the same definitions the
 carry), and adds what a 3D panel needs: ``/robot_description`` (the URDF,
 :mod:`robot_path.robot_description`) and the link poses on ``/tf`` (``foxglove.FrameTransforms``,
 the SDK's own schema) for the measured arm and the reference's ghost under ``reference/``
-(:mod:`ilc_foxglove.live_view`), at most ``foxglove.tf_rate_hz`` per second. Static transforms
-and the description are sent again to every client that subscribes to them. Mesh URIs
-(``package://``) are served from the description's packages. Works the same against a real
-robot's driver: it only listens.
+(:class:`ilc_recording.robot_view.RobotView`, the same view as in the recordings), at most
+``foxglove.tf_rate_hz`` per second. Static transforms and the description are sent again to
+every client that subscribes to them. Mesh URIs (``package://``) are served from the
+description's packages. Works the same against a real robot's driver: it only listens.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from ilc_recording.msg_definitions import full_definition, type_name_of
+from ilc_recording.robot_channels import DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC
+from ilc_recording.robot_view import RobotView
 from ilc_ros_common.conversions import msg_to_reference
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
@@ -47,8 +49,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
-from ilc_foxglove.live_view import LiveView
-
 FOXGLOVE_PARAMS = (
     ParamSpec("foxglove.port", 8765, "TCP port of the Foxglove WebSocket server (0: any free)"),
     ParamSpec("foxglove.host", "127.0.0.1",
@@ -63,9 +63,6 @@ FORWARDED = (
     (CORRECTION_TOPIC, Float64MultiArray, CORRECTION_QOS),
     (DIAGNOSTICS_TOPIC, DiagnosticArray, DIAGNOSTICS_QOS),
 )
-DESCRIPTION_TOPIC = "/robot_description"
-TF_TOPIC = "/tf"
-TF_STATIC_TOPIC = "/tf_static"
 
 
 def _ros_channel(topic: str, msg_class: type) -> foxglove.Channel:
@@ -112,7 +109,7 @@ class FoxgloveNode(Node):
         super().__init__("ilc_foxglove", **node_kwargs)
         self.params = declare_specs(self, ROBOT_PATH_PARAMS, FOXGLOVE_PARAMS)
         robot = robot_from_params(self.params)
-        self.view = LiveView(LinkFrames(robot), float(self.params["foxglove.tf_rate_hz"]))
+        self.view = RobotView(LinkFrames(robot), float(self.params["foxglove.tf_rate_hz"]))
         self._static: FrameTransforms | None = None
         self._static_links: list[LinkTransform] = []
         self._description = serialize_message(String(data=urdf_text(robot, self.view.frames)))

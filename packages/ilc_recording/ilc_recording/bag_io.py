@@ -3,7 +3,8 @@
 Written files follow the MCAP ``ros2`` profile as the rosbag2 MCAP storage plugin writes it:
 
 * header profile ``ros2``; one schema per type, named ``pkg/msg/Type``, encoding ``ros2msg``,
-  data = the full definition with all dependent definitions (:mod:`msg_definitions`);
+  data = the full definition with all dependent definitions (:mod:`msg_definitions`; for a
+  type without an installed package, as tf2_msgs, the ``rosbags`` type store's);
 * one channel per topic (fully qualified name), message encoding ``cdr``, metadata
   ``offered_qos_profiles`` (rosbag2 YAML, :mod:`bag_qos`) and ``topic_type_hash`` (RIHS01);
 * messages are the CDR bytes rclpy serializes (``serialize_message``, or the bytes of a raw
@@ -45,12 +46,15 @@ from ilc_recording.bag_qos import (
     parse_offered_qos,
 )
 from ilc_recording.msg_definitions import (
+    MessageTypeError,
     full_definition,
     message_class,
     normalize_type_name,
     type_hash,
     type_name_of,
 )
+from ilc_recording.tf_messages import schema_text, store_has
+from ilc_recording.tf_messages import type_hash as store_type_hash
 
 RUN_METADATA_NAME = "ilc_run"
 PART_SUFFIX = ".part"
@@ -111,6 +115,18 @@ def run_metadata(scenario: str, iteration: int, revision: str,
     return out
 
 
+def schema_of(type_name: str) -> tuple[str, str | None]:
+    """Full ``ros2msg`` definition and RIHS01 hash of ``pkg/msg/Type``: from the installed
+    definitions, else (a package without a Python wheel here, as tf2_msgs) from the ``rosbags``
+    type store (:mod:`ilc_recording.tf_messages`); MessageTypeError if neither has it."""
+    try:
+        return full_definition(type_name), type_hash(type_name)
+    except MessageTypeError:
+        if not store_has(type_name):
+            raise
+        return schema_text(type_name), store_type_hash(type_name)
+
+
 def partial_path(path: Path) -> Path:
     """Path a writer uses for ``path`` until it is finished."""
     return path.with_name(path.name + PART_SUFFIX)
@@ -166,13 +182,12 @@ class BagWriter:
             if known != type_name:
                 raise BagError(f"topic '{topic}' is '{known}' in {self.path}, not '{type_name}'")
             return
+        definition, digest = schema_of(type_name)
         if type_name not in self._schemas:
             self._schemas[type_name] = self._writer.register_schema(
-                name=type_name, encoding="ros2msg",
-                data=full_definition(type_name).encode())
+                name=type_name, encoding="ros2msg", data=definition.encode())
         profiles = [qos] if isinstance(qos, TopicQos) else list(qos)
         meta = {"offered_qos_profiles": dump_offered_qos(profiles)}
-        digest = type_hash(type_name)
         if digest:
             meta["topic_type_hash"] = digest
         cid = self._writer.register_channel(topic=topic, message_encoding="cdr",

@@ -16,6 +16,14 @@ to get exact numbering (the correction topic is transient local, so a recorder s
 runs still learns the last iteration). An existing file is never overwritten: a second run with
 the same iteration (a restarted learner) is written as ``run_<iteration:03d>_<k>.mcap``.
 
+Given a robot (the ``robot`` argument, or the ``robot.*`` parameters with ``robot.description``
+set, as in a scenario file), every file also carries the robot for a 3D viewer
+(:mod:`ilc_recording.robot_channels`): ``/robot_description`` (the URDF), ``/tf_static`` and
+``/tf`` (``tf2_msgs/TFMessage``) for every link from the recorded joint positions and for the
+reference's ghost under ``reference/``, at most ``recording.tf_rate_hz`` per second of
+joint-state stamps. They are computed from the messages the file holds, logged at the log time
+of the joint state they come from (the description at the file's first message).
+
 Files are written as ``.mcap.part`` and renamed when finished, so killing the recorder (even
 with SIGKILL) loses at most the runs still open (the one in progress, and the previous one until
 its last messages are in); finished runs stay readable. :meth:`RunRecorder.hold_files` keeps
@@ -48,9 +56,11 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_interfaces.msg import ModelCorrection as ModelCorrectionMsg
 from ilc_ros_common.cdr_header import cdr_frame_id, cdr_stamp_ns
+from ilc_ros_common.conversions import msg_to_reference
 from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
+from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.run_identity import tagged_iteration
 from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
@@ -69,10 +79,22 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
+from robot_path.params import ROBOT_PATH_PARAMS, ParamSpec, robot_from_params
+from robot_path.robot_model import RobotModel
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from ilc_recording.bag_io import BagError, BagWriter, run_metadata
 from ilc_recording.bag_qos import TopicQos, qos_from_profile
 from ilc_recording.msg_definitions import message_class, normalize_type_name
+from ilc_recording.robot_channels import (
+    DEFAULT_TF_RATE_HZ,
+    DESCRIPTION_TOPIC,
+    ROBOT_TOPICS,
+    TF_STATIC_TOPIC,
+    RobotChannels,
+    RunRobot,
+)
 from ilc_recording.ros_cli import split_ros_args
 from ilc_recording.run_router import (
     DEFAULT_GRACE_S,
@@ -91,6 +113,17 @@ CLOCK_QOS = TopicQos(history="keep_last", depth=10)
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+#: What a viewer's publishers offer on the robot's channels (robot_state_publisher's QoS).
+ROBOT_QOS = {DESCRIPTION_TOPIC: LATCHED, TF_STATIC_TOPIC: LATCHED,
+             "/tf": TopicQos(history="keep_last", depth=100)}
+#: The recorder's robot parameters: the robot.* of a scenario file, none by default.
+RECORDER_ROBOT_PARAMS = tuple(
+    ParamSpec(s.name, "", "robot whose links are recorded on /tf ('' = none): " + s.description)
+    if s.name == "robot.description" else s
+    for s in ROBOT_PATH_PARAMS if s.name.startswith("robot.") and s.name != "robot.effort_scale")
+TF_RATE_PARAM = "recording.tf_rate_hz"
+
+
 @dataclass(frozen=True)
 class TopicSpec:
     """A topic to record: name (relative names resolve in the recorder's namespace),
@@ -148,7 +181,10 @@ class RunRecorder(Node):
 
     Parameters (ROS, defaults from the arguments): ``output_dir``, ``scenario``, ``revision``,
     ``first_iteration``, ``compression``, ``grace`` (s of wall time an overtaken run waits for
-    its correction, and a corrected one for its last joint states), ``stamp_tolerance`` (s).
+    its correction, and a corrected one for its last joint states), ``stamp_tolerance`` (s),
+    ``recording.tf_rate_hz`` (Hz) and, without ``robot``, the ``robot.*`` parameters.
+    ``robot``: the robot whose links every file carries (None: the ``robot.*`` parameters', or
+    none if ``robot.description`` is empty).
     ``metadata``: extra values written into every file's ``ilc_run`` record (converted with
     ``str``). ``on_run_finished(path, metadata)`` is called after each file is complete.
     """
@@ -161,6 +197,7 @@ class RunRecorder(Node):
                  grace: float = DEFAULT_GRACE_S,
                  stamp_tolerance: float = DEFAULT_STAMP_TOLERANCE_S,
                  on_run_finished: Callable[[Path, dict[str, str]], None] | None = None,
+                 robot: RobotModel | None = None, tf_rate_hz: float = DEFAULT_TF_RATE_HZ,
                  node_name: str = "run_recorder", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         self.output_dir = Path(self.declare_parameter("output_dir", str(output_dir)).value)
@@ -175,6 +212,13 @@ class RunRecorder(Node):
             grace_s=grace, stamp_tolerance_s=tolerance)
         self.extra_metadata = {str(k): str(v) for k, v in (metadata or {}).items()}
         self.on_run_finished = on_run_finished
+        tf_rate_hz = float(self.declare_parameter(TF_RATE_PARAM, float(tf_rate_hz)).value)
+        if robot is None:
+            params = declare_specs(self, RECORDER_ROBOT_PARAMS)
+            if params["robot.description"]:
+                robot = robot_from_params(params)
+        self.robot = None if robot is None else RobotChannels(robot, tf_rate_hz)
+        self._robots: dict[int, RunRobot] = {}  # router file number -> its robot messages
         self.output_dir.mkdir(parents=True, exist_ok=True)
 
         self._specs: dict[str, TopicSpec] = {}
@@ -183,7 +227,12 @@ class RunRecorder(Node):
             if resolved in self._specs:
                 raise ValueError(f"topic '{resolved}' is listed twice for recording")
             self._specs[resolved] = replace(spec, type_name=normalize_type_name(spec.type_name))
+        if self.robot is not None:
+            clash = sorted(set(ROBOT_TOPICS) & set(self._specs))
+            if clash:
+                raise ValueError(f"topics {clash} are the recorded robot's; not recorded twice")
         self.trajectory_topic = self.resolve_topic_name(trajectory_topic)
+        self.joint_states_topic = self.resolve_topic_name(JOINT_STATES_TOPIC)
         self.correction_topic = self.resolve_topic_name(correction_topic)
         for role, name in (("trajectory", self.trajectory_topic),
                            ("correction", self.correction_topic)):
@@ -302,10 +351,12 @@ class RunRecorder(Node):
         """Carry out the router's actions in order (call with the lock held)."""
         for action in actions:
             if isinstance(action, Write):
-                self._writers[action.file][1].write(*action.payload)
+                self._write(action.file, *action.payload)
             elif isinstance(action, Open):
                 writer = self._open(action.stem, action.iteration)
                 self._writers[action.file] = (action.stem, writer)
+                if self.robot is not None:
+                    self._robots[action.file] = self.robot.run()
                 if action.stem.startswith("run_"):
                     self.get_logger().info(f"run {action.iteration} started: {writer.path}")
             elif isinstance(action, Finish):
@@ -317,6 +368,31 @@ class RunRecorder(Node):
                 self.get_logger().warning(action.text)
             else:
                 self.get_logger().info(action.text)
+
+    def _write(self, file: int, topic: str, data: bytes, log_time_ns: int) -> None:
+        """Write one message into router file ``file`` with the robot's messages it gives."""
+        writer = self._writers[file][1]
+        robot = self._robots.get(file)
+        if robot is None:
+            writer.write(topic, data, log_time_ns)
+            return
+        if not robot.started:
+            for name, extra in robot.start():
+                writer.write(name, extra, log_time_ns)
+        writer.write(topic, data, log_time_ns)
+        try:
+            if topic == self.trajectory_topic:
+                robot.on_reference(msg_to_reference(deserialize_message(data, JointTrajectory)),
+                                   cdr_stamp_ns(data) or 0)
+            elif topic == self.joint_states_topic:
+                stamp = cdr_stamp_ns(data)
+                if stamp is not None and robot.due(stamp):
+                    msg = deserialize_message(data, JointState)
+                    for name, extra in robot.on_joint_state(stamp, msg.name, msg.position):
+                        writer.write(name, extra, log_time_ns)
+        except Exception as exc:  # a malformed reference or joint state: recorded, not in 3D
+            self.get_logger().warning(f"{topic}: not shown in the recorded 3D view: {exc}",
+                                      throttle_duration_sec=5.0)
 
     def expire_runs(self) -> None:
         """Finish the runs whose grace expired (called by a steady-clock timer)."""
@@ -332,10 +408,14 @@ class RunRecorder(Node):
         writer = BagWriter(path, metadata=meta, compression=self.compression)
         for name, spec in self._specs.items():
             writer.add_topic(name, spec.type_name, self._offered_qos(name))
+        if self.robot is not None:
+            for name, type_name in ROBOT_TOPICS.items():
+                writer.add_topic(name, type_name, ROBOT_QOS[name])
         return writer
 
     def _finish(self, action: Finish) -> None:
         stem, writer = self._writers.pop(action.file)
+        self._robots.pop(action.file, None)
         writer.metadata.update(end_reason=str(action.reason),
                                complete=str(action.complete).lower(),
                                message_count=str(writer.message_count))

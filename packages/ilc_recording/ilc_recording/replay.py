@@ -15,6 +15,8 @@
   ``ilc_ros_common.topics``), reliable/volatile keep-last 10 on others.
   ``--qos-profile-overrides-path FILE`` (``ros2 bag play``'s YAML: topic -> policies) overrides
   both per topic.
+* A topic whose message type is not installed (``/tf`` of the run files: tf2_msgs has no Python
+  package here) is not played, with a warning; named in ``--topics`` it is an error.
 * ``--topics`` plays only the named topics, ``--remap OLD:=NEW`` publishes OLD under NEW (names
   without a leading ``/`` are taken as absolute, as recorded).
 * ``--clock [HZ]`` publishes the bag time on ``/clock`` at HZ (default 40) while playing; the
@@ -66,7 +68,7 @@ from rosgraph_msgs.msg import Clock
 
 from ilc_recording.bag_io import BagError, BagReader
 from ilc_recording.bag_qos import QosFormatError, TopicQos, parse_qos_overrides, playback_qos
-from ilc_recording.msg_definitions import message_class
+from ilc_recording.msg_definitions import MessageTypeError, message_class
 from ilc_recording.recorder import DEFAULT_TOPICS
 from ilc_recording.ros_cli import split_ros_args
 
@@ -135,8 +137,17 @@ class BagPlayer(Node):
                       and self.reader.topics[RECORDED_CORRECTION].type_name == LEGACY_TYPE)
             if legacy and LEGACY_IDENTIFIED_TOPIC in selected:
                 selected.remove(LEGACY_IDENTIFIED_TOPIC)
-            for t in selected:  # fail before creating the node if a type is not installed
-                message_class(self.reader.topics[t].type_name)
+            # Fail before creating the node if a named topic's type is not installed; of a
+            # whole bag, such topics (e.g. /tf: tf2_msgs has no Python package) are not played.
+            not_installed = []
+            for t in list(selected):
+                try:
+                    message_class(self.reader.topics[t].type_name)
+                except MessageTypeError:
+                    if topics is not None:
+                        raise
+                    selected.remove(t)
+                    not_installed.append(f"{t} ({self.reader.topics[t].type_name})")
             super().__init__(node_name, **node_kwargs)
         except BaseException:
             self.reader.close()
@@ -170,6 +181,9 @@ class BagPlayer(Node):
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
+        if not_installed:
+            self.get_logger().warn(f"not played, their message types are not installed: "
+                                   f"{', '.join(not_installed)}")
         if clock_hz is not None and CLOCK_TOPIC in self.reader.topics:
             self.get_logger().info("publishing /clock; the recorded /clock is not played")
 

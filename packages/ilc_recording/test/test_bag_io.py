@@ -640,3 +640,66 @@ def test_held_files_stay_open_for_late_metadata_until_released(ros, tmp_path):
                (TRAJ, stamped_reference(2.0, 102.0)), (JS, js_at(102.0, 2.0))])
     assert [name for name, _ in finished] == ["run_000.mcap", "run_001.mcap"]  # at once again
     rec.stop()
+
+
+def test_recorder_given_robot_parameters_records_the_robot_in_every_file(ros, tmp_path):
+    """``ilc-record``'s way to name the robot: the ``robot.*`` parameters of a scenario file.
+    Joint states in a driver's order with an extra joint; /tf at recording.tf_rate_hz of stamp
+    time, each link's pose (chained) equal to forward kinematics; the ghost from the reference."""
+    from ilc_recording.robot_view import REFERENCE_PREFIX
+    from rclpy.parameter import Parameter
+    from robot_path.link_frames import LinkFrames, LinkTransform, chain_poses
+    from robot_path.robot_model import load_robot
+
+    params = [Parameter("robot.description", Parameter.Type.STRING, "planar2"),
+              Parameter("recording.tf_rate_hz", Parameter.Type.DOUBLE, 100.0)]
+    rec = ros.add(RunRecorder(tmp_path, context=ros.context, node_name="robot_rec",
+                              parameter_overrides=params))
+    frames = LinkFrames(load_robot("planar2"))
+    t = np.linspace(0.0, 0.4, 5)
+    ref = reference_to_msg(JointReference(("joint1", "joint2"), t,
+                                          np.column_stack([t, -t]), None, None))
+    ref.header.stamp = seconds_to_time(100.05)
+    names = ("joint2", "gripper", "joint1")
+    states = {}
+    sequence: list[tuple[str, object]] = [(TRAJ, ref)]
+    for i in range(200):  # 0.2 s at 1 kHz
+        stamp = 100.0 + 0.001 * i
+        q = np.array([0.3 * np.sin(i / 30), 0.01 * i])  # joint1, joint2
+        states[round(stamp * 1e9)] = q
+        sequence.append((JS, joint_state_msg(names, stamp, np.array([q[1], 9.0, q[0]]),
+                                             q, q)))
+    sequence.append((CORR, correction(0)))
+    feed(rec, sequence)
+    rec.stop()
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with RosbagsReader(tmp_path / "run_000.mcap") as rb:
+        conns = {c.topic: c for c in rb.connections}
+        assert conns["/tf"].msgtype == "tf2_msgs/msg/TFMessage"
+        got = [(c.topic, t, store.deserialize_cdr(raw, c.msgtype))
+               for c, t, raw in rb.messages() if c.topic in ("/robot_description", "/tf",
+                                                              "/tf_static")]
+    assert got[0][0] == "/robot_description" and '<link name="link1">' in got[0][2].data
+
+    def transforms(msg):
+        return [LinkTransform(x.header.frame_id, x.child_frame_id,
+                              np.array([x.transform.translation.x, x.transform.translation.y,
+                                        x.transform.translation.z]),
+                              np.array([x.transform.rotation.x, x.transform.rotation.y,
+                                        x.transform.rotation.z, x.transform.rotation.w]))
+                for x in msg.transforms]
+
+    static = [x for topic, _, m in got if topic == "/tf_static" for x in transforms(m)]
+    moving = [m for topic, _, m in got if topic == "/tf"]
+    assert len(moving) == 20  # 0.2 s of stamps at 100 Hz
+    for m in moving:
+        stamp = m.transforms[0].header.stamp.sec * 10**9 + m.transforms[0].header.stamp.nanosec
+        poses = chain_poses(static + transforms(m), frames.root)
+        for link, pose in frames.world_poses(states[stamp]).items():
+            assert np.abs(poses[link].homogeneous - pose.homogeneous).max() < 1e-9, link
+    last = chain_poses(static + transforms(moving[-1]), frames.root)
+    ghost = frames.world_poses(np.array([0.14, -0.14]))  # 0.14 s after the reference starts
+    for link, pose in ghost.items():
+        assert np.abs(last[REFERENCE_PREFIX + link].homogeneous
+                      - pose.homogeneous).max() < 1e-9, link

@@ -202,9 +202,13 @@ def test_router_needs_no_ros_and_the_package_no_algorithm_package():
     assert {m.split(".")[0] for m in _imported_modules(package / "run_router.py")} <= {
         "__future__", "dataclasses", "enum", "typing"}
     algorithms = {"robot_path", "topt_planner", "ilc_learner", "robot_sim", "ilc_experiment"}
-    for module in package.glob("*.py"):  # the one time conversion module is not an algorithm
+    # the time conversions, and the robot's model and link tree for the recorded 3D view
+    shared = {"robot_path.stamps", "robot_path.robot_model", "robot_path.params",
+              "robot_path.reference", "robot_path.link_frames", "robot_path.robot_description",
+              "robot_path.joint_selection", "robot_path.jtc_interpolation"}
+    for module in package.glob("*.py"):
         used = {m for m in _imported_modules(module) if m.split(".")[0] in algorithms}
-        assert used <= {"robot_path.stamps"}, f"{module.name} imports {sorted(used)}"
+        assert used <= shared, f"{module.name} imports {sorted(used)}"
 
 
 def test_a_lagging_recorder_keeps_waiting_for_a_correction_behind_the_next_reference():

@@ -2,16 +2,19 @@
 
 tf2_msgs has no Python wheel for rclpy here, so its messages are built and serialized with the
 ``rosbags`` type store (the Jazzy definitions), which also gives the full ``ros2msg`` schema text
-an MCAP channel needs. The bytes are what a ``robot_state_publisher`` would publish: one
-``TransformStamped`` per link, ``header.frame_id`` = the parent link.
+an MCAP channel needs and the type's RIHS01 hash. The bytes are what a ``robot_state_publisher``
+would publish: one ``TransformStamped`` per link, ``header.frame_id`` = the parent link.
 """
 
 from __future__ import annotations
 
 from functools import cache
+from typing import TYPE_CHECKING
 
-from robot_path.link_frames import LinkTransform
 from rosbags.typesys import Stores, get_typestore
+
+if TYPE_CHECKING:
+    from robot_path.link_frames import LinkTransform
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 STRING_TYPE = "std_msgs/msg/String"
@@ -22,10 +25,21 @@ def _store():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+def store_has(type_name: str) -> bool:
+    """True if the type store knows ``pkg/msg/Type``."""
+    return type_name in _store().types
+
+
 @cache
 def schema_text(type_name: str) -> str:
     """The full ``ros2msg`` definition of ``type_name`` (with its dependencies)."""
     return _store().generate_msgdef(type_name, ros_version=2)[0]
+
+
+@cache
+def type_hash(type_name: str) -> str:
+    """The RIHS01 hash of ``type_name`` (what rosbag2 writes as ``topic_type_hash``)."""
+    return _store().hash_rihs01(type_name)
 
 
 def tf_message(stamp_ns: int, transforms: list[LinkTransform]) -> bytes:

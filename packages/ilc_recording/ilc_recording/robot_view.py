@@ -1,5 +1,7 @@
-"""What the live view shows, from what the robot publishes: the arm's link poses and the
-reference's ghost, at most ``rate_hz`` per second of stamp time.
+"""What a 3D view of the robot shows, from what the robot publishes: the arm's link poses and
+the reference's ghost, at most ``rate_hz`` per second of stamp time. The one definition of it,
+for the live Foxglove server (``ilc_foxglove``) and the recordings (:mod:`ilc_recording.recorder`,
+:mod:`ilc_recording.robot_channels`).
 
 Pure: joint states come in as names, stamps and positions (a driver's own joint order, extra
 joints ignored); out come the parent -> child link transforms of :mod:`robot_path.link_frames`
@@ -32,7 +34,7 @@ class Frames:
     static: list[LinkTransform]
 
 
-class LiveView:
+class RobotView:
     """Link transforms of the measured arm and its reference ghost.
 
     Args:
@@ -42,7 +44,7 @@ class LiveView:
 
     def __init__(self, frames: LinkFrames, rate_hz: float) -> None:
         if not rate_hz > 0:
-            raise ValueError(f"live view rate must be > 0 Hz, got {rate_hz}")
+            raise ValueError(f"robot view rate must be > 0 Hz, got {rate_hz}")
         self.frames = frames
         self.period_ns = round(1e9 / rate_hz)
         self._next_ns: int | None = None
@@ -72,9 +74,14 @@ class LiveView:
             return None
         return q if np.isfinite(q).all() else None
 
+    def due(self, stamp_ns: int) -> bool:
+        """True if a joint state stamped ``stamp_ns`` (ns) is shown (the rate limit allows it):
+        a caller can skip decoding the others."""
+        return self._next_ns is None or stamp_ns >= self._next_ns
+
     def on_joint_state(self, stamp_ns: int, names, position) -> Frames | None:
         """Transforms for one joint state, or None (too soon, or not this robot's joints)."""
-        if self._next_ns is not None and stamp_ns < self._next_ns:
+        if not self.due(stamp_ns):
             return None
         q = self._positions(tuple(names), position)
         if q is None:
