@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ilc_ros_common</exec_depend>
+  <exec_depend>robot_path</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ilc_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -18,6 +19,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>mcap-pip</exec_depend>
+  <exec_depend>rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

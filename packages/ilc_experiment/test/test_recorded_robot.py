@@ -6,7 +6,8 @@ transient local; ``/tf_static`` and ``/tf`` are ``tf2_msgs/TFMessage``; every li
 chained from them with :func:`robot_path.link_frames.chain_poses`, equals pinocchio's forward
 kinematics of the recorded joint state with the same stamp to 1e-9, at most
 ``recording.tf_rate_hz`` (50) times per second of stamps; the reference's ghost stands at the
-reference's first point until it starts.
+reference's first point until it starts; ``/ilc/tool_path`` ends at the tool's pose at the
+reference's last point.
 """
 
 from __future__ import annotations
@@ -108,5 +109,9 @@ def test_run_files_carry_the_robot_and_its_ghost(recorded_experiment):
                 assert err < 1e-9, f"ghost before the start: {err:.3g} from the first point"
                 ghost_held += 1
         assert ghost_held > 0  # the run's file holds the idle time before its reference starts
+        (_, path_msg), = got["/ilc/tool_path"]  # the reference's tool path, ends at its end
+        end = frames.world_poses(np.array(ref_msg.points[-1].positions)[pick])["tool0"]
+        last = path_msg.poses[-1].pose.position
+        assert np.abs(np.array([last.x, last.y, last.z]) - end.translation).max() < 1e-9
         final = chain_poses(static + _link_transforms(updates[-1]), frames.root)
         assert {REFERENCE_PREFIX + n for n in frames.link_names} <= set(final)  # the ghost

@@ -21,8 +21,9 @@ set, as in a scenario file), every file also carries the robot for a 3D viewer
 (:mod:`ilc_recording.robot_channels`): ``/robot_description`` (the URDF), ``/tf_static`` and
 ``/tf`` (``tf2_msgs/TFMessage``) for every link from the recorded joint positions and for the
 reference's ghost under ``reference/``, at most ``recording.tf_rate_hz`` per second of
-joint-state stamps. They are computed from the messages the file holds, logged at the log time
-of the joint state they come from (the description at the file's first message).
+joint-state stamps, and the reference's tool path (``/ilc/tool_path``, ``nav_msgs/Path``).
+They are computed from the messages the file holds and logged at the log time of the message
+they come from (the description at the file's first message).
 
 Files are written as ``.mcap.part`` and renamed when finished, so killing the recorder (even
 with SIGKILL) loses at most the runs still open (the one in progress, and the previous one until
@@ -92,6 +93,7 @@ from ilc_recording.robot_channels import (
     DESCRIPTION_TOPIC,
     ROBOT_TOPICS,
     TF_STATIC_TOPIC,
+    TOOL_PATH_TOPIC,
     RobotChannels,
     RunRobot,
 )
@@ -114,7 +116,7 @@ JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 #: What a viewer's publishers offer on the robot's channels (robot_state_publisher's QoS).
-ROBOT_QOS = {DESCRIPTION_TOPIC: LATCHED, TF_STATIC_TOPIC: LATCHED,
+ROBOT_QOS = {DESCRIPTION_TOPIC: LATCHED, TF_STATIC_TOPIC: LATCHED, TOOL_PATH_TOPIC: LATCHED,
              "/tf": TopicQos(history="keep_last", depth=100)}
 #: The recorder's robot parameters: the robot.* of a scenario file, none by default.
 RECORDER_ROBOT_PARAMS = tuple(
@@ -382,8 +384,9 @@ class RunRecorder(Node):
         writer.write(topic, data, log_time_ns)
         try:
             if topic == self.trajectory_topic:
-                robot.on_reference(msg_to_reference(deserialize_message(data, JointTrajectory)),
-                                   cdr_stamp_ns(data) or 0)
+                ref = msg_to_reference(deserialize_message(data, JointTrajectory))
+                for name, extra in robot.on_reference(ref, cdr_stamp_ns(data) or 0):
+                    writer.write(name, extra, log_time_ns)
             elif topic == self.joint_states_topic:
                 stamp = cdr_stamp_ns(data)
                 if stamp is not None and robot.due(stamp):

@@ -65,6 +65,11 @@ class RobotView:
                                  else ref.accelerations[:, pick])
         self._reference = (ref, start_ns if start_ns > 0 else None)
 
+    @property
+    def reference(self) -> JointReference | None:
+        """The reference set last, in the model's joint order (None before one)."""
+        return None if self._reference is None else self._reference[0]
+
     def _positions(self, names: tuple[str, ...], position) -> np.ndarray | None:
         """The model's joint positions from a message's (names, positions); None if a joint is
         missing or a value is not finite."""

@@ -679,7 +679,7 @@ def test_recorder_given_robot_parameters_records_the_robot_in_every_file(ros, tm
         assert conns["/tf"].msgtype == "tf2_msgs/msg/TFMessage"
         got = [(c.topic, t, store.deserialize_cdr(raw, c.msgtype))
                for c, t, raw in rb.messages() if c.topic in ("/robot_description", "/tf",
-                                                              "/tf_static")]
+                                                              "/tf_static", "/ilc/tool_path")]
     assert got[0][0] == "/robot_description" and '<link name="link1">' in got[0][2].data
 
     def transforms(msg):
@@ -703,3 +703,13 @@ def test_recorder_given_robot_parameters_records_the_robot_in_every_file(ros, tm
     for link, pose in ghost.items():
         assert np.abs(last[REFERENCE_PREFIX + link].homogeneous
                       - pose.homogeneous).max() < 1e-9, link
+
+    (path,) = [m for topic, _, m in got if topic == "/ilc/tool_path"]  # the reference's
+    assert path.header.frame_id == frames.root and len(path.poses) == 41  # 0.4 s at 100 Hz
+    for k in (0, 17, 40):
+        p = path.poses[k]
+        stamp = p.header.stamp.sec * 10**9 + p.header.stamp.nanosec
+        assert stamp == 100_050_000_000 + k * 10_000_000
+        tool = frames.world_poses(np.array([0.01 * k, -0.01 * k]))["tool0"].translation
+        assert np.abs([p.pose.position.x - tool[0], p.pose.position.y - tool[1],
+                       p.pose.position.z - tool[2]]).max() < 1e-9
