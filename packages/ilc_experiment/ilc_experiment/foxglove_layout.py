@@ -2,17 +2,21 @@
 
 Four tabs, on the topics the recorder writes:
 
+* **Robot**: a 3D panel with the arm (the URDF of ``/robot_description`` on the measured link
+  poses of ``/tf``), the reference's ghost (the same URDF on the ``reference/`` frames,
+  translucent) and the reference's tool path (``/ilc/tool_path``), beside the tracking error and
+  the reference and measured positions per joint;
 * **Torque**: per joint, the applied torque (``/joint_states`` effort) and the feed-forward
   torque of the reference at the same time, against +-limit, over the time since the run's
   reference start;
-* **Tracking**: per joint, the tracking error (reference - measured position, rad) and the
-  reference and measured positions;
 * **Correction alpha**: the latest ``/ilc/model_correction`` alpha(s) of every joint along the
   path coordinate s;
 * **Diagnostics**: the figures the nodes report on ``/diagnostics`` per iteration, plus the
   Diagnostics summary and the raw messages.
 
-Three Foxglove user scripts (TypeScript, stored in the layout) do the joining: ``ilc_torque``
+The 3D panel looks transforms up as they come (no preloading): the link poses are stamped in the
+joint states' time, the recording's log times are the recorder's clock. Three Foxglove user
+scripts (TypeScript, stored in the layout) do the joining: ``ilc_torque``
 interpolates the reference (linearly; the controller interpolates positions quintically, which
 the plot does not need) at each joint state's stamp, ``ilc_alpha`` splits the correction's
 row-major alpha into one array per joint (and reads the older recordings' table), ``ilc_metrics``
@@ -31,6 +35,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from ilc_recording.robot_channels import DESCRIPTION_TOPIC, TOOL_PATH_TOPIC
+from ilc_recording.robot_view import REFERENCE_PREFIX
 
 # The figures each node reports (one place: the collector that reads them).
 from ilc_ros_common.diagnostics_contract import STATUS_FIGURES as DIAGNOSTIC_FIELDS
@@ -52,7 +58,10 @@ JOINT_STATES = _absolute(JOINT_STATES_TOPIC)
 CORRECTION = _absolute(CORRECTION_TOPIC)
 DIAGNOSTICS = _absolute(DIAGNOSTICS_TOPIC)
 #: Topics the layout reads (all of them written by the recorder).
-TOPICS = (TRAJECTORY, JOINT_STATES, CORRECTION, DIAGNOSTICS)
+TOPICS = (TRAJECTORY, JOINT_STATES, CORRECTION, DIAGNOSTICS, DESCRIPTION_TOPIC, "/tf",
+          "/tf_static", TOOL_PATH_TOPIC)
+#: Colours of the measured arm, the reference's ghost (translucent) and the tool path.
+ARM_COLOR, GHOST_COLOR, PATH_COLOR = "#b0b4bcff", "#2196f366", "#ff9800ff"
 TORQUE_OUT = "/studio_script/ilc_torque"
 ALPHA_OUT = "/studio_script/ilc_alpha"
 METRICS_OUT = "/studio_script/ilc_metrics"
@@ -286,6 +295,39 @@ def _plot(title: str, paths: list[dict[str, Any]], x_path: str | None = None,
     return cfg
 
 
+def _urdf_layer(label: str, prefix: str, color: str, order: int) -> dict[str, Any]:
+    """A 3D panel layer drawing the URDF of ``/robot_description`` on the ``prefix`` frames."""
+    return {"layerId": "foxglove.Urdf", "instanceId": label, "label": label, "visible": True,
+            "sourceType": "topic", "topic": DESCRIPTION_TOPIC, "url": "", "filePath": "",
+            "parameter": "", "framePrefix": prefix, "displayMode": "visual",
+            "fallbackColor": color, "showAxis": False, "showOutlines": True, "order": order}
+
+
+def robot_panel() -> dict[str, Any]:
+    """The 3D panel: the measured arm, the reference's ghost and the reference's tool path."""
+    return {
+        "cameraState": {"perspective": True, "distance": 2.5, "phi": 60.0, "thetaOffset": 45.0,
+                        "target": [0, 0, 0], "targetOffset": [0, 0, 0],
+                        "targetOrientation": [0, 0, 0, 1], "fovy": 45, "near": 0.01,
+                        "far": 100},
+        "followMode": "follow-pose",
+        "scene": {"transforms": {"showLabel": False, "axisScale": 0.2,
+                                 "enablePreloading": False}},
+        "transforms": {},
+        "topics": {TOOL_PATH_TOPIC: {"visible": True, "lineWidth": 0.006,
+                                     "gradient": [PATH_COLOR, PATH_COLOR]}},
+        "layers": {
+            "grid": {"layerId": "foxglove.Grid", "instanceId": "grid", "label": "Grid",
+                     "visible": True, "size": 2, "divisions": 20, "lineWidth": 1,
+                     "color": "#248eff40", "position": [0, 0, 0], "rotation": [0, 0, 0],
+                     "order": 0},
+            "arm": _urdf_layer("measured arm", "", ARM_COLOR, 1),
+            "ghost": _urdf_layer("reference (ghost)", REFERENCE_PREFIX, GHOST_COLOR, 2),
+        },
+        "imageMode": {},
+    }
+
+
 def _stack(ids: list[str], direction: str = "column") -> Any:
     """Mosaic tree of panels stacked evenly."""
     if len(ids) == 1:
@@ -336,9 +378,12 @@ def foxglove_layout(joint_names: tuple[str, ...], effort_limits: np.ndarray) -> 
                                         "sortByLevel": True}
     cfg["RawMessages!diagnostics"] = {"topicPath": DIAGNOSTICS, "expansion": "all"}
     cfg["RawMessages!correction"] = {"topicPath": CORRECTION}
+    cfg["3D!robot"] = robot_panel()
     tabs = [
+        {"title": "Robot", "layout": {"first": "3D!robot",
+                                      "second": _stack(["Plot!tracking", "Plot!reference"]),
+                                      "direction": "row", "splitPercentage": 55.0}},
         {"title": "Torque", "layout": _stack(torque_ids)},
-        {"title": "Tracking", "layout": _stack(["Plot!tracking", "Plot!reference"])},
         {"title": "Correction alpha", "layout": {"first": "Plot!alpha",
                                                   "second": "RawMessages!correction",
                                                   "direction": "column",

@@ -1,7 +1,9 @@
 """The Foxglove layout (issue 15 item 3): the shipped ``docs/foxglove/ilc_layout.json`` is the
 generated one for the default robot, it reads only topics a real recording holds (fixture
 ``recorded_experiment``: a ROS experiment recorded by the runner), every plotted path names a
-field its user script declares, and the runner writes the layout of its own robot."""
+field its user script declares, the 3D panel draws the recorded robot (its URDF topic, the
+measured and the ghost's frames, the tool path) and the runner writes the layout of its own
+robot."""
 
 from __future__ import annotations
 
@@ -15,7 +17,9 @@ import numpy as np
 import pytest
 from ilc_experiment.foxglove_layout import foxglove_layout
 from ilc_recording.bag_io import BagReader
+from ilc_recording.robot_view import REFERENCE_PREFIX
 from robot_path.robot_model import load_robot
+from rosbags.typesys import Stores, get_typestore
 
 ROOT = Path(__file__).resolve().parents[3]
 SHIPPED = ROOT / "docs" / "foxglove" / "ilc_layout.json"
@@ -68,7 +72,7 @@ def test_layout_reads_recorded_topics_and_plots_declared_fields(recorded_experim
 
     cfg = layout["configById"]
     tabs = cfg["Tab!ilc"]["tabs"]
-    assert [t["title"] for t in tabs] == ["Torque", "Tracking", "Correction alpha",
+    assert [t["title"] for t in tabs] == ["Robot", "Torque", "Correction alpha",
                                           "Diagnostics"]
     used = [p for t in tabs for p in _panel_ids(t["layout"])]
     assert layout["layout"] == "Tab!ilc" and sorted([*used, "Tab!ilc"]) == sorted(cfg)
@@ -131,3 +135,36 @@ console.log(JSON.stringify([script({message: current}), script({message: older})
     assert json.loads(done.stdout) == [
         {"iteration": 4, "s": [0, 0.5, 1], "j0": [2, 4, 6], "j1": [1, 3, 5]},
         {"iteration": 2, "s": [0, 1], "j0": [7, 9], "j1": [8, 10]}]
+
+
+def test_the_3d_panel_draws_the_recorded_arm_its_ghost_and_the_tool_path(recorded_experiment):
+    """The Robot tab's 3D panel: two URDF layers on the recorded /robot_description, one on the
+    measured frames and one on the ghost's (``reference/``), both frame sets on the recorded
+    /tf; the tool path topic is recorded; transforms are not preloaded."""
+    layout = json.loads((recorded_experiment.out_dir / "foxglove_layout.json").read_text())
+    cfg = layout["configById"]
+    robot_tab = cfg["Tab!ilc"]["tabs"][0]
+    assert robot_tab["title"] == "Robot" and "3D!robot" in _panel_ids(robot_tab["layout"])
+    assert {"Plot!tracking", "Plot!reference"} <= set(_panel_ids(robot_tab["layout"]))
+    panel = cfg["3D!robot"]
+    urdfs = [la for la in panel["layers"].values() if la["layerId"] == "foxglove.Urdf"]
+    assert sorted(la["framePrefix"] for la in urdfs) == ["", REFERENCE_PREFIX]
+    assert {(la["sourceType"], la["topic"], la["visible"]) for la in urdfs} == {
+        ("topic", "/robot_description", True)}
+    ghost = next(la for la in urdfs if la["framePrefix"])
+    assert int(ghost["fallbackColor"][7:9], 16) < 255  # translucent
+    assert panel["scene"]["transforms"]["enablePreloading"] is False
+    assert [t for t, v in panel["topics"].items() if v["visible"]] == ["/ilc/tool_path"]
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with BagReader(sorted(recorded_experiment.bag_dir.glob("run_*.mcap"))[0]) as bag:
+        recorded = {m.topic for m in bag.raw_messages()}
+        assert {"/robot_description", "/tf", "/tf_static", "/ilc/tool_path"} <= recorded
+        urdf = next(bag.messages(["/robot_description"])).message.data
+        frames = {t.child_frame_id for m in bag.raw_messages(["/tf", "/tf_static"])
+                  for t in store.deserialize_cdr(m.data, m.type_name).transforms}
+    links = re.findall(r'<link name="([^"]+)"', urdf)
+    root = {t for t in links if f'<child link="{t}"/>' not in urdf}
+    for la in urdfs:  # every link the layer draws has a recorded pose (the root: the origin)
+        drawn = {la["framePrefix"] + link for link in links} - set(root)
+        assert drawn <= frames, (la["label"], drawn - frames)
