@@ -1,82 +1,83 @@
-"""The live Foxglove view (``ilc_foxglove``) over its real WebSocket protocol (domain 67).
+"""The live Foxglove view (``ilc_foxglove``) over its real WebSocket protocol (domains 67, 66).
 
-A real client (the ``websockets`` package, subprotocol ``foxglove.sdk.v1``) connects while the
-simulator and the planner run the 2-DOF scenario over DDS, subscribes to every channel and
-decodes what it gets with the schemas the server advertises (protobuf for the SDK's
-``foxglove.FrameTransforms``, ROS 2 CDR for the forwarded topics). The link poses it receives,
-chained from ``/tf_static`` and ``/tf``, equal pinocchio's forward kinematics of the joint state
-with the same stamp to 1e-9 m.
+A real client (:mod:`ilc_foxglove.testing`: the ``websockets`` package, subprotocol
+``foxglove.sdk.v1``) subscribes to every channel and decodes what it gets with the schemas the
+server advertises (protobuf for the SDK's ``foxglove.FrameTransforms``, ROS 2 CDR for the
+forwarded topics): once against the node beside the simulator and the planner running the 2-DOF
+scenario over DDS, once against ``ilc-experiment --foxglove PORT`` (the runner starts the node
+as one more process). The link poses it receives, chained from ``/tf_static`` and ``/tf``, equal
+pinocchio's forward kinematics of the joint state with the same stamp to 1e-9 m.
 """
 
 from __future__ import annotations
 
-import asyncio
-import base64
-import json
-import struct
-import threading
+import os
+import socket
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pinocchio as pin
 import pytest
-import websockets
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from ilc_experiment.scenario import load_scenario
 from ilc_foxglove.foxglove_node import FoxgloveNode
+from ilc_foxglove.testing import ClientThread, link_transforms, protobuf_class, stamp_ns
 from ilc_recording.robot_view import REFERENCE_PREFIX
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from robot_path.link_frames import LinkTransform, chain_poses
+from robot_path.link_frames import LinkFrames, chain_poses
 from robot_sim.sim_node import SimNode
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from topt_planner.planner_node import PlannerNode
 
 DOMAIN_ID = 67
-SUBPROTOCOL = "foxglove.sdk.v1"
+RUNNER_DOMAIN_ID = 66
 
 
-def _link_transform(t) -> LinkTransform:
-    """A decoded ``foxglove.FrameTransform`` as the project's LinkTransform."""
-    p, r = t.translation, t.rotation
-    return LinkTransform(t.parent_frame_id, t.child_frame_id, np.array([p.x, p.y, p.z]),
-                         np.array([r.x, r.y, r.z, r.w]))
+def check_live_view(client: ClientThread, frames: LinkFrames) -> None:
+    """What a client got shows the robot: the channels, the URDF, every link's pose (and the
+    ghost's) from /tf_static and /tf, equal to forward kinematics of the joint state with the
+    same stamp for the last 10 updates."""
+    assert client.error is None, client.error
+    got, channels = client.got, client.channels
+    assert {"/joint_states", "/tf", "/tf_static", "/robot_description",
+            "/joint_trajectory_controller/joint_trajectory", "/diagnostics"} <= set(channels)
+    assert channels["/joint_states"]["encoding"] == "cdr"
+    assert channels["/joint_states"]["schemaEncoding"] == "ros2msg"
+    assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
 
+    urdf = deserialize_message(got["/robot_description"][-1][1], String).data
+    for link in frames.link_names:
+        assert f'<link name="{link}">' in urdf
+    assert pin.buildModelFromXML(urdf).nq == len(frames.joint_names)
 
-def _protobuf_class(channel: dict):
-    files = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel["schema"]))
-    pool = descriptor_pool.DescriptorPool()
-    for f in files.file:
-        pool.Add(f)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
+    tf_class = protobuf_class(channels["/tf"])
+    static = [t for _, data in got["/tf_static"]
+              for t in link_transforms(tf_class.FromString(data))]
+    moving = [tf_class.FromString(data) for _, data in got["/tf"]]
+    assert len(moving) >= 20, f"only {len(moving)} /tf updates in a run"
+    children = {t.child for t in static} | {t.child_frame_id for t in moving[-1].transforms}
+    links = set(frames.link_names) - {frames.root}
+    assert links <= children, f"links without a pose: {links - children}"
+    assert {REFERENCE_PREFIX + n for n in frames.link_names} <= children  # the ghost
 
-
-async def _client(port: int, seconds: float, got: dict[str, list], channels: dict) -> None:
-    """Subscribe to every advertised channel for ``seconds``; messages by topic as
-    (log time ns, payload bytes)."""
-    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL],
-                                  max_size=None) as ws:
-        by_sub: dict[int, str] = {}
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            try:
-                msg = await asyncio.wait_for(ws.recv(), max(0.01, end - time.monotonic()))
-            except TimeoutError:
-                break
-            if isinstance(msg, str):
-                data = json.loads(msg)
-                if data["op"] == "advertise":
-                    subs = []
-                    for ch in data["channels"]:
-                        sub = len(by_sub) + len(subs) + 1
-                        channels[ch["topic"]] = ch
-                        by_sub[sub] = ch["topic"]
-                        subs.append({"id": sub, "channelId": ch["id"]})
-                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-                continue
-            assert msg[0] == 0x01, f"unexpected binary opcode {msg[0]}"
-            sub, log_time = struct.unpack_from("<IQ", msg, 1)
-            got.setdefault(by_sub[sub], []).append((log_time, bytes(msg[13:])))
+    states = {}
+    for _, data in got["/joint_states"]:
+        js = deserialize_message(data, JointState)
+        states[js.header.stamp.sec * 1_000_000_000 + js.header.stamp.nanosec] = js
+    checked = 0
+    for update in moving[-10:]:
+        js = states[stamp_ns(update)]
+        q = np.array([js.position[list(js.name).index(n)] for n in frames.joint_names])
+        poses = chain_poses(static + link_transforms(update), frames.root)
+        expected = frames.world_poses(q)
+        for link in frames.link_names:
+            err = np.abs(poses[link].homogeneous - expected[link].homogeneous).max()
+            assert err < 1e-9, f"link {link}: {err:.3g} from forward kinematics"
+            checked += 1
+    assert checked >= 10 * len(frames.link_names)
 
 
 @pytest.fixture
@@ -91,51 +92,40 @@ def live(make_ros, planar2_file):
 
 def test_a_client_sees_the_arm_its_ghost_and_the_topics(live):
     h, fox = live
-    got: dict[str, list] = {}
-    channels: dict[str, dict] = {}
-    client = threading.Thread(target=asyncio.run, args=(_client(fox.port, 12.0, got, channels),))
+    client = ClientThread(fox.port, 12.0)
     client.start()
     time.sleep(1.0)  # the client is subscribed before the robot moves
     h.add(SimNode(context=h.context))
     h.add(PlannerNode(context=h.context, parameter_overrides=h.sim_time_on()))
     client.join(30.0)
     h.assert_alive()
-    assert {"/joint_states", "/tf", "/tf_static", "/robot_description",
-            "/joint_trajectory_controller/joint_trajectory", "/diagnostics"} <= set(channels)
-    assert channels["/joint_states"]["encoding"] == "cdr"
-    assert channels["/joint_states"]["schemaEncoding"] == "ros2msg"
-    assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
+    check_live_view(client, fox.view.frames)
 
-    urdf = deserialize_message(got["/robot_description"][-1][1], String).data
-    frames = fox.view.frames
-    for link in frames.link_names:
-        assert f'<link name="{link}">' in urdf
-    assert pin.buildModelFromXML(urdf).nq == len(frames.joint_names)
 
-    tf_class = _protobuf_class(channels["/tf"])
-    static = [t for _, data in got["/tf_static"] for t in tf_class.FromString(data).transforms]
-    moving = [tf_class.FromString(data) for _, data in got["/tf"]]
-    assert len(moving) >= 20, f"only {len(moving)} /tf updates in a run"
-    children = {t.child_frame_id for t in static} | {t.child_frame_id for t in moving[-1]
-                                                      .transforms}
-    links = set(frames.link_names) - {frames.root}
-    assert links <= children, f"links without a pose: {links - children}"
-    assert {REFERENCE_PREFIX + n for n in frames.link_names} <= children  # the ghost
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
-    states = {}
-    for _, data in got["/joint_states"]:
-        js = deserialize_message(data, JointState)
-        states[js.header.stamp.sec * 1_000_000_000 + js.header.stamp.nanosec] = js
-    checked = 0
-    for update in moving[-10:]:
-        stamp = update.transforms[0].timestamp
-        js = states[stamp.seconds * 1_000_000_000 + stamp.nanos]
-        q = np.array([js.position[list(js.name).index(n)] for n in frames.joint_names])
-        poses = chain_poses([_link_transform(t) for t in static + list(update.transforms)],
-                            frames.root)
-        expected = frames.world_poses(q)
-        for link in frames.link_names:
-            err = np.abs(poses[link].homogeneous - expected[link].homogeneous).max()
-            assert err < 1e-9, f"link {link}: {err:.3g} from forward kinematics"
-            checked += 1
-    assert checked >= 10 * len(frames.link_names)
+
+def test_the_runner_serves_the_live_view(ros_environment, tmp_path):
+    """``ilc-experiment --foxglove PORT``: the client connects while the experiment runs (the
+    first reference waits for the server as for the recorder) and sees it to the end."""
+    port = _free_port()
+    cmd = [sys.executable, "-m", "ilc_experiment.experiment", "--mode", "ros", "--scenario",
+           "planar2_payload", "--iterations", "2", "--out", str(tmp_path), "--no-oracle",
+           "--no-video", "--domain-id", str(RUNNER_DOMAIN_ID), "--foxglove", str(port)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ, ROS_DOMAIN_ID=str(RUNNER_DOMAIN_ID)))
+    client = ClientThread(port, 120.0, connect_timeout=60.0)  # until the server closes
+    client.start()
+    try:
+        output, _ = proc.communicate(timeout=180)
+    finally:
+        proc.kill()
+    client.join(10.0)
+    assert proc.returncode == 0, output
+    assert f"open ws://localhost:{port} in Foxglove" in output, output
+    check_live_view(client, LinkFrames(load_scenario("planar2_payload").robot))
+    states = client.got["/joint_states"]
+    assert len(states) > 1000, f"only {len(states)} joint states: the view missed the runs"

@@ -2,7 +2,7 @@
 
     ilc-experiment [--mode ros|offline] [--scenario FILE|NAME] [--iterations K] [--out DIR]
                    [--no-video] [--video-size WxH] [--video-fps F] [--video-budget S]
-                   [--no-respawn] [--retry-timeout S] [--resume DIR]
+                   [--no-respawn] [--retry-timeout S] [--resume DIR] [--foxglove [PORT]]
                    [--model-from FILE_OR_DIR ...]
 
 Writes ``DIR/summary.json``, ``DIR/table.txt``, ``DIR/convergence.png`` (duration and tracking
@@ -65,6 +65,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--no-pin-cpus", action="store_true",
                    help="leave the processes to the scheduler (default, with 2 CPUs or more: "
                         "the simulator alone on the first CPU while a run goes)")
+    p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                   help="serve the live view to Foxglove on ws://localhost:PORT (default 8765; "
+                        "ROS mode)")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the stopped ROS experiment in DIR from its recordings")
     p.add_argument("--model-from", nargs="+", default=None, metavar="FILE_OR_DIR",
@@ -76,6 +79,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error(f"--learner-nice must be in 0..19, got {args.learner_nice}")
     if not args.retry_timeout >= 0.0:
         p.error(f"--retry-timeout must be >= 0 s (0: never repeat a run), got {args.retry_timeout}")
+    if args.foxglove is not None and (args.mode != "ros" or not 0 < args.foxglove < 65536):
+        p.error(f"--foxglove needs --mode ros and a port in 1..65535, got {args.foxglove}")
     if args.resume is not None:
         if args.mode != "ros":
             p.error("--resume needs --mode ros")
@@ -174,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         opts = RosOptions(args.domain_id if args.domain_id is not None else default_domain_id(),
                           args.realtime_factor, respawn=not args.no_respawn,
                           retry_timeout_s=args.retry_timeout, learner_nice=args.learner_nice,
-                          pin_cpus=not args.no_pin_cpus)
+                          pin_cpus=not args.no_pin_cpus, foxglove_port=args.foxglove)
         print(f"ROS_DOMAIN_ID={opts.domain_id}", flush=True)
         # The oracle is computed on a thread once the first reference is out.
         summary = run_ros(scenario, rule, out, opts, oracle_now, echo, done=done)

@@ -93,6 +93,9 @@ class RosOptions:
     #: With two CPUs or more, the simulator runs alone on the first while a run goes, the other
     #: nodes and this process on the rest (ilc_ros_common.speedups.cpu_placement).
     pin_cpus: bool = True
+    #: TCP port of the live Foxglove server (``ilc_foxglove``, one more node process; None:
+    #: none). The first reference and the clock wait for it as for the recorder.
+    foxglove_port: int | None = None
 
 
 def default_domain_id() -> int:
@@ -183,6 +186,7 @@ def _spin(executor: SingleThreadedExecutor) -> None:
 
 
 RECORDER_NODE = "run_recorder"
+FOXGLOVE_NODE = "ilc_foxglove"
 PLANNER_REPORT = PLANNER_STATUS
 
 
@@ -246,8 +250,10 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # once the simulator, the learner (and the recorder) subscribe to it, named in
             # planner.wait_for_nodes. The planner plans the iteration limit and no more, so no
             # run starts while the runner stops the nodes.
-            n_rec = 1 if options.record else 0
-            gate = ",".join(["robot_sim", "ilc_learner"] + ([RECORDER_NODE] if n_rec else []))
+            n_rec = (1 if options.record else 0) + (options.foxglove_port is not None)
+            gate = ",".join(["robot_sim", "ilc_learner"]
+                            + ([RECORDER_NODE] if options.record else [])
+                            + ([FOXGLOVE_NODE] if options.foxglove_port is not None else []))
             states = state_dir(out_dir)
             extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
                                    "-p", f"sim.wait_for_subscribers:={1 + n_rec}",
@@ -273,6 +279,13 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                             speed.nice(name)),
                             first_only.get(name, ()))
                 echo(f"started {name} (pid {group.children[-1].proc.pid})")
+            if options.foxglove_port is not None:
+                port = int(options.foxglove_port)
+                group.start(FOXGLOVE_NODE, node_argv(
+                    "ilc_foxglove.foxglove_node", scenario.file, False,
+                    ["-p", f"foxglove.port:={port}"], options.helper_nice))
+                echo(f"started {FOXGLOVE_NODE} (pid {group.children[-1].proc.pid}): open "
+                     f"ws://localhost:{port} in Foxglove")
             if options.record:
                 from ilc_experiment.bag_report import recording_metadata
 
