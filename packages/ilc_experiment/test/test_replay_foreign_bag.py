@@ -1,24 +1,26 @@
-"""A bag written by another tool, without QoS metadata, still drives the learner (issue 12 item 6c).
+"""A bag written by another tool, without QoS metadata, still reaches every subscriber.
 
 The live runs of one ``ilc-experiment --mode ros`` (fixture ``recorded_experiment``) are copied
 with ``rosbags`` into a rosbag2 directory (MCAP storage) whose connections carry no
 ``offered_qos_profiles``, as many tools write them. Replayed by :class:`BagPlayer` into a fresh
-:class:`LearnerNode` on domain 72, run 0 with the project's QoS (applied because the bag has
-none: the reference transient local) and run 1 with a ``--qos-profile-overrides-path`` file that
-makes the reference volatile (accepted by the learner's open subscription), they give the live
-corrections to 1e-9.
+:class:`LearnerNode` and a fresh :class:`RunRecorder` at once, run 0 with the project's QoS
+(applied because the bag has none: the reference transient local) and run 1 with a
+``--qos-profile-overrides-path`` file that makes the reference volatile (accepted by the open
+subscriptions), every run reaches both: the learner gives the live corrections to 1e-9, the
+recorder a complete file per run. The player waits for both nodes by name first
+(``--wait-for-nodes``); 20 trials in a row pass.
 """
 
 from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import numpy as np
 from ilc_learner.learner_node import LearnerNode
 from ilc_recording.bag_io import BagReader
 from ilc_recording.bag_qos import parse_qos_overrides
+from ilc_recording.recorder import RunRecorder
 from ilc_recording.replay import BagPlayer
 from ilc_ros_common.correction_msg import msg_to_model_correction
 from ilc_ros_common.topics import JOINT_STATES_TOPIC, TRAJECTORY_TOPIC
@@ -27,6 +29,8 @@ from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_typestore
 
 DOMAIN_ID = 76
+#: Trials in a row that must all deliver every run to both subscribers.
+TRIALS = 20
 TRAJ = "/" + TRAJECTORY_TOPIC
 JS = "/" + JOINT_STATES_TOPIC
 TYPES = {TRAJ: "trajectory_msgs/msg/JointTrajectory", JS: "sensor_msgs/msg/JointState"}
@@ -54,31 +58,64 @@ def recorded_correction(path):
     return msg_to_model_correction(corr).alpha
 
 
-def test_foreign_bag_without_qos_gives_the_live_alpha(make_ros, recorded_experiment, tmp_path):
+def _joint_states(path) -> int:
+    with BagReader(path) as bag:
+        return sum(1 for _ in bag.raw_messages([JS]))
+
+
+def test_foreign_bag_reaches_a_learner_and_a_recorder_20_times_in_a_row(make_ros,
+                                                                      recorded_experiment,
+                                                                      tmp_path):
+    """Each trial: a fresh learner and a fresh recorder subscribe at once; the player waits for
+    both by name, then plays run 0 (reference transient local) and run 1 (made volatile: it
+    reaches only the subscribers matched when it goes out). Every run reaches both: the
+    learner gives the live alpha, the recorder a complete file with the reference and every
+    joint state."""
     exp = recorded_experiment
     ros = make_ros(params_file=exp.scenario_file)
-    learner = ros.add(LearnerNode(context=ros.context))
     overrides = parse_qos_overrides(VOLATILE_REFERENCE)
+    foreign, live = [], []
     for i in range(2):
         src = exp.bag_dir / f"run_{i:03d}.mcap"
-        dst = tmp_path / f"foreign_{i}"
-        foreign_copy(src, dst)
-        with BagReader(dst) as bag:
+        foreign.append(tmp_path / f"foreign_{i}")
+        foreign_copy(src, foreign[-1])
+        with BagReader(foreign[-1]) as bag:
             assert bag.topics[TRAJ].qos == () and bag.topics[JS].qos == ()  # none recorded
-        player = ros.add(BagPlayer(dst, rate=10.0, context=ros.context, node_name=f"p{i}",
-                                   qos_overrides=overrides if i == 1 else None))
-        durability = player.offered_qos[TRAJ].durability
-        assert durability == ("volatile" if i == 1 else "transient_local"), durability
-        assert player.wait_for_subscribers(10.0)
-        time.sleep(0.3)
-        player.play()
-        assert player.wait(30.0) and player.error is None
-        assert ros.wait_for(lambda i=i: learner.previous is not None
-                            and learner.previous.iteration == i, 15.0), f"no alpha for run {i}"
-        ros.remove(player)
-        live = recorded_correction(src)
-        assert np.abs(live.alpha).max() > 0.1
-        np.testing.assert_allclose(learner.previous.alpha, live.alpha, rtol=0.0, atol=1e-9)
+        live.append(recorded_correction(src))
+        assert np.abs(live[-1].alpha).max() > 0.1
+    sent = sum(_joint_states(f) for f in foreign)
+    for trial in range(TRIALS):
+        learner = ros.add(LearnerNode(context=ros.context))
+        out = tmp_path / f"recorded_{trial:02d}"
+        finished = []
+        recorder = ros.add(RunRecorder(out, context=ros.context, grace=0.3,
+                                       on_run_finished=lambda p, m, f=finished: f.append(m)))
+        for i, bag in enumerate(foreign):
+            player = ros.add(BagPlayer(bag, rate=10.0, context=ros.context,
+                                       node_name=f"p{trial}_{i}",
+                                       qos_overrides=overrides if i == 1 else None))
+            durability = player.offered_qos[TRAJ].durability
+            assert durability == ("volatile" if i == 1 else "transient_local"), durability
+            assert player.wait_for_subscribers(15.0, nodes=("ilc_learner", "run_recorder")), (
+                trial, player.missing_subscribers(nodes=("ilc_learner", "run_recorder")))
+            player.play()
+            assert player.wait(30.0) and player.error is None
+            assert ros.wait_for(lambda i=i, lr=learner: lr.previous is not None
+                                and lr.previous.iteration == i, 15.0), (
+                f"trial {trial}: no alpha for run {i}")
+            ros.remove(player)
+            np.testing.assert_allclose(learner.previous.alpha, live[i].alpha, rtol=0.0,
+                                       atol=1e-9)
+        assert ros.wait_for(lambda f=finished: len(f) == 2, 10.0), f"trial {trial}: {finished}"
+        ros.remove(recorder)
+        ros.remove(learner)
+        assert [(m["iteration"], m["complete"]) for m in finished] == [("0", "true"),
+                                                                      ("1", "true")], trial
+        files = sorted(out.glob("*.mcap"))
+        assert sum(_joint_states(f) for f in files) == sent, (trial, [f.name for f in files])
+        for k in range(2):
+            with BagReader(out / f"run_{k:03d}.mcap") as run:
+                assert run.topics[TRAJ].message_count == 1, (trial, k)
 
 
 def test_qos_overrides_file_is_checked(tmp_path):

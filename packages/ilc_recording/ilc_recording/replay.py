@@ -1,8 +1,8 @@
 """Bag player node and ``ilc-replay`` command: publish recorded topics as ``ros2 bag play`` does.
 
 ``ilc-replay BAG [--rate F] [--topics T ...] [--remap OLD:=NEW ...] [--loop] [--clock [HZ]]
-[--start-offset S] [--delay S] [--wait-for-subscribers [S]] [--wait-for-all-acked S]
-[--qos-profile-overrides-path FILE]``
+[--start-offset S] [--delay S] [--wait-for-subscribers [N]] [--wait-for-nodes NAMES]
+[--wait-timeout S] [--wait-for-all-acked S] [--qos-profile-overrides-path FILE]``
 
 * BAG: an MCAP file, a rosbag2 directory (``metadata.yaml`` + ``.mcap``/``.db3``, e.g. written
   by ``rosbags``) or a ``.db3`` file (:class:`ilc_recording.bag_io.BagReader`).
@@ -22,6 +22,16 @@
 * ``--clock [HZ]`` publishes the bag time on ``/clock`` at HZ (default 40) while playing; the
   recorded ``/clock`` topic is then not played (one time source).
 * ``--loop`` plays the bag again and again until stopped.
+* Before the first message: ``--wait-for-subscribers N`` (N default 1) waits until every played
+  topic has at least N subscriber *nodes* matched (counted as nodes, not subscriptions: the
+  project's nodes subscribe to the reference twice, :mod:`ilc_ros_common.graph`);
+  ``--wait-for-nodes ilc_learner,run_recorder`` waits until each named node subscribes to a
+  played topic and, on every played topic it subscribes to, the matched subscriber nodes are at
+  least as many as the named ones there. The condition must hold for
+  :data:`SETTLE_S` (a node's subscriptions are discovered one by one), at most
+  ``--wait-timeout S`` (default 30 s); then the bag plays anyway, with a warning naming what is
+  missing. A volatile topic (a reference from a bag without QoS, made volatile) reaches only
+  the subscribers matched when it is published: wait for all of them.
 * A recording of the older two-topic form (:mod:`ilc_ros_common.correction_msg`) plays in
   the current one: each recorded alpha goes out as an ``ilc_interfaces/msg/ModelCorrection``
   (stamped with its log time) with the identification of its iteration, which is not played on
@@ -57,6 +67,7 @@ from ilc_ros_common.correction_msg import (
     model_correction_to_msg,
 )
 from ilc_ros_common.dds_discovery import PROFILES_ENV, TRANSPORT_ENV, discovery_env
+from ilc_ros_common.graph import matched_subscriber_nodes
 from ilc_ros_common.node_main import RosSession, run_node
 from ilc_ros_common.topics import CLOCK_TOPIC, CORRECTION_TOPIC
 from rclpy.duration import Duration
@@ -73,6 +84,8 @@ from ilc_recording.recorder import DEFAULT_TOPICS
 from ilc_recording.ros_cli import split_ros_args
 
 DEFAULT_CLOCK_HZ = 40.0
+#: How long the subscribers waited for must stay matched before playback starts, s.
+SETTLE_S = 0.3
 #: Longest single wait for acknowledgements, s (:meth:`BagPlayer.wait_for_acked`).
 ACK_SLICE_S = 0.1
 #: The project's topics (absolute names, as recorded) and the QoS their publishers offer.
@@ -179,6 +192,7 @@ class BagPlayer(Node):
                            if clock_hz is not None else None)
         self._stop = threading.Event()
         self._done = threading.Event()
+        self._ready_since: float | None = None
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
         if not_installed:
@@ -187,18 +201,45 @@ class BagPlayer(Node):
         if clock_hz is not None and CLOCK_TOPIC in self.reader.topics:
             self.get_logger().info("publishing /clock; the recorded /clock is not played")
 
-    def wait_for_subscribers(self, timeout: float, topics: Iterable[str] | None = None) -> bool:
-        """Wait until each publisher of ``topics`` (recorded names, default all) has a
-        subscriber; False on timeout."""
-        pubs = [self.publishers_by_topic[absolute_topic(t)]
-                for t in (self.topics if topics is None else topics)]
+    def missing_subscribers(self, count: int = 1, nodes: Sequence[str] = (),
+                            topics: Iterable[str] | None = None) -> list[str]:
+        """What playback still waits for (empty: nothing): played ``topics`` (recorded names,
+        default all) with fewer than ``count`` subscriber nodes surely matched, or fewer than
+        the named ``nodes`` that subscribe to them; named nodes on no played topic."""
+        missing, seen = [], set()
+        for t in (self.topics if topics is None else [absolute_topic(t) for t in topics]):
+            pub = self.publishers_by_topic[t]
+            subscriptions = self.get_subscriptions_info_by_topic(pub.topic_name)
+            present = {info.node_name for info in subscriptions}
+            named = [n for n in nodes if n in present]
+            seen.update(named)
+            need = max(count, len(named))
+            have = matched_subscriber_nodes(pub, subscriptions)
+            if have < need:
+                missing.append(f"{pub.topic_name} ({have} of {need} subscriber nodes)")
+        return missing + [f"node {n}" for n in nodes if n not in seen]
+
+    def subscribers_ready(self, count: int = 1, nodes: Sequence[str] = (),
+                          topics: Iterable[str] | None = None) -> bool:
+        """True once :meth:`missing_subscribers` has been empty for :data:`SETTLE_S` (call it
+        repeatedly while the graph updates)."""
+        now = time.monotonic()
+        if self.missing_subscribers(count, nodes, topics):
+            self._ready_since = None
+            return False
+        if self._ready_since is None:
+            self._ready_since = now
+        return now - self._ready_since >= SETTLE_S
+
+    def wait_for_subscribers(self, timeout: float, topics: Iterable[str] | None = None,
+                             count: int = 1, nodes: Sequence[str] = ()) -> bool:
+        """Wait until :meth:`subscribers_ready`; False on timeout or stop (the node must be
+        spun by another thread for its graph to update)."""
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in pubs):
-                return True
-            if self._stop.wait(0.01):
+        while not self.subscribers_ready(count, nodes, topics):
+            if time.monotonic() >= deadline or self._stop.wait(0.01):
                 return False
-        return all(p.get_subscription_count() > 0 for p in pubs)
+        return True
 
     def wait_for_acked(self, timeout: float, stop: Callable[[], bool] | None = None
                        ) -> list[str]:
@@ -324,8 +365,16 @@ def _parser() -> argparse.ArgumentParser:
                    help="skip the first S seconds of the bag")
     p.add_argument("--delay", type=float, default=0.0, metavar="S",
                    help="wait S seconds before playing (discovery)")
-    p.add_argument("--wait-for-subscribers", type=float, nargs="?", const=10.0, default=None,
-                   metavar="S", help="wait up to S s (default 10) for a subscriber per topic")
+    p.add_argument("--wait-for-subscribers", type=int, nargs="?", const=1, default=None,
+                   metavar="N", help="before the first message, wait until every played topic "
+                   "has N (default 1) subscriber nodes matched (nodes, not subscriptions)")
+    p.add_argument("--wait-for-nodes", default="", metavar="NAMES",
+                   help="comma-separated node names (e.g. ilc_learner,run_recorder): before the "
+                        "first message, wait until each is matched on the topics it subscribes "
+                        "to")
+    p.add_argument("--wait-timeout", type=float, default=30.0, metavar="S",
+                   help="longest wait for --wait-for-subscribers/--wait-for-nodes, s "
+                        "(default 30); then play anyway, with a warning")
     p.add_argument("--wait-for-all-acked", type=float, default=5.0, metavar="S",
                    help="at the end, wait up to S s (default 5; 0: do not) until the "
                         "subscribers of reliable topics acknowledged every message")
@@ -345,6 +394,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"ilc-replay: {exc}", file=sys.stderr)
         return 2
+    nodes = [n.strip() for n in args.wait_for_nodes.split(",") if n.strip()]
+    count = 0 if args.wait_for_subscribers is None else args.wait_for_subscribers
+    if args.wait_for_subscribers is not None and count < 1:
+        print(f"ilc-replay: --wait-for-subscribers {count} must be >= 1 (subscriber nodes per "
+              "topic)", file=sys.stderr)
+        return 2
+    if not args.wait_timeout > 0.0:
+        print(f"ilc-replay: --wait-timeout {args.wait_timeout:g} must be > 0 s", file=sys.stderr)
+        return 2
     if not args.wait_for_all_acked >= 0.0:
         print(f"ilc-replay: --wait-for-all-acked {args.wait_for_all_acked:g} must be >= 0 s",
               file=sys.stderr)
@@ -360,8 +418,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def play(node: BagPlayer, session: RosSession) -> int:
         session.spin_for(args.delay)  # discovery
-        if args.wait_for_subscribers is not None and not session.stopped:
-            session.spin_until(lambda: node.wait_for_subscribers(0.0), args.wait_for_subscribers)
+        if (count or nodes) and not session.stopped:
+            ready = session.spin_until(lambda: node.subscribers_ready(count, nodes),
+                                       args.wait_timeout)
+            missing = node.missing_subscribers(count, nodes)
+            if not ready and missing and not session.stopped:
+                node.get_logger().warn(f"playing without {', '.join(missing)}: not matched "
+                                       f"within {args.wait_timeout:g} s (--wait-timeout)")
         if session.stopped:
             return 0
         node.play()

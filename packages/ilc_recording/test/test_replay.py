@@ -298,7 +298,7 @@ def test_cli_plays_with_remap_and_reports_bad_topics(ros, bag):
     sink = Sink(ros, {"/cli/joint_states": (JointState, ALL_SUB)})
     proc = subprocess.run(
         [sys.executable, "-c", CLI, str(bag), "--rate", "4", "--topics", "/joint_states",
-         "--remap", "/joint_states:=/cli/joint_states", "--wait-for-subscribers", "5",
+         "--remap", "/joint_states:=/cli/joint_states", "--wait-for-subscribers", "1",
          "--delay", "0.2"], env=env, capture_output=True, text=True, timeout=30)
     assert proc.returncode == 0, proc.stderr
     # It waited for the acknowledgements (--wait-for-all-acked, default 5 s) before exiting.
@@ -382,3 +382,32 @@ def test_older_two_topic_recording_plays_as_one_model_correction(ros, tmp_path):
     np.testing.assert_array_equal(second.identified.vector(), ident1)
     assert sink.of(corr)[1].header.stamp.sec * 10**9 + sink.of(corr)[1].header.stamp.nanosec \
         == T0 + 50 * MS  # stamped with its log time
+
+
+def test_cli_waits_for_subscriber_nodes_not_subscriptions_and_for_named_nodes(ros, bag):
+    """One node with two subscriptions of the topic is one subscriber node: ``--wait-for-
+    subscribers 2`` is not satisfied by it and says so; ``--wait-for-nodes`` with its name is,
+    and a name no node has is reported."""
+    node = ros.add(rclpy.create_node("twice", context=ros.context))
+    got = []
+    for _ in range(2):
+        node.create_subscription(JointState, "/cli2/joint_states", got.append, ALL_SUB)
+    base = [sys.executable, "-c", CLI, str(bag), "--topics", "/joint_states", "--remap",
+            "/joint_states:=/cli2/joint_states", "--rate", "8", "--wait-for-all-acked", "0",
+            "--wait-timeout", "3"]
+
+    def replay(*extra: str) -> subprocess.CompletedProcess:
+        return subprocess.run([*base, *extra], env=ros.env(), capture_output=True, text=True,
+                              timeout=60)
+
+    short = replay("--wait-for-subscribers", "2")
+    assert short.returncode == 0, short.stderr
+    assert "playing without /cli2/joint_states (1 of 2 subscriber nodes)" in short.stderr
+    named = replay("--wait-for-nodes", "twice")
+    assert named.returncode == 0 and "playing without" not in named.stderr, named.stderr
+    assert ros.wait_for(lambda: len(got) >= 2 * 2 * 16, 5.0), len(got)  # both runs, both subs
+    absent = replay("--wait-for-nodes", "twice,nobody")
+    assert "playing without node nobody: not matched within 3 s" in absent.stderr
+    bad = replay("--wait-for-subscribers", "0")
+    assert bad.returncode == 2 and bad.stderr == (
+        "ilc-replay: --wait-for-subscribers 0 must be >= 1 (subscriber nodes per topic)\n")
