@@ -13,6 +13,8 @@ description's packages. Works the same against a real robot's driver: it only li
 
 from __future__ import annotations
 
+import argparse
+import sys
 from functools import partial
 from typing import Any
 
@@ -23,6 +25,7 @@ from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Times
 from ilc_recording.msg_definitions import full_definition, type_name_of
 from ilc_recording.robot_channels import DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC
 from ilc_recording.robot_view import RobotView
+from ilc_recording.ros_cli import split_ros_args
 from ilc_ros_common.conversions import msg_to_reference
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
@@ -173,7 +176,15 @@ class FoxgloveNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_node(FoxgloveNode, args))
+    """``ilc-foxglove [--ros-args --params-file SCENARIO.yaml -p foxglove.port:=PORT ...]``."""
+    argv = list(sys.argv if args is None else ["ilc-foxglove", *args])
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(
+        prog="ilc-foxglove", description=__doc__.splitlines()[0],
+        epilog="ROS parameters (after --ros-args): the robot.* of a scenario file, "
+               + ", ".join(f"{s.name} (default {s.default})" for s in FOXGLOVE_PARAMS))
+    parser.parse_args(own)
+    raise SystemExit(run_node(FoxgloveNode, ros_args, prog="ilc-foxglove"))
 
 
 if __name__ == "__main__":
