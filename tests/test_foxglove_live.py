@@ -24,6 +24,7 @@ from ilc_experiment.scenario import load_scenario
 from ilc_foxglove.foxglove_node import FoxgloveNode
 from ilc_foxglove.testing import ClientThread, link_transforms, protobuf_class, stamp_ns
 from ilc_recording.robot_view import REFERENCE_PREFIX
+from nav_msgs.msg import Path
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from robot_path.link_frames import LinkFrames, chain_poses
@@ -37,13 +38,15 @@ RUNNER_DOMAIN_ID = 66
 
 
 def check_live_view(client: ClientThread, frames: LinkFrames) -> None:
-    """What a client got shows the robot: the channels, the URDF, every link's pose (and the
-    ghost's) from /tf_static and /tf, equal to forward kinematics of the joint state with the
-    same stamp for the last 10 updates."""
+    """What a client got shows the robot: the channels, the URDF, the tool path, every link's
+    pose (and the ghost's) from /tf_static and /tf, equal to forward kinematics of the joint
+    state with the same stamp for the last 10 updates."""
     assert client.error is None, client.error
     got, channels = client.got, client.channels
-    assert {"/joint_states", "/tf", "/tf_static", "/robot_description",
+    assert {"/joint_states", "/tf", "/tf_static", "/robot_description", "/ilc/tool_path",
             "/joint_trajectory_controller/joint_trajectory", "/diagnostics"} <= set(channels)
+    path = deserialize_message(got["/ilc/tool_path"][-1][1], Path)  # the reference's
+    assert path.header.frame_id == frames.root and len(path.poses) >= 20
     assert channels["/joint_states"]["encoding"] == "cdr"
     assert channels["/joint_states"]["schemaEncoding"] == "ros2msg"
     assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"

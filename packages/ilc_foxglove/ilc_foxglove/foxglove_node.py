@@ -6,9 +6,11 @@ carry), and adds what a 3D panel needs: ``/robot_description`` (the URDF,
 :mod:`robot_path.robot_description`) and the link poses on ``/tf`` (``foxglove.FrameTransforms``,
 the SDK's own schema) for the measured arm and the reference's ghost under ``reference/``
 (:class:`ilc_recording.robot_view.RobotView`, the same view as in the recordings), at most
-``foxglove.tf_rate_hz`` per second. Static transforms and the description are sent again to
-every client that subscribes to them. Mesh URIs (``package://``) are served from the
-description's packages. Works the same against a real robot's driver: it only listens.
+``foxglove.tf_rate_hz`` per second, and the reference's tool path on ``/ilc/tool_path``
+(``nav_msgs/Path``, :mod:`ilc_recording.robot_channels`). Static transforms, the description
+and the tool path are sent again to every client that subscribes to them. Mesh URIs
+(``package://``) are served from the description's packages. Works the same against a real
+robot's driver: it only listens.
 """
 
 from __future__ import annotations
@@ -23,7 +25,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from ilc_recording.msg_definitions import full_definition, type_name_of
-from ilc_recording.robot_channels import DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC
+from ilc_recording.robot_channels import (
+    DESCRIPTION_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    TOOL_PATH_TOPIC,
+    RobotChannels,
+)
 from ilc_recording.robot_view import RobotView
 from ilc_recording.ros_cli import split_ros_args
 from ilc_ros_common.conversions import msg_to_reference
@@ -40,13 +48,14 @@ from ilc_ros_common.topics import (
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
+from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from robot_path.description import DescriptionError
-from robot_path.link_frames import LinkFrames, LinkTransform
+from robot_path.link_frames import LinkTransform
 from robot_path.params import ROBOT_PATH_PARAMS, ParamSpec, robot_from_params
-from robot_path.robot_description import mesh_file, urdf_text
+from robot_path.robot_description import mesh_file
 from robot_path.stamps import ns_from_sec_nanosec
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -101,7 +110,7 @@ class _Resend(foxglove.ServerListener):
         self.node = node
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
-        if channel.topic in (DESCRIPTION_TOPIC, TF_STATIC_TOPIC):
+        if channel.topic in (DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TOOL_PATH_TOPIC):
             self.node.resend_latched()
 
 
@@ -112,10 +121,13 @@ class FoxgloveNode(Node):
         super().__init__("ilc_foxglove", **node_kwargs)
         self.params = declare_specs(self, ROBOT_PATH_PARAMS, FOXGLOVE_PARAMS)
         robot = robot_from_params(self.params)
-        self.view = RobotView(LinkFrames(robot), float(self.params["foxglove.tf_rate_hz"]))
+        rate = float(self.params["foxglove.tf_rate_hz"])
+        self.robot = RobotChannels(robot, rate)  # the link tree, the URDF, the tool link
+        self.view = RobotView(self.robot.frames, rate)
         self._static: FrameTransforms | None = None
         self._static_links: list[LinkTransform] = []
-        self._description = serialize_message(String(data=urdf_text(robot, self.view.frames)))
+        self._tool_path: bytes | None = None
+        self._description = self.robot.description
         self.server = foxglove.start_server(
             name="ilc", host=str(self.params["foxglove.host"]),
             port=int(self.params["foxglove.port"]), server_listener=_Resend(self),
@@ -123,6 +135,7 @@ class FoxgloveNode(Node):
         self.description = _ros_channel(DESCRIPTION_TOPIC, String)
         self.tf = FrameTransformsChannel(TF_TOPIC)
         self.tf_static = FrameTransformsChannel(TF_STATIC_TOPIC)
+        self.tool_path = _ros_channel(TOOL_PATH_TOPIC, Path)
         self.description.log(self._description)
         self.channels = {}
         for topic, msg_class, qos in FORWARDED:
@@ -145,6 +158,8 @@ class FoxgloveNode(Node):
         self.description.log(self._description)
         if self._static is not None:
             self.tf_static.log(self._static)
+        if self._tool_path is not None:
+            self.tool_path.log(self._tool_path)
 
     def _on_message(self, topic: str, msg_class: type, data: bytes) -> None:
         self.channels[topic].log(data)
@@ -154,8 +169,10 @@ class FoxgloveNode(Node):
             elif msg_class is JointTrajectory:
                 msg = deserialize_message(data, JointTrajectory)
                 stamp = msg.header.stamp
-                self.view.set_reference(msg_to_reference(msg),
-                                        int(ns_from_sec_nanosec(stamp.sec, stamp.nanosec)))
+                start = int(ns_from_sec_nanosec(stamp.sec, stamp.nanosec))
+                self.view.set_reference(msg_to_reference(msg), start)
+                self._tool_path = self.robot.tool_path(self.view.reference, start)
+                self.tool_path.log(self._tool_path)
         except ValueError as e:  # a malformed reference or joint state: shown raw, not in 3D
             self.get_logger().warn(f"not shown in 3D: {topic}: {e}", throttle_duration_sec=5.0)
 

@@ -79,7 +79,8 @@ class RobotChannels:
 
     def __init__(self, robot: RobotModel, tf_rate_hz: float = DEFAULT_TF_RATE_HZ) -> None:
         if not tf_rate_hz > 0:
-            raise ValueError(f"recording.tf_rate_hz must be > 0 Hz, got {tf_rate_hz}")
+            raise ValueError(f"the link-pose rate (tf_rate_hz) must be > 0 Hz, got "
+                             f"{tf_rate_hz}")
         self.robot = robot
         self.frames = LinkFrames(robot)
         self.tf_rate_hz = float(tf_rate_hz)
