@@ -205,7 +205,8 @@ def test_router_needs_no_ros_and_the_package_no_algorithm_package():
     # the time conversions, and the robot's model and link tree for the recorded 3D view
     shared = {"robot_path.stamps", "robot_path.robot_model", "robot_path.params",
               "robot_path.reference", "robot_path.link_frames", "robot_path.robot_description",
-              "robot_path.joint_selection", "robot_path.jtc_interpolation"}
+              "robot_path.joint_selection", "robot_path.jtc_interpolation",
+              "robot_path.description"}
     for module in package.glob("*.py"):
         used = {m for m in _imported_modules(module) if m.split(".")[0] in algorithms}
         assert used <= shared, f"{module.name} imports {sorted(used)}"
