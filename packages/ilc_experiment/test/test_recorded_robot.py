@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 from ilc_experiment.scenario import load_scenario
+from ilc_recording.bag_io import complete_runs
+from ilc_recording.robot_channels import ROBOT_TOPICS
 from ilc_recording.robot_view import REFERENCE_PREFIX
 from robot_path.link_frames import LinkFrames, LinkTransform, chain_poses
 from rosbags.rosbag2 import Reader
@@ -59,9 +61,12 @@ def test_run_files_carry_the_robot_and_its_ghost(recorded_experiment):
     exp = recorded_experiment
     robot = load_scenario(str(exp.scenario_file)).robot
     frames = LinkFrames(robot)
-    files = sorted(exp.bag_dir.glob("run_*.mcap"))
-    assert len(files) == 2
-    for path in files:
+    for path in sorted(exp.bag_dir.glob("*.mcap")):  # every file, a repeated run's too
+        with Reader(path) as bag:
+            assert set(ROBOT_TOPICS) <= {c.topic for c in bag.connections}, path.name
+    runs = complete_runs(exp.bag_dir)
+    assert sorted(runs) == [0, 1]
+    for path in (exp.bag_dir / names[-1] for names in runs.values()):
         conns, got = _read(path)
         assert conns["/robot_description"].msgtype == "std_msgs/msg/String"
         (offer,) = conns["/robot_description"].ext.offered_qos_profiles

@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 from ilc_learner.learner_node import LearnerNode
-from ilc_recording.bag_io import BagReader
+from ilc_recording.bag_io import BagReader, complete_runs
 from ilc_recording.bag_qos import parse_qos_overrides
 from ilc_recording.recorder import RunRecorder
 from ilc_recording.replay import BagPlayer
@@ -75,8 +75,9 @@ def test_foreign_bag_reaches_a_learner_and_a_recorder_20_times_in_a_row(make_ros
     ros = make_ros(params_file=exp.scenario_file)
     overrides = parse_qos_overrides(VOLATILE_REFERENCE)
     foreign, live = [], []
+    runs = complete_runs(exp.bag_dir)  # the file of each iteration's learned try
     for i in range(2):
-        src = exp.bag_dir / f"run_{i:03d}.mcap"
+        src = exp.bag_dir / runs[i][-1]
         foreign.append(tmp_path / f"foreign_{i}")
         foreign_copy(src, foreign[-1])
         with BagReader(foreign[-1]) as bag:
