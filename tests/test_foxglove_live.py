@@ -23,6 +23,7 @@ import pytest
 from ilc_experiment.scenario import load_scenario
 from ilc_foxglove.foxglove_node import FoxgloveNode
 from ilc_foxglove.testing import ClientThread, link_transforms, protobuf_class, stamp_ns
+from ilc_interfaces.msg import ModelCorrection
 from ilc_recording.robot_view import REFERENCE_PREFIX
 from nav_msgs.msg import Path
 from rclpy.parameter import Parameter
@@ -50,6 +51,7 @@ def check_live_view(client: ClientThread, frames: LinkFrames) -> None:
     assert channels["/joint_states"]["encoding"] == "cdr"
     assert channels["/joint_states"]["schemaEncoding"] == "ros2msg"
     assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
+    assert channels["/ilc/model_correction"]["schemaName"] == "ilc_interfaces/msg/ModelCorrection"
 
     urdf = deserialize_message(got["/robot_description"][-1][1], String).data
     for link in frames.link_names:
@@ -132,3 +134,6 @@ def test_the_runner_serves_the_live_view(ros_environment, tmp_path):
     check_live_view(client, LinkFrames(load_scenario("planar2_payload").robot))
     states = client.got["/joint_states"]
     assert len(states) > 1000, f"only {len(states)} joint states: the view missed the runs"
+    corrections = [deserialize_message(d, ModelCorrection)
+                   for _, d in client.got.get("/ilc/model_correction", [])]
+    assert [c.iteration for c in corrections][-1:] == [1], "the last correction not forwarded"

@@ -11,6 +11,7 @@
   <exec_depend>ilc_ros_common</exec_depend>
   <exec_depend>ilc_recording</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ilc_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>

@@ -24,6 +24,7 @@ import foxglove
 from diagnostic_msgs.msg import DiagnosticArray
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+from ilc_interfaces.msg import ModelCorrection
 from ilc_recording.msg_definitions import full_definition, type_name_of
 from ilc_recording.robot_channels import (
     DESCRIPTION_TOPIC,
@@ -58,7 +59,7 @@ from robot_path.params import ROBOT_PATH_PARAMS, ParamSpec, robot_from_params
 from robot_path.robot_description import mesh_file
 from robot_path.stamps import ns_from_sec_nanosec
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 FOXGLOVE_PARAMS = (
@@ -72,7 +73,7 @@ FOXGLOVE_PARAMS = (
 FORWARDED = (
     (JOINT_STATES_TOPIC, JointState, JOINT_STATES_QOS),
     (TRAJECTORY_TOPIC, JointTrajectory, TRAJECTORY_QOS),
-    (CORRECTION_TOPIC, Float64MultiArray, CORRECTION_QOS),
+    (CORRECTION_TOPIC, ModelCorrection, CORRECTION_QOS),
     (DIAGNOSTICS_TOPIC, DiagnosticArray, DIAGNOSTICS_QOS),
 )
 
