@@ -82,7 +82,7 @@ def test_run_files_carry_the_robot_and_its_ghost(recorded_experiment):
         assert pin.buildModelFromXML(urdf).nq == len(frames.joint_names)
 
         states = {_stamp_ns(m.header): m for _, m in got["/joint_states"]}
-        (_, ref_msg), = got["/joint_trajectory_controller/joint_trajectory"]
+        ref_msg = got["/joint_trajectory_controller/joint_trajectory"][-1][1]  # the run's
         ref_start = _stamp_ns(ref_msg.header)
         pick = [list(ref_msg.joint_names).index(n) for n in frames.joint_names]
         ghost_start = frames.world_poses(np.array(ref_msg.points[0].positions)[pick])

@@ -85,7 +85,7 @@ from ilc_recording.ros_cli import split_ros_args
 
 DEFAULT_CLOCK_HZ = 40.0
 #: How long the subscribers waited for must stay matched before playback starts, s.
-SETTLE_S = 0.3
+SETTLE_S = 0.5
 #: Longest single wait for acknowledgements, s (:meth:`BagPlayer.wait_for_acked`).
 ACK_SLICE_S = 0.1
 #: The project's topics (absolute names, as recorded) and the QoS their publishers offer.
@@ -193,6 +193,7 @@ class BagPlayer(Node):
         self._stop = threading.Event()
         self._done = threading.Event()
         self._ready_since: float | None = None
+        self._graph_seen: set[tuple[str, str]] = set()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
         if not_installed:
@@ -207,10 +208,12 @@ class BagPlayer(Node):
         default all) with fewer than ``count`` subscriber nodes surely matched, or fewer than
         the named ``nodes`` that subscribe to them; named nodes on no played topic."""
         missing, seen = [], set()
+        self._graph_seen = set()
         for t in (self.topics if topics is None else [absolute_topic(t) for t in topics]):
             pub = self.publishers_by_topic[t]
             subscriptions = self.get_subscriptions_info_by_topic(pub.topic_name)
             present = {info.node_name for info in subscriptions}
+            self._graph_seen |= {(t, n) for n in present}
             named = [n for n in nodes if n in present]
             seen.update(named)
             need = max(count, len(named))
@@ -221,10 +224,12 @@ class BagPlayer(Node):
 
     def subscribers_ready(self, count: int = 1, nodes: Sequence[str] = (),
                           topics: Iterable[str] | None = None) -> bool:
-        """True once :meth:`missing_subscribers` has been empty for :data:`SETTLE_S` (call it
-        repeatedly while the graph updates)."""
+        """True once :meth:`missing_subscribers` has been empty, and the subscriber nodes of the
+        played topics unchanged, for :data:`SETTLE_S` (call it repeatedly while the graph
+        updates: a node's subscriptions are discovered one by one)."""
         now = time.monotonic()
-        if self.missing_subscribers(count, nodes, topics):
+        before = self._graph_seen
+        if self.missing_subscribers(count, nodes, topics) or self._graph_seen != before:
             self._ready_since = None
             return False
         if self._ready_since is None:
