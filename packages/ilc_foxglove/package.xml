@@ -12,10 +12,12 @@
   <exec_depend>ilc_recording</exec_depend>
   <exec_depend>ilc_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ilc_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -144,6 +144,9 @@ class RosOptions:
     yes: bool = False
     #: external robot: wall s to wait for it before giving up.
     robot_timeout_s: float = 60.0
+    #: TCP port of the live Foxglove server (``ilc_foxglove``, one more node process; None:
+    #: none). The first reference and the clock wait for it as for the recorder.
+    foxglove_port: int | None = None
 
 
 def default_domain_id() -> int:
@@ -334,6 +337,7 @@ def _spin(executor: SingleThreadedExecutor) -> None:
 
 
 RECORDER_NODE = "run_recorder"
+FOXGLOVE_NODE = "ilc_foxglove"
 PLANNER_REPORT = PLANNER_STATUS
 
 
@@ -406,7 +410,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # once the simulator, the learner (and the recorder) subscribe to it, named in
             # planner.wait_for_nodes. The planner plans the iteration limit and no more, so no
             # run starts while the runner stops the nodes.
-            n_rec = 1 if options.record else 0
+            live = options.foxglove_port is not None
+            n_rec = (1 if options.record else 0) + live
             nodes, robot_clock = NODES, True
             if external:
                 # Nothing moves before the robot is there and the user agreed (or --yes).
@@ -417,7 +422,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
             # The planner gates on the nodes started here; the robot's controller is counted
             # among the reference's subscribers (the simulator's, or the external robot's).
             gate = ",".join((["ilc_learner"] if external else ["robot_sim", "ilc_learner"])
-                            + ([RECORDER_NODE] if n_rec else []))
+                            + ([RECORDER_NODE] if options.record else [])
+                            + ([FOXGLOVE_NODE] if live else []))
             states = state_dir(out_dir)
             extra = {"robot_sim": ["-p", f"sim.realtime_factor:={float(options.realtime_factor)}",
                                    "-p", f"sim.wait_for_subscribers:={1 + n_rec}",
@@ -455,6 +461,13 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                                             speed.nice(name)),
                             first_only.get(name, ()))
                 echo(f"started {name} (pid {group.children[-1].proc.pid})")
+            if options.foxglove_port is not None:
+                port = int(options.foxglove_port)
+                group.start(FOXGLOVE_NODE, node_argv(
+                    "ilc_foxglove.foxglove_node", scenario.file, False,
+                    ["-p", f"foxglove.port:={port}"], options.helper_nice))
+                echo(f"started {FOXGLOVE_NODE} (pid {group.children[-1].proc.pid}): open "
+                     f"ws://localhost:{port} in Foxglove")
             if options.record:
                 from ilc_experiment.bag_report import recording_metadata
 
@@ -464,7 +477,8 @@ def run_ros(scenario: Scenario, rule: StopRule, out_dir: Path, options: RosOptio
                 recorder = RunRecorder(out_dir / "bags", scenario=scenario.name,
                                        revision=revision(),
                                        metadata=recording_metadata(summary.scenario, None, rule),
-                                       node_name=RECORDER_NODE, context=session.context)
+                                       robot=scenario.robot, node_name=RECORDER_NODE,
+                                       context=session.context)
                 if pending_oracle is not None:
                     # The oracle is computed later: runs that end before it keep their files
                     # open, so that its figures reach every recording.
