@@ -16,6 +16,8 @@ ITERATION_KEY = "iteration"
 PLANNER_STATUS = "topt_planner: plan"
 #: The simulator's report after executing run k.
 SIM_STATUS = "robot_sim: run"
+#: The simulator's report after executing an approach move (before run k; never a run).
+APPROACH_STATUS = "robot_sim: approach"
 #: The learner's report after learning alpha_k from run k.
 LEARNER_STATUS = "ilc_learner: correction"
 

@@ -3,8 +3,24 @@
 :class:`MujocoPlant` simulates the true-plant MJCF at the controller period ``dt`` (the MuJoCo
 timestep) with contacts and MuJoCo actuators disabled: the joint torque is written to
 ``qfrc_applied``. Each step the controller reads the *measured* (noisy) ``q``, ``qd``, computes
-``tau = sat(tau_ff + kp (q_r - q_m) + kd (qd_r - qd_m))`` and holds it for one step (zero-order
-hold). The reference is interpolated like ros2_controllers' JTC (``robot_path.jtc_interpolation``).
+``tau = sat(tau_ff + kp (q_r - q_m) + kd (qd_r - qd_m) [+ g(q_m)])`` and holds it for one step
+(zero-order hold). The reference is interpolated like ros2_controllers' JTC
+(``robot_path.jtc_interpolation``).
+
+Command interfaces (``interface``), as the JTC has them: ``effort`` takes the reference's effort
+field as ``tau_ff``; ``position`` is the drive's own position servo (the same stiff PD at the
+controller rate on the interpolated reference, no feed-forward, torque-saturated at the effort
+limit) and rejects a reference with an effort field with the JTC's error
+(:data:`EFFORT_FIELD_ERROR`). ``gravity_compensation``: the drive adds ``g(q_m)`` of the true
+plant (MuJoCo's bias force at zero velocity) to every command, as Franka and UR torque modes do.
+
+Start (:meth:`MujocoPlant.start`): ``teleport`` resets the plant to the reference's first point at
+rest; without it the plant goes on from its current state, and before the first point's time
+the reference is the JTC's segment from the measured state at the execution's first sample to
+the first point (cubic Hermite in positions and velocities, the first point's effort). ``lead``
+controller periods before the reference's start belong to that segment (the time between the
+controller taking the reference and its ``header.stamp``). :meth:`MujocoPlant.hold` holds a
+pose (the last point of the last reference) from the current state for a number of steps.
 
 Sample pairing (docs/architecture.md): sample ``k`` at ``t_k = k dt`` holds ``q(t_k)``,
 ``qd(t_k)`` (measured) and the torque applied from ``t_k`` to ``t_k + dt``, so that
@@ -31,7 +47,7 @@ import numpy as np
 from robot_path.jtc_interpolation import interpolate_effort, interpolate_reference
 from robot_path.limits import JointLimits
 from robot_path.measured_run import MeasuredRun
-from robot_path.reference import JointReference, validate_reference
+from robot_path.reference import JointReference, ReferenceError, validate_reference
 
 from robot_sim.controller import ControllerGains, control_law, saturated_rows
 from robot_sim.noise import MeasurementNoise
@@ -39,6 +55,11 @@ from robot_sim.true_plant import JointLoad
 
 #: Controller steps per chunk of :meth:`Execution.advance` (bounds its per-step Python lists).
 CHUNK = 256
+#: The command interfaces a joint controller claims.
+COMMAND_INTERFACES = ("effort", "position")
+#: The Jazzy JTC's error for a trajectory with effort fields on a position command interface.
+EFFORT_FIELD_ERROR = ("Trajectories with effort fields are only supported for controllers using "
+                      "the 'effort' command interface")
 
 
 class PlantError(RuntimeError):
@@ -81,6 +102,8 @@ class MujocoPlant:
         load: joint load torques beyond MuJoCo's joint model (Stribeck excess, ripple;
             ``robot_sim.true_plant.joint_load``): the plant applies ``tau - load(q, qd)`` at
             the true state every step (deterministic). None: none.
+        interface: command interface, :data:`COMMAND_INTERFACES` (module docstring).
+        gravity_compensation: the drive adds the true plant's ``g(q_m)`` to every command.
     """
 
     def __init__(
@@ -92,6 +115,8 @@ class MujocoPlant:
         dt: float = 0.001,
         max_following_error: float = 0.0,
         load: JointLoad | None = None,
+        interface: str = "effort",
+        gravity_compensation: bool = False,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise PlantError(f"controller period dt must be finite and > 0, got {dt}")
@@ -99,6 +124,11 @@ class MujocoPlant:
             raise PlantError(f"controller.max_following_error must be finite and >= 0 rad, got "
                              f"{max_following_error}")
         self.max_following_error = float(max_following_error)
+        if interface not in COMMAND_INTERFACES:
+            raise PlantError(f"controller.command_interface must be one of "
+                             f"{list(COMMAND_INTERFACES)}, got '{interface}'")
+        self.interface = interface
+        self.gravity_compensation = bool(gravity_compensation)
         try:
             self._model = mujoco.MjModel.from_xml_string(xml)
         except Exception as e:  # mujoco raises ValueError with the parser's message
@@ -133,6 +163,7 @@ class MujocoPlant:
         self.law = control_law(gains, limits.effort)
         self._rng = self.noise.generator()
         self._active: Execution | None = None
+        self._gravity_data = mujoco.MjData(m) if self.gravity_compensation else None
 
     @property
     def dof(self) -> int:
@@ -162,23 +193,61 @@ class MujocoPlant:
         d.qpos[:] = q0
         mujoco.mj_forward(self._model, d)
 
-    def start(self, reference: JointReference, settle_time: float = 0.2) -> Execution:
-        """Validate ``reference``, reset to its first point at rest and prepare its execution.
+    def gravity(self, q: list[float]) -> list[float]:
+        """The true plant's gravity torque ``g(q)`` (N m) at positions ``q`` (rad)."""
+        m, d = self._model, self._gravity_data
+        if d is None:
+            d = self._gravity_data = mujoco.MjData(m)
+        d.qpos[:] = q
+        d.qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        out = np.empty(m.nv)
+        mujoco.mj_rne(m, d, 0, out)
+        return out.tolist()
+
+    def check_interface(self, reference: JointReference) -> None:
+        """Raise ReferenceError (the JTC's text) for an effort field on a position interface."""
+        if self.interface == "position" and reference.effort is not None:
+            raise ReferenceError(EFFORT_FIELD_ERROR)
+
+    def start(self, reference: JointReference, settle_time: float = 0.2, *,
+              teleport: bool = True, lead: int = 0) -> Execution:
+        """Validate ``reference`` and prepare its execution: reset to its first point at rest
+        (``teleport``), else from the current state, ``lead`` controller periods before its
+        start (module docstring).
 
         Raises ``robot_path.reference.ReferenceError`` (nothing is simulated) for a reference
-        that breaks the controller contract. Samples run from t = 0 to
+        that breaks the controller contract. Samples run from t = -lead dt to
         ``reference.duration + settle_time`` (s); after the last point it is held.
         """
         validate_reference(reference, self.joint_names, self.limits)
+        self.check_interface(reference)
         if not (np.isfinite(settle_time) and settle_time >= 0):
             raise PlantError(f"settle_time must be finite and >= 0, got {settle_time}")
-        ex = Execution(self, reference, float(settle_time))
+        if lead < 0 or (teleport and lead):
+            raise PlantError(f"lead must be >= 0 controller periods (0 with teleport), got {lead}")
+        ex = Execution(self, reference, float(settle_time), teleport=teleport, lead=int(lead))
         self._active = ex
         return ex
 
-    def run(self, reference: JointReference, settle_time: float = 0.2) -> MeasuredRun:
-        """Execute ``reference`` from rest at its first point; the measured run at every step."""
-        ex = self.start(reference, settle_time)
+    def hold(self, q: np.ndarray, effort: np.ndarray | None, steps: int) -> Execution:
+        """Hold the pose ``q`` (rad, at rest; ``effort`` N m the feed-forward, None: none) from
+        the current state for ``steps`` controller periods (the JTC after a trajectory's end)."""
+        q = np.asarray(q, float)
+        ref = JointReference(self.joint_names, np.array([0.0, max(1, steps) * self.dt]),
+                             np.array([q, q]), np.zeros((2, self.dof)), np.zeros((2, self.dof)),
+                             effort=None if effort is None or self.interface == "position"
+                             else np.array([effort, effort], float))
+        ex = Execution(self, ref, 0.0, teleport=False, samples=max(1, int(steps)))
+        self._active = ex
+        return ex
+
+    def run(self, reference: JointReference, settle_time: float = 0.2, *,
+            teleport: bool = True) -> MeasuredRun:
+        """Execute ``reference`` (from rest at its first point with ``teleport``); the measured
+        run at every step."""
+        ex = self.start(reference, settle_time, teleport=teleport)
         ex.advance()
         return ex.result()
 
@@ -188,22 +257,26 @@ class Execution:
 
     The reference, feed-forward and noise are precomputed at all sample times; :meth:`advance`
     runs the control loop and fills the records. Attributes after construction: ``t`` ``(K,)``
-    sample times s, ``n_samples`` K, ``k`` samples done.
+    sample times s (since the reference's start; the ``lead`` first ones before it), ``n_samples``
+    K, ``k`` samples done. ``samples``: K itself (a hold), instead of the reference's end +
+    ``settle_time``.
     """
 
-    def __init__(self, plant: MujocoPlant, ref: JointReference, settle_time: float) -> None:
+    def __init__(self, plant: MujocoPlant, ref: JointReference, settle_time: float, *,
+                 teleport: bool = True, lead: int = 0, samples: int | None = None) -> None:
         self._plant = plant
         n, dt = plant.dof, plant.dt
         end = ref.duration + settle_time
-        k_total = int(np.floor(end / dt + 1e-9)) + 1
-        self.t = np.arange(k_total) * dt
+        k_total = int(np.floor(end / dt + 1e-9)) + 1 + lead if samples is None else samples
+        self.lead = lead
+        self.t = (np.arange(k_total) - lead) * dt
         self.n_samples = k_total
         self.k = 0
         self._failed = False
         self.reference = ref
         self.q_r, self.qd_r, _ = interpolate_reference(
             ref.t, ref.positions, ref.velocities, ref.accelerations, self.t)
-        if ref.effort is not None:
+        if ref.effort is not None and plant.interface == "effort":
             self.tau_ff = interpolate_effort(ref.t, ref.effort, self.t)
         else:
             self.tau_ff = np.zeros((k_total, n))
@@ -216,7 +289,27 @@ class Execution:
         self.qd_m = np.empty((k_total, n))
         self.tau_cmd = np.empty((k_total, n))
         self.tau_applied = np.empty((k_total, n))
-        plant.reset(ref.positions[0])
+        if teleport:
+            plant.reset(ref.positions[0])
+        else:
+            self._from_measured_state(ref)
+
+    def _from_measured_state(self, ref: JointReference) -> None:
+        """The JTC's segment before the first point: from the measured state at the first
+        sample (time ``t[0]``) to the first point at its time, cubic Hermite in positions and
+        velocities (the measured state has no acceleration)."""
+        t0, t1 = float(self.t[0]), float(ref.t[0])
+        before = self.t < t1 - 1e-12
+        if t0 >= t1 - 1e-12 or not before.any():
+            return
+        d = self._plant._data
+        q0 = np.asarray(d.qpos) + self._nq[0]
+        v0 = np.asarray(d.qvel) + self._nqd[0]
+        p1 = ref.positions[0]
+        v1 = np.zeros_like(p1) if ref.velocities is None else ref.velocities[0]
+        q, qd, _ = interpolate_reference(np.array([t0, t1]), np.array([q0, p1]),
+                                         np.array([v0, v1]), None, self.t[before])
+        self.q_r[before], self.qd_r[before] = q, qd
 
     @property
     def done(self) -> bool:
@@ -265,6 +358,7 @@ class Execution:
         qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
         stop = plant.max_following_error if self.abort_reason is None else 0.0
         load, law = plant.load_at, plant.law
+        gravity = plant.gravity if plant.gravity_compensation else None
         rows = zip(self._nq[k0:k1].tolist(), self._nqd[k0:k1].tolist(),
                    self.q_r[k0:k1].tolist(), self.qd_r[k0:k1].tolist(),
                    self.tau_ff[k0:k1].tolist())
@@ -281,6 +375,8 @@ class Execution:
                     self._record(k0, k, records)
                     self._protective_stop(k, qm)
                     return k
+            if gravity is not None:  # the drive adds g at its measured position
+                tau_ff = list(map(add, tau_ff, gravity(list(map(add, q, nq)))))
             cmd, tau = law(tau_ff, q_r, qd_r, map(add, q, nq), map(add, qd, nqd))
             q_rec.extend(q)
             qd_rec.extend(qd)
@@ -363,15 +459,16 @@ class Execution:
         return float(self.t[k]), self.q_m[k], self.qd_m[k], self.tau_applied[k] + self._ntau[k]
 
     def result(self) -> MeasuredRun:
-        """The measured run over the samples done so far (all of them once :attr:`done`)."""
-        k = self.k
+        """The measured run over the samples done so far (all of them once :attr:`done`) from
+        the reference's start on (the ``lead`` samples before it left out)."""
+        k, a = self.k, min(self.lead, self.k)
         return MeasuredRun(
             joint_names=self._plant.joint_names,
-            t=self.t[:k].copy(),
-            q_m=self.q_m[:k].copy(),
-            qd_m=self.qd_m[:k].copy(),
-            tau_m=self.tau_applied[:k] + self._ntau[:k],
-            tau_cmd=self.tau_cmd[:k].copy(),
-            saturated=saturated_rows(self.tau_cmd[:k], self._plant.limits.effort),
-            q_ref=self.q_r[:k].copy(),
+            t=self.t[a:k].copy(),
+            q_m=self.q_m[a:k].copy(),
+            qd_m=self.qd_m[a:k].copy(),
+            tau_m=self.tau_applied[a:k] + self._ntau[a:k],
+            tau_cmd=self.tau_cmd[a:k].copy(),
+            saturated=saturated_rows(self.tau_cmd[a:k], self._plant.limits.effort),
+            q_ref=self.q_r[a:k].copy(),
         )

@@ -117,14 +117,15 @@ _PARAM = {"rate_hz": "joint_states_rate_hz", "stamp_jitter_std": "stamp_jitter_s
 
 class SensorStream:
     """The published samples of one execution (``n_samples`` controller samples of period
-    ``dt`` s, ``n`` joints): which are published, with which stamps; ``seed`` the run seed."""
+    ``dt`` s, ``n`` joints): which are published, with which stamps; ``seed`` the run seed;
+    ``first``: the sample at the reference's start (the decimation keeps it)."""
 
-    def __init__(self, sensing: Sensing, dt: float, n_samples: int, n: int, seed: int | None
-                 ) -> None:
+    def __init__(self, sensing: Sensing, dt: float, n_samples: int, n: int, seed: int | None,
+                 first: int = 0) -> None:
         self.sensing = sensing
         self.dt = float(dt)
         m = sensing.decimation(dt)
-        ks = np.arange(0, n_samples, m)
+        ks = np.arange(first % m, n_samples, m)
         rng = np.random.default_rng([SENSING_STREAM] + ([] if seed is None else [int(seed)]))
         if sensing.drop_rate > 0:
             ks = ks[rng.random(ks.size) >= sensing.drop_rate]

@@ -17,12 +17,14 @@ from ilc_ros_common.diagnostics_contract import SIM_STATUS
 @dataclass(frozen=True, eq=False)
 class JointStates:
     """Publish one joint state per row: stamps ``(K,)`` int64 ns, position rad, velocity rad/s
-    and effort N m ``(K, n)``."""
+    and effort ``(K, len(names))`` in the columns of ``names``, already as a driver publishes
+    them (order, extra joints, effort unit: :mod:`robot_sim.joint_states_layout`)."""
 
     stamps_ns: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+    names: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,10 @@ turns messages into its events and carries out its actions.
 * Subscribes ``joint_trajectory_controller/joint_trajectory`` (from transient-local and volatile
   publishers alike) and the model corrections: an untagged reference belongs to the iteration
   after the newest correction (:mod:`ilc_ros_common.run_identity`).
-* Publishes ``joint_states`` (position rad, velocity rad/s, effort = measured torque N m, as a
-  joint_state_broadcaster would: :mod:`robot_sim.sensing`), ``/clock`` (the simulation is the
+* Publishes ``joint_states`` (position rad, velocity rad/s, effort = measured torque in N m /
+  ``robot.effort_scale``, in ``sim.joint_states_order`` with ``sim.extra_joints``, as a
+  joint_state_broadcaster would: :mod:`robot_sim.sensing`,
+  :mod:`robot_sim.joint_states_layout`), ``/clock`` (the simulation is the
   time source: run the other nodes with ``use_sim_time:=true``; this node ticks on the steady
   clock either way) and ``/diagnostics`` (``robot_sim: run``), through
   :class:`robot_sim.sim_output.SimOutput`.
@@ -28,7 +30,7 @@ from ilc_ros_common.conversions import seconds_to_time, time_to_seconds
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
-from ilc_ros_common.run_identity import reference_iteration
+from ilc_ros_common.run_identity import reference_iteration, tagged_approach
 from ilc_ros_common.state_file import StateFileError, load_state, save_state
 from ilc_ros_common.topics import CORRECTION_QOS, CORRECTION_TOPIC, TRAJECTORY_QOS, TRAJECTORY_TOPIC
 from ilc_ros_common.trajectory_cdr import cdr_to_reference
@@ -43,7 +45,13 @@ from trajectory_msgs.msg import JointTrajectory
 from robot_sim.run_profile import RunProfile
 from robot_sim.sim_actions import Action, Log, Persist, SetTimer
 from robot_sim.sim_output import SimOutput
-from robot_sim.sim_params import SIM_PARAMS, check_sensing, plant_from_params
+from robot_sim.sim_params import (
+    SIM_PARAMS,
+    check_sensing,
+    initial_position,
+    joint_states_layout,
+    plant_from_params,
+)
 from robot_sim.sim_protocol import NODE_PARAMS, SimConfig, SimProtocol
 
 
@@ -60,9 +68,10 @@ class SimNode(Node):
         sensing = check_sensing(params, plant.dt, robot.dof)
         config = SimConfig.from_params(params)
         self.state_file = Path(params["sim.state_file"]) if config.keeps_state else None
-        self.protocol = SimProtocol(plant, config, sensing, path.q(0.0), self._load_state())
-        self.out = SimOutput(self, robot.joint_names, robot.name, self.protocol.max_run_samples,
-                             self.get_logger().error)
+        self.protocol = SimProtocol(plant, config, sensing, initial_position(params, path),
+                                    self._load_state(), joint_states_layout(params, robot))
+        self.out = SimOutput(self, self.protocol.joint_state_names, robot.name,
+                             self.protocol.max_run_samples, self.get_logger().error)
         if params["sim.profile"]:
             profile = RunProfile(self.protocol, self.out)
             self.protocol, self.out = profile.protocol, profile.output
@@ -82,13 +91,17 @@ class SimNode(Node):
 
     # -- events ------------------------------------------------------------------------------
     def _on_trajectory(self, data: bytes) -> None:
-        iteration = reference_iteration(cdr_frame_id(data), self.last_correction)
+        frame_id = cdr_frame_id(data)
+        approach = tagged_approach(frame_id)  # an approach move leads to run <approach>
+        iteration = approach if approach is not None else reference_iteration(
+            frame_id, self.last_correction)
         try:
             reference, stamp = cdr_to_reference(data)
         except ReferenceError as e:
             self._apply(self.protocol.on_bad_reference(str(e), iteration))
             return
-        self._apply(self.protocol.on_reference(reference, stamp, iteration))
+        self._apply(self.protocol.on_reference(reference, stamp, iteration,
+                                               approach is not None))
 
     def _on_correction(self, msg: ModelCorrection) -> None:
         """The iteration a correction was learned from (run identity of untagged references)."""

@@ -15,10 +15,20 @@ import numpy as np
 from robot_path.description import chain_tip
 from robot_path.gains import GAIN_PARAMS, GainReport
 from robot_path.gains import gains_from_params as gain_report
-from robot_path.params import ParamSpec, controller_period, get, path_from_params, vector
+from robot_path.params import (
+    ROBOT_PATH_PARAMS,
+    ParamsError,
+    ParamSpec,
+    controller_period,
+    get,
+    path_from_params,
+    vector,
+)
+from robot_path.path import JointPath
 from robot_path.robot_model import RobotModel
 
 from robot_sim.controller import ControllerGains
+from robot_sim.joint_states_layout import JointStatesLayout
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import MujocoPlant
 from robot_sim.sensing import Sensing, SensorStream
@@ -67,6 +77,13 @@ SIM_PARAMS = (
     ParamSpec("sim.torque_bias", [0.0],
               "bias of the measured effort, N m (per joint or one value)"),
     ParamSpec("sim.encoder_resolution", 0.0, "position quantization step, rad (0: none)"),
+    ParamSpec("sim.joint_states_order", "model",
+              "joint order of joint_states: model, or alphabetical (as a broadcaster with a URDF)"),
+    ParamSpec("sim.extra_joints", "",
+              "joints beyond the model's in joint_states, comma/space separated, published at "
+              "position 0, velocity 0, effort 0 (e.g. gripper fingers; '': none)"),
+    ParamSpec("sim.initial_path_s", 0.0,
+              "where on the path (s in [0, 1]) the plant starts at rest (0: the path start)"),
 )
 
 
@@ -127,10 +144,37 @@ def plant_from_params(params: dict[str, Any], robot: RobotModel) -> MujocoPlant:
     mismatch = mismatch_from_params(params, robot.dof, chain_tip(robot.model))
     check_plant_consistency(robot)  # nominal model vs the plant without mismatch
     xml = make_plant_xml(robot, mismatch)
+    drive = {s.name: s for s in ROBOT_PATH_PARAMS}
     return MujocoPlant(xml, robot.limits, gains_from_params(params, robot),
                        noise_from_params(params, 0), controller_period(params),
                        float(get(params, spec["controller.max_following_error"])),
-                       load=joint_load(mismatch, robot.dof))
+                       load=joint_load(mismatch, robot.dof),
+                       interface=str(get(params, drive["controller.command_interface"])),
+                       gravity_compensation=bool(get(params,
+                                                     drive["controller.gravity_compensation"])))
+
+
+def teleport_to_start(params: dict[str, Any]) -> bool:
+    """``sim.teleport_to_start``: each run starts with the plant reset to its first point."""
+    return bool(get(params, {s.name: s for s in ROBOT_PATH_PARAMS}["sim.teleport_to_start"]))
+
+
+def initial_position(params: dict[str, Any], path: JointPath) -> np.ndarray:
+    """The pose (rad) the plant starts at rest at: the path at ``sim.initial_path_s`` (raises
+    ParamsError outside [0, 1])."""
+    s = float(get(params, {p.name: p for p in SIM_PARAMS}["sim.initial_path_s"]))
+    if not 0.0 <= s <= 1.0:
+        raise ParamsError(f"sim.initial_path_s must be in [0, 1], got {s:g}")
+    return np.asarray(path.q(s), float).ravel()
+
+
+def joint_states_layout(params: dict[str, Any], robot: RobotModel) -> JointStatesLayout:
+    """How joint_states are published (``sim.joint_states_order``, ``sim.extra_joints``,
+    ``robot.effort_scale``)."""
+    spec = {s.name: s for s in (*SIM_PARAMS, *ROBOT_PATH_PARAMS)}
+    extra = str(get(params, spec["sim.extra_joints"])).replace(",", " ").split()
+    return JointStatesLayout(robot.joint_names, str(get(params, spec["sim.joint_states_order"])),
+                             extra, get(params, spec["robot.effort_scale"]))
 
 
 def sensing_from_params(params: dict[str, Any]) -> Sensing:
