@@ -14,6 +14,27 @@ drops, torque delay, scale, bias, encoder resolution), the figures come from the
 controller-rate record. A run ended by the protective stop is recorded with its figures and no
 correction, and the loop stops there (the learner refuses an aborted run: it does not cover
 the reference).
+
+Each run goes through the sequence of the ROS nodes (references shaped by
+:func:`topt_planner.outgoing_reference.outgoing_reference`, ``planner.feedforward`` and
+``planner.reference_rate_hz``):
+
+* **Physical runs** (``sim.teleport_to_start: false``): the plant starts at rest at
+  ``sim.initial_path_s`` (held there until its first motion, as the simulator holds it) and is
+  never reset. Before run k the first measured sample at rest at
+  or after the last motion's end (the settle samples of that motion, then the controller's hold
+  in idle ticks, as the simulator publishes them) decides, as the planner's start check does
+  (:func:`robot_path.approach.at_start`, ``experiment.start_tolerance``): at the path start the
+  run goes, else an approach move (:func:`topt_planner.outgoing_reference.approach_reference` on
+  the model planned with) is executed on the plant from its current state, and the check
+  repeats, at most :data:`topt_planner.planner_protocol.MAX_APPROACHES` times. Each motion
+  starts ``planner.start_delay`` s after the sample that decided it; the controller holds the
+  last point until then (the JTC's segment from the measured state).
+* **Teleported runs** (``true``): each run starts with the plant reset to its first point.
+
+A run that fails :func:`robot_path.run_acceptance.check_run` (``learner.max_tracking_error``) is
+refused as the learner refuses it and repeated through the start check, at most
+:data:`topt_planner.planner_protocol.MAX_REFUSALS` times.
 """
 
 from __future__ import annotations
@@ -23,24 +44,36 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from ilc_learner.learner_params import NODE_PARAMS as LEARNER_NODE_PARAMS
 from ilc_learner.learner_params import learner_from_params
+from robot_path.approach import ApproachError, at_rest, at_start
 from robot_path.description import chain_tip
 from robot_path.measured_run import MeasuredRun
 from robot_path.parametric import NormalEquations, ParametricCorrection
+from robot_path.params import get
 from robot_path.path_correction import PathCorrection
-from robot_path.reference import JointReference
+from robot_path.reference import JointReference, ReferenceError
+from robot_path.run_acceptance import check_run
 from robot_path.run_metrics import run_metrics
+from robot_sim.plant import Execution, MujocoPlant
 from robot_sim.sim_params import (
+    initial_position,
     mismatch_from_params,
     plant_from_params,
     run_seed,
     sensor_stream,
     settle_time,
 )
+from robot_sim.sim_protocol import SimConfig
 from robot_sim.true_plant import joint_load, ripple_torque, true_plant_model
 from topt_planner.iteration_planner import IterationPlanner, safe_start_from_params
+from topt_planner.outgoing_reference import approach_reference, outgoing_reference
 from topt_planner.planner import PlanResult, TimeOptimalPlanner
-from topt_planner.planner_params import planner_settings_from_params
+from topt_planner.planner_params import (
+    planner_settings_from_params,
+    protocol_settings_from_params,
+)
+from topt_planner.planner_protocol import MAX_APPROACHES, MAX_REFUSALS, ProtocolSettings
 
 from ilc_experiment.scenario import Scenario
 from ilc_experiment.stop_decision import StopDecision, StopKind
@@ -56,6 +89,10 @@ class RunData:
     correction: PathCorrection
     measured: MeasuredRun | None = None  # what the learner got (the joint_states)
     parametric: ParametricCorrection | None = None
+    #: the approach moves executed before the run (reference, plant record), in order
+    approaches: list[tuple[JointReference, MeasuredRun]] = field(default_factory=list)
+    #: why runs of this iteration were refused before this one was learned
+    refusals: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -163,6 +200,9 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
     planner = IterationPlanner(robot, path, planner_settings_from_params(p),
                                safe_start_from_params(p), margin=margin)
     plant = plant_from_params(p, robot)
+    motions = _Motions(p, plant, protocol_settings_from_params(p), path)
+    max_error = float(get(p, {s.name: s for s in LEARNER_NODE_PARAMS}[
+        "learner.max_tracking_error"]))
     learner = learner_from_params(p, robot, path)
     correction: PathCorrection | None = None
     parametric: ParametricCorrection | None = None
@@ -177,12 +217,31 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
             summary.stop = StopDecision(StopKind.PLANNING_FAILED,
                                         f"iteration {i}: planning {plan.status}: {plan.message}")
             break
-        ref = JointReference.from_samples(robot.joint_names, plan.trajectory)
-        plant.reseed(run_seed(p, i))
-        ex = plant.start(ref, settle_time(p))
-        ex.advance()
-        run = ex.result()
-        measured = sensor_stream(p, ex, i).run(ex)
+        model = planner.model_for(parametric)
+        ref = outgoing_reference(plan.trajectory, model, motions.settings.outgoing)
+        approaches: list[tuple[JointReference, MeasuredRun]] = []
+        refusals: list[str] = []
+        while True:
+            problem = motions.arrive(i, model, ref, approaches)
+            if problem is not None:
+                break
+            ex = motions.execute(i, ref)
+            run = ex.result()
+            measured = sensor_stream(p, ex, i).run(ex)
+            if ex.aborted:
+                break
+            verdict = check_run(measured, ref, max_error)
+            if verdict.accepted:
+                break
+            refusals.append(f"iteration {i}: refusing to learn: the run did not follow its "
+                            f"reference: {verdict.reason}")
+            if len(refusals) > MAX_REFUSALS:
+                problem = (f"iteration {i}: refused by the learner {len(refusals)} times "
+                           f"({refusals[-1]}); not repeated again")
+                break
+        if problem is not None:
+            summary.stop = StopDecision(StopKind.ERROR_REPORTED, f"error: {problem}")
+            break
         metrics = run_metrics(run, ref, robot.limits.effort)
         if ex.aborted:
             summary.iterations.append(record_from(i, plan, plan_time, metrics, float("nan"),
@@ -198,7 +257,8 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
         rec = record_from(i, plan, plan_time, metrics, learned.dtau_norm, learned.alpha_norm,
                           None if parametric is None else parametric.figures())
         summary.iterations.append(rec)
-        result.runs[i] = RunData(ref, run, correction, measured=measured, parametric=parametric)
+        result.runs[i] = RunData(ref, run, correction, measured=measured, parametric=parametric,
+                                 approaches=approaches, refusals=refusals)
         if on_record:
             on_record(rec, summary.oracle)
         summary.stop = rule.should_stop(summary.iterations)
@@ -207,3 +267,89 @@ def run_offline(scenario: Scenario, iterations: int | None = None,
     if learner.identifier is not None:
         result.identification = learner.identifier.state()
     return result
+
+
+class _Motions:
+    """The plant's motions of the offline loop, in the simulator's sequence (module docstring):
+    ``settings`` are the planner's (start check, tolerance, start delay, outgoing shape)."""
+
+    def __init__(self, params: dict, plant: MujocoPlant, settings: ProtocolSettings,
+                 path) -> None:
+        self.params = params
+        self.plant = plant
+        self.settings = settings
+        self.settle = settle_time(params)
+        self.idle_steps = max(1, round(SimConfig.from_params(params).idle_dt / plant.dt))
+        self.teleport = not settings.start_check
+        q0 = initial_position(params, path)
+        self.q_start = np.asarray(path.q(0.0), float).ravel()
+        self.hold: tuple[np.ndarray, np.ndarray | None] = (q0, None)
+        self.last: tuple[Execution, MeasuredRun] | None = None  #: the last motion's
+        self.lead = 0  #: controller periods from the plant's now to the next motion's start
+        if not self.teleport:
+            plant.reset(q0)
+
+    def execute(self, iteration: int, ref: JointReference) -> Execution:
+        """Execute ``ref`` on the plant (from its current state with physical runs)."""
+        self.plant.reseed(run_seed(self.params, iteration))
+        ex = self.plant.start(ref, self.settle, teleport=self.teleport,
+                              lead=0 if self.teleport else self.lead,
+                              hold_effort=None if self.teleport else self.hold[1])
+        ex.advance()
+        last = ex.n_samples - 1
+        ff = ref.effort is not None and self.plant.interface == "effort"
+        self.hold = (ex.q_r[last].copy(), ex.tau_ff[last].copy() if ff else None)
+        self.last = (ex, sensor_stream(self.params, ex, iteration).run(ex))
+        return ex
+
+    def _decision(self) -> tuple[np.ndarray, np.ndarray]:
+        """The measured ``(q, qd)`` of the first sample at rest at or after the last motion's
+        end (idle ticks of the hold after it, as the simulator publishes them); sets
+        :attr:`lead` to the start delay after it."""
+        dt, plant = self.plant.dt, self.plant
+        delay = round(self.settings.start_delay / dt)
+        if self.last is None:  # at rest where it starts, until the first motion
+            self.lead = 0
+            d = plant.mj_data
+            return np.array(d.qpos), np.array(d.qvel)
+        if self.last is not None:
+            ex, measured = self.last
+            after = np.flatnonzero(measured.t >= ex.reference.duration - 1e-9)
+            for k in after:
+                if at_rest(measured.qd_m[k]):
+                    behind = ex.n_samples - round((measured.t[k] - ex.t[0]) / dt)
+                    self.lead = max(0, delay - behind)  # the plant is n_samples steps on
+                    return measured.q_m[k], measured.qd_m[k]
+        for _ in range(round(600.0 / (self.idle_steps * dt))):  # the hold: idle ticks
+            hold = plant.hold(*self.hold, self.idle_steps)
+            hold.advance()
+            _, q, qd, _ = hold.measured(hold.k - 1)
+            if at_rest(qd):
+                self.lead = max(0, delay - 1)  # the sample is one step before the plant's now
+                return q.copy(), qd.copy()
+        return q, qd
+
+    def arrive(self, iteration: int, model, ref: JointReference,
+               approaches: list[tuple[JointReference, MeasuredRun]]) -> str | None:
+        """Bring the arm to the start of ``ref`` as the planner's start check does (physical
+        runs; approach moves on ``model``, appended to ``approaches``); None when the run may
+        start, else the planner's error."""
+        if self.teleport:
+            return None
+        q_start = ref.positions[0]
+        names = model.joint_names
+        for n in range(MAX_APPROACHES + 1):
+            q, qd = self._decision()
+            ok, reason = at_start(q, qd, q_start, self.settings.start_tolerance, names)
+            if ok:
+                return None
+            if n == MAX_APPROACHES:
+                return (f"iteration {iteration}: the arm is not at the path start after {n} "
+                        f"approach moves ({reason}); run {iteration} is not started")
+            try:
+                move = approach_reference(model, q, q_start, self.settings.outgoing)
+            except (ApproachError, ReferenceError) as e:
+                return f"iteration {iteration}: approach move refused: {e}"
+            ex = self.execute(iteration, move)
+            approaches.append((move, ex.result()))
+        return None

@@ -17,7 +17,8 @@ plant (MuJoCo's bias force at zero velocity) to every command, as Franka and UR 
 Start (:meth:`MujocoPlant.start`): ``teleport`` resets the plant to the reference's first point at
 rest; without it the plant goes on from its current state, and before the first point's time
 the reference is the JTC's segment from the measured state at the execution's first sample to
-the first point (cubic Hermite in positions and velocities, the first point's effort). ``lead``
+the first point (cubic Hermite in positions and velocities), with the feed-forward the
+controller held before (``hold_effort``; the reference's effort from the first point on). ``lead``
 controller periods before the reference's start belong to that segment (the time between the
 controller taking the reference and its ``header.stamp``). :meth:`MujocoPlant.hold` holds a
 pose (the last point of the last reference) from the current state for a number of steps.
@@ -212,10 +213,12 @@ class MujocoPlant:
             raise ReferenceError(EFFORT_FIELD_ERROR)
 
     def start(self, reference: JointReference, settle_time: float = 0.2, *,
-              teleport: bool = True, lead: int = 0) -> Execution:
+              teleport: bool = True, lead: int = 0,
+              hold_effort: np.ndarray | None = None) -> Execution:
         """Validate ``reference`` and prepare its execution: reset to its first point at rest
         (``teleport``), else from the current state, ``lead`` controller periods before its
-        start (module docstring).
+        start (module docstring), holding the feed-forward ``hold_effort`` (N m, None: none)
+        until its first point.
 
         Raises ``robot_path.reference.ReferenceError`` (nothing is simulated) for a reference
         that breaks the controller contract. Samples run from t = -lead dt to
@@ -227,7 +230,8 @@ class MujocoPlant:
             raise PlantError(f"settle_time must be finite and >= 0, got {settle_time}")
         if lead < 0 or (teleport and lead):
             raise PlantError(f"lead must be >= 0 controller periods (0 with teleport), got {lead}")
-        ex = Execution(self, reference, float(settle_time), teleport=teleport, lead=int(lead))
+        ex = Execution(self, reference, float(settle_time), teleport=teleport, lead=int(lead),
+                       hold_effort=hold_effort)
         self._active = ex
         return ex
 
@@ -263,7 +267,8 @@ class Execution:
     """
 
     def __init__(self, plant: MujocoPlant, ref: JointReference, settle_time: float, *,
-                 teleport: bool = True, lead: int = 0, samples: int | None = None) -> None:
+                 teleport: bool = True, lead: int = 0, samples: int | None = None,
+                 hold_effort: np.ndarray | None = None) -> None:
         self._plant = plant
         n, dt = plant.dof, plant.dt
         end = ref.duration + settle_time
@@ -292,9 +297,9 @@ class Execution:
         if teleport:
             plant.reset(ref.positions[0])
         else:
-            self._from_measured_state(ref)
+            self._from_measured_state(ref, hold_effort)
 
-    def _from_measured_state(self, ref: JointReference) -> None:
+    def _from_measured_state(self, ref: JointReference, hold_effort: np.ndarray | None) -> None:
         """The JTC's segment before the first point: from the measured state at the first
         sample (time ``t[0]``) to the first point at its time, cubic Hermite in positions and
         velocities (the measured state has no acceleration)."""
@@ -310,6 +315,8 @@ class Execution:
         q, qd, _ = interpolate_reference(np.array([t0, t1]), np.array([q0, p1]),
                                          np.array([v0, v1]), None, self.t[before])
         self.q_r[before], self.qd_r[before] = q, qd
+        self.tau_ff[before] = 0.0 if hold_effort is None or self._plant.interface != "effort" \
+            else np.asarray(hold_effort, float)
 
     @property
     def done(self) -> bool:

@@ -21,9 +21,10 @@ Rules:
   JTC does: up to its ``header.stamp`` (0: the next update) plus its first point's
   time_from_start the controller follows the segment from the measured state to the first point
   (:meth:`robot_sim.plant.MujocoPlant.start`), then the reference, then its last point for
-  ``sim.settle_time``. Between motions the controller holds the last point of the last reference
-  (before any: the pose the plant started at, no feed-forward) and the plant is simulated: one
-  joint state per idle tick, the measured state after it.
+  ``sim.settle_time``. Until its first motion the plant rests at the pose it starts at (held by
+  its brakes: not simulated; the first motion starts at its stamp); after it the plant is
+  simulated all the time, between motions with the controller holding the last point of the last
+  reference: one joint state per idle tick, the measured state before its last step.
 * **Teleported runs** (``teleport`` true): a run starts at the reference's ``header.stamp`` (0:
   now) with the plant reset to the reference's first point at rest; between runs the plant is
   frozen at its last pose.
@@ -180,6 +181,7 @@ class SimProtocol:
         self._effort_hold = np.zeros(plant.dof)
         #: physical runs: the controller's hold (pose rad, feed-forward N m or None)
         self._hold: tuple[np.ndarray, np.ndarray | None] = (self._q_hold.copy(), None)
+        self._moved = False  #: physical runs: a motion started (the brakes are off)
         if not config.teleport:
             plant.reset(self._q_hold)
         self._next_clock = 0.0  # sim s
@@ -302,7 +304,8 @@ class SimProtocol:
 
     def _idle(self, wall: float, subscribers: int, out: list[Action]) -> None:
         cfg = self.config
-        if not cfg.teleport and self.pending is not None and self.clock_started:
+        moving = not cfg.teleport and self._moved
+        if moving and self.pending is not None and self.clock_started:
             self._start_run(wall, out)  # executed from the current state from now on
             return
         # Unpaced with a reference waiting for its start: nobody needs wall-clock pacing, so the
@@ -323,7 +326,7 @@ class SimProtocol:
                 return
             self.clock_started = True
             out.append(Log("info", f"{subscribers} joint_states subscriber(s): clock started"))
-        if not cfg.teleport:
+        if moving:
             self._hold_tick(wall, out)
             return
         held: list[float] = []  # sim times of the held joint states
@@ -361,8 +364,9 @@ class SimProtocol:
         _, q, qd, tau = ex.measured(ex.k - 1)
         clocks = [(0, self._clock(self.sim_time, wall).t)] \
             if self._clock_due(self.sim_time, wall) else []
-        self._samples(out, to_ns(np.array([self.sim_time])), q[None, :], qd[None, :],
-                      tau[None, :], clocks)
+        # the measured state before the tick's last step (the plant is one step on)
+        self._samples(out, to_ns(np.array([self.sim_time - self.plant.dt])), q[None, :],
+                      qd[None, :], tau[None, :], clocks)
 
     def _keep_hold(self, ex: Execution) -> None:
         """What the controller holds after ``ex``: its last reference sample (pose and
@@ -378,10 +382,12 @@ class SimProtocol:
         self.approach = self.pending_approach
         self.plant.reseed(self.config.seed + self.iteration)
         lead = 0
-        if not self.config.teleport:  # from now on: lead periods before its start
+        if self._moved:  # from now on: lead periods before its start
             lead = max(0, math.floor((start - self.sim_time) / self.plant.dt + 1e-9))
+        self._moved = not self.config.teleport
         self.execution = self.plant.start(reference, self.config.settle_time,
-                                          teleport=self.config.teleport, lead=lead)
+                                          teleport=self.config.teleport, lead=lead,
+                                          hold_effort=self._hold[1])
         self.stream = SensorStream(self.sensing, self.plant.dt, self.execution.n_samples,
                                    self.plant.dof, self.config.seed + self.iteration, first=lead)
         self.run_start = start
