@@ -71,6 +71,11 @@ def test_default_scenario_reaches_the_bar(mode):
     sc = load_scenario(None)
     assert sc.name == "ur5e_payload"
     sc.params["learner.mode"] = mode
+    if mode == "alpha":
+        # Physical runs: an approach move on the nominal model leaves the arm resting where the
+        # PD balances the payload's unmodelled gravity, about 0.04 rad off on the elbow (the
+        # hybrid mode's identified payload brings it within 0.01 rad).
+        sc.params["experiment.start_tolerance"] = 0.05
     res = run_offline(sc, 6)
     _bar(res.summary)
     # the oracle itself respects the limits on the plant

@@ -20,7 +20,11 @@ def test_paper_scenario_is_the_default_but_for_the_learner():
 
 
 def test_paper_objective_reaches_the_bar_on_the_default_scenario():
-    res = run_offline(load_scenario("ur5e_payload_paper"), 10)
+    sc = load_scenario("ur5e_payload_paper")
+    # alpha mode with physical runs: the approach on the nominal model leaves the arm where the
+    # PD balances the payload's unmodelled gravity, about 0.04 rad off on the elbow
+    sc.params["experiment.start_tolerance"] = 0.05
+    res = run_offline(sc, 10)
     recs = res.summary.iterations
     assert recs[0].max_torque_ratio > 1.0 and recs[0].saturated_fraction > 0.0
     hit = first_iteration_at_bar(recs, res.summary.oracle.duration_s)

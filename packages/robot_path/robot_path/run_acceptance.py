@@ -54,8 +54,9 @@ def check_run(run: MeasuredRun, ref: JointReference, max_tracking_error: float) 
     err = np.abs(q_r - q_m)
     worst = float(err.max())
     period = float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    if t[-1] < ref.duration - max(period, 1e-9) - 1e-9:
-        return RunVerdict(False, f"joint states end at {t[-1]:.3f} s, before the reference's "
+    last = float(run.t[-1])  # a jittered stamp of the end may fall just after it
+    if last < ref.duration - max(period, 1e-9) - 1e-9:
+        return RunVerdict(False, f"joint states end at {last:.3f} s, before the reference's "
                                  f"end at {ref.duration:.3f} s (the run stopped)", worst)
     excursion = np.abs(ref.positions - ref.positions[0]).max(axis=0)
     moved = np.abs(q_m - q_m[0]).max(axis=0)
