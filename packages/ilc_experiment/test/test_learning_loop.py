@@ -263,3 +263,46 @@ def test_the_smooth_scenario_turns_the_limit_on():
     assert settings.rate_limits(sc.robot.dof).tolist() == [30000.0] * 6
     default = planner_settings_from_params(load_scenario(None).params)
     assert default.rate_limits(6) is None  # off by default
+
+
+def test_physical_runs_start_at_the_path_start_after_approach_moves():
+    """The default scenario with physical runs (its default): the plant is never reset; every
+    run after the first starts within experiment.start_tolerance of the path start after an
+    approach move of at most 2 s executed from where the last run left the arm; the bar holds
+    (duration within 0.5 % of T* by iteration 3)."""
+    sc = load_scenario(None)
+    assert not sc.params.get("sim.teleport_to_start", False)
+    res = run_offline(sc, 4)
+    tolerance = sc.params.get("experiment.start_tolerance", 0.01)
+    q_start = sc.path.q(0.0)
+    for i, rd in res.runs.items():
+        assert np.abs(rd.run.q_m[0] - q_start).max() <= tolerance, i
+        assert np.abs(rd.run.qd_m[0]).max() <= 0.02, i
+        if i == 0:  # the plant starts at rest at the path start
+            assert not rd.approaches
+            continue
+        assert rd.approaches, i
+        move, moved = rd.approaches[0]
+        assert move.duration <= 2.0
+        # from where the previous run left the arm, to the path start, never a jump
+        previous = res.runs[i - 1].run
+        np.testing.assert_allclose(move.positions[0], previous.q_m[-1], atol=0.02)
+        np.testing.assert_allclose(move.positions[-1], q_start, atol=1e-12)
+        assert np.abs(np.diff(moved.q_m, axis=0)).max() < 0.01
+    recs, t_star = res.summary.iterations, res.summary.oracle.duration_s
+    assert abs(recs[3].duration_s / t_star - 1.0) <= 0.005
+    _bar(res.summary, within_iterations=3)
+
+
+def test_references_at_100_hz_meet_the_bar():
+    """planner.reference_rate_hz 100: a tenth of the points, interpolated by the controller as
+    the JTC does (quintic); the learning bar still holds."""
+    sc = load_scenario(None)
+    sc.params["planner.reference_rate_hz"] = 100.0
+    res = run_offline(sc, 4)
+    for rd in res.runs.values():
+        assert rd.reference.t.size <= rd.reference.duration * 100 + 2
+        assert rd.reference.t.size >= rd.reference.duration * 100 - 1
+    recs, t_star = res.summary.iterations, res.summary.oracle.duration_s
+    assert abs(recs[3].duration_s / t_star - 1.0) <= 0.005
+    _bar(res.summary, within_iterations=3)
