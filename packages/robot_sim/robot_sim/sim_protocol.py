@@ -210,7 +210,8 @@ class SimProtocol:
                      approach: bool = False) -> list[Action]:
         """A reference for ``iteration`` (``approach``: the approach move before that run), to
         start at sim time ``stamp_s`` s (0: now)."""
-        start = self.sim_time if stamp_s == 0.0 else float(stamp_s)
+        now = self.sim_time + (self.plant.dt if self._moved else 0.0)  # the next update
+        start = now if stamp_s == 0.0 else float(stamp_s)
         try:
             validate_reference(reference, self.plant.joint_names, self.plant.limits)
             self.plant.check_interface(reference)
@@ -364,9 +365,9 @@ class SimProtocol:
         _, q, qd, tau = ex.measured(ex.k - 1)
         clocks = [(0, self._clock(self.sim_time, wall).t)] \
             if self._clock_due(self.sim_time, wall) else []
-        # the measured state before the tick's last step (the plant is one step on)
-        self._samples(out, to_ns(np.array([self.sim_time - self.plant.dt])), q[None, :],
-                      qd[None, :], tau[None, :], clocks)
+        # the sample of the tick's last step (the plant is one step on, as after a run)
+        self._samples(out, to_ns(np.array([self.sim_time])), q[None, :], qd[None, :],
+                      tau[None, :], clocks)
 
     def _keep_hold(self, ex: Execution) -> None:
         """What the controller holds after ``ex``: its last reference sample (pose and
@@ -382,8 +383,8 @@ class SimProtocol:
         self.approach = self.pending_approach
         self.plant.reseed(self.config.seed + self.iteration)
         lead = 0
-        if self._moved:  # from now on: lead periods before its start
-            lead = max(0, math.floor((start - self.sim_time) / self.plant.dt + 1e-9))
+        if self._moved:  # from the next sample on (sim_time is the last one's): lead periods
+            lead = max(0, math.floor((start - self.sim_time) / self.plant.dt + 1e-9) - 1)
         self._moved = not self.config.teleport
         self.execution = self.plant.start(reference, self.config.settle_time,
                                           teleport=self.config.teleport, lead=lead,
