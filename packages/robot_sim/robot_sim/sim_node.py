@@ -100,8 +100,8 @@ class SimNode(Node):
         except ReferenceError as e:
             self._apply(self.protocol.on_bad_reference(str(e), iteration))
             return
-        self._apply(self.protocol.on_reference(reference, stamp, iteration,
-                                               approach is not None))
+        accept = self.protocol.on_reference if approach is None else self.protocol.on_approach
+        self._apply(accept(reference, stamp, iteration))
 
     def _on_correction(self, msg: ModelCorrection) -> None:
         """The iteration a correction was learned from (run identity of untagged references)."""

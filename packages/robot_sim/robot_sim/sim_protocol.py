@@ -247,6 +247,11 @@ class SimProtocol:
                                f"{reference.duration:.3f} s, start at {start:.3f} s"))
         return out
 
+    def on_approach(self, reference: JointReference, stamp_s: float, iteration: int
+                    ) -> list[Action]:
+        """The approach move before run ``iteration``: :meth:`on_reference` of one."""
+        return self.on_reference(reference, stamp_s, iteration, approach=True)
+
     def on_bad_reference(self, reason: str, iteration: int) -> list[Action]:
         """A reference for ``iteration`` that could not be read (``reason``): rejected."""
         return self._report("error", f"rejected trajectory: {reason}",
