@@ -223,6 +223,10 @@ class SimProtocol:
             if start < self.sim_time - 1e-6:
                 raise ReferenceError(f"start time {start:.3f} s is in the past (sim time "
                                      f"{self.sim_time:.3f} s)")
+            if not self.config.teleport and start - now > self.config.max_duration:
+                raise ReferenceError(f"start time {start:.3f} s is {start - now:.3f} s ahead, "
+                                     f"more than sim.max_duration {self.config.max_duration:g} s "
+                                     f"(the controller follows it from now on)")
             if reference.duration > self.config.max_duration:
                 raise ReferenceError(f"duration {reference.duration:.6g} s exceeds "
                                      f"sim.max_duration {self.config.max_duration:g} s")

@@ -101,10 +101,28 @@ def test_a_run_starts_from_the_held_state_and_the_plant_never_jumps(rigid_plant_
     assert report.values["samples"] == round((1.0 + 0.05) / 1e-3) + 1  # the run from its stamp
 
 
+def test_a_reference_stamped_zero_starts_at_the_next_update(rigid_plant_model, quintic,
+                                                            ref_for):
+    model = rigid_plant_model[1]
+    p = physical(make_plant(rigid_plant_model))
+    p.on_reference(motion(model, Q0, Q1, 1.0, quintic, ref_for), 0.0, 0)
+    first, wall = tick_until(p, ends)
+    last = rows(first)[0][-1]
+    out = p.on_reference(motion(model, Q1, Q0, 1.0, quintic, ref_for), 0.0, 1)
+    assert not [a for a in out if isinstance(a, Report)]
+    second, _ = tick_until(p, ends, wall)
+    t = rows(second)[0]
+    assert t[0] == pytest.approx(last + 1e-3, abs=1e-9)  # the next controller sample
+    assert ends(second)[0].values["start_time_s"] == pytest.approx(t[0], abs=1e-9)
+    # a stamp further ahead than sim.max_duration is refused (it would be followed from now on)
+    out = p.on_reference(motion(model, Q0, Q1, 1.0, quintic, ref_for), p.sim_time + 1e4, 2)
+    (rejected,) = [a for a in out if isinstance(a, Report)]
+    assert rejected.level == "error" and "sim.max_duration" in rejected.message
+
+
 def test_an_approach_move_is_reported_as_one(rigid_plant_model, quintic, ref_for):
     p = physical(make_plant(rigid_plant_model))
-    p.on_reference(motion(rigid_plant_model[1], Q0, Q1, 1.0, quintic, ref_for), 0.0, 4,
-                   approach=True)
+    p.on_approach(motion(rigid_plant_model[1], Q0, Q1, 1.0, quintic, ref_for), 0.0, 4)
     actions, _ = tick_until(p, ends)
     (report,) = ends(actions)
     assert report.name == APPROACH_STATUS and report.values["iteration"] == 4
