@@ -139,7 +139,9 @@ def compute_oracle(scenario: Scenario) -> tuple[OracleRecord, RunData | None]:
     res = planner.plan(oracle_correction(scenario))
     if not res.ok:
         return OracleRecord(float("nan"), float("nan")), None
-    ref = JointReference.from_samples(scenario.robot.joint_names, res.trajectory)
+    # shaped as the planner sends it (feed-forward, size) to the drive, executed from rest
+    ref = outgoing_reference(res.trajectory, true_robot,
+                             protocol_settings_from_params(p).outgoing)
     plant = plant_from_params(p, scenario.robot)
     plant.reseed(run_seed(p, 0))
     run = plant.run(ref, settle_time(p))

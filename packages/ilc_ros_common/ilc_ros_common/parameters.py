@@ -34,7 +34,9 @@ def declare_specs(node: Node, *spec_lists: tuple[ParamSpec, ...]) -> dict[str, A
             if isinstance(default, list):
                 default = [float(x) for x in default]
             desc = ParameterDescriptor(description=spec.description, type=_ros_type(default),
-                                       read_only=True, dynamic_typing=isinstance(default, float))
+                                       read_only=True,
+                                       # a string may also be given as a list of strings
+                                       dynamic_typing=isinstance(default, (float, str)))
             param = node.declare_parameter(spec.name, default, desc)
             value = param.value
             out[spec.name] = list(value) if isinstance(value, (list, tuple)) or hasattr(

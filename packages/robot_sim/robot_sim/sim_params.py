@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 from robot_path.description import chain_tip
-from robot_path.gains import GAIN_PARAMS, GainReport
+from robot_path.gains import GAIN_PARAMS, GainReport, design_gains, inertia_range
 from robot_path.gains import gains_from_params as gain_report
 from robot_path.params import (
     ROBOT_PATH_PARAMS,
@@ -80,8 +80,12 @@ SIM_PARAMS = (
     ParamSpec("sim.joint_states_order", "model",
               "joint order of joint_states: model, or alphabetical (as a broadcaster with a URDF)"),
     ParamSpec("sim.extra_joints", "",
-              "joints beyond the model's in joint_states, comma/space separated, published at "
-              "position 0, velocity 0, effort 0 (e.g. gripper fingers; '': none)"),
+              "joints beyond the model's in joint_states (a list of names, or one string, "
+              "comma/space separated), published at position 0, velocity 0, effort 0 (e.g. "
+              "gripper fingers; '': none)"),
+    ParamSpec("sim.position_servo_bandwidth_hz", 20.0,
+              "bandwidth of the drive's own position servo (controller.command_interface "
+              "position), Hz: its PD is designed from the plant along the path"),
     ParamSpec("sim.initial_path_s", 0.0,
               "where on the path (s in [0, 1]) the plant starts at rest (0: the path start)"),
 )
@@ -116,8 +120,23 @@ def gain_report_from_params(params: dict[str, Any], robot: RobotModel) -> GainRe
 
 
 def gains_from_params(params: dict[str, Any], robot: RobotModel) -> ControllerGains:
-    report = gain_report_from_params(params, robot)
-    return ControllerGains(report.kp, report.kd)
+    """The joint controller's PD gains: ``controller.*`` on the effort interface; on the
+    position interface the drive's own servo, designed for ``sim.position_servo_bandwidth_hz``
+    and ``controller.damping_ratio`` from the plant's inertia along the path (the JTC forwards
+    positions; its gains do not act)."""
+    spec = {s.name: s for s in (*SIM_PARAMS, *ROBOT_PATH_PARAMS)}
+    if get(params, spec["controller.command_interface"]) != "position":
+        report = gain_report_from_params(params, robot)
+        return ControllerGains(report.kp, report.kd)
+    bandwidth = float(get(params, spec["sim.position_servo_bandwidth_hz"]))
+    if not bandwidth > 0:
+        raise ParamsError(f"sim.position_servo_bandwidth_hz must be > 0 Hz, got {bandwidth:g}")
+    zeta = float(get(params, {s.name: s for s in GAIN_PARAMS}["controller.damping_ratio"]))
+    armature = vector(params, spec["plant.armature"], robot.dof, 0.0)
+    inertia = inertia_range(robot, path_from_params(params, robot), armature)
+    kp, kd = design_gains(inertia, controller_period(params), bandwidth, zeta,
+                          robot.limits.effort)
+    return ControllerGains(kp, kd)
 
 
 def noise_from_params(params: dict[str, Any], run_index: int = 0) -> MeasurementNoise:
@@ -172,7 +191,14 @@ def joint_states_layout(params: dict[str, Any], robot: RobotModel) -> JointState
     """How joint_states are published (``sim.joint_states_order``, ``sim.extra_joints``,
     ``robot.effort_scale``)."""
     spec = {s.name: s for s in (*SIM_PARAMS, *ROBOT_PATH_PARAMS)}
-    extra = str(get(params, spec["sim.extra_joints"])).replace(",", " ").split()
+    value = params.get("sim.extra_joints", spec["sim.extra_joints"].default)
+    if isinstance(value, str):
+        extra = value.replace(",", " ").split()
+    elif isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        extra = [v for v in value if v]
+    else:
+        raise ParamsError(f"sim.extra_joints must be joint names (a list, or one string, comma/"
+                          f"space separated), got {value!r}")
     return JointStatesLayout(robot.joint_names, str(get(params, spec["sim.joint_states_order"])),
                              extra, get(params, spec["robot.effort_scale"]))
 
