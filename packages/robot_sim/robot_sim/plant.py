@@ -8,11 +8,12 @@ timestep) with contacts and MuJoCo actuators disabled: the joint torque is writt
 (``robot_path.jtc_interpolation``).
 
 Command interfaces (``interface``), as the JTC has them: ``effort`` takes the reference's effort
-field as ``tau_ff``; ``position`` is the drive's own position servo (the same stiff PD at the
-controller rate on the interpolated reference, no feed-forward, torque-saturated at the effort
-limit) and rejects a reference with an effort field with the JTC's error
-(:data:`EFFORT_FIELD_ERROR`). ``gravity_compensation``: the drive adds ``g(q_m)`` of the true
-plant (MuJoCo's bias force at zero velocity) to every command, as Franka and UR torque modes do.
+field as ``tau_ff``; ``position`` is the drive's own position servo (the PD of ``gains``, stiff
+ones for a drive, at the controller rate on the interpolated reference, no feed-forward,
+torque-saturated at the effort limit) and rejects a reference with an effort field with the
+JTC's error (:data:`EFFORT_FIELD_ERROR`). ``gravity_compensation``: the drive adds ``g(q_m)``
+of the true plant (MuJoCo's bias force at zero velocity) to every command, as Franka and UR
+torque modes do.
 
 Start (:meth:`MujocoPlant.start`): ``teleport`` resets the plant to the reference's first point at
 rest; without it the plant goes on from its current state, and before the first point's time
