@@ -206,3 +206,24 @@ def test_joint_states_in_alphabetical_order_with_extra_joints_and_effort_units(
         JointStatesLayout(names, "random")
     with pytest.raises(ParamsError, match=r"sim\.extra_joints"):
         JointStatesLayout(names, "model", [names[0]])
+
+
+def test_the_position_servo_is_the_drives_own_stiff_pd():
+    """On the position interface the JTC's gains do not act: the drive's PD is designed from the
+    plant's inertia for sim.position_servo_bandwidth_hz, far stiffer than controller.kp."""
+    from pathlib import Path
+
+    from robot_path.params import load_params_file, robot_from_params
+    from robot_sim.sim_params import plant_from_params
+
+    config = Path(__file__).resolve().parents[2] / "ilc_bringup" / "config"
+    params = load_params_file(config / "planar2_payload.yaml")
+    robot = robot_from_params(params)
+    effort = plant_from_params(params, robot)
+    params["controller.command_interface"] = "position"
+    position = plant_from_params(params, robot)
+    assert (effort.interface, position.interface) == ("effort", "position")
+    assert (position.gains.kp > 5 * effort.gains.kp).all()
+    params["sim.position_servo_bandwidth_hz"] = 0.0
+    with pytest.raises(ParamsError, match=r"sim\.position_servo_bandwidth_hz"):
+        plant_from_params(params, robot)
