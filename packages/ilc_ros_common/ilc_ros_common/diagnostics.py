@@ -65,19 +65,21 @@ class Reporter:
         self._profile_pub = (node.create_publisher(DiagnosticArray, PROFILE_TOPIC, 10)
                              if PROFILE.enabled else None)
 
-    def report(self, level: str, message: str, values: dict, stamp_s: float) -> None:
+    def report(self, level: str, message: str, values: dict, stamp_s: float,
+               status: str | None = None) -> None:
         """Publish a status (``level``: ``ok``, ``warn``, ``error``; ``values``: its figures;
-        stamped ``stamp_s``, s); a warning or an error is logged as well. An OK report of an
-        iteration (``values`` has ``iteration``) carries the profile figures added since the
-        previous report, on the profile topic."""
+        stamped ``stamp_s``, s) under the reporter's status name, or ``status``; a warning or
+        an error is logged as well. An OK report of an iteration (``values`` has
+        ``iteration``) under the reporter's own name carries the profile figures added since
+        the previous report, on the profile topic."""
         # one call site per severity: rclpy refuses a second severity from the same line
         if level == "error":
             self.node.get_logger().error(message)
         elif level == "warn":
             self.node.get_logger().warn(message)
-        self._pub.publish(diagnostic_msg(stamp_s, self.status, self.hardware_id, level, message,
-                                         values))
-        if self._profile_pub is None:
+        name = self.status if status is None else status
+        self._pub.publish(diagnostic_msg(stamp_s, name, self.hardware_id, level, message, values))
+        if self._profile_pub is None or name != self.status:
             return
         figures = PROFILE.take()
         if level == "ok" and ITERATION_KEY in values:

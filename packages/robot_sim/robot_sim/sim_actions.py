@@ -11,17 +11,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from ilc_ros_common.diagnostics_contract import SIM_STATUS
 
 
 @dataclass(frozen=True, eq=False)
 class JointStates:
     """Publish one joint state per row: stamps ``(K,)`` int64 ns, position rad, velocity rad/s
-    and effort N m ``(K, n)``."""
+    and effort ``(K, len(names))`` in the columns of ``names``, already as a driver publishes
+    them (order, extra joints, effort unit: :mod:`robot_sim.joint_states_layout`)."""
 
     stamps_ns: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+    names: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -33,14 +36,16 @@ class Clock:
 
 @dataclass(frozen=True)
 class Report:
-    """Publish a ``robot_sim: run`` status at ``level`` ("ok", "warn", "error"), stamped with
-    sim time ``stamp`` (s); ``end_of_run``: the report of a run's last sample. A warning or an
-    error is logged as it is published."""
+    """Publish a status ``name`` (``robot_sim: run``, or ``robot_sim: approach`` for an
+    approach move) at ``level`` ("ok", "warn", "error"), stamped with sim time ``stamp`` (s);
+    ``end_of_run``: the report of a run's last sample. A warning or an error is logged as it is
+    published."""
 
     level: str
     message: str
     values: dict[str, Any] = field(default_factory=dict)
     stamp: float = 0.0
+    name: str = SIM_STATUS
     end_of_run: bool = False
 
 

@@ -61,7 +61,8 @@ class SimOutput:
                 if error is not None:
                     self._log_error(f"publishing joint_states or /clock failed: "
                                     f"{type(error).__name__}: {error}")
-                self.reporter.report(action.level, action.message, action.values, action.stamp)
+                self.reporter.report(action.level, action.message, action.values, action.stamp,
+                                     action.name)
         self._samples(rows, clocks)
 
     def _samples(self, rows: list[JointStates], clocks: list[tuple[int, float]]) -> None:
