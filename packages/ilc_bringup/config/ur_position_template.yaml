@@ -36,7 +36,8 @@
       kd: [60.0, 60.0, 40.0, 6.0, 6.0, 4.0]              # N m s/rad
     planner:
       grid_intervals: 1000
-      effort_scale: 0.95            # 5 % torque headroom for the drive's feedback
+      effort_scale: 0.85            # 15 % torque headroom: the drive's own servo corrects
+                                    # what its model lacks (the payload) by feedback
       feedforward: none             # position interface: the JTC rejects an effort field
       approach_scale: 0.8           # approach moves within 80 % of the limits
       reference_rate_hz: 100.0      # points per second; the JTC interpolates between them
@@ -70,6 +71,7 @@
       frictionloss: [4.0, 4.0, 3.0, 0.8, 0.8, 0.8]
       armature: [0.3, 0.3, 0.2, 0.04, 0.04, 0.04]
     sim:
+      position_servo_bandwidth_hz: 10.0
       realtime_factor: 1.0          # a driver runs in real time
       idle_rate_hz: 500.0           # and publishes at its rate between motions too
       teleport_to_start: false      # nothing moves the arm back but the approach move

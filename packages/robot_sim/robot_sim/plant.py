@@ -9,8 +9,11 @@ timestep) with contacts and MuJoCo actuators disabled: the joint torque is writt
 
 Command interfaces (``interface``), as the JTC has them: ``effort`` takes the reference's effort
 field as ``tau_ff``; ``position`` is the drive's own position servo (the PD of ``gains``, stiff
-ones for a drive, at the controller rate on the interpolated reference, no feed-forward,
-torque-saturated at the effort limit) and rejects a reference with an effort field with the
+ones for a drive, at the controller rate on the interpolated reference, torque-saturated at the
+effort limit, plus the feed-forward of the drive's own dynamic model when it has one:
+``drive_model``'s inverse dynamics of the interpolated reference, as industrial controllers
+compute from the vendor's model; it knows neither the payload nor the plant's friction) and
+rejects a reference with an effort field with the
 JTC's error (:data:`EFFORT_FIELD_ERROR`). ``gravity_compensation``: the drive adds ``g(q_m)``
 of the true plant (MuJoCo's bias force at zero velocity) to every command, as Franka and UR
 torque modes do.
@@ -50,6 +53,7 @@ from robot_path.jtc_interpolation import interpolate_effort, interpolate_referen
 from robot_path.limits import JointLimits
 from robot_path.measured_run import MeasuredRun
 from robot_path.reference import JointReference, ReferenceError, validate_reference
+from robot_path.robot_model import RobotModel
 
 from robot_sim.controller import ControllerGains, control_law, saturated_rows
 from robot_sim.noise import MeasurementNoise
@@ -59,6 +63,9 @@ from robot_sim.true_plant import JointLoad
 CHUNK = 256
 #: The command interfaces a joint controller claims.
 COMMAND_INTERFACES = ("effort", "position")
+#: The position servo's integral term: ``ki = kp * 2 pi f`` with this corner frequency, Hz (well
+#: below the servo's bandwidth, so it removes a constant load without shaping the motion).
+POSITION_SERVO_INTEGRAL_HZ = 1.0
 #: The Jazzy JTC's error for a trajectory with effort fields on a position command interface.
 EFFORT_FIELD_ERROR = ("Trajectories with effort fields are only supported for controllers using "
                       "the 'effort' command interface")
@@ -106,6 +113,8 @@ class MujocoPlant:
             the true state every step (deterministic). None: none.
         interface: command interface, :data:`COMMAND_INTERFACES` (module docstring).
         gravity_compensation: the drive adds the true plant's ``g(q_m)`` to every command.
+        drive_model: the drive's own model whose inverse dynamics of the reference feeds the
+            position servo forward (None: a plain PD).
     """
 
     def __init__(
@@ -119,6 +128,7 @@ class MujocoPlant:
         load: JointLoad | None = None,
         interface: str = "effort",
         gravity_compensation: bool = False,
+        drive_model: RobotModel | None = None,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise PlantError(f"controller period dt must be finite and > 0, got {dt}")
@@ -131,6 +141,7 @@ class MujocoPlant:
                              f"{list(COMMAND_INTERFACES)}, got '{interface}'")
         self.interface = interface
         self.gravity_compensation = bool(gravity_compensation)
+        self.drive_model = drive_model if interface == "position" else None
         try:
             self._model = mujoco.MjModel.from_xml_string(xml)
         except Exception as e:  # mujoco raises ValueError with the parser's message
@@ -162,7 +173,10 @@ class MujocoPlant:
         #: the load as a function of one state's Python floats (Execution's step loop)
         self.load_at = self.load.at() if self.load is not None else None
         #: the controller's law of one step on Python floats (Execution's step loop)
-        self.law = control_law(gains, limits.effort)
+        # the drive's position servo integrates its error (robot_sim.controller)
+        ki = gains.kp * 2 * np.pi * POSITION_SERVO_INTEGRAL_HZ \
+            if interface == "position" else None
+        self.law = control_law(gains, limits.effort, ki, dt)
         self._rng = self.noise.generator()
         self._active: Execution | None = None
         self._gravity_data = mujoco.MjData(m) if self.gravity_compensation else None
@@ -191,6 +205,7 @@ class MujocoPlant:
         if q0.shape != (self.dof,) or not np.isfinite(q0).all():
             raise PlantError(f"reset position must be {self.dof} finite values, got {q0}")
         d = self._data
+        getattr(self.law, "reset", lambda: None)()  # a drive's integral term starts at 0
         mujoco.mj_resetData(self._model, d)
         d.qpos[:] = q0
         mujoco.mj_forward(self._model, d)
@@ -280,7 +295,7 @@ class Execution:
         self.k = 0
         self._failed = False
         self.reference = ref
-        self.q_r, self.qd_r, _ = interpolate_reference(
+        self.q_r, self.qd_r, self._qdd_r = interpolate_reference(
             ref.t, ref.positions, ref.velocities, ref.accelerations, self.t)
         if ref.effort is not None and plant.interface == "effort":
             self.tau_ff = interpolate_effort(ref.t, ref.effort, self.t)
@@ -299,6 +314,8 @@ class Execution:
             plant.reset(ref.positions[0])
         else:
             self._from_measured_state(ref, hold_effort)
+        if plant.drive_model is not None:  # the position servo's own model feed-forward
+            self.tau_ff = plant.drive_model.inverse_dynamics(self.q_r, self.qd_r, self._qdd_r)
 
     def _from_measured_state(self, ref: JointReference, hold_effort: np.ndarray | None) -> None:
         """The JTC's segment before the first point: from the measured state at the first
@@ -313,9 +330,9 @@ class Execution:
         v0 = np.asarray(d.qvel) + self._nqd[0]
         p1 = ref.positions[0]
         v1 = np.zeros_like(p1) if ref.velocities is None else ref.velocities[0]
-        q, qd, _ = interpolate_reference(np.array([t0, t1]), np.array([q0, p1]),
-                                         np.array([v0, v1]), None, self.t[before])
-        self.q_r[before], self.qd_r[before] = q, qd
+        q, qd, qdd = interpolate_reference(np.array([t0, t1]), np.array([q0, p1]),
+                                           np.array([v0, v1]), None, self.t[before])
+        self.q_r[before], self.qd_r[before], self._qdd_r[before] = q, qd, qdd
         self.tau_ff[before] = 0.0 if hold_effort is None or self._plant.interface != "effort" \
             else np.asarray(hold_effort, float)
 

@@ -86,6 +86,9 @@ SIM_PARAMS = (
     ParamSpec("sim.position_servo_bandwidth_hz", 20.0,
               "bandwidth of the drive's own position servo (controller.command_interface "
               "position), Hz: its PD is designed from the plant along the path"),
+    ParamSpec("sim.position_servo_feedforward", True,
+              "the drive's position servo adds the inverse dynamics of its own model (the "
+              "nominal one: no payload) of the reference, as industrial controllers do"),
     ParamSpec("sim.initial_path_s", 0.0,
               "where on the path (s in [0, 1]) the plant starts at rest (0: the path start)"),
 )
@@ -170,7 +173,9 @@ def plant_from_params(params: dict[str, Any], robot: RobotModel) -> MujocoPlant:
                        load=joint_load(mismatch, robot.dof),
                        interface=str(get(params, drive["controller.command_interface"])),
                        gravity_compensation=bool(get(params,
-                                                     drive["controller.gravity_compensation"])))
+                                                     drive["controller.gravity_compensation"])),
+                       drive_model=robot if get(params, spec["sim.position_servo_feedforward"])
+                       else None)
 
 
 def teleport_to_start(params: dict[str, Any]) -> bool:

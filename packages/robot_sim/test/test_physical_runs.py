@@ -15,10 +15,10 @@ from ilc_ros_common.diagnostics_contract import APPROACH_STATUS, SIM_STATUS
 from robot_path.approach import REST_VELOCITY
 from robot_path.params import ParamsError
 from robot_path.stamps import from_ns
-from robot_sim.controller import ControllerGains
+from robot_sim.controller import INTEGRAL_SHARE, ControllerGains
 from robot_sim.joint_states_layout import JointStatesLayout
 from robot_sim.noise import MeasurementNoise
-from robot_sim.plant import EFFORT_FIELD_ERROR, MujocoPlant
+from robot_sim.plant import EFFORT_FIELD_ERROR, POSITION_SERVO_INTEGRAL_HZ, MujocoPlant
 from robot_sim.sensing import Sensing
 from robot_sim.sim_actions import JointStates, Report
 from robot_sim.sim_protocol import SimConfig, SimProtocol
@@ -153,15 +153,25 @@ def test_the_position_interface_runs_the_drive_servo_and_rejects_effort_fields(
     p.on_reference(motion(model, Q0, Q1, 1.0, quintic, ref_for, effort=False), 0.0, 0)
     actions, _ = tick_until(p, ends)
     ex_run = p.plant._active
-    # the servo: PD on the interpolated reference only, saturated; effort = applied torque
+    # the servo: PD plus the integral of the error on the interpolated reference (no model
+    # here), saturated; effort = applied torque
     e = ex_run.q_r - ex_run.q_m
     ed = ex_run.qd_r - ex_run.qd_m
-    np.testing.assert_allclose(ex_run.tau_cmd, GAINS.kp * e + GAINS.kd * ed, atol=1e-9)
+    integral = ex_run.tau_cmd - (GAINS.kp * e + GAINS.kd * ed)
     lim = model.limits.effort
+    assert (np.abs(integral) <= INTEGRAL_SHARE * lim + 1e-9).all()
+    ki_dt = GAINS.kp * 2 * np.pi * POSITION_SERVO_INTEGRAL_HZ * 0.001
+    free = (np.abs(ex_run.tau_cmd[:-1]) < lim).all(axis=1) \
+        & (np.abs(integral[1:]) < INTEGRAL_SHARE * lim - 1e-9).all(axis=1)
+    np.testing.assert_allclose(np.diff(integral, axis=0)[free], (ki_dt * e[:-1])[free],
+                               atol=1e-9)
     np.testing.assert_allclose(ex_run.tau_applied, np.clip(ex_run.tau_cmd, -lim, lim))
     q = rows(actions)[1]
-    # there without a feed-forward, but for the sag of a PD against gravity
     assert np.abs(q[-1] - Q1).max() < 0.1 < np.abs(q[-1] - Q0).max()
+    # holding the last point, the integral takes the PD's sag against gravity away
+    ex_hold = p.plant.hold(Q1, None, 3000)
+    ex_hold.advance()
+    assert np.abs(ex_hold.result().q_m[-1] - Q1).max() < 1e-3
 
 
 def test_gravity_compensation_holds_the_arm_without_feed_forward(rigid_plant_model):
@@ -224,6 +234,10 @@ def test_the_position_servo_is_the_drives_own_stiff_pd():
     position = plant_from_params(params, robot)
     assert (effort.interface, position.interface) == ("effort", "position")
     assert (position.gains.kp > 5 * effort.gains.kp).all()
+    # the drive's own model feeds the servo forward (sim.position_servo_feedforward)
+    assert position.drive_model is robot and effort.drive_model is None
+    params["sim.position_servo_feedforward"] = False
+    assert plant_from_params(params, robot).drive_model is None
     params["sim.position_servo_bandwidth_hz"] = 0.0
     with pytest.raises(ParamsError, match=r"sim\.position_servo_bandwidth_hz"):
         plant_from_params(params, robot)
