@@ -8,15 +8,15 @@ timestep) with contacts and MuJoCo actuators disabled: the joint torque is writt
 (``robot_path.jtc_interpolation``).
 
 Command interfaces (``interface``), as the JTC has them: ``effort`` takes the reference's effort
-field as ``tau_ff``; ``position`` is the drive's own position servo (the PD of ``gains``, stiff
-ones for a drive, at the controller rate on the interpolated reference, torque-saturated at the
-effort limit, plus the feed-forward of the drive's own dynamic model when it has one:
-``drive_model``'s inverse dynamics of the interpolated reference, as industrial controllers
-compute from the vendor's model; it knows neither the payload nor the plant's friction) and
-rejects a reference with an effort field with the
-JTC's error (:data:`EFFORT_FIELD_ERROR`). ``gravity_compensation``: the drive adds ``g(q_m)``
-of the true plant (MuJoCo's bias force at zero velocity) to every command, as Franka and UR
-torque modes do.
+field as ``tau_ff``; ``position`` is the drive's own position servo: the PD of ``gains`` (stiff
+ones, for a drive) at the controller rate on the interpolated reference, with an integral term
+(:mod:`robot_sim.controller`), plus the feed-forward of the drive's own dynamic model when it has
+one (``drive_model``'s inverse dynamics of the interpolated reference, as industrial controllers
+compute it from the vendor's model, which knows neither the payload nor the plant's friction),
+torque-saturated at the effort limit. It rejects a reference with an effort field with the JTC's
+error (:data:`EFFORT_FIELD_ERROR`). ``gravity_compensation``: the drive adds ``g(q_m)`` of the
+true plant (MuJoCo's bias force at zero velocity) to every command, as Franka and UR torque
+modes do.
 
 Start (:meth:`MujocoPlant.start`): ``teleport`` resets the plant to the reference's first point at
 rest; without it the plant goes on from its current state, and before the first point's time
