@@ -40,7 +40,7 @@ ROS_ROOTS = {"rclpy", "rcl_interfaces", "builtin_interfaces"}  # ament_index: fi
 
 #: Modules of ilc_ros_common that import no ROS package (contracts a pure module may use).
 PURE_COMMON = {"ilc_ros_common.diagnostics_contract", "ilc_ros_common.run_identity",
-               "ilc_ros_common.speedups.profile"}
+               "ilc_ros_common.speedups.profile", "ilc_ros_common.protocol_actions"}
 
 
 def imported_modules(path: Path, root: str) -> set[str]:

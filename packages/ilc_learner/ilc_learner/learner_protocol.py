@@ -51,7 +51,8 @@ Rules:
   on the samples before its start. A reference replaced before any joint state of its window
   arrived is reported (WARN); one whose deadline passes with none is refused saying so.
 
-Every refusal is a :class:`Report` at level "error" whose message starts with
+Every :class:`Report` is stamped (s: the newest joint state's, or the run's end) and its values
+hold the iteration. Every refusal is a :class:`Report` at level "error" whose message starts with
 ``iteration <k>: refusing to learn: `` and whose values are ``{ITERATION_KEY: k}``; a report at
 "warn" or "error" is logged by the node as it publishes it (no :class:`Log` of its own).
 
@@ -70,6 +71,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from ilc_ros_common.diagnostics_contract import ALPHA_NORM_KEY, DTAU_NORM_KEY, ITERATION_KEY
+from ilc_ros_common.protocol_actions import Log, Report
 from ilc_ros_common.run_identity import reference_iteration, tagged_approach
 from ilc_ros_common.speedups.profile import PROFILE, WALL_LEARN_KEY
 from robot_path.joint_selection import JointSelection, JointSelectionError
@@ -101,18 +103,6 @@ class Publish:
 
 
 @dataclass(frozen=True)
-class Report:
-    """A status on ``/diagnostics``: ``level`` "ok", "warn" or "error", stamped ``stamp`` (s,
-    the newest joint state's, or the run's end), with ``values`` (always the iteration); the
-    node logs a "warn" or "error" report as it publishes it."""
-
-    level: str
-    message: str
-    values: dict[str, float | int | str]
-    stamp: float
-
-
-@dataclass(frozen=True)
 class Persist:
     """Write the state file: the newest ``correction`` (learned at ``stamp``, s) and (hybrid) the
     identification's normal ``equations``."""
@@ -120,14 +110,6 @@ class Persist:
     correction: ModelCorrection
     equations: NormalEquations | None
     stamp: float = 0.0
-
-
-@dataclass(frozen=True)
-class Log:
-    """A line for the log (``level``: "info", "warn" or "error")."""
-
-    level: str
-    text: str
 
 
 Action = Publish | Report | Persist | Log

@@ -366,7 +366,7 @@ class RunRecorder(Node):
                     self._held.append(action)
                 else:
                     self._finish(action)
-            elif action.level == "warning":
+            elif action.level == "warn":
                 self.get_logger().warning(action.text)
             else:
                 self.get_logger().info(action.text)

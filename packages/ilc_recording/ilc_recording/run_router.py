@@ -1,7 +1,8 @@
 """The recorder's run rules as a pure class: which message belongs to which run, when a run's
 file is finished. No ROS, no files: :class:`RunRouter` takes classified messages and answers
-with :class:`Open` / :class:`Write` / :class:`Finish` / :class:`Note` actions that the recorder
-node (:class:`ilc_recording.recorder.RunRecorder`) carries out in order.
+with :class:`Open` / :class:`Write` / :class:`Finish` / :class:`Log` actions (log levels "info"
+and "warn") that the recorder node (:class:`ilc_recording.recorder.RunRecorder`) carries out in
+order.
 
 Rules (several runs can be open at once):
 
@@ -64,6 +65,8 @@ from dataclasses import dataclass, field
 from enum import Enum, StrEnum
 from typing import Generic, TypeVar
 
+from ilc_ros_common.protocol_actions import Log
+
 DEFAULT_GRACE_S = 2.0
 DEFAULT_STAMP_TOLERANCE_S = 0.01
 
@@ -118,15 +121,7 @@ class Finish:
     file: int = field(default=-1, compare=False)
 
 
-@dataclass(frozen=True)
-class Note:
-    """A line for the log (``level``: "info" or "warning")."""
-
-    level: str
-    text: str
-
-
-Action = Open | Write | Finish | Note
+Action = Open | Write | Finish | Log
 
 
 @dataclass
@@ -289,7 +284,7 @@ class RunRouter(Generic[P]):
                 self._pending.append((MessageKind.CORRECTION, k, payload))
             else:
                 self._emit(Write(target.iteration, payload, file=target.file))
-                self._emit(Note("warning", f"model correction for iteration {k} during run "
+                self._emit(Log("warn", f"model correction for iteration {k} during run "
                                            f"{target.iteration}, which stays open"))
         else:
             # Earlier runs waiting for a correction are superseded, an earlier try of this same
@@ -321,10 +316,10 @@ class RunRouter(Generic[P]):
         if target is learned:
             if learned.deadline is not None:
                 learned.deadline = now + self.grace_s
-            self._emit(Note("info", f"model correction for iteration {k} again; run {k} "
+            self._emit(Log("info", f"model correction for iteration {k} again; run {k} "
                                     "already has it"))
         else:
-            self._emit(Note("warning", f"model correction for iteration {k} again: run {k} is "
+            self._emit(Log("warn", f"model correction for iteration {k} again: run {k} is "
                                        f"recorded complete already; written to run "
                                        f"{target.iteration}, which stays open"))
 
@@ -335,7 +330,7 @@ class RunRouter(Generic[P]):
             if self._last_joint_state_ns >= 0:  # grace s of stamps into the new run
                 prev.deadline_ns = max(self._last_joint_state_ns, start_ns or 0) + \
                     round(self.grace_s * 1e9)
-            self._emit(Note("info", f"run {prev.iteration}: next reference before its model "
+            self._emit(Log("info", f"run {prev.iteration}: next reference before its model "
                                     f"correction; waiting up to {self.grace_s:g} s for it"))
         self._expire(now)
         iteration = self._next_iteration if tag is None else tag
@@ -355,7 +350,7 @@ class RunRouter(Generic[P]):
             if run.corrected:
                 self._finish(run, EndReason.CORRECTION)
             else:
-                self._emit(Note("warning", f"run {run.iteration}: no model correction within "
+                self._emit(Log("warn", f"run {run.iteration}: no model correction within "
                                            f"{self.grace_s:g} s of the next reference"))
                 self._finish(run, EndReason.SUPERSEDED)
 

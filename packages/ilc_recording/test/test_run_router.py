@@ -11,11 +11,11 @@ from ilc_recording.run_router import (
     EndReason,
     Finish,
     MessageKind,
-    Note,
     Open,
     RunRouter,
     Write,
 )
+from ilc_ros_common.protocol_actions import Log
 
 REF, CORR, DIAG = MessageKind.REFERENCE, MessageKind.CORRECTION, MessageKind.DIAGNOSTICS
 JS, CLOCK, OTHER = MessageKind.JOINT_STATE, MessageKind.CLOCK, MessageKind.OTHER
@@ -30,7 +30,7 @@ class Files:
         self.router: RunRouter[str] = RunRouter(grace_s=GRACE, **kwargs)
         self.open: dict[int, tuple[str, list[str]]] = {}
         self.finished: dict[str, tuple[EndReason, bool, list[str]]] = {}
-        self.notes: list[Note] = []
+        self.notes: list[Log] = []
         self.now = 0.0
 
     def apply(self, actions) -> None:
@@ -199,8 +199,8 @@ def _imported_modules(path: Path) -> set[str]:
 
 def test_router_needs_no_ros_and_the_package_no_algorithm_package():
     package = Path(run_router.__file__).parent
-    assert {m.split(".")[0] for m in _imported_modules(package / "run_router.py")} <= {
-        "__future__", "dataclasses", "enum", "typing"}
+    imported = _imported_modules(package / "run_router.py") - {"ilc_ros_common.protocol_actions"}
+    assert {m.split(".")[0] for m in imported} <= {"__future__", "dataclasses", "enum", "typing"}
     algorithms = {"robot_path", "topt_planner", "ilc_learner", "robot_sim", "ilc_experiment"}
     # the time conversions, and the robot's model and link tree for the recorded 3D view
     shared = {"robot_path.stamps", "robot_path.robot_model", "robot_path.params",
@@ -273,7 +273,7 @@ class Tries:
                 self.finished[a.file] = (a.iteration, a.reason, a.complete)
             elif isinstance(a, Write):
                 self.written.setdefault(a.file, []).append(a.payload)
-            elif isinstance(a, Note):
+            elif isinstance(a, Log):
                 self.notes.append(a.text)
 
     def send(self, kind: MessageKind, key: int | None, payload: str, now: float,

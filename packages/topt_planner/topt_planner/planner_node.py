@@ -116,7 +116,8 @@ class PlannerNode(Node):
                          if a.stamp is None else a.stamp)
                 wire.publish_reference(self.pub_traj, a.reference, stamp, a.frame_id)
             elif isinstance(a, proto.Report):  # the Reporter logs a warning or an error
-                self.reporter.report(a.level, a.message, a.values, self._now_s())
+                self.reporter.report(a.level, a.message, a.values,
+                                     self._now_s() if a.stamp is None else a.stamp)
             elif isinstance(a, proto.Persist):
                 try:
                     transport.save(self.state_file, a.correction)

@@ -84,6 +84,7 @@ from ilc_ros_common.diagnostics_contract import (
     PLAN_TIME_KEY,
     RETRY_KEY,
 )
+from ilc_ros_common.protocol_actions import Log, Report
 from ilc_ros_common.run_identity import approach_tag, iteration_tag
 from robot_path.approach import ApproachError, at_rest, at_start
 from robot_path.joint_selection import JointSelection, JointSelectionError
@@ -139,28 +140,10 @@ class Publish:
 
 
 @dataclass(frozen=True)
-class Report:
-    """A planner status on ``/diagnostics``: ``level`` "ok", "warn" or "error" (the last two
-    are logged too)."""
-
-    level: str
-    message: str
-    values: dict[str, Any]
-
-
-@dataclass(frozen=True)
 class Persist:
     """Keep ``correction`` (the one the reference about to go out was planned from)."""
 
     correction: ModelCorrection
-
-
-@dataclass(frozen=True)
-class Log:
-    """A line for the log (``level``: "info", "warn" or "error")."""
-
-    level: str
-    text: str
 
 
 Action = Plan | Publish | Report | Persist | Log
