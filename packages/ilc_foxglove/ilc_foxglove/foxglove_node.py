@@ -21,10 +21,8 @@ from functools import partial
 from typing import Any
 
 import foxglove
-from diagnostic_msgs.msg import DiagnosticArray
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
-from ilc_interfaces.msg import ModelCorrection
 from ilc_recording.msg_definitions import full_definition, type_name_of
 from ilc_recording.robot_channels import (
     DESCRIPTION_TOPIC,
@@ -39,16 +37,7 @@ from ilc_ros_common.conversions import msg_to_reference
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
-from ilc_ros_common.topics import (
-    CORRECTION_QOS,
-    CORRECTION_TOPIC,
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    JOINT_STATES_QOS,
-    JOINT_STATES_TOPIC,
-    TRAJECTORY_QOS,
-    TRAJECTORY_TOPIC,
-)
+from ilc_ros_common.topics import LOOP_TOPICS
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
@@ -68,15 +57,6 @@ FOXGLOVE_PARAMS = (
               "address the server binds to (0.0.0.0 to reach it from another machine)"),
     ParamSpec("foxglove.tf_rate_hz", 30.0, "link poses per second of joint-state time, Hz"),
 )
-
-#: The loop's topics forwarded as they are: (topic, message class, QoS).
-FORWARDED = (
-    (JOINT_STATES_TOPIC, JointState, JOINT_STATES_QOS),
-    (TRAJECTORY_TOPIC, JointTrajectory, TRAJECTORY_QOS),
-    (CORRECTION_TOPIC, ModelCorrection, CORRECTION_QOS),
-    (DIAGNOSTICS_TOPIC, DiagnosticArray, DIAGNOSTICS_QOS),
-)
-
 
 def _ros_channel(topic: str, msg_class: type) -> foxglove.Channel:
     name = type_name_of(msg_class)
@@ -139,7 +119,7 @@ class FoxgloveNode(Node):
         self.tool_path = _ros_channel(TOOL_PATH_TOPIC, Path)
         self.description.log(self._description)
         self.channels = {}
-        for topic, msg_class, qos in FORWARDED:
+        for topic, msg_class, qos in LOOP_TOPICS:  # forwarded as they are
             resolved = self.resolve_topic_name(topic)
             self.channels[topic] = _ros_channel(resolved, msg_class)
             callback = partial(self._on_message, topic, msg_class)

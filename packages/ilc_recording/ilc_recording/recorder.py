@@ -66,13 +66,9 @@ from ilc_ros_common.speedups.cdr_header import cdr_frame_id, cdr_stamp_ns
 from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
     CLOCK_TOPIC,
-    CORRECTION_QOS,
     CORRECTION_TOPIC,
-    CORRECTION_TYPE,
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    JOINT_STATES_QOS,
     JOINT_STATES_TOPIC,
+    LOOP_TOPICS,
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
 )
@@ -87,7 +83,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ilc_recording.bag_io import BagError, BagWriter, run_metadata
 from ilc_recording.bag_qos import TopicQos, qos_from_profile
-from ilc_recording.msg_definitions import message_class, normalize_type_name
+from ilc_recording.msg_definitions import message_class, normalize_type_name, type_name_of
 from ilc_recording.robot_channels import (
     DEFAULT_TF_RATE_HZ,
     DESCRIPTION_TOPIC,
@@ -137,10 +133,8 @@ class TopicSpec:
 
 
 DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(TRAJECTORY_TOPIC, "trajectory_msgs/msg/JointTrajectory", LATCHED),
-    TopicSpec(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, qos_from_profile(JOINT_STATES_QOS)),
-    TopicSpec(CORRECTION_TOPIC, CORRECTION_TYPE, qos_from_profile(CORRECTION_QOS)),
-    TopicSpec(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, qos_from_profile(DIAGNOSTICS_QOS)),
+    *(TopicSpec(topic, type_name_of(msg_class), qos_from_profile(qos))
+      for topic, msg_class, qos in LOOP_TOPICS),
     TopicSpec(CLOCK_TOPIC, CLOCK_TYPE, CLOCK_QOS),
 )
 

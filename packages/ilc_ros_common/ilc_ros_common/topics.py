@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray
+from ilc_interfaces.msg import ModelCorrection
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
 )
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 TRAJECTORY_TOPIC = "joint_trajectory_controller/joint_trajectory"
 JOINT_STATES_TOPIC = "joint_states"
@@ -36,3 +40,12 @@ JOINT_STATES_QOS = QoSProfile(depth=20000, history=HistoryPolicy.KEEP_LAST,
 DIAGNOSTICS_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: The learning loop's topics, as the recorder records them and the live view forwards them:
+#: (topic, message class, QoS its publishers offer).
+LOOP_TOPICS = (
+    (TRAJECTORY_TOPIC, JointTrajectory, TRAJECTORY_QOS),
+    (JOINT_STATES_TOPIC, JointState, JOINT_STATES_QOS),
+    (CORRECTION_TOPIC, ModelCorrection, CORRECTION_QOS),
+    (DIAGNOSTICS_TOPIC, DiagnosticArray, DIAGNOSTICS_QOS),
+)
