@@ -50,6 +50,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from robot_path.finite import first_non_finite
 from robot_path.measured_run import MeasuredRun
 from robot_path.parametric import ParametricCorrection
 from robot_path.path import JointPath
@@ -253,11 +254,9 @@ class ModelCorrectionLearner:
             if arr.shape != (k, n):
                 raise RunRejected(f"run {name} has shape {arr.shape}, expected ({k}, {n}) for "
                                   f"{k} samples of joints {list(self.joint_names)}")
-            bad = np.argwhere(~np.isfinite(arr))
-            if bad.size:
-                i, j = bad[0]
-                raise RunRejected(f"run {name} of sample {i} (t = {t[i]:.4f} s) joint "
-                                  f"'{self.joint_names[j]}' is not finite ({arr[i, j]})")
+            if (bad := first_non_finite(arr)) is not None:
+                raise RunRejected(f"run {name} of sample {bad[0]} (t = {t[bad[0]]:.4f} s) joint "
+                                  f"'{self.joint_names[bad[1]]}' is not finite ({arr[bad]})")
         try:
             check_increasing(t, "run times")
         except ValueError as e:

@@ -11,6 +11,7 @@ from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 
+from robot_path.finite import first_non_finite
 from robot_path.limits import JointLimits
 from robot_path.stamps import from_ns, to_ns
 
@@ -84,11 +85,9 @@ def validate_reference(
         if arr.shape != (k, n):
             raise ReferenceError(f"{name} have shape {arr.shape}, expected ({k}, {n}): every "
                                  f"point needs {n} {name}")
-        bad = np.argwhere(~np.isfinite(arr))
-        if bad.size:
-            p, j = bad[0]
-            raise ReferenceError(f"{name} of point {p} joint '{expected_names[j]}' is not finite "
-                                 f"({arr[p, j]})")
+        if (bad := first_non_finite(arr)) is not None:
+            raise ReferenceError(f"{name} of point {bad[0]} joint '{expected_names[bad[1]]}' is "
+                                 f"not finite ({arr[bad]})")
     if not np.isfinite(ref.t).all():
         raise ReferenceError("time_from_start is not finite")
     if ref.t[0] < 0:
