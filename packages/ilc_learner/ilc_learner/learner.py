@@ -50,7 +50,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from robot_path.finite import first_non_finite
+from robot_path.finite import joint_array_problem
 from robot_path.measured_run import MeasuredRun
 from robot_path.parametric import ParametricCorrection
 from robot_path.path import JointPath
@@ -239,7 +239,6 @@ class ModelCorrectionLearner:
             raise RunRejected(f"reference has {reference.t.size} point(s) and duration "
                               f"{reference.duration} s: nothing to learn from")
         self._check_names(run.joint_names, "run")
-        n = len(self.joint_names)
         t = np.asarray(run.t, dtype=float)
         if t.ndim != 1:
             raise RunRejected(f"run times have shape {t.shape}, expected (K,)")
@@ -251,12 +250,10 @@ class ModelCorrectionLearner:
             raise RunRejected(f"run time of sample {i} is not finite ({t[i]})")
         for name in ("q_m", "qd_m", "tau_m"):
             arr = np.asarray(getattr(run, name), dtype=float)
-            if arr.shape != (k, n):
-                raise RunRejected(f"run {name} has shape {arr.shape}, expected ({k}, {n}) for "
-                                  f"{k} samples of joints {list(self.joint_names)}")
-            if (bad := first_non_finite(arr)) is not None:
-                raise RunRejected(f"run {name} of sample {bad[0]} (t = {t[bad[0]]:.4f} s) joint "
-                                  f"'{self.joint_names[bad[1]]}' is not finite ({arr[bad]})")
+            problem = joint_array_problem(arr, k, self.joint_names,
+                                          lambda i: f"sample {i} (t = {t[i]:.4f} s)")
+            if problem is not None:
+                raise RunRejected(f"run {name} {problem}")
         try:
             check_increasing(t, "run times")
         except ValueError as e:

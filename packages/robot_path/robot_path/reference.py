@@ -11,7 +11,7 @@ from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 
-from robot_path.finite import first_non_finite
+from robot_path.finite import joint_array_problem
 from robot_path.limits import JointLimits
 from robot_path.stamps import from_ns, to_ns
 
@@ -72,7 +72,6 @@ def validate_reference(
     problem = joint_names_problem(ref.joint_names, expected_names, "the controller's")
     if problem:
         raise ReferenceError(problem)
-    n = len(expected_names)
     k = ref.t.size
     if k == 0:
         raise ReferenceError("trajectory has no points")
@@ -82,12 +81,9 @@ def validate_reference(
             if name == "positions":
                 raise ReferenceError("trajectory points have no positions")
             continue
-        if arr.shape != (k, n):
-            raise ReferenceError(f"{name} have shape {arr.shape}, expected ({k}, {n}): every "
-                                 f"point needs {n} {name}")
-        if (bad := first_non_finite(arr)) is not None:
-            raise ReferenceError(f"{name} of point {bad[0]} joint '{expected_names[bad[1]]}' is "
-                                 f"not finite ({arr[bad]})")
+        problem = joint_array_problem(arr, k, expected_names, lambda p: f"point {p}")
+        if problem is not None:
+            raise ReferenceError(f"{name} {problem}")
     if not np.isfinite(ref.t).all():
         raise ReferenceError("time_from_start is not finite")
     if ref.t[0] < 0:

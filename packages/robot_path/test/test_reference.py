@@ -32,7 +32,7 @@ def test_valid_reference_passes():
     ({"t": np.zeros(0), "positions": np.zeros((0, 2)), "velocities": None,
       "accelerations": None, "effort": None}, "trajectory has no points"),
     ({"positions": None}, "trajectory points have no positions"),
-    ({"effort": np.ones((3, 3))}, r"effort have shape \(3, 3\), expected \(3, 2\)"),
+    ({"effort": np.ones((3, 3))}, r"effort has shape \(3, 3\), expected \(3, 2\)"),
     ({"accelerations": np.array([[0, 0], [0, np.nan], [0, 0]])},
      r"accelerations of point 1 joint 'j2' is not finite"),
     ({"t": np.array([0.0, np.inf, 0.2])}, "time_from_start is not finite"),
