@@ -394,13 +394,20 @@ def test_motion_without_a_reference_is_reported_once(make_protocol, synthetic):
     assert len(of(actions, Report)) == 1 and not of(actions, Log)  # reported once
 
 
+def move_then_rest(proto: LearnerProtocol, synthetic) -> np.ndarray:
+    """Feed a run's joint states from START before any reference, then the arm at rest for about
+    1 s after them; return the rest samples' stamps (s)."""
+    assert proto.joint_states(samples(synthetic.run, START)) == []  # no duration known yet
+    rest = synthetic.run.q_m[-1].tolist()
+    t_idle = START + synthetic.reference.duration + 0.2 + 0.02 * np.arange(1, 50)
+    assert proto.joint_states([(t, rest, [0.0, 0.0], [0.0, 0.0]) for t in t_idle]) == []
+    return t_idle
+
+
 def test_motion_before_the_first_reference_is_reported_when_it_arrives(make_protocol, synthetic):
     proto = make_protocol()
     d = synthetic.reference.duration
-    assert proto.joint_states(samples(synthetic.run, START)) == []  # no duration known yet
-    rest = synthetic.run.q_m[-1].tolist()
-    t_idle = START + d + 0.2 + 0.02 * np.arange(1, 50)
-    assert proto.joint_states([(t, rest, [0.0, 0.0], [0.0, 0.0]) for t in t_idle]) == []
+    t_idle = move_then_rest(proto, synthetic)
     later = START + 2 * d + 1.0
     actions = run_once(proto, synthetic, later, tag=1)
     [warn] = reports(actions, "warn")
@@ -519,10 +526,7 @@ def test_motion_before_the_first_approach_is_reported_when_the_first_run_arrives
         make_protocol, synthetic):
     proto = make_protocol()
     d = synthetic.reference.duration
-    assert proto.joint_states(samples(synthetic.run, START)) == []  # no duration known yet
-    rest = synthetic.run.q_m[-1].tolist()
-    t_idle = START + d + 0.2 + 0.02 * np.arange(1, 50)
-    assert proto.joint_states([(t, rest, [0.0, 0.0], [0.0, 0.0]) for t in t_idle]) == []
+    move_then_rest(proto, synthetic)
     approach = START + 2 * d + 1.0
     assert not reports(proto.reference(synthetic.reference, approach, approach_tag(0), 0.0),
                        "warn")
