@@ -548,19 +548,29 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
-    env = ros.env()
-    proc = subprocess.Popen([sys.executable, "-c", RECORDER_SCRIPT, str(tmp_path),
-                             "--scenario", "kill", "--revision", "r9", "--grace", "0.3"],
-                            env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+def start_recorder(ros, tmp_path, *args: str) -> tuple[subprocess.Popen, dict]:
+    """The recorder's command on ``tmp_path`` with ``args``, in a process of its own, and a
+    source node's publishers (:func:`publishers`) once the two have matched."""
+    proc = subprocess.Popen([sys.executable, "-c", RECORDER_SCRIPT, str(tmp_path), *args],
+                            env=ros.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         src = ros.add(rclpy.create_node("source", context=ros.context))
         pubs = publishers(src)
         assert ros.wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 10)
-        # our writers see the recorder's readers; give the recorder's readers time to match our
-        # writers too (else reliable data is held back until a heartbeat, after the correction)
-        time.sleep(0.5)
+    except BaseException:
+        proc.kill()
+        print(proc.communicate(timeout=10)[0].decode())
+        raise
+    # our writers see the recorder's readers; give the recorder's readers time to match our
+    # writers too (else reliable data is held back until a heartbeat, after the correction)
+    time.sleep(0.5)
+    return proc, pubs
+
+
+def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
+    proc, pubs = start_recorder(ros, tmp_path, "--scenario", "kill", "--revision", "r9",
+                                "--grace", "0.3")
+    try:
         for it in range(2):  # the next reference follows the correction, as the planner's does
             publish_run(pubs, it, n_js=50)
             assert ros.wait_for(lambda it=it: (tmp_path / f"run_{it:03d}.mcap").exists())
@@ -592,15 +602,8 @@ def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
 
 
 def test_sigint_finishes_the_open_run(ros, tmp_path):
-    env = ros.env()
-    proc = subprocess.Popen([sys.executable, "-c", RECORDER_SCRIPT, str(tmp_path),
-                             "--first-iteration", "4"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc, pubs = start_recorder(ros, tmp_path, "--first-iteration", "4")
     try:
-        src = ros.add(rclpy.create_node("source", context=ros.context))
-        pubs = publishers(src)
-        assert ros.wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 10)
-        time.sleep(0.5)
         pubs[TRAJ].publish(reference())
         for i in range(10):
             pubs[JS].publish(js_msg := joint_state_msg(JOINTS, 0.001 * i, np.ones(2),
