@@ -66,14 +66,7 @@ from rclpy.serialization import serialize_message
 from robot_path.model_correction import ModelCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
+from rosbags.interfaces import QosDurability, QosTime
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
@@ -150,16 +143,6 @@ def write_sample_bag(path: Path) -> list[tuple[str, object, int]]:
     return msgs
 
 
-def rosbags_qos(q: TopicQos) -> Qos:
-    def t(ns: int) -> QosTime:
-        return QosTime(*divmod(ns, 1_000_000_000))
-
-    return Qos(QosHistory[q.history.upper()], q.depth, QosReliability[q.reliability.upper()],
-               QosDurability[q.durability.upper()], t(q.deadline_ns), t(q.lifespan_ns),
-               QosLiveliness[q.liveliness.upper()], t(q.liveliness_lease_duration_ns),
-               q.avoid_ros_namespace_conventions)
-
-
 # --------------------------------------------------------------------------- definitions, QoS
 
 
@@ -216,7 +199,7 @@ def test_offered_qos_reads_jazzy_and_v8_forms_and_round_trips():
 # --------------------------------------------------------------------------- writer + readers
 
 
-def test_written_bag_opens_with_rosbags_mcap_ros2_and_bag_reader(tmp_path):
+def test_written_bag_opens_with_rosbags_mcap_ros2_and_bag_reader(tmp_path, rosbags_qos):
     path = tmp_path / "run_000.mcap"
     sent = write_sample_bag(path)
     assert path.exists() and not partial_path(path).exists()
@@ -303,7 +286,7 @@ def test_writer_is_atomic_and_rejects_bad_use(tmp_path):
 
 @pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3],
                          ids=["mcap", "sqlite3"])
-def test_rosbags_written_directory_reads(tmp_path, storage):
+def test_rosbags_written_directory_reads(tmp_path, storage, rosbags_qos):
     store = get_typestore(Stores.ROS2_JAZZY)
     # the project's own message, registered from its installed definition
     store.register(get_types_from_msg(msg_text(TYPES[CORR]), TYPES[CORR]))

@@ -18,21 +18,13 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from ilc_recording.bag_io import BagError, BagWriter
-from ilc_recording.bag_qos import TopicQos
+from ilc_recording.bag_qos import INFINITE_NS, TopicQos
 from ilc_recording.recorder import LATCHED
 from ilc_recording.replay import BagPlayer, parse_remap
 from ilc_ros_common.conversions import joint_state_msg, reference_to_msg
 from ilc_ros_common.diagnostics import diagnostic_msg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from robot_path.reference import JointReference
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_typestore
@@ -215,15 +207,16 @@ def test_loop_from_start_offset(ros, bag):
 
 @pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3],
                          ids=["mcap", "sqlite3"])
-def test_rosbags_written_bag_plays(ros, tmp_path, storage):
+def test_rosbags_written_bag_plays(ros, tmp_path, storage, rosbags_qos):
     store = get_typestore(Stores.ROS2_JAZZY)
     JointStateR = store.types["sensor_msgs/msg/JointState"]
     HeaderR = store.types["std_msgs/msg/Header"]
     TimeR = store.types["builtin_interfaces/msg/Time"]
     TrajR = store.types["trajectory_msgs/msg/JointTrajectory"]
-    inf = QosTime(9223372036, 854775807)
-    latched = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
-                  inf, inf, QosLiveliness.AUTOMATIC, inf, False)
+    inf = INFINITE_NS  # as Jazzy writes it
+    latched = rosbags_qos(TopicQos(depth=1, durability="transient_local", deadline_ns=inf,
+                                   lifespan_ns=inf, liveliness="automatic",
+                                   liveliness_lease_duration_ns=inf))
     bag_dir = tmp_path / "rosbags_bag"
     with RosbagsWriter(bag_dir, version=9, storage_plugin=storage) as w:
         c_js = w.add_connection(JS, "sensor_msgs/msg/JointState", typestore=store)
