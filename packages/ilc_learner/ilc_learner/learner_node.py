@@ -29,6 +29,7 @@ from ilc_ros_common.diagnostics import Reporter
 from ilc_ros_common.diagnostics_contract import LEARNER_STATUS
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.protocol_actions import write_log
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from robot_path.parametric import ParametricError
@@ -122,12 +123,8 @@ class LearnerNode(Node):
                 self.reporter.report(a.level, a.message, a.values, a.stamp)
             elif isinstance(a, lp.Persist):
                 self._save_state(a)
-            elif a.level == "error":  # one call site per severity: rclpy requires it
-                self.get_logger().error(a.text)
-            elif a.level == "warn":
-                self.get_logger().warn(a.text)
             else:
-                self.get_logger().info(a.text)
+                write_log(self.get_logger(), a)
 
     def _save_state(self, a: lp.Persist) -> None:
         if self.state_file is None:

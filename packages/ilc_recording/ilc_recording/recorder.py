@@ -61,6 +61,7 @@ from ilc_ros_common.diagnostics_contract import ITERATION_KEY
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.protocol_actions import write_log
 from ilc_ros_common.run_identity import tagged_iteration
 from ilc_ros_common.speedups.cdr_header import cdr_frame_id, cdr_stamp_ns
 from ilc_ros_common.subscriptions import subscribe_draining
@@ -360,10 +361,8 @@ class RunRecorder(Node):
                     self._held.append(action)
                 else:
                     self._finish(action)
-            elif action.level == "warn":
-                self.get_logger().warning(action.text)
             else:
-                self.get_logger().info(action.text)
+                write_log(self.get_logger(), action)
 
     def _write(self, file: int, topic: str, data: bytes, log_time_ns: int) -> None:
         """Write one message into router file ``file`` with the robot's messages it gives."""

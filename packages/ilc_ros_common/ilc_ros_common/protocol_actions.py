@@ -8,7 +8,7 @@ kinds they all have. The protocols define their other actions themselves.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 
 @dataclass(frozen=True)
@@ -29,3 +29,22 @@ class Report:
     message: str
     values: dict[str, Any] = field(default_factory=dict)
     stamp: float | None = None
+
+
+class LineLogger(Protocol):
+    """What :func:`write_log` writes to: an rclpy logger (``node.get_logger()``)."""
+
+    def error(self, message: str) -> object: ...
+    def warning(self, message: str) -> object: ...
+    def info(self, message: str) -> object: ...
+
+
+def write_log(logger: LineLogger, line: Log) -> None:
+    """Write ``line`` to ``logger`` at its level (rclpy allows one severity per call site, hence
+    one call each)."""
+    if line.level == "error":
+        logger.error(line.text)
+    elif line.level == "warn":
+        logger.warning(line.text)
+    else:
+        logger.info(line.text)

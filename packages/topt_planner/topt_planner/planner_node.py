@@ -17,6 +17,7 @@ from ilc_ros_common.diagnostics_contract import PLANNER_STATUS
 from ilc_ros_common.graph import matched_subscriber_nodes
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.protocol_actions import write_log
 from ilc_ros_common.state_file import StateFileError
 from ilc_ros_common.subscriptions import subscribe_draining
 from rclpy.clock import Clock, ClockType
@@ -124,12 +125,8 @@ class PlannerNode(Node):
                 except OSError as e:
                     self._do(self.protocol.error(f"cannot write planner.state_file "
                                                  f"{self.state_file}: {e}"))
-            elif a.level == "error":  # a Log; one call site per severity (rclpy's rule)
-                self.get_logger().error(a.text)
-            elif a.level == "warn":
-                self.get_logger().warn(a.text)
             else:
-                self.get_logger().info(a.text)
+                write_log(self.get_logger(), a)
 
     def _on_joint_state(self, msg: JointState) -> None:
         self._do(self.protocol.joint_state(time_to_seconds(msg.header.stamp), msg.name,
