@@ -66,14 +66,7 @@ from rclpy.serialization import serialize_message
 from robot_path.model_correction import ModelCorrection
 from robot_path.path_correction import PathCorrection
 from robot_path.reference import JointReference
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
+from rosbags.interfaces import QosDurability, QosTime
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
@@ -150,16 +143,6 @@ def write_sample_bag(path: Path) -> list[tuple[str, object, int]]:
     return msgs
 
 
-def rosbags_qos(q: TopicQos) -> Qos:
-    def t(ns: int) -> QosTime:
-        return QosTime(*divmod(ns, 1_000_000_000))
-
-    return Qos(QosHistory[q.history.upper()], q.depth, QosReliability[q.reliability.upper()],
-               QosDurability[q.durability.upper()], t(q.deadline_ns), t(q.lifespan_ns),
-               QosLiveliness[q.liveliness.upper()], t(q.liveliness_lease_duration_ns),
-               q.avoid_ros_namespace_conventions)
-
-
 # --------------------------------------------------------------------------- definitions, QoS
 
 
@@ -216,7 +199,7 @@ def test_offered_qos_reads_jazzy_and_v8_forms_and_round_trips():
 # --------------------------------------------------------------------------- writer + readers
 
 
-def test_written_bag_opens_with_rosbags_mcap_ros2_and_bag_reader(tmp_path):
+def test_written_bag_opens_with_rosbags_mcap_ros2_and_bag_reader(tmp_path, rosbags_qos):
     path = tmp_path / "run_000.mcap"
     sent = write_sample_bag(path)
     assert path.exists() and not partial_path(path).exists()
@@ -303,7 +286,7 @@ def test_writer_is_atomic_and_rejects_bad_use(tmp_path):
 
 @pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3],
                          ids=["mcap", "sqlite3"])
-def test_rosbags_written_directory_reads(tmp_path, storage):
+def test_rosbags_written_directory_reads(tmp_path, storage, rosbags_qos):
     store = get_typestore(Stores.ROS2_JAZZY)
     # the project's own message, registered from its installed definition
     store.register(get_types_from_msg(msg_text(TYPES[CORR]), TYPES[CORR]))
@@ -548,19 +531,29 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
-    env = ros.env()
-    proc = subprocess.Popen([sys.executable, "-c", RECORDER_SCRIPT, str(tmp_path),
-                             "--scenario", "kill", "--revision", "r9", "--grace", "0.3"],
-                            env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+def start_recorder(ros, tmp_path, *args: str) -> tuple[subprocess.Popen, dict]:
+    """The recorder's command on ``tmp_path`` with ``args``, in a process of its own, and a
+    source node's publishers (:func:`publishers`) once the two have matched."""
+    proc = subprocess.Popen([sys.executable, "-c", RECORDER_SCRIPT, str(tmp_path), *args],
+                            env=ros.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         src = ros.add(rclpy.create_node("source", context=ros.context))
         pubs = publishers(src)
         assert ros.wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 10)
-        # our writers see the recorder's readers; give the recorder's readers time to match our
-        # writers too (else reliable data is held back until a heartbeat, after the correction)
-        time.sleep(0.5)
+    except BaseException:
+        proc.kill()
+        print(proc.communicate(timeout=10)[0].decode())
+        raise
+    # our writers see the recorder's readers; give the recorder's readers time to match our
+    # writers too (else reliable data is held back until a heartbeat, after the correction)
+    time.sleep(0.5)
+    return proc, pubs
+
+
+def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
+    proc, pubs = start_recorder(ros, tmp_path, "--scenario", "kill", "--revision", "r9",
+                                "--grace", "0.3")
+    try:
         for it in range(2):  # the next reference follows the correction, as the planner's does
             publish_run(pubs, it, n_js=50)
             assert ros.wait_for(lambda it=it: (tmp_path / f"run_{it:03d}.mcap").exists())
@@ -592,15 +585,8 @@ def test_sigkill_loses_only_the_run_in_progress(ros, tmp_path):
 
 
 def test_sigint_finishes_the_open_run(ros, tmp_path):
-    env = ros.env()
-    proc = subprocess.Popen([sys.executable, "-c", RECORDER_SCRIPT, str(tmp_path),
-                             "--first-iteration", "4"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc, pubs = start_recorder(ros, tmp_path, "--first-iteration", "4")
     try:
-        src = ros.add(rclpy.create_node("source", context=ros.context))
-        pubs = publishers(src)
-        assert ros.wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 10)
-        time.sleep(0.5)
         pubs[TRAJ].publish(reference())
         for i in range(10):
             pubs[JS].publish(js_msg := joint_state_msg(JOINTS, 0.001 * i, np.ones(2),

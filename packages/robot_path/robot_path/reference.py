@@ -11,6 +11,7 @@ from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 
+from robot_path.finite import joint_array_problem
 from robot_path.limits import JointLimits
 from robot_path.stamps import from_ns, to_ns
 
@@ -71,7 +72,6 @@ def validate_reference(
     problem = joint_names_problem(ref.joint_names, expected_names, "the controller's")
     if problem:
         raise ReferenceError(problem)
-    n = len(expected_names)
     k = ref.t.size
     if k == 0:
         raise ReferenceError("trajectory has no points")
@@ -81,14 +81,9 @@ def validate_reference(
             if name == "positions":
                 raise ReferenceError("trajectory points have no positions")
             continue
-        if arr.shape != (k, n):
-            raise ReferenceError(f"{name} have shape {arr.shape}, expected ({k}, {n}): every "
-                                 f"point needs {n} {name}")
-        bad = np.argwhere(~np.isfinite(arr))
-        if bad.size:
-            p, j = bad[0]
-            raise ReferenceError(f"{name} of point {p} joint '{expected_names[j]}' is not finite "
-                                 f"({arr[p, j]})")
+        problem = joint_array_problem(arr, k, expected_names, lambda p: f"point {p}")
+        if problem is not None:
+            raise ReferenceError(f"{name} {problem}")
     if not np.isfinite(ref.t).all():
         raise ReferenceError("time_from_start is not finite")
     if ref.t[0] < 0:

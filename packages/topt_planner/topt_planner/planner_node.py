@@ -17,6 +17,7 @@ from ilc_ros_common.diagnostics_contract import PLANNER_STATUS
 from ilc_ros_common.graph import matched_subscriber_nodes
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.protocol_actions import write_log
 from ilc_ros_common.state_file import StateFileError
 from ilc_ros_common.subscriptions import subscribe_draining
 from rclpy.clock import Clock, ClockType
@@ -116,19 +117,16 @@ class PlannerNode(Node):
                          if a.stamp is None else a.stamp)
                 wire.publish_reference(self.pub_traj, a.reference, stamp, a.frame_id)
             elif isinstance(a, proto.Report):  # the Reporter logs a warning or an error
-                self.reporter.report(a.level, a.message, a.values, self._now_s())
+                self.reporter.report(a.level, a.message, a.values,
+                                     self._now_s() if a.stamp is None else a.stamp)
             elif isinstance(a, proto.Persist):
                 try:
                     transport.save(self.state_file, a.correction)
                 except OSError as e:
                     self._do(self.protocol.error(f"cannot write planner.state_file "
                                                  f"{self.state_file}: {e}"))
-            elif a.level == "error":  # a Log; one call site per severity (rclpy's rule)
-                self.get_logger().error(a.text)
-            elif a.level == "warn":
-                self.get_logger().warn(a.text)
             else:
-                self.get_logger().info(a.text)
+                write_log(self.get_logger(), a)
 
     def _on_joint_state(self, msg: JointState) -> None:
         self._do(self.protocol.joint_state(time_to_seconds(msg.header.stamp), msg.name,
