@@ -1,17 +1,18 @@
 """What the simulator's protocol (:mod:`robot_sim.sim_protocol`) asks its node to do: plain data.
 
 The node carries the actions of one event out in order: :class:`JointStates`, :class:`Clock` and
-:class:`Report` are publications (:mod:`robot_sim.sim_output`), :class:`Persist` a state-file
-write, :class:`Log` a log line, :class:`SetTimer` a new period of its stepping timer.
+:class:`RunReport` are publications (:mod:`robot_sim.sim_output`), :class:`Persist` a
+state-file write, :class:`~ilc_ros_common.protocol_actions.Log` a log line, :class:`SetTimer` a
+new period of its stepping timer.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 from ilc_ros_common.diagnostics_contract import SIM_STATUS
+from ilc_ros_common.protocol_actions import Log, Report
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,16 +36,11 @@ class Clock:
 
 
 @dataclass(frozen=True)
-class Report:
-    """Publish a status ``name`` (``robot_sim: run``, or ``robot_sim: approach`` for an
-    approach move) at ``level`` ("ok", "warn", "error"), stamped with sim time ``stamp`` (s);
-    ``end_of_run``: the report of a run's last sample. A warning or an error is logged as it is
-    published."""
+class RunReport(Report):
+    """A simulator status under ``name`` (``robot_sim: run``, or ``robot_sim: approach`` for an
+    approach move), stamped with sim time (s); ``end_of_run``: the report of a run's last
+    sample."""
 
-    level: str
-    message: str
-    values: dict[str, Any] = field(default_factory=dict)
-    stamp: float = 0.0
     name: str = SIM_STATUS
     end_of_run: bool = False
 
@@ -57,18 +53,12 @@ class Persist:
 
 
 @dataclass(frozen=True)
-class Log:
-    """A line for the log (``level``: "info", "warn" or "error")."""
-
-    level: str
-    text: str
-
-
-@dataclass(frozen=True)
 class SetTimer:
     """Tick every ``period_s`` s of steady time from now on."""
 
     period_s: float
 
 
-Action = JointStates | Clock | Report | Persist | Log | SetTimer
+Action = JointStates | Clock | RunReport | Persist | Log | SetTimer
+
+__all__ = ["Action", "Clock", "JointStates", "Log", "Persist", "RunReport", "SetTimer"]

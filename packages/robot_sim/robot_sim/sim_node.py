@@ -27,6 +27,7 @@ from ilc_interfaces.msg import ModelCorrection
 from ilc_ros_common.conversions import seconds_to_time, time_to_seconds
 from ilc_ros_common.node_main import run_node
 from ilc_ros_common.parameters import declare_specs
+from ilc_ros_common.protocol_actions import write_log
 from ilc_ros_common.run_identity import reference_iteration, tagged_approach
 from ilc_ros_common.speedups import profile as prof
 from ilc_ros_common.state_file import StateFileError, load_state, save_state
@@ -117,12 +118,8 @@ class SimNode(Node):
     def _apply(self, actions: list[Action]) -> None:
         self.out.publish(actions)  # joint states, /clock and reports, in order
         for action in actions:
-            if isinstance(action, Log) and action.level == "error":  # one call per severity
-                self.get_logger().error(action.text)
-            elif isinstance(action, Log) and action.level == "warn":
-                self.get_logger().warning(action.text)
-            elif isinstance(action, Log):
-                self.get_logger().info(action.text)
+            if isinstance(action, Log):
+                write_log(self.get_logger(), action)
             elif isinstance(action, Persist):
                 self._save_state(action.sim_time)
             elif isinstance(action, SetTimer):

@@ -1,7 +1,7 @@
 """The simulator's publications: the protocol's joint states, /clock and reports, in order.
 
 :class:`SimOutput` maps the :class:`~robot_sim.sim_actions.JointStates`,
-:class:`~robot_sim.sim_actions.Clock` and :class:`~robot_sim.sim_actions.Report` actions of one
+:class:`~robot_sim.sim_actions.Clock` and :class:`~robot_sim.sim_actions.RunReport` actions of one
 event onto the wire (:class:`ilc_ros_common.wire.StateStream`: joint states and /clock) and the
 diagnostics (:class:`ilc_ros_common.diagnostics.Reporter`: ``robot_sim: run``). A report goes
 out once everything before it is written, so it follows the run's last sample.
@@ -23,7 +23,7 @@ from ilc_ros_common.topics import JOINT_STATES_QOS
 from ilc_ros_common.wire import StateStream
 from rclpy.node import Node
 
-from robot_sim.sim_actions import Action, Clock, JointStates, Report
+from robot_sim.sim_actions import Action, Clock, JointStates, RunReport
 
 
 class SimOutput:
@@ -54,7 +54,7 @@ class SimOutput:
                 count += len(action.stamps_ns)
             elif isinstance(action, Clock):
                 clocks.append((count, action.t))
-            elif isinstance(action, Report):
+            elif isinstance(action, RunReport):
                 self._samples(rows, clocks)
                 rows, clocks, count = [], [], 0
                 error = self.stream.drain()

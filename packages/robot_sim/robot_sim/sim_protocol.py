@@ -79,7 +79,7 @@ from robot_path.stamps import to_ns
 from robot_sim.joint_states_layout import JointStatesLayout
 from robot_sim.plant import Execution, MujocoPlant, PlantError
 from robot_sim.sensing import Sensing, SensorStream
-from robot_sim.sim_actions import Action, Clock, JointStates, Log, Persist, Report, SetTimer
+from robot_sim.sim_actions import Action, Clock, JointStates, Log, Persist, RunReport, SetTimer
 from robot_sim.sim_params import run_seed, settle_time, teleport_to_start
 
 NODE_PARAMS = (
@@ -298,7 +298,7 @@ class SimProtocol:
     def _report(self, level: str, message: str, values: dict[str, Any],
                 end_of_run: bool = False, name: str = SIM_STATUS) -> list[Action]:
         # a warning or an error is logged as it is reported (the node's Reporter)
-        return [Report(level, message, values, self.sim_time, name=name, end_of_run=end_of_run)]
+        return [RunReport(level, message, values, self.sim_time, name=name, end_of_run=end_of_run)]
 
     def _clock_due(self, t: float, wall: float) -> bool:
         return t >= self._next_clock and wall >= self._next_clock_wall

@@ -20,7 +20,7 @@ from robot_sim.joint_states_layout import JointStatesLayout
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import EFFORT_FIELD_ERROR, POSITION_SERVO_INTEGRAL_HZ, MujocoPlant
 from robot_sim.sensing import Sensing
-from robot_sim.sim_actions import JointStates, Report
+from robot_sim.sim_actions import JointStates, RunReport
 from robot_sim.sim_protocol import SimConfig, SimProtocol
 
 GAINS = ControllerGains.uniform(2, kp=400.0, kd=40.0)
@@ -50,8 +50,8 @@ def tick_until(p: SimProtocol, done, wall: float = 0.0, step: float = 0.002,
     raise AssertionError(f"not done after {ticks} ticks")
 
 
-def ends(actions) -> list[Report]:
-    return [a for a in actions if isinstance(a, Report) and a.end_of_run]
+def ends(actions) -> list[RunReport]:
+    return [a for a in actions if isinstance(a, RunReport) and a.end_of_run]
 
 
 def rows(actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -87,7 +87,7 @@ def test_a_run_starts_from_the_held_state_and_the_plant_never_jumps(rigid_plant_
     away = Q1 + np.array([0.1, -0.1])
     start = p.sim_time + 0.5
     out = p.on_reference(motion(model, away, Q0, 1.0, quintic, ref_for), start, 1)
-    assert not any(isinstance(a, Report) for a in out)
+    assert not any(isinstance(a, RunReport) for a in out)
     second, _ = tick_until(p, ends, wall)
     t, q, _, _ = rows(second)
     assert t[0] < start  # from the next update on, before its stamp
@@ -109,14 +109,14 @@ def test_a_reference_stamped_zero_starts_at_the_next_update(rigid_plant_model, q
     first, wall = tick_until(p, ends)
     last = rows(first)[0][-1]
     out = p.on_reference(motion(model, Q1, Q0, 1.0, quintic, ref_for), 0.0, 1)
-    assert not [a for a in out if isinstance(a, Report)]
+    assert not [a for a in out if isinstance(a, RunReport)]
     second, _ = tick_until(p, ends, wall)
     t = rows(second)[0]
     assert t[0] == pytest.approx(last + 1e-3, abs=1e-9)  # the next controller sample
     assert ends(second)[0].values["start_time_s"] == pytest.approx(t[0], abs=1e-9)
     # a stamp further ahead than sim.max_duration is refused (it would be followed from now on)
     out = p.on_reference(motion(model, Q0, Q1, 1.0, quintic, ref_for), p.sim_time + 1e4, 2)
-    (rejected,) = [a for a in out if isinstance(a, Report)]
+    (rejected,) = [a for a in out if isinstance(a, RunReport)]
     assert rejected.level == "error" and "sim.max_duration" in rejected.message
 
 
@@ -145,7 +145,7 @@ def test_the_position_interface_runs_the_drive_servo_and_rejects_effort_fields(
     model = rigid_plant_model[1]
     p = physical(make_plant(rigid_plant_model, interface="position"))
     out = p.on_reference(motion(model, Q0, Q1, 1.0, quintic, ref_for), 0.0, 0)
-    (rejected,) = [a for a in out if isinstance(a, Report)]
+    (rejected,) = [a for a in out if isinstance(a, RunReport)]
     assert rejected.level == "error" and EFFORT_FIELD_ERROR in rejected.message
     assert EFFORT_FIELD_ERROR == ("Trajectories with effort fields are only supported for "
                                   "controllers using the 'effort' command interface")

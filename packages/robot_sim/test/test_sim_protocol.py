@@ -16,7 +16,7 @@ from robot_sim.controller import ControllerGains
 from robot_sim.noise import MeasurementNoise
 from robot_sim.plant import MujocoPlant
 from robot_sim.sensing import Sensing, SensorStream
-from robot_sim.sim_actions import Clock, JointStates, Log, Persist, Report, SetTimer
+from robot_sim.sim_actions import Clock, JointStates, Log, Persist, RunReport, SetTimer
 from robot_sim.sim_protocol import NODE_PARAMS, RUN_TICK_S, SimConfig, SimProtocol
 
 DT = 1e-3
@@ -62,8 +62,8 @@ def stamps(actions) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, np.int64)
 
 
-def reports(actions, level: str | None = None) -> list[Report]:
-    return [a for a in actions if isinstance(a, Report) and level in (None, a.level)]
+def reports(actions, level: str | None = None) -> list[RunReport]:
+    return [a for a in actions if isinstance(a, RunReport) and level in (None, a.level)]
 
 
 def run_done(actions) -> bool:
