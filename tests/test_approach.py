@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from ilc_experiment.scenario import load_scenario
 from robot_path.approach import (
+    OVERSHOOT,
     REST_VELOCITY,
     ApproachError,
     at_rest,
@@ -111,3 +112,13 @@ def test_an_approach_ends_where_the_start_check_passes():
     assert not at_start(q_end, np.zeros(robot.dof), q_start, 0.01)[0]
     s = plan_approach(robot, q_end, q_start, DT, scale=0.8).samples
     assert at_start(s.q[-1], s.qd[-1], q_start, 1e-9, robot.joint_names) == (True, "")
+
+
+def test_an_overshoot_past_a_limit_starts_the_move_at_the_limit():
+    robot, _, q_start = _robot_and_ends("planar2_payload")
+    lim = robot.limits
+    past = np.array([lim.upper[0] + 0.5 * OVERSHOOT, q_start[1]])
+    move = plan_approach(robot, past, q_start, DT)
+    assert move.samples.q[0, 0] == lim.upper[0] and np.allclose(move.samples.q[-1], q_start)
+    with pytest.raises(ApproachError, match="measured position of joint 'joint1'"):
+        plan_approach(robot, np.array([lim.upper[0] + 2 * OVERSHOOT, q_start[1]]), q_start, DT)

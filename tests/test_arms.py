@@ -33,10 +33,19 @@ ITERATIONS = 3
 #: (1.50 kg, COM within 5 mm of the flange), and T*'s model agrees with MuJoCo's
 #: inverse dynamics on its binding arcs to 1e-15 of the limit: no learner that takes the torque
 #: from the effort sensor alone meets 0.5 % here.
+#:
+#: so101 seed 2: with physical runs (no teleport) the violent iteration 0 (1.02 x the torque
+#: limit, 2.7 % saturated, 0.14 rad error) leaves shoulder_lift at -2.09 rad, 0.35 rad beyond
+#: its -1.745 rad limit, where the hobby servo cannot hold the payload; the approach move does
+#: not start from more than robot_path.approach.OVERSHOOT past a limit, so the experiment stops
+#: at iteration 1 (a real arm would be at its hard stop). With sim.teleport_to_start true it
+#: meets the bar.
 KNOWN_MISSES = {
     ("xarm7", 1): "the effort sensor's -0.3 % scale error on joint2, the binding joint of a path "
                   "whose T* moves 1.93 % per % of that joint's torque, puts the learner's fixed "
                   "point 0.61 % below T* (feasible on the plant; 0.69 % below at iteration 2)",
+    ("so101", 2): "iteration 0 leaves shoulder_lift 0.35 rad beyond its limit (physical runs): "
+                  "no approach starts from there",
 }
 
 

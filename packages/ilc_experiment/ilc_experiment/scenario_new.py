@@ -207,6 +207,8 @@ def scenario_text(args: argparse.Namespace) -> str:
         "      torque_delay: 0.002           # s, known: compensated",
         "    experiment:",
         f"      iterations: {args.iterations}",
+        "      start_tolerance: START_TOLERANCE  # rad: what the PD sags under a torque error of",
+        "                                    # the 5 % headroom (at least 0.01)",
         "",
     ]
     text = "\n".join(lines)
@@ -221,7 +223,20 @@ def scenario_text(args: argparse.Namespace) -> str:
         draft.unlink(missing_ok=True)
     g = scenario.gains
     text = text.replace("GAINS_KP", _list(g.kp)).replace("GAINS_KD", _list(g.kd))
-    return text
+    return text.replace("START_TOLERANCE", _num(start_tolerance(effort, np.asarray(g.kp))))
+
+
+#: The start check's tolerance is at least this, rad.
+MIN_START_TOLERANCE = 0.01
+
+
+def start_tolerance(effort: np.ndarray, kp: np.ndarray, headroom: float = 0.05) -> float:
+    """``experiment.start_tolerance`` for gains ``kp`` (N m/rad): the position error (rad) at
+    which the PD balances a torque error of ``headroom`` times the effort limits (N m), the
+    share the planner keeps free, rounded up to 1 mrad; at least :data:`MIN_START_TOLERANCE`.
+    A light arm with soft gains holds its pose that far off under what its model lacks."""
+    sag = float(np.max(headroom * np.asarray(effort, float) / np.maximum(kp, 1e-12)))
+    return max(MIN_START_TOLERANCE, float(np.ceil(sag * 1000.0) / 1000.0))
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

@@ -29,6 +29,10 @@ from robot_path.time_law import SampledTrajectory
 
 PEAK_VELOCITY = 15.0 / 8.0          # max |p'(x)|
 PEAK_ACCELERATION = 10.0 / np.sqrt(3.0)  # max |p''(x)|
+#: A measured position this far beyond a position limit (rad; an overshoot of a violent run)
+#: starts the move at the limit, the controller bridging the rest from the measured state;
+#: farther is an error.
+OVERSHOOT = 0.1
 #: Joint distances below this (rad) need no move.
 STILL = 1e-9
 #: A joint is at rest when its measured speed is at most this, rad/s.
@@ -124,12 +128,14 @@ def plan_approach(robot: RobotModel, q_from: np.ndarray, q_to: np.ndarray, dt: f
                                 f"{len(names)} for joints {list(names)}")
         if not np.isfinite(q).all():
             raise ApproachError(f"approach {what} position is not finite: {q.tolist()}")
-        out = np.flatnonzero((q < lim.lower - 1e-9) | (q > lim.upper + 1e-9))
+        margin = OVERSHOOT if what == "measured" else 1e-9
+        out = np.flatnonzero((q < lim.lower - margin) | (q > lim.upper + margin))
         if out.size:
             j = out[0]
             raise ApproachError(f"approach {what} position of joint '{names[j]}' = {q[j]:.4f} "
                                 f"rad is outside its limits [{lim.lower[j]:.4f}, "
                                 f"{lim.upper[j]:.4f}]")
+    q0 = np.clip(q0, lim.lower, lim.upper)  # an overshoot: the move starts at the limit
     if not 0 < scale <= 1:
         raise ApproachError(f"approach scale must be in (0, 1], got {scale}")
     if not dt > 0:

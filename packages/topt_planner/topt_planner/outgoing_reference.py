@@ -89,7 +89,8 @@ def approach_reference(model: RobotModel, q_from: np.ndarray, q_to: np.ndarray,
     move = plan_approach(model, q_from, q_to, settings.period, settings.approach_scale)
     ref = outgoing_reference(move.samples, model, settings)
     validate_reference(ref, model.joint_names, model.limits)
-    gap = np.abs(ref.positions[0] - np.asarray(q_from, float))
+    start = np.clip(np.asarray(q_from, float), model.limits.lower, model.limits.upper)
+    gap = np.abs(ref.positions[0] - start)  # from the limit after an overshoot (OVERSHOOT)
     if (gap > START_TOLERANCE).any():
         j = int(np.argmax(gap))
         raise ReferenceError(f"approach move starts {gap[j]:.3g} rad away from the measured "
