@@ -1,7 +1,8 @@
 """Issue 27's goal in ROS mode: for every fixed-base arm of example-robot-data, the scenario of
 ``ilc-scenario new`` (seed 0, a payload) run by the three nodes gives the offline mode's figures
 bit for bit, and so meets the same learning bar (``tests/test_arms.py`` runs seeds 0-2
-offline)."""
+offline, with physical runs). Bit for bit needs every run to start from the same state in both
+modes, so the runs here teleport to the path start (``sim.teleport_to_start``)."""
 
 from __future__ import annotations
 
@@ -28,6 +29,8 @@ FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "ma
 @pytest.mark.parametrize("arm", ARMS, ids=[a.name for a in ARMS])
 def test_arm_in_ros_mode_like_offline(make_ros, arm, tmp_path) -> None:
     f = write_scenario(arm, 0, tmp_path, ITERATIONS)
+    teleport = "    sim:\n      teleport_to_start: true\n"
+    f.write_text(f.read_text().replace("    sim:\n", teleport, 1))
     offline = run_offline(load_scenario(str(f)), ITERATIONS)
     h = make_ros(DOMAIN_ID, f)
     monitor = h.add(Monitor(context=h.context))
