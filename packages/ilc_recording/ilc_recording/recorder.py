@@ -14,7 +14,10 @@ iteration value), feeds it to the router and
 carries out the file actions it answers with. Start the recorder before the planner publishes
 to get exact numbering (the correction topic is transient local, so a recorder started between
 runs still learns the last iteration). An existing file is never overwritten: a second run with
-the same iteration (a restarted learner) is written as ``run_<iteration:03d>_<k>.mcap``.
+the same iteration (a restarted learner) is written as ``run_<iteration:03d>_<k>.mcap``. An
+approach move (a reference tagged ``ilc_approach=<k>``) is recorded but starts no run: it goes
+where the router puts a message of no run (the run still waiting for its correction, else the
+file of the run that follows, run k).
 
 Given a robot (the ``robot`` argument, or the ``robot.*`` parameters with ``robot.description``
 set, as in a scenario file), every file also carries the robot for a 3D viewer
@@ -62,7 +65,7 @@ from ilc_ros_common.node_main import run_node
 from ilc_ros_common.open_subscription import create_open_subscription
 from ilc_ros_common.parameters import declare_specs
 from ilc_ros_common.protocol_actions import write_log
-from ilc_ros_common.run_identity import tagged_iteration
+from ilc_ros_common.run_identity import tagged_approach, tagged_iteration
 from ilc_ros_common.speedups.cdr_header import cdr_frame_id, cdr_stamp_ns
 from ilc_ros_common.subscriptions import subscribe_draining
 from ilc_ros_common.topics import (
@@ -310,8 +313,8 @@ class RunRecorder(Node):
         kind, key = self._classify(topic, data)
         with self._lock:
             try:
-                tag = (tagged_iteration(cdr_frame_id(data)) if topic == self.trajectory_topic
-                       else None)
+                tag = (tagged_iteration(cdr_frame_id(data))
+                       if kind is MessageKind.REFERENCE else None)
                 self._apply(self.router.route(kind, key, (topic, data, stamp), time.monotonic(),
                                               tag=tag))
             except (OSError, BagError) as exc:  # e.g. disk full: report, keep the node alive
@@ -327,6 +330,8 @@ class RunRecorder(Node):
     def _classify(self, topic: str, data: bytes) -> tuple[MessageKind, int | None]:
         """The routing kind of a message on ``topic`` and its key (see :class:`MessageKind`)."""
         if topic == self.trajectory_topic:
+            if tagged_approach(cdr_frame_id(data)) is not None:  # recorded, but not a run
+                return MessageKind.OTHER, None
             return MessageKind.REFERENCE, cdr_stamp_ns(data)
         if topic == self.correction_topic:
             try:

@@ -699,3 +699,25 @@ def test_recorder_given_robot_parameters_records_the_robot_in_every_file(ros, tm
         tool = frames.world_poses(np.array([0.01 * k, -0.01 * k]))["tool0"].translation
         assert np.abs([p.pose.position.x - tool[0], p.pose.position.y - tool[1],
                        p.pose.position.z - tool[2]]).max() < 1e-9
+
+
+def test_an_approach_move_is_recorded_in_the_run_it_leads_to_and_starts_none(ros, tmp_path):
+    """The planner's approach move before run 1 (``ilc_approach=1``) after correction 0: no run
+    of its own (no ``run_001`` for it and ``run_001_1`` for the run), it opens run 1's file."""
+    from ilc_ros_common.run_identity import approach_tag, iteration_tag
+
+    finished = []
+    rec = ros.add(RunRecorder(tmp_path, context=ros.context, grace=0.2, node_name="approach",
+                              on_run_finished=lambda p, m: finished.append(p.name)))
+    ref0, approach, ref1 = (stamped_reference(0.0, 10.0), stamped_reference(0.5, 11.0),
+                            stamped_reference(1.0, 12.0))
+    ref0.header.frame_id, ref1.header.frame_id = iteration_tag(0), iteration_tag(1)
+    approach.header.frame_id = approach_tag(1)
+    feed(rec, [(TRAJ, ref0), (JS, js_at(10.0, 0.0)), (CORR, correction(0)), (TRAJ, approach),
+               (JS, js_at(11.0, 0.5)), (TRAJ, ref1), (JS, js_at(12.0, 1.0)),
+               (CORR, correction(1))])
+    rec.stop()
+    assert finished == ["run_000.mcap", "run_001.mcap"]
+    run1 = contents(tmp_path / "run_001.mcap")
+    assert [m.header.frame_id for t, m in run1 if t == TRAJ] == [approach_tag(1),
+                                                                 iteration_tag(1)]
