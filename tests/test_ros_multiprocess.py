@@ -260,7 +260,8 @@ def test_ros_experiment_records_every_run(default_run):
         assert counts.get("/joint_trajectory_controller/joint_trajectory", 0) == 0, counts
         assert counts.get("/joint_states", 0) == 0, counts
     sim_log = (out / "logs" / "robot_sim.log").read_text()
-    assert f"run {len(its) - 1} done" in sim_log and f"run {len(its)} " not in sim_log, sim_log
+    assert f"(iteration {len(its) - 1}) done" in sim_log, sim_log
+    assert f"(iteration {len(its)})" not in sim_log, sim_log  # no run past the limit
     for it in its:
         name = f"run_{it['iteration']:03d}.mcap"
         rec = read_run(out / "bags" / name)

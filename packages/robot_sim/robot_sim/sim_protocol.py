@@ -457,7 +457,8 @@ class SimProtocol:
         else:
             out += self._report("ok", f"{what} {self.runs} done", values, end_of_run=True,
                                 name=name)
-        out.append(Log("info", f"run {self.runs} done: {run.t.size} samples, rms error "
+        out.append(Log("info", f"{what} {self.runs} (iteration {self.iteration}) done: "
+                               f"{run.t.size} samples, rms error "
                                f"{metrics['rms_tracking_error_rad']:.2e} rad, max torque ratio "
                                f"{metrics['max_torque_ratio']:.3f}"))
         self.execution = None
