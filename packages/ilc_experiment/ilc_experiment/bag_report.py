@@ -30,6 +30,7 @@ from ilc_ros_common.correction_msg import (
     msg_stamp_s,
     msg_to_model_correction,
 )
+from ilc_ros_common.run_identity import tagged_approach
 from ilc_ros_common.topics import (
     CORRECTION_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -167,6 +168,8 @@ def read_run(path: Path, post_roll: float = 0.0) -> RecordedRun:
         meta = bag.metadata_record() or {}
         for m in bag.messages([_topic(TRAJECTORY_TOPIC), _topic(JOINT_STATES_TOPIC)]):
             if m.topic == _topic(TRAJECTORY_TOPIC):
+                if tagged_approach(m.message.header.frame_id) is not None:
+                    continue  # an approach move: recorded beside the run, not the run
                 ref = msg_to_reference(m.message)
                 start = stamp_s(m.message.header.stamp)
             else:

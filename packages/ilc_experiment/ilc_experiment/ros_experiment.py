@@ -190,7 +190,7 @@ class Monitor(Node):
         if external is not None:
             subscribe_draining(self, JointState, JOINT_STATES_TOPIC, self._on_joint_state,
                                JOINT_STATES_QOS)
-            self._reference_subs = subscribe_references(self, self._on_reference)
+            self._reference_subs = subscribe_references(self, self._on_robot_reference)
             self._figures_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                       DIAGNOSTICS_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag,
@@ -219,7 +219,8 @@ class Monitor(Node):
             if str(e) not in self.joint_state_problems:
                 self.joint_state_problems.append(str(e))
 
-    def _on_reference(self, incoming: IncomingReference) -> None:
+    def _on_robot_reference(self, incoming: IncomingReference) -> None:
+        """External robot: a reference (run or approach) for the figures from the recordings."""
         try:
             ref, start = incoming.decode()
         except (ReferenceError, ValueError):
