@@ -76,7 +76,7 @@
       idle_rate_hz: 500.0           # and publishes at its rate between motions too
       teleport_to_start: false      # nothing moves the arm back but the approach move
       joint_states_order: alphabetical  # as a joint_state_broadcaster with a URDF publishes
-      extra_joints: []
+      extra_joints: ""
       joint_states_rate_hz: 500.0
       noise_q_std: 1.0e-5
       noise_qd_std: 1.0e-3

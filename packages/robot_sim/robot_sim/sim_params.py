@@ -197,6 +197,8 @@ def joint_states_layout(params: dict[str, Any], robot: RobotModel) -> JointState
     ``robot.effort_scale``)."""
     spec = {s.name: s for s in (*SIM_PARAMS, *ROBOT_PATH_PARAMS)}
     value = params.get("sim.extra_joints", spec["sim.extra_joints"].default)
+    if value is None:  # a params file's [] reaches a node untyped
+        value = ""
     if isinstance(value, str):
         extra = value.replace(",", " ").split()
     elif isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
