@@ -6,6 +6,8 @@ offline mode (issue 10: the sensing module is the same in both).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from ilc_experiment.learning_loop import run_offline
 from ilc_experiment.ros_experiment import Monitor
@@ -21,12 +23,23 @@ FIGURES = ("duration_s", "rms_tracking_error_rad", "max_tracking_error_rad", "ma
 
 
 @pytest.fixture(scope="module")
-def offline():
-    return run_offline(load_scenario("ur5_urdf"), ITERATIONS)
+def scenario_file(tmp_path_factory) -> Path:
+    """ur5_urdf with its runs teleported to the path start: bit for bit needs every run to
+    start from the same state in both modes."""
+    f = tmp_path_factory.mktemp("ur5_urdf") / "ur5_urdf.yaml"
+    f.write_text(resolve_scenario("ur5_urdf").read_text().replace(
+        "    sim:\n", "    sim:\n      teleport_to_start: true\n", 1))
+    assert "teleport_to_start: true" in f.read_text()
+    return f
 
 
-def test_ur5_urdf_learns_in_ros_mode_like_offline(make_ros, offline):
-    h = make_ros(DOMAIN_ID, resolve_scenario("ur5_urdf"))
+@pytest.fixture(scope="module")
+def offline(scenario_file):
+    return run_offline(load_scenario(str(scenario_file)), ITERATIONS)
+
+
+def test_ur5_urdf_learns_in_ros_mode_like_offline(make_ros, offline, scenario_file):
+    h = make_ros(DOMAIN_ID, scenario_file)
     monitor = h.add(Monitor(context=h.context))
     h.add(SimNode(context=h.context))
     h.add(LearnerNode(context=h.context, parameter_overrides=h.sim_time_on()))

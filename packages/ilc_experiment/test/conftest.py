@@ -36,12 +36,33 @@ class RecordedExperiment:
         return self.out_dir / "bags"
 
 
+def teleporting_scenario(name: str, directory: Path) -> Path:
+    """A copy of the shipped scenario ``name`` in ``directory`` whose runs teleport to the path
+    start (``sim.teleport_to_start: true``)."""
+    scenario = directory / f"{name}_teleporting.yaml"
+    scenario.write_text(resolve_scenario(name).read_text().replace(
+        "    sim:\n", "    sim:\n      teleport_to_start: true\n", 1))
+    assert "teleport_to_start: true" in scenario.read_text()
+    return scenario
+
+
+@pytest.fixture(scope="session")
+def teleporting():
+    """:func:`teleporting_scenario`, for test modules."""
+    return teleporting_scenario
+
+
 @pytest.fixture(scope="session")
 def recorded_experiment(tmp_path_factory, ros_environment) -> RecordedExperiment:
-    """planar2 scenario, 2 iterations, oracle on, recorded by the runner's RunRecorder."""
+    """planar2 scenario, 2 iterations, oracle on, recorded by the runner's RunRecorder. The runs
+    teleport to the path start (``sim.teleport_to_start``): each run file then holds exactly
+    its run, which the replay and report tests compare with the live figures. (With physical
+    runs an approach's motion can be routed into the previous run's file: the recorder may
+    take the approach's joint states before its reference.)"""
     out = tmp_path_factory.mktemp("experiment")
+    scenario = teleporting_scenario(EXPERIMENT_SCENARIO, out.parent)
     cmd = [sys.executable, "-m", "ilc_experiment.experiment", "--mode", "ros", "--scenario",
-           EXPERIMENT_SCENARIO, "--iterations", str(EXPERIMENT_ITERATIONS), "--out", str(out),
+           str(scenario), "--iterations", str(EXPERIMENT_ITERATIONS), "--out", str(out),
            "--domain-id", str(EXPERIMENT_DOMAIN_ID)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
                           env=dict(os.environ, ROS_DOMAIN_ID=str(EXPERIMENT_DOMAIN_ID)))
@@ -49,4 +70,4 @@ def recorded_experiment(tmp_path_factory, ros_environment) -> RecordedExperiment
     assert proc.returncode == 0, output
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["iterations"]) == EXPERIMENT_ITERATIONS, output
-    return RecordedExperiment(out, resolve_scenario(EXPERIMENT_SCENARIO), summary, output)
+    return RecordedExperiment(out, scenario, summary, output)

@@ -79,12 +79,13 @@ def _joint_states(path) -> int:
 
 
 @pytest.fixture(scope="module")
-def three_runs(tmp_path_factory, ros_environment) -> Path:
+def three_runs(tmp_path_factory, ros_environment, teleporting) -> Path:
     """The bags of a 3-iteration experiment (domain 65): runs 0 and 1 are whole (the last run's
     file can end with the experiment)."""
     out = tmp_path_factory.mktemp("three_runs")
+    scenario = teleporting(EXPERIMENT_SCENARIO, out.parent)  # one run per file
     cmd = [sys.executable, "-m", "ilc_experiment.experiment", "--mode", "ros", "--scenario",
-           EXPERIMENT_SCENARIO, "--iterations", "3", "--out", str(out), "--no-oracle",
+           str(scenario), "--iterations", "3", "--out", str(out), "--no-oracle",
            "--no-video", "--domain-id", str(EXPERIMENT_DOMAIN_ID)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
                           env=dict(os.environ, ROS_DOMAIN_ID=str(EXPERIMENT_DOMAIN_ID)))
