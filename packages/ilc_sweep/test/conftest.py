@@ -9,6 +9,10 @@ as separate ``ray start --block`` processes, each in its own process group and t
 serves Ray Client (``client_address``, ``ray://``). Teardown stops both process groups (even
 when the test failed); :meth:`RayCluster.kill_worker` kills the worker's group mid-test (a node
 lost).
+
+Every Ray process of the test, the sweep command included (:meth:`RayCluster.cmd`), runs in a
+network namespace the fixture creates (only a loopback, removed afterwards, also on failure), so
+no Ray server can bind or reach beyond it whatever addresses Ray picks.
 """
 
 from __future__ import annotations
@@ -52,6 +56,11 @@ class RayCluster:
     env: dict[str, str] = field(default_factory=ray_env)
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
     dirs: list[Path] = field(default_factory=list)
+    netns: str = ""
+
+    def cmd(self, args: list[str]) -> list[str]:
+        """``args`` run inside the cluster's network namespace."""
+        return ["ip", "netns", "exec", self.netns, *args] if self.netns else list(args)
 
     def kill(self, name: str) -> None:
         p = self.procs.get(name)
@@ -83,9 +92,10 @@ class RayCluster:
             shutil.rmtree(d, ignore_errors=True)
 
 
-def _start(name: str, args: list[str], temp: Path, log: Path, env: dict[str, str]
-           ) -> subprocess.Popen:
-    return subprocess.Popen([str(RAY), "start", "--block", "--temp-dir", str(temp), *args],
+def _start(name: str, args: list[str], temp: Path, log: Path, env: dict[str, str],
+           cluster: RayCluster) -> subprocess.Popen:
+    return subprocess.Popen(cluster.cmd([str(RAY), "start", "--block", "--temp-dir", str(temp),
+                                         *args]),
                             env=env, stdout=log.open("w"), stderr=subprocess.STDOUT,
                             start_new_session=True)
 
@@ -114,7 +124,8 @@ def _wait_nodes(address: str, n: int, timeout: float, cluster: RayCluster) -> No
         for name, p in cluster.procs.items():
             if p.poll() is not None:
                 raise RuntimeError(f"ray {name} exited with {p.returncode}")
-        r = subprocess.run([sys.executable, "-c", probe, address], capture_output=True,
+        r = subprocess.run(cluster.cmd([sys.executable, "-c", probe, address]),
+                           capture_output=True,
                            text=True, env=ray_env(), timeout=60)
         last = r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-300:]
         if r.returncode == 0 and last == str(n):
@@ -123,14 +134,16 @@ def _wait_nodes(address: str, n: int, timeout: float, cluster: RayCluster) -> No
     raise RuntimeError(f"the Ray cluster did not have {n} nodes after {timeout} s: {last}")
 
 
-def _wait_port(port: int, timeout: float) -> None:
-    """Until something listens on 127.0.0.1:``port`` (the head's Ray Client server starts
-    after the node)."""
+def _wait_port(port: int, timeout: float, cluster: RayCluster) -> None:
+    """Until something listens on 127.0.0.1:``port`` in the cluster's namespace (the head's Ray
+    Client server starts after the node)."""
+    probe = ("import socket, sys; s = socket.socket(); "
+             "sys.exit(s.connect_ex(('127.0.0.1', int(sys.argv[1]))))")
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
+        if subprocess.run(cluster.cmd([sys.executable, "-c", probe, str(port)]),
+                          timeout=30).returncode == 0:
+            return
         time.sleep(0.5)
     raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {timeout} s")
 
@@ -141,10 +154,13 @@ def ray_cluster(tmp_path: Path):
     port = free_port()
     address = f"127.0.0.1:{port}"
     client_port = free_port()
-    cluster = RayCluster(address, f"ray://127.0.0.1:{client_port}")
+    netns = f"ilcray{os.getpid()}"
+    cluster = RayCluster(address, f"ray://127.0.0.1:{client_port}", netns=netns)
     logs = tmp_path / "ray_logs"
     logs.mkdir()
+    subprocess.run(["ip", "netns", "add", netns], check=True)
     try:
+        subprocess.run(cluster.cmd(["ip", "link", "set", "lo", "up"]), check=True)
         head_tmp = Path(tempfile.mkdtemp(prefix="ilc_rh_"))
         worker_tmp = Path(tempfile.mkdtemp(prefix="ilc_rw_"))
         cluster.dirs += [head_tmp, worker_tmp]
@@ -156,7 +172,8 @@ def ray_cluster(tmp_path: Path):
             "--ray-client-server-port", str(client_port),
             "--dashboard-agent-listen-port", str(free_port()),
             "--min-worker-port", "20000", "--max-worker-port", "20999", *common],
-            head_tmp, logs / "head.log", {**ray_env(), "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"})
+            head_tmp, logs / "head.log", {**ray_env(), "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"},
+            cluster)
         _wait_started(logs / "head.log", 120, cluster)
         _wait_nodes(address, 1, 120, cluster)
         cluster.procs["worker"] = _start("worker", [
@@ -164,10 +181,11 @@ def ray_cluster(tmp_path: Path):
             "--resources", '{"worker_node": 1}',
             "--dashboard-agent-listen-port", str(free_port()),
             "--min-worker-port", "21000", "--max-worker-port", "21999", *common],
-            worker_tmp, logs / "worker.log", ray_env())
+            worker_tmp, logs / "worker.log", ray_env(), cluster)
         _wait_started(logs / "worker.log", 120, cluster)
         _wait_nodes(address, 2, 120, cluster)
-        _wait_port(client_port, 60)
+        _wait_port(client_port, 60, cluster)
         yield cluster
     finally:
         cluster.stop()
+        subprocess.run(["ip", "netns", "del", netns], check=False)

@@ -54,8 +54,8 @@ def check_table(out: Path, expected: list[tuple]) -> set[str]:
 def test_cases_run_on_head_and_worker(ray_cluster, tmp_path: Path) -> None:
     spec = write_spec(tmp_path / "spec.yaml", count=3, iterations=2)
     out = tmp_path / "out"
-    r = subprocess.run([str(SWEEP), str(spec), "--out", str(out), "--address",
-                        ray_cluster.address, "--progress-s", "1"],
+    r = subprocess.run(ray_cluster.cmd([str(SWEEP), str(spec), "--out", str(out), "--address",
+                        ray_cluster.address, "--progress-s", "1"]),
                        capture_output=True, text=True, env=ray_cluster.env, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     check_table(out, in_process(spec))
@@ -69,8 +69,8 @@ def test_cases_run_on_head_and_worker(ray_cluster, tmp_path: Path) -> None:
 def test_ray_client_address(ray_cluster, tmp_path: Path) -> None:
     spec = write_spec(tmp_path / "spec.yaml", count=1, iterations=2)
     out = tmp_path / "out"
-    r = subprocess.run([str(SWEEP), str(spec), "--out", str(out), "--address",
-                        ray_cluster.client_address], capture_output=True, text=True,
+    r = subprocess.run(ray_cluster.cmd([str(SWEEP), str(spec), "--out", str(out), "--address",
+                        ray_cluster.client_address]), capture_output=True, text=True,
                        env=ray_cluster.env, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     check_table(out, in_process(spec))
@@ -80,8 +80,8 @@ def test_worker_killed_mid_sweep(ray_cluster, tmp_path: Path) -> None:
     spec = write_spec(tmp_path / "spec.yaml", count=6, iterations=3)
     out = tmp_path / "out"
     log = (tmp_path / "sweep.log").open("w")
-    proc = subprocess.Popen([str(SWEEP), str(spec), "--out", str(out), "--address",
-                             ray_cluster.address, "--progress-s", "1"],
+    proc = subprocess.Popen(ray_cluster.cmd([str(SWEEP), str(spec), "--out", str(out), "--address",
+                             ray_cluster.address, "--progress-s", "1"]),
                             stdout=log, stderr=subprocess.STDOUT, env=ray_cluster.env)
     try:
         placement = out / "placement.parquet"
