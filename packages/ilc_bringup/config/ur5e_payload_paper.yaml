@@ -71,6 +71,8 @@
       torque_delay: 0.002           # s, known from the drive's datasheet: compensated
     experiment:
       iterations: 6
+      start_tolerance: 0.05         # rad: the PD holds the path start up to 0.04 rad off under
+                                    # the 5 kg the nominal model lacks (alpha mode)
       safe_start: false             # true: a hold, then slow runs at a fraction of the limits
       safe_start_effort: [0.5, 0.85]     # fraction of the torque limits, moving runs 0, 1 (alpha)
       safe_start_velocity: [0.2, 0.85]   # velocity/acceleration-limit fraction, moving runs 0, 1

@@ -20,10 +20,7 @@ def test_paper_scenario_is_the_default_but_for_the_learner():
 
 
 def test_paper_objective_reaches_the_bar_on_the_default_scenario():
-    sc = load_scenario("ur5e_payload_paper")
-    # alpha mode with physical runs: the approach on the nominal model leaves the arm where the
-    # PD balances the payload's unmodelled gravity, about 0.04 rad off on the elbow
-    sc.params["experiment.start_tolerance"] = 0.05
+    sc = load_scenario("ur5e_payload_paper")  # its start tolerance is the default scenario's
     res = run_offline(sc, 10)
     recs = res.summary.iterations
     assert recs[0].max_torque_ratio > 1.0 and recs[0].saturated_fraction > 0.0
