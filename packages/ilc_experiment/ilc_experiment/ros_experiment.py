@@ -272,7 +272,7 @@ def node_argv(module: str, params_file: Path, use_sim_time: bool, extra: list[st
 
 
 def finish_recording(session: RosSession, recorder: RunRecorder, iteration: int,
-                     until_s: float, timeout_s: float = 5.0) -> bool:
+                     until_s: float, timeout_s: float = 15.0) -> bool:
     """Spin until the recorder holds run ``iteration``'s model correction and its joint states up
     to stamp ``until_s`` (s), at most ``timeout_s`` s, while the nodes still run: the runner sees
     the learner's report before the correction, and stopping the learner first lost it (the run
