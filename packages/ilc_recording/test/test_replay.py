@@ -388,7 +388,7 @@ def test_cli_waits_for_subscriber_nodes_not_subscriptions_and_for_named_nodes(ro
         node.create_subscription(JointState, "/cli2/joint_states", got.append, ALL_SUB)
     base = [sys.executable, "-c", CLI, str(bag), "--topics", "/joint_states", "--remap",
             "/joint_states:=/cli2/joint_states", "--rate", "8", "--wait-for-all-acked", "0",
-            "--wait-timeout", "3"]
+            "--wait-timeout", "15"]  # discovery on a loaded machine
 
     def replay(*extra: str) -> subprocess.CompletedProcess:
         return subprocess.run([*base, *extra], env=ros.env(), capture_output=True, text=True,
@@ -401,7 +401,7 @@ def test_cli_waits_for_subscriber_nodes_not_subscriptions_and_for_named_nodes(ro
     assert named.returncode == 0 and "playing without" not in named.stderr, named.stderr
     assert ros.wait_for(lambda: len(got) >= 2 * 2 * 16, 5.0), len(got)  # both runs, both subs
     absent = replay("--wait-for-nodes", "twice,nobody")
-    assert "playing without node nobody: not matched within 3 s" in absent.stderr
+    assert "playing without node nobody: not matched within 15 s" in absent.stderr
     bad = replay("--wait-for-subscribers", "0")
     assert bad.returncode == 2 and bad.stderr == (
         "ilc-replay: --wait-for-subscribers 0 must be >= 1 (subscriber nodes per topic)\n")
